@@ -1,0 +1,67 @@
+cmake_minimum_required(VERSION 3.25)
+
+project(vdbrecon
+    VERSION 0.1.0
+    DESCRIPTION "Point clouds to surfaces through sparse OpenVDB volumes"
+    LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(VDBRECON_BUILD_TESTS "Build the GoogleTest suites" ON)
+# The modules are shared libraries so that their private dependencies (nlohmann-json today,
+# OpenVDB and TBB later) never leak into a consumer's link line.
+option(BUILD_SHARED_LIBS "Build the module libraries as shared libraries" ON)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# Installed executables and libraries find their siblings relative to themselves.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 2.1 REQUIRED)
+
+# Compiler warnings for the project's own targets only.
+add_library(vdbrecon_warnings INTERFACE)
+target_compile_options(vdbrecon_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow)
+
+add_subdirectory(volume)
+add_subdirectory(mesh)
+add_subdirectory(engine)
+add_subdirectory(cli)
+
+if(VDBRECON_BUILD_TESTS)
+    enable_testing()
+    add_subdirectory(tests)
+endif()
+
+# Exported package: find_package(vdbrecon) gives vdbrecon::volume, vdbrecon::mesh and
+# vdbrecon::engine. The config file is generated here so the fixed top-level layout needs no
+# cmake/ folder.
+set(VDBRECON_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/vdbrecon")
+install(EXPORT vdbreconTargets
+    NAMESPACE vdbrecon::
+    DESTINATION "${VDBRECON_CMAKE_DIR}")
+file(CONFIGURE OUTPUT "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in" CONTENT [[
+@PACKAGE_INIT@
+include("${CMAKE_CURRENT_LIST_DIR}/vdbreconTargets.cmake")
+check_required_components(vdbrecon)
+]] @ONLY)
+configure_package_config_file(
+    "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in"
+    "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake"
+    INSTALL_DESTINATION "${VDBRECON_CMAKE_DIR}")
+write_basic_package_version_file(
+    "${PROJECT_BINARY_DIR}/vdbreconConfigVersion.cmake"
+    COMPATIBILITY SameMinorVersion)
+install(FILES
+    "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake"
+    "${PROJECT_BINARY_DIR}/vdbreconConfigVersion.cmake"
+    DESTINATION "${VDBRECON_CMAKE_DIR}")

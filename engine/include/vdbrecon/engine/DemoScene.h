@@ -1,0 +1,28 @@
+#pragma once
+/// @file DemoScene.h
+/// @brief The embedded default sample: a small georeferenced city block (ground, buildings of
+/// several sizes and heights) and an object (a sphere), sampled with noise. It needs no
+/// files, so `vdbrecon demo` and the tests run anywhere.
+
+#include <cstdint>
+
+#include "vdbrecon/engine/PointCloud.h"
+
+namespace vdbrecon {
+
+struct DemoSceneSettings {
+    std::uint64_t pointCount = 200'000;  ///< points in total, distributed by surface area
+    std::uint64_t seed = 1;              ///< same seed, same points (any platform)
+    double noise = 0.01;                 ///< std. deviation along the normal, world units (m)
+    /// World position of the block's south-west ground corner: a UTM-like coordinate, so
+    /// the demo exercises the georeferenced path.
+    Vec3d origin{632000.0, 4908000.0, 120.0};
+};
+
+/// @brief Samples the demo scene: a 60 m x 60 m ground, four box buildings (walls and roofs,
+/// 6 m to 24 m tall), a sphere of radius 4 m resting on the ground. Points carry their exact
+/// surface normal (outward, toward open air) and label 0 (ground), 1–4 (buildings), 5 (sphere).
+/// The cloud's origin is settings.origin; points sit inside [0, 60] x [0, 60] x [0, 24] of it.
+PointCloud generateDemoScene(const DemoSceneSettings& settings = {});
+
+}  // namespace vdbrecon

@@ -1,0 +1,65 @@
+#pragma once
+/// @file PointCloud.h
+/// @brief A point cloud in a local frame: double-precision origin, float offsets, optional
+/// per-point attributes in separate arrays.
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "vdbrecon/volume/Types.h"
+
+namespace vdbrecon {
+
+struct PointBatch;
+
+/// @brief Points stored as float offsets from a double origin, structure-of-arrays.
+///
+/// World position of point i is origin + positions[i]. Float offsets keep 1 mm while the
+/// cloud (or tile) stays within ±8 km of its origin (kFloatSafeMagnitude); readers warn when a
+/// cloud is larger, and tiling keeps each tile well inside.
+///
+/// Memory per point: 12 bytes for the position, plus 12 (normals), 3 (colors), 2 (intensity),
+/// 1 (classification), 4 (labels) for each attribute present: 12 to 34 bytes. At city scale,
+/// 100 M points with normals take 2.4 GB.
+///
+/// Invariant (checked by consistent()): every attribute array is empty or has one entry per
+/// point.
+struct PointCloud {
+    Vec3d origin{0.0, 0.0, 0.0};
+    std::vector<Vec3f> positions;
+    std::vector<Vec3f> normals;            ///< unit length where known
+    std::vector<Rgb8> colors;
+    std::vector<std::uint16_t> intensities;
+    std::vector<std::uint8_t> classifications;  ///< ASPRS classes for LAS data
+    std::vector<std::int32_t> labels;      ///< segment id per point, -1 for none
+    std::optional<Vec3d> sensorOrigin;     ///< world coordinates of the scanner, when known
+
+    std::size_t size() const { return positions.size(); }
+    bool empty() const { return positions.empty(); }
+
+    Vec3d world(std::size_t i) const {
+        const Vec3f& p = positions[i];
+        return {origin[0] + p[0], origin[1] + p[1], origin[2] + p[2]};
+    }
+
+    /// @brief Appends a batch of world-space points, converting them to this cloud's frame.
+    /// The origin must be chosen before the first append. Attributes the batch lacks are
+    /// left out for its points, so a cloud must be filled from batches of one kind.
+    void append(const PointBatch& batch);
+
+    /// @brief Whether every attribute array is empty or sized like positions.
+    bool consistent() const;
+
+    /// @brief Bounds of the world positions (empty box for an empty cloud).
+    BBoxd bounds() const;
+
+    /// @brief Largest |offset| over all axes and points: must stay under kFloatSafeMagnitude
+    /// for millimetre precision.
+    double maxLocalMagnitude() const;
+
+    /// @brief Bytes per point that this cloud's attributes occupy.
+    std::size_t bytesPerPoint() const;
+};
+
+}  // namespace vdbrecon

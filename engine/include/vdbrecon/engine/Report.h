@@ -1,0 +1,73 @@
+#pragma once
+/// @file Report.h
+/// @brief What a run did: per-stage wall times, counts, values, and non-fatal warnings. The
+/// library fills it and never prints; the command line renders it or writes it as JSON.
+
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace vdbrecon {
+
+class Report {
+public:
+    struct Stage {
+        std::string name;
+        double seconds = 0.0;
+    };
+
+    /// @brief Records a finished stage (stages keep the order in which they were added).
+    void addStage(std::string name, double seconds);
+    /// @brief Sets (or replaces) an integer figure such as "points_read".
+    void setCount(const std::string& name, std::int64_t value);
+    /// @brief Sets (or replaces) a real figure such as "voxel_size".
+    void setValue(const std::string& name, double value);
+    /// @brief Sets (or replaces) a text figure such as "input".
+    void setText(const std::string& name, std::string value);
+    void warn(std::string message);
+
+    const std::vector<Stage>& stages() const { return mStages; }
+    const std::vector<std::pair<std::string, std::int64_t>>& counts() const { return mCounts; }
+    const std::vector<std::pair<std::string, double>>& values() const { return mValues; }
+    const std::vector<std::pair<std::string, std::string>>& texts() const { return mTexts; }
+    const std::vector<std::string>& warnings() const { return mWarnings; }
+
+    /// @brief Integer figure @p name, or @p fallback when it was never set.
+    std::int64_t count(const std::string& name, std::int64_t fallback = 0) const;
+
+    /// @brief The report as a JSON object with keys "stages", "counts", "values", "texts",
+    /// "warnings" and "peak_rss_bytes" (read when called).
+    std::string toJson() const;
+
+private:
+    std::vector<Stage> mStages;
+    std::vector<std::pair<std::string, std::int64_t>> mCounts;
+    std::vector<std::pair<std::string, double>> mValues;
+    std::vector<std::pair<std::string, std::string>> mTexts;
+    std::vector<std::string> mWarnings;
+};
+
+/// @brief Times a scope and adds it to a report as one stage when it ends.
+class ScopedStage {
+public:
+    ScopedStage(Report& report, std::string name)
+        : mReport(report), mName(std::move(name)), mStart(std::chrono::steady_clock::now()) {}
+    ~ScopedStage() {
+        const std::chrono::duration<double> d = std::chrono::steady_clock::now() - mStart;
+        mReport.addStage(std::move(mName), d.count());
+    }
+    ScopedStage(const ScopedStage&) = delete;
+    ScopedStage& operator=(const ScopedStage&) = delete;
+
+private:
+    Report& mReport;
+    std::string mName;
+    std::chrono::steady_clock::time_point mStart;
+};
+
+/// @brief Peak resident set size of this process so far, in bytes (0 where unknown).
+std::uint64_t peakRssBytes();
+
+}  // namespace vdbrecon

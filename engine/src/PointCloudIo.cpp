@@ -1,0 +1,100 @@
+#include "vdbrecon/engine/PointCloudIo.h"
+
+#include <algorithm>
+#include <cstdio>
+
+#include "vdbrecon/volume/AtomicFile.h"
+#include "vdbrecon/volume/BinaryIo.h"
+#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/volume/LocalFrame.h"
+
+namespace vdbrecon {
+
+namespace {
+// 64 Ki points per batch: ~2 MB of doubles and attributes, well inside cache-friendly sizes
+// and large enough that per-batch overhead is invisible.
+constexpr std::size_t kBatchPoints = 1 << 16;
+}  // namespace
+
+PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& options,
+                          Report& report) {
+    ScopedStage stage(report, "read");
+    auto reader = openPointReader(path, options);
+    const PointFileInfo& info = reader->info();
+    PointCloud cloud;
+    // Every format spends at least 3 bytes per point, which bounds what a (possibly lying)
+    // header can make us reserve.
+    if (info.declaredPoints) {
+        cloud.positions.reserve(std::min<std::uint64_t>(*info.declaredPoints,
+                                                        std::filesystem::file_size(path) / 3));
+    }
+    PointBatch batch;
+    bool first = true;
+    while (reader->read(batch, kBatchPoints) > 0) {
+        if (first) {
+            cloud.origin = chooseOrigin(info.originHint.value_or(batch.positions.front()));
+            first = false;
+        }
+        cloud.append(batch);
+    }
+    cloud.sensorOrigin = info.sensorOrigin;
+    report.setText("input", path.string());
+    report.setText("input_format", pointFormatName(info.format));
+    report.setCount("points_read", static_cast<std::int64_t>(cloud.size()));
+    report.setCount("points_skipped_invalid", static_cast<std::int64_t>(reader->skippedInvalid()));
+    report.setCount("points_skipped_no_return",
+                    static_cast<std::int64_t>(reader->skippedNoReturn()));
+    if (reader->skippedInvalid() > 0) {
+        report.warn(std::to_string(reader->skippedInvalid()) +
+                    " points with non-finite coordinates were dropped");
+    }
+    const double extent = cloud.maxLocalMagnitude();
+    if (extent >= kFloatSafeMagnitude) {
+        char msg[200];
+        std::snprintf(msg, sizeof(msg),
+                      "points reach %.0f units from the local origin; beyond %.0f float offsets "
+                      "lose millimetre precision (tile the input)",
+                      extent, kFloatSafeMagnitude);
+        report.warn(msg);
+    }
+    return cloud;
+}
+
+void writePointCloudPly(const PointCloud& cloud, const std::filesystem::path& path) {
+    if (!cloud.consistent()) throw InputError(path, "refusing to write an inconsistent cloud");
+    const bool useDouble = !isZeroOrigin(cloud.origin);
+    std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
+                         "\nelement vertex " + std::to_string(cloud.size()) + "\n";
+    const std::string coord = useDouble ? "double" : "float";
+    header += "property " + coord + " x\nproperty " + coord + " y\nproperty " + coord + " z\n";
+    const bool n = !cloud.normals.empty(), c = !cloud.colors.empty();
+    const bool in = !cloud.intensities.empty(), cl = !cloud.classifications.empty();
+    const bool lb = !cloud.labels.empty();
+    if (n) header += "property float nx\nproperty float ny\nproperty float nz\n";
+    if (c) header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+    if (in) header += "property ushort intensity\n";
+    if (cl) header += "property uchar classification\n";
+    if (lb) header += "property int segment\n";
+    header += "end_header\n";
+
+    AtomicFile file(path);
+    std::ostream& out = file.stream();
+    out << header;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+        if (useDouble) {
+            for (double v : cloud.world(i)) writeLittle(out, v);
+        } else {
+            for (float v : cloud.positions[i]) writeLittle(out, v);
+        }
+        if (n) {
+            for (float v : cloud.normals[i]) writeLittle(out, v);
+        }
+        if (c) out.write(reinterpret_cast<const char*>(cloud.colors[i].data()), 3);
+        if (in) writeLittle(out, cloud.intensities[i]);
+        if (cl) writeLittle(out, cloud.classifications[i]);
+        if (lb) writeLittle(out, cloud.labels[i]);
+    }
+    file.commit();
+}
+
+}  // namespace vdbrecon

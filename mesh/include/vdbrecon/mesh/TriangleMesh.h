@@ -1,0 +1,42 @@
+#pragma once
+/// @file TriangleMesh.h
+/// @brief Indexed triangle mesh in a local frame with a double-precision origin.
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "vdbrecon/volume/Types.h"
+
+namespace vdbrecon {
+
+/// @brief Indexed triangles. World position of vertex i is origin + positions[i]; keeping the
+/// georeferenced offset in double and the vertices in float costs 12 bytes per vertex and
+/// keeps 1 mm while the mesh's extent stays within ±16 km of the origin.
+///
+/// Invariants (checked by consistent()): normals is empty or has one entry per vertex;
+/// segments is empty or has one entry per triangle; every index is < positions.size().
+/// Triangles are counter-clockwise seen from the side their normals point to.
+struct TriangleMesh {
+    Vec3d origin{0.0, 0.0, 0.0};
+    std::vector<Vec3f> positions;
+    std::vector<Vec3f> normals;
+    std::vector<std::array<std::uint32_t, 3>> triangles;
+    std::vector<std::int32_t> segments;
+
+    std::size_t vertexCount() const { return positions.size(); }
+    std::size_t triangleCount() const { return triangles.size(); }
+
+    Vec3d world(std::size_t vertex) const {
+        const Vec3f& p = positions[vertex];
+        return {origin[0] + p[0], origin[1] + p[1], origin[2] + p[2]};
+    }
+
+    /// @brief Whether the invariants above hold.
+    bool consistent() const;
+
+    /// @brief World-space bounds of the vertices (empty box for an empty mesh).
+    BBoxd bounds() const;
+};
+
+}  // namespace vdbrecon

@@ -1,0 +1,45 @@
+#pragma once
+/// @file AtomicFile.h
+/// @brief Output that appears all at once or not at all: data goes to a temporary file in the
+/// target's folder, which is renamed over the target only by commit(). A writer that fails or
+/// throws therefore never leaves a partial file behind.
+
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+namespace vdbrecon {
+
+class AtomicFile {
+public:
+    /// @brief Creates a uniquely named temporary file beside @p target and opens it for writing.
+    /// @throw IoError if the folder does not exist or is not writable.
+    explicit AtomicFile(std::filesystem::path target);
+
+    /// @brief Removes the temporary file unless commit() succeeded.
+    ~AtomicFile();
+
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+
+    /// @brief Binary stream onto the temporary file (1 MiB buffer).
+    std::ostream& stream() { return mStream; }
+
+    /// @brief Path of the temporary file, for libraries that write by name (then call
+    /// commit() without having used stream()).
+    const std::filesystem::path& tempPath() const { return mTemp; }
+    const std::filesystem::path& target() const { return mTarget; }
+
+    /// @brief Flushes, closes and renames the temporary file onto the target.
+    /// @throw IoError when any write failed (disk full, for example) or the rename fails.
+    void commit();
+
+private:
+    std::filesystem::path mTarget;
+    std::filesystem::path mTemp;
+    std::ofstream mStream;
+    std::unique_ptr<char[]> mBuffer;
+    bool mCommitted = false;
+};
+
+}  // namespace vdbrecon

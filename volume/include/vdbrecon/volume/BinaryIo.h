@@ -1,0 +1,58 @@
+#pragma once
+/// @file BinaryIo.h
+/// @brief Fixed-endian loads and stores of arithmetic values, for the binary file formats
+/// (PLY, LAS, PCD, STL). Correct on hosts of either byte order.
+
+#include <bit>
+#include <cstring>
+#include <ostream>
+#include <type_traits>
+
+namespace vdbrecon {
+
+/// @brief Reads a @p T stored at @p bytes in the given byte order (@p bytes may be unaligned).
+template <typename T>
+T loadEndian(const unsigned char* bytes, bool bigEndian) {
+    static_assert(std::is_arithmetic_v<T>);
+    unsigned char tmp[sizeof(T)];
+    std::memcpy(tmp, bytes, sizeof(T));
+    if (bigEndian != (std::endian::native == std::endian::big)) {
+        for (std::size_t i = 0; i < sizeof(T) / 2; ++i) {
+            const unsigned char c = tmp[i];
+            tmp[i] = tmp[sizeof(T) - 1 - i];
+            tmp[sizeof(T) - 1 - i] = c;
+        }
+    }
+    T value;
+    std::memcpy(&value, tmp, sizeof(T));
+    return value;
+}
+
+template <typename T>
+T loadLittle(const unsigned char* bytes) {
+    return loadEndian<T>(bytes, false);
+}
+
+/// @brief Stores @p value at @p bytes in the given byte order.
+template <typename T>
+void storeEndian(unsigned char* bytes, T value, bool bigEndian) {
+    static_assert(std::is_arithmetic_v<T>);
+    std::memcpy(bytes, &value, sizeof(T));
+    if (bigEndian != (std::endian::native == std::endian::big)) {
+        for (std::size_t i = 0; i < sizeof(T) / 2; ++i) {
+            const unsigned char c = bytes[i];
+            bytes[i] = bytes[sizeof(T) - 1 - i];
+            bytes[sizeof(T) - 1 - i] = c;
+        }
+    }
+}
+
+/// @brief Writes @p value to @p out in little-endian order.
+template <typename T>
+void writeLittle(std::ostream& out, T value) {
+    unsigned char bytes[sizeof(T)];
+    storeEndian(bytes, value, false);
+    out.write(reinterpret_cast<const char*>(bytes), sizeof(T));
+}
+
+}  // namespace vdbrecon
