@@ -49,11 +49,11 @@ set(VDBRECON_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/vdbrecon")
 install(EXPORT vdbreconTargets
     NAMESPACE vdbrecon::
     DESTINATION "${VDBRECON_CMAKE_DIR}")
-file(CONFIGURE OUTPUT "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in" CONTENT [[
+file(WRITE "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in" [[
 @PACKAGE_INIT@
 include("${CMAKE_CURRENT_LIST_DIR}/vdbreconTargets.cmake")
 check_required_components(vdbrecon)
-]] @ONLY)
+]])
 configure_package_config_file(
     "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in"
     "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake"

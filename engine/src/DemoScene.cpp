@@ -87,14 +87,12 @@ std::vector<Rect> sceneRects() {
 
 PointCloud generateDemoScene(const DemoSceneSettings& settings) {
     const std::vector<Rect> rects = sceneRects();
-    // Surface areas decide how many points each piece gets; the ground's covered footprints
-    // are rejected below, so its share is its visible area.
+    // Surface areas decide how many points each piece gets. Ground samples that fall inside
+    // a footprint are rejected below, which leaves the ground its visible share.
     std::vector<double> cumulative;
     double total = 0.0;
-    double footprints = 0.0;
-    for (const Building& b : kBuildings) footprints += (b.x1 - b.x0) * (b.y1 - b.y0);
-    for (std::size_t i = 0; i < rects.size(); ++i) {
-        total += i == 0 ? rects[i].area() - footprints : rects[i].area();
+    for (const Rect& r : rects) {
+        total += r.area();
         cumulative.push_back(total);
     }
     const double sphereArea = 4.0 * std::numbers::pi * kSphereRadius * kSphereRadius;

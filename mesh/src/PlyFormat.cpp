@@ -269,7 +269,8 @@ void PlyRecordReader::nextAscii(std::span<double> values, std::vector<std::vecto
                                                p.name + "'");
         }
         at = ptr;
-        return v;
+        // A float property holds a float: "0.1" must give 0.1f, as in a binary file.
+        return p.type == PlyType::Float32 ? static_cast<double>(static_cast<float>(v)) : v;
     };
     const auto& props = mElement.properties;
     for (std::size_t p = 0; p < props.size(); ++p) {

@@ -1,0 +1,46 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(vdbrecon_test_support STATIC support/MalformedCases.cpp support/TestData.cpp)
+target_include_directories(vdbrecon_test_support PUBLIC support)
+target_link_libraries(vdbrecon_test_support PUBLIC vdbrecon::mesh PRIVATE vdbrecon_warnings)
+
+# One executable per module; each source file holds the tests of one unit.
+function(vdbrecon_add_suite name)
+    cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+    add_executable(${name} ${ARG_SOURCES})
+    target_link_libraries(${name} PRIVATE ${ARG_LIBS} vdbrecon_test_support GTest::gtest_main
+        vdbrecon_warnings)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+vdbrecon_add_suite(vdbrecon_volume_tests
+    SOURCES volume/AtomicFileTest.cpp volume/InputFileTest.cpp
+    LIBS vdbrecon::volume)
+
+vdbrecon_add_suite(vdbrecon_mesh_tests
+    SOURCES mesh/MeshIoTest.cpp mesh/PlyFormatTest.cpp
+    LIBS vdbrecon::mesh)
+
+vdbrecon_add_suite(vdbrecon_engine_tests
+    SOURCES engine/DemoSceneTest.cpp engine/GeoreferenceTest.cpp engine/MalformedInputTest.cpp
+            engine/PointReaderTest.cpp
+    LIBS vdbrecon::engine)
+target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
+
+vdbrecon_add_suite(vdbrecon_cli_tests
+    SOURCES cli/CliTest.cpp
+    LIBS vdbrecon::engine)
+target_compile_definitions(vdbrecon_cli_tests PRIVATE VDBRECON_EXE="$<TARGET_FILE:vdbrecon>")
+add_dependencies(vdbrecon_cli_tests vdbrecon)
+
+# Installs the project into a scratch prefix and builds a two-file consumer against it with
+# find_package(vdbrecon).
+add_test(NAME consumer_project
+    COMMAND ${CMAKE_COMMAND}
+        -DPROJECT_BINARY_DIR=${PROJECT_BINARY_DIR}
+        -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+        -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer
+        -DGENERATOR=${CMAKE_GENERATOR}
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/RunConsumer.cmake)
+set_tests_properties(consumer_project PROPERTIES LABELS "slow;install" TIMEOUT 600)

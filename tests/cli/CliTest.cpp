@@ -1,0 +1,152 @@
+// The vdbrecon executable: exit codes, messages and outputs as a user sees them.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+
+#include "MalformedCases.h"
+#include "TestData.h"
+#include "vdbrecon/mesh/MeshIo.h"
+
+using namespace vdbrecon;
+
+namespace {
+
+struct CliRun {
+    int code;
+    std::string output;  // stdout and stderr together
+};
+
+CliRun runCli(const std::string& args) {
+    const std::string cmd = std::string(VDBRECON_EXE) + " " + args + " 2>&1";
+    FILE* pipe = popen(cmd.c_str(), "r");
+    if (!pipe) return {-1, "popen failed"};
+    std::string out;
+    std::array<char, 4096> buf;
+    std::size_t n;
+    while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
+    const int status = pclose(pipe);
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), out};
+}
+
+std::string quote(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
+
+}  // namespace
+
+TEST(Cli, VersionAndHelpSucceed) {
+    const CliRun v = runCli("--version");
+    EXPECT_EQ(v.code, 0);
+    EXPECT_NE(v.output.find("vdbrecon 0."), std::string::npos) << v.output;
+    for (const char* sub : {"", "info ", "convert ", "demo "}) {
+        const CliRun h = runCli(std::string(sub) + "--help");
+        EXPECT_EQ(h.code, 0) << sub;
+        EXPECT_NE(h.output.find("Usage"), std::string::npos) << h.output;
+    }
+}
+
+TEST(Cli, UsageErrorsExitWithOne) {
+    EXPECT_EQ(runCli("").code, 1);
+    EXPECT_EQ(runCli("frobnicate").code, 1);
+    EXPECT_EQ(runCli("info").code, 1);
+    EXPECT_EQ(runCli("info a.ply --bogus").code, 1);
+    EXPECT_EQ(runCli("convert a.ply").code, 1);  // -o is required
+}
+
+TEST(Cli, MalformedInputExitsWithTwoAndWritesNothing) {
+    test::TempDir in, out;
+    const auto cases = test::makeMalformedCases(in.path());
+    ASSERT_GE(cases.size(), 15u);
+    for (const auto& c : cases) {
+        SCOPED_TRACE(c.name);
+        const CliRun info = runCli("info " + quote(c.file));
+        EXPECT_EQ(info.code, 2) << info.output;
+        EXPECT_NE(info.output.find("error: " + c.file.string()), std::string::npos) << info.output;
+        EXPECT_NE(info.output.find(c.phrase), std::string::npos) << info.output;
+        const CliRun conv = runCli("convert " + quote(c.file) + " -o " + quote(out / "o.ply"));
+        EXPECT_EQ(conv.code, 2) << conv.output;
+        EXPECT_TRUE(out.list().empty()) << "output left behind by " << c.name;
+    }
+}
+
+TEST(Cli, SkipInvalidTurnsTheErrorIntoACount) {
+    test::TempDir dir;
+    test::writeBytes(dir / "nan.xyz", "1 2 3\n4 nan 6\n7 8 9\n");
+    EXPECT_EQ(runCli("info " + quote(dir / "nan.xyz")).code, 2);
+    const CliRun r = runCli("info --skip-invalid " + quote(dir / "nan.xyz"));
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("invalid:     1 skipped"), std::string::npos) << r.output;
+    const CliRun c = runCli("convert --skip-invalid " + quote(dir / "nan.xyz") + " -o " +
+                           quote(dir / "ok.ply") + " --report " + quote(dir / "r.json"));
+    EXPECT_EQ(c.code, 0) << c.output;
+    EXPECT_NE(c.output.find("warning: 1 points"), std::string::npos) << c.output;
+    EXPECT_NE(test::readBytes(dir / "r.json").find("\"points_skipped_invalid\": 1"),
+              std::string::npos);
+}
+
+TEST(Cli, MissingFilesAndFoldersAreIoErrors) {
+    test::TempDir dir;
+    const CliRun r = runCli("info " + quote(dir / "missing.las"));
+    EXPECT_EQ(r.code, 3);
+    EXPECT_NE(r.output.find("missing.las"), std::string::npos) << r.output;
+    test::writeText(dir / "p.xyz", test::randomPoints(10, 1));
+    EXPECT_EQ(runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "no" / "o.ply")).code, 3);
+}
+
+TEST(Cli, ZeroPointsAreFineForInfoButNotForConvert) {
+    test::TempDir dir;
+    test::writePly(dir / "zero.ply", {});
+    const CliRun info = runCli("info " + quote(dir / "zero.ply"));
+    EXPECT_EQ(info.code, 0) << info.output;
+    EXPECT_NE(info.output.find("points:      0"), std::string::npos) << info.output;
+    const CliRun conv = runCli("convert " + quote(dir / "zero.ply") + " -o " + quote(dir / "o.ply"));
+    EXPECT_EQ(conv.code, 2);
+    EXPECT_NE(conv.output.find("no points"), std::string::npos) << conv.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "o.ply"));
+}
+
+TEST(Cli, InfoReportsLasHeaderFactsAndJson) {
+    test::TempDir dir;
+    test::LasOptions o;
+    o.versionMinor = 4;
+    o.pointFormat = 7;
+    o.offset = {630000, 4900000, 0};
+    test::writeLas(dir / "p.las", test::randomPoints(123, 2, {630100, 4900100, 50}, 20), o);
+    const CliRun text = runCli("info " + quote(dir / "p.las"));
+    EXPECT_EQ(text.code, 0) << text.output;
+    for (const char* s : {"LAS 1.4, point format 7", "points:      123", "version: 1.4",
+                          "legacy point count: 0", "colors"}) {
+        EXPECT_NE(text.output.find(s), std::string::npos) << s << "\n" << text.output;
+    }
+    const CliRun json = runCli("info --json " + quote(dir / "p.las"));
+    EXPECT_EQ(json.code, 0);
+    EXPECT_NE(json.output.find("\"points\": 123"), std::string::npos) << json.output;
+}
+
+TEST(Cli, ConvertRoundTripsPointsAndMeshes) {
+    test::TempDir dir;
+    const auto pts = test::randomPoints(500, 3, {632000, 4908000, 100}, 30);
+    test::writeText(dir / "p.xyz", pts, {' ', false, false, true, false});
+    ASSERT_EQ(runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "p.ply")).code, 0);
+    const CliRun info = runCli("info " + quote(dir / "p.ply"));
+    EXPECT_NE(info.output.find("double x"), std::string::npos) << info.output;
+    EXPECT_NE(info.output.find("normals"), std::string::npos) << info.output;
+
+    const TriangleMesh mesh = test::randomMesh(40, 60, 4, true, false);
+    writeMesh(mesh, dir / "m.ply");
+    for (const char* ext : {"obj", "stl", "ply"}) {
+        const auto target = dir / (std::string("m2.") + ext);
+        ASSERT_EQ(runCli("convert " + quote(dir / "m.ply") + " -o " + quote(target)).code, 0);
+        const CliRun m = runCli("info " + quote(target));
+        EXPECT_NE(m.output.find("triangles:   60"), std::string::npos) << m.output;
+    }
+}
+
+TEST(Cli, DemoWritesItsOutputsAndSaysWhere) {
+    test::TempDir dir;
+    const CliRun r = runCli("demo --points 20000 -o " + quote(dir / "demo"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("points:      20000"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find((dir / "demo" / "demo_points.ply").string()), std::string::npos);
+    EXPECT_TRUE(std::filesystem::exists(dir / "demo" / "demo_report.json"));
+}

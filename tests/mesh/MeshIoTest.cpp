@@ -1,0 +1,126 @@
+#include "vdbrecon/mesh/MeshIo.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "TestData.h"
+#include "vdbrecon/volume/Error.h"
+
+using namespace vdbrecon;
+
+namespace {
+
+void expectSameMesh(const TriangleMesh& a, const TriangleMesh& b, double tolerance) {
+    ASSERT_EQ(a.vertexCount(), b.vertexCount());
+    ASSERT_EQ(a.triangleCount(), b.triangleCount());
+    for (std::size_t i = 0; i < a.vertexCount(); ++i) {
+        const Vec3d p = a.world(i), q = b.world(i);
+        for (int k = 0; k < 3; ++k) ASSERT_NEAR(p[k], q[k], tolerance) << "vertex " << i;
+    }
+    EXPECT_EQ(a.triangles, b.triangles);
+    EXPECT_EQ(a.normals.size(), b.normals.size());
+    for (std::size_t i = 0; i < a.normals.size() && i < b.normals.size(); ++i) {
+        EXPECT_EQ(a.normals[i], b.normals[i]);
+    }
+    EXPECT_EQ(a.segments, b.segments);
+}
+
+}  // namespace
+
+class MeshRoundTrip : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(MeshRoundTrip, WriteThenReadGivesTheSameMesh) {
+    test::TempDir dir;
+    const TriangleMesh mesh = test::randomMesh(500, 900, 3, true, true);
+    const auto path = dir / (std::string("m.") + GetParam());
+    writeMesh(mesh, path);
+    expectSameMesh(mesh, readMesh(path), 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, MeshRoundTrip, ::testing::Values("ply", "obj"));
+
+TEST(MeshIo, StlRoundTripWeldsCornersBackToTheSameVertices) {
+    test::TempDir dir;
+    TriangleMesh mesh = test::randomMesh(300, 600, 4, false, false);
+    writeMesh(mesh, dir / "m.stl");
+    const TriangleMesh back = readMesh(dir / "m.stl");
+    ASSERT_EQ(back.triangleCount(), mesh.triangleCount());
+    // Every triangle comes back with the same corner positions in the same order.
+    for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_EQ(back.world(back.triangles[t][c]), mesh.world(mesh.triangles[t][c]));
+        }
+    }
+    // Welding: no more vertices than the source (unused source vertices disappear).
+    EXPECT_LE(back.vertexCount(), mesh.vertexCount());
+    EXPECT_EQ(std::filesystem::file_size(dir / "m.stl"), 84u + 50u * mesh.triangleCount());
+}
+
+TEST(MeshIo, GeoreferencedMeshKeepsMillimetresInPlyAndObj) {
+    test::TempDir dir;
+    TriangleMesh mesh = test::randomMesh(200, 300, 5, true, false);
+    mesh.origin = {630000.0, 4900000.0, 2300.0};
+    for (const char* ext : {"ply", "obj"}) {
+        const auto path = dir / (std::string("geo.") + ext);
+        writeMesh(mesh, path);
+        const TriangleMesh back = readMesh(path);
+        ASSERT_EQ(back.vertexCount(), mesh.vertexCount()) << ext;
+        double worst = 0.0;
+        for (std::size_t i = 0; i < mesh.vertexCount(); ++i) {
+            for (int k = 0; k < 3; ++k) {
+                worst = std::max(worst, std::abs(back.world(i)[k] - mesh.world(i)[k]));
+            }
+        }
+        EXPECT_LT(worst, 1e-6) << ext;  // far below the 1 mm requirement
+    }
+}
+
+TEST(MeshIo, ObjFacesWithTexturesNegativeIndicesAndPolygonsAreRead) {
+    test::TempDir dir;
+    test::writeBytes(dir / "q.obj",
+                     "# quad and triangle\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\n"
+                     "f 1/1 2/1 3/1 4/1\nf -4 -2 -1\n");
+    const TriangleMesh m = readMesh(dir / "q.obj");
+    EXPECT_EQ(m.vertexCount(), 4u);
+    ASSERT_EQ(m.triangleCount(), 3u);
+    EXPECT_EQ(m.triangles[2], (std::array<std::uint32_t, 3>{0, 2, 3}));
+}
+
+TEST(MeshIo, AsciiStlIsRead) {
+    test::TempDir dir;
+    test::writeBytes(dir / "a.stl",
+                     "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                     "vertex 0 1 0\nendloop\nendfacet\nfacet normal 0 0 1\nouter loop\n"
+                     "vertex 1 0 0\nvertex 1 1 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n");
+    const TriangleMesh m = readMesh(dir / "a.stl");
+    EXPECT_EQ(m.triangleCount(), 2u);
+    EXPECT_EQ(m.vertexCount(), 4u);
+}
+
+TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
+    test::TempDir dir;
+    test::writeBytes(dir / "bad.obj", "v 0 0 0\nv 1 0 0\nf 1 2 7\n");
+    EXPECT_THROW(readMesh(dir / "bad.obj"), InputError);
+    test::writeBytes(dir / "bad.ply",
+                     "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                     "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                     "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+    EXPECT_THROW(readMesh(dir / "bad.ply"), InputError);
+    test::writeBytes(dir / "bad.stl", "not an stl at all, just text of the wrong kind........"
+                                      "...............................................");
+    EXPECT_THROW(readMesh(dir / "bad.stl"), InputError);
+    EXPECT_THROW(readMesh(dir / "m.off"), InputError);
+
+    TriangleMesh broken = test::randomMesh(10, 5, 1, false, false);
+    broken.triangles.push_back({0, 1, 99});
+    EXPECT_THROW(writeMesh(broken, dir / "out.ply"), InputError);
+    EXPECT_THROW(writeMesh(broken, dir / "out.off"), InputError);
+    EXPECT_FALSE(std::filesystem::exists(dir / "out.ply"));
+}
+
+TEST(MeshIo, WritingIntoAMissingFolderIsAnIoError) {
+    test::TempDir dir;
+    EXPECT_THROW(writeMesh(test::randomMesh(10, 5, 1, false, false), dir / "nope" / "m.ply"),
+                 IoError);
+}
