@@ -44,3 +44,7 @@ add_test(NAME consumer_project
         -DGENERATOR=${CMAKE_GENERATOR}
         -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/RunConsumer.cmake)
 set_tests_properties(consumer_project PROPERTIES LABELS "slow;install" TIMEOUT 600)
+
+# Benchmark helpers: built with the tests, never run by ctest.
+add_executable(vdbrecon_make_bench_data bench/MakeBenchData.cpp)
+target_link_libraries(vdbrecon_make_bench_data PRIVATE vdbrecon_test_support vdbrecon_warnings)
