@@ -1,6 +1,7 @@
 # vdbrecon::mesh — triangle meshes, the PLY format shared with point files, mesh readers and
 # writers (and, as the engine grows, marching cubes and mesh checks).
 add_library(vdbrecon_mesh
+    src/MarchingCubesTable.cpp
     src/MeshIo.cpp
     src/MeshReaders.cpp
     src/PlyFormat.cpp)

@@ -19,7 +19,7 @@ vdbrecon_add_suite(vdbrecon_volume_tests
     LIBS vdbrecon::volume)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
-    SOURCES mesh/MeshIoTest.cpp mesh/PlyFormatTest.cpp
+    SOURCES mesh/MarchingCubesTableTest.cpp mesh/MeshIoTest.cpp mesh/PlyFormatTest.cpp
     LIBS vdbrecon::mesh)
 
 vdbrecon_add_suite(vdbrecon_engine_tests
