@@ -27,6 +27,14 @@ set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 2.1 REQUIRED)
+find_package(TBB REQUIRED)
+# Debian ships OpenVDB's find module (not a config package) in its own folder.
+find_path(VDBRECON_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+    PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB
+          /usr/local/lib/cmake/OpenVDB /usr/local/lib64/cmake/OpenVDB
+    NO_DEFAULT_PATH)
+list(APPEND CMAKE_MODULE_PATH "${VDBRECON_OPENVDB_MODULE_DIR}")
+find_package(OpenVDB 10 REQUIRED)
 
 # Compiler warnings for the project's own targets only.
 add_library(vdbrecon_warnings INTERFACE)
@@ -44,13 +52,16 @@ endif()
 
 # Exported package: find_package(vdbrecon) gives vdbrecon::volume, vdbrecon::mesh and
 # vdbrecon::engine. The config file is generated here so the fixed top-level layout needs no
-# cmake/ folder.
+# cmake/ folder. OpenVDB is a public dependency (volume's headers name its grid types).
 set(VDBRECON_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/vdbrecon")
 install(EXPORT vdbreconTargets
     NAMESPACE vdbrecon::
     DESTINATION "${VDBRECON_CMAKE_DIR}")
 file(WRITE "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in" [[
 @PACKAGE_INIT@
+include(CMakeFindDependencyMacro)
+list(APPEND CMAKE_MODULE_PATH "@VDBRECON_OPENVDB_MODULE_DIR@")
+find_dependency(OpenVDB 10)
 include("${CMAKE_CURRENT_LIST_DIR}/vdbreconTargets.cmake")
 check_required_components(vdbrecon)
 ]])

@@ -1,7 +1,9 @@
 # vdbrecon::mesh — triangle meshes, the PLY format shared with point files, mesh readers and
-# writers (and, as the engine grows, marching cubes and mesh checks).
+# writers, the marching-cubes table and extractor, mesh checks.
 add_library(vdbrecon_mesh
+    src/MarchingCubes.cpp
     src/MarchingCubesTable.cpp
+    src/MeshCheck.cpp
     src/MeshIo.cpp
     src/MeshReaders.cpp
     src/PlyFormat.cpp)
@@ -17,7 +19,7 @@ target_include_directories(vdbrecon_mesh PUBLIC
 target_compile_definitions(vdbrecon_mesh PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbrecon_mesh
     PUBLIC vdbrecon::volume
-    PRIVATE $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE TBB::tbb $<BUILD_INTERFACE:vdbrecon_warnings>)
 
 install(TARGETS vdbrecon_mesh EXPORT vdbreconTargets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -1,7 +1,8 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(vdbrecon_test_support STATIC support/MalformedCases.cpp support/TestData.cpp)
+add_library(vdbrecon_test_support STATIC support/AnalyticGrids.cpp support/MalformedCases.cpp
+    support/TestData.cpp)
 target_include_directories(vdbrecon_test_support PUBLIC support)
 target_link_libraries(vdbrecon_test_support PUBLIC vdbrecon::mesh PRIVATE vdbrecon_warnings)
 
@@ -19,8 +20,9 @@ vdbrecon_add_suite(vdbrecon_volume_tests
     LIBS vdbrecon::volume)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
-    SOURCES mesh/MarchingCubesTableTest.cpp mesh/MeshIoTest.cpp mesh/PlyFormatTest.cpp
-    LIBS vdbrecon::mesh)
+    SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp
+            mesh/MeshIoTest.cpp mesh/PlyFormatTest.cpp
+    LIBS vdbrecon::mesh TBB::tbb)
 
 vdbrecon_add_suite(vdbrecon_engine_tests
     SOURCES engine/DemoSceneTest.cpp engine/GeoreferenceTest.cpp engine/MalformedInputTest.cpp

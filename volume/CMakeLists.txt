@@ -3,7 +3,8 @@
 # OpenVDB grids, splatting and .vdb I/O.
 add_library(vdbrecon_volume
     src/AtomicFile.cpp
-    src/InputFile.cpp)
+    src/InputFile.cpp
+    src/VdbIo.cpp)
 add_library(vdbrecon::volume ALIAS vdbrecon_volume)
 set_target_properties(vdbrecon_volume PROPERTIES
     EXPORT_NAME volume
@@ -14,7 +15,9 @@ target_include_directories(vdbrecon_volume PUBLIC
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(vdbrecon_volume PUBLIC cxx_std_20)
-target_link_libraries(vdbrecon_volume PRIVATE $<BUILD_INTERFACE:vdbrecon_warnings>)
+target_link_libraries(vdbrecon_volume
+    PUBLIC OpenVDB::openvdb
+    PRIVATE $<BUILD_INTERFACE:vdbrecon_warnings>)
 
 install(TARGETS vdbrecon_volume EXPORT vdbreconTargets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -69,6 +69,22 @@ P3 edgeMidpoint(int e) {
             0.5 * (cornerCoord(ec[0], 2) + cornerCoord(ec[1], 2))};
 }
 
+bool edgeOnFace(int e, int axis, int side) {
+    return cornerCoord(kEdgeCorners[e][0], axis) == side && cornerCoord(kEdgeCorners[e][1], axis) == side;
+}
+
+// Whether three cube edges lie on one face of the cube.
+bool onOneFace(int a, int b, int c) {
+    for (int axis = 0; axis < 3; ++axis) {
+        for (int side = 0; side < 2; ++side) {
+            if (edgeOnFace(a, axis, side) && edgeOnFace(b, axis, side) && edgeOnFace(c, axis, side)) {
+                return true;
+            }
+        }
+    }
+    return false;
+}
+
 // Triangles (edge indices) of one labelling by the face rule: face curves cut off each
 // label-1 corner; curves are oriented so that, seen from outside the cube, (normal x
 // direction) points to the label-1 side; chained into loops and fanned.
@@ -136,10 +152,24 @@ std::vector<std::uint8_t> triangulate(int labels) {
             loop.push_back(e);
             if (next[e] < 0) throw std::logic_error("open face curve");
         }
-        for (std::size_t i = 1; i + 1 < loop.size(); ++i) {
-            triangles.push_back(static_cast<std::uint8_t>(loop[0]));
-            triangles.push_back(static_cast<std::uint8_t>(loop[i]));
-            triangles.push_back(static_cast<std::uint8_t>(loop[i + 1]));
+        // Fan from an apex such that no triangle lies in a cube face: a triangle with all
+        // three corners on one face would coincide with one of the neighbouring cube's, so
+        // the mesh would get a duplicated (non-manifold) triangle. Such a triangle arises
+        // when a loop runs through both curves of an ambiguous face and the apex is on it.
+        const std::size_t n = loop.size();
+        std::size_t apex = 0;
+        for (; apex < n; ++apex) {
+            bool flat = false;
+            for (std::size_t i = 1; i + 1 < n && !flat; ++i) {
+                flat = onOneFace(loop[apex], loop[(apex + i) % n], loop[(apex + i + 1) % n]);
+            }
+            if (!flat) break;
+        }
+        if (apex == n) throw std::logic_error("no fan keeps off the cube faces");
+        for (std::size_t i = 1; i + 1 < n; ++i) {
+            triangles.push_back(static_cast<std::uint8_t>(loop[apex]));
+            triangles.push_back(static_cast<std::uint8_t>(loop[(apex + i) % n]));
+            triangles.push_back(static_cast<std::uint8_t>(loop[(apex + i + 1) % n]));
         }
     }
     return triangles;

@@ -207,3 +207,20 @@ TEST(MarchingCubesTable, NeighbouringCubesAgreeOnEveryFaceCurve) {
     }
     EXPECT_EQ(pairs, 3 * 256 * 16);
 }
+
+TEST(MarchingCubesTable, NoTriangleLiesInACubeFace) {
+    // Such a triangle would coincide with one of the neighbouring cube's.
+    for (int c = 0; c < 256; ++c) {
+        const CubeCase& cc = cubeCases()[c];
+        for (int t = 0; t < cc.triangleCount; ++t) {
+            for (int axis = 0; axis < 3; ++axis) {
+                for (int side = 0; side < 2; ++side) {
+                    const bool flat = edgeOnFace(cc.triangles[3 * t], axis, side) &&
+                                      edgeOnFace(cc.triangles[3 * t + 1], axis, side) &&
+                                      edgeOnFace(cc.triangles[3 * t + 2], axis, side);
+                    EXPECT_FALSE(flat) << "case " << c << " triangle " << t;
+                }
+            }
+        }
+    }
+}

@@ -15,7 +15,7 @@ namespace {
 constexpr std::size_t kBufferBytes = 1 << 20;
 }
 
-AtomicFile::AtomicFile(std::filesystem::path target) : mTarget(std::move(target)) {
+AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::move(target)) {
     std::filesystem::path folder = mTarget.parent_path();
     if (folder.empty()) folder = ".";
     std::error_code ec;
@@ -32,6 +32,7 @@ AtomicFile::AtomicFile(std::filesystem::path target) : mTarget(std::move(target)
     }
     ::close(fd);
     mTemp = pattern;
+    if (mode == Mode::ByName) return;
     mBuffer = std::make_unique<char[]>(kBufferBytes);
     mStream.rdbuf()->pubsetbuf(mBuffer.get(), kBufferBytes);
     mStream.open(mTemp, std::ios::binary | std::ios::trunc);

@@ -12,9 +12,16 @@ namespace vdbrecon {
 
 class AtomicFile {
 public:
-    /// @brief Creates a uniquely named temporary file beside @p target and opens it for writing.
+    /// How the content gets into the temporary file.
+    enum class Mode {
+        Stream,  ///< through stream()
+        ByName,  ///< by a library that opens tempPath() itself; stream() is not opened
+    };
+
+    /// @brief Creates a uniquely named temporary file beside @p target (and, in Stream mode,
+    /// opens it for writing).
     /// @throw IoError if the folder does not exist or is not writable.
-    explicit AtomicFile(std::filesystem::path target);
+    explicit AtomicFile(std::filesystem::path target, Mode mode = Mode::Stream);
 
     /// @brief Removes the temporary file unless commit() succeeded.
     ~AtomicFile();
@@ -25,8 +32,7 @@ public:
     /// @brief Binary stream onto the temporary file (1 MiB buffer).
     std::ostream& stream() { return mStream; }
 
-    /// @brief Path of the temporary file, for libraries that write by name (then call
-    /// commit() without having used stream()).
+    /// @brief Path of the temporary file, for libraries that write by name (Mode::ByName).
     const std::filesystem::path& tempPath() const { return mTemp; }
     const std::filesystem::path& target() const { return mTarget; }
 

@@ -1,0 +1,293 @@
+// The leaf-parallel extractor on hand-made, analytic and random grids.
+#include "vdbrecon/mesh/MarchingCubes.h"
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <openvdb/tools/Composite.h>
+#include <openvdb/tools/LevelSetSphere.h>
+#include <openvdb/tools/LevelSetUtil.h>
+#include <openvdb/tools/VolumeToMesh.h>
+
+#include "AnalyticGrids.h"
+#include "TestData.h"
+#include "vdbrecon/mesh/MeshCheck.h"
+#include "vdbrecon/mesh/MeshIo.h"
+
+using namespace vdbrecon;
+
+namespace {
+
+void expectClosedManifoldOriented(const MeshCheck& c, const std::string& what) {
+    EXPECT_EQ(c.boundaryEdges, 0u) << what;
+    EXPECT_EQ(c.nonManifoldEdges, 0u) << what;
+    EXPECT_EQ(c.nonManifoldVertices, 0u) << what;
+    EXPECT_EQ(c.misorientedEdges, 0u) << what;
+    EXPECT_EQ(c.unreferencedVertices, 0u) << what;
+    EXPECT_EQ(c.duplicateTriangles, 0u) << what;
+}
+
+// Fraction of triangles whose winding agrees with their vertex normals. Zero-area triangles
+// (where a sample equals the isovalue, several edge vertices coincide at the voxel) have no
+// winding and are left out.
+double windingAgreement(const TriangleMesh& m) {
+    std::size_t agree = 0, counted = 0;
+    for (const auto& t : m.triangles) {
+        const Vec3f &a = m.positions[t[0]], &b = m.positions[t[1]], &c = m.positions[t[2]];
+        const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        const double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+        if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
+        double s = 0;
+        for (auto i : t) s += n[0] * m.normals[i][0] + n[1] * m.normals[i][1] + n[2] * m.normals[i][2];
+        agree += s > 0;
+        ++counted;
+    }
+    return counted == 0 ? 1.0 : static_cast<double>(agree) / static_cast<double>(counted);
+}
+
+// A level set whose voxels in [lo, hi]^3 are active with value @p outside.
+openvdb::FloatGrid::Ptr blockGrid(int lo, int hi, float outside) {
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(outside);
+    grid->setGridClass(openvdb::GRID_LEVEL_SET);
+    for (auto it = openvdb::CoordBBox(openvdb::Coord(lo), openvdb::Coord(hi)).begin(); it; ++it) {
+        grid->tree().setValueOn(*it, outside);
+    }
+    return grid;
+}
+
+}  // namespace
+
+TEST(MarchingCubes, OneInsideVoxelGivesAnOctahedron) {
+    auto grid = blockGrid(-1, 1, 1.0f);
+    grid->tree().setValueOn(openvdb::Coord(0), -1.0f);
+    const TriangleMesh m = extractSurface(*grid);
+    EXPECT_EQ(m.vertexCount(), 6u);
+    EXPECT_EQ(m.triangleCount(), 8u);
+    const MeshCheck c = checkMesh(m);
+    expectClosedManifoldOriented(c, "octahedron");
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+    // Crossings halfway between -1 and +1: vertices at distance 0.5 on the axes.
+    for (const auto& p : m.positions) {
+        EXPECT_FLOAT_EQ(std::abs(p[0]) + std::abs(p[1]) + std::abs(p[2]), 0.5f);
+    }
+    EXPECT_EQ(windingAgreement(m), 1.0);
+}
+
+TEST(MarchingCubes, TwoAdjacentInsideVoxelsGiveOneClosedSurface) {
+    auto grid = blockGrid(-1, 2, 1.0f);
+    grid->tree().setValueOn(openvdb::Coord(0, 0, 0), -1.0f);
+    grid->tree().setValueOn(openvdb::Coord(1, 0, 0), -1.0f);
+    const TriangleMesh m = extractSurface(*grid);
+    EXPECT_EQ(m.vertexCount(), 10u);
+    EXPECT_EQ(m.triangleCount(), 16u);
+    const MeshCheck c = checkMesh(m);
+    expectClosedManifoldOriented(c, "two voxels");
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+}
+
+TEST(MarchingCubes, CubesWithAnInactiveCornerProduceNothing) {
+    auto grid = blockGrid(-1, 1, 1.0f);
+    grid->tree().setValueOn(openvdb::Coord(0), -1.0f);
+    grid->tree().setValueOff(openvdb::Coord(1, 1, 1));
+    const TriangleMesh m = extractSurface(*grid);
+    EXPECT_EQ(m.triangleCount(), 7u);  // the cube touching (1,1,1) is skipped
+    EXPECT_EQ(checkMesh(m).boundaryEdges, 3u);
+}
+
+TEST(MarchingCubes, ExactSphereIsClosedAccurateAndWellShaded) {
+    const double r = 50.0;
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        static_cast<float>(r), openvdb::Vec3f(0.3f, -0.2f, 0.1f), 1.0f, 3.0f);
+    const TriangleMesh m = extractSurface(*grid);
+    const MeshCheck c = checkMesh(m);
+    expectClosedManifoldOriented(c, "sphere");
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+    double worstDistance = 0, sumAngle = 0, worstAngle = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        const openvdb::Vec3d q(w[0] - 0.3f, w[1] + 0.2f, w[2] - 0.1f);
+        worstDistance = std::max(worstDistance, std::abs(q.length() - r));
+        const openvdb::Vec3d n(m.normals[i][0], m.normals[i][1], m.normals[i][2]);
+        const double cosine = std::clamp(n.dot(q) / (n.length() * q.length()), -1.0, 1.0);
+        const double angle = std::acos(cosine) * 180.0 / std::numbers::pi;
+        sumAngle += angle;
+        worstAngle = std::max(worstAngle, angle);
+    }
+    EXPECT_LE(worstDistance, 0.01);
+    EXPECT_LE(sumAngle / static_cast<double>(m.vertexCount()), 0.1);
+    EXPECT_LE(worstAngle, 1.0);
+    EXPECT_NEAR(c.area / (4 * std::numbers::pi * r * r), 1.0, 1e-3);
+    EXPECT_EQ(windingAgreement(m), 1.0);
+}
+
+TEST(MarchingCubes, TorusHasEulerCharacteristicZero) {
+    auto grid = test::torusLevelSet(20.0, 7.0, {0.2, 0.1, 0.3}, 1.0);
+    const MeshCheck c = checkMesh(extractSurface(*grid));
+    expectClosedManifoldOriented(c, "torus");
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 0);
+}
+
+TEST(MarchingCubes, BoxIsClosedWithExactFaces) {
+    const openvdb::Vec3d lo(-10.3, -6.2, -4.1), hi(12.7, 8.4, 5.3);
+    auto grid = test::boxLevelSet(lo, hi, 1.0);
+    const TriangleMesh m = extractSurface(*grid);
+    const MeshCheck c = checkMesh(m);
+    expectClosedManifoldOriented(c, "box");
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+    // Away from the box's edges the distance is linear, and so exact under linear
+    // interpolation: those vertices lie on the faces.
+    std::size_t onFace = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        int inside = 0;
+        double planeGap = 1e9;
+        for (int a = 0; a < 3; ++a) {
+            inside += w[a] > lo[a] + 1.5 && w[a] < hi[a] - 1.5;
+            planeGap = std::min({planeGap, std::abs(w[a] - lo[a]), std::abs(w[a] - hi[a])});
+        }
+        if (inside == 2) {
+            ++onFace;
+            EXPECT_LT(planeGap, 1e-4) << "vertex " << i;
+        }
+    }
+    EXPECT_GT(onFace, m.vertexCount() / 2);
+    // Only a strip along the box's edges, under one voxel wide, is cut off.
+    const openvdb::Vec3d e = hi - lo;
+    const double area = 2 * (e.x() * e.y() + e.y() * e.z() + e.z() * e.x());
+    const double edgeLength = 4 * (e.x() + e.y() + e.z());
+    EXPECT_LE(c.area, area * (1 + 1e-6));
+    EXPECT_GE(c.area, area - 0.5 * edgeLength);
+}
+
+TEST(MarchingCubes, SphereMinusSphereIsOneClosedSurface) {
+    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    auto b = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(25, 5, 0), 1.0f, 3.0f);
+    openvdb::tools::csgDifference(*a, *b);
+    const MeshCheck c = checkMesh(extractSurface(*a));
+    expectClosedManifoldOriented(c, "bitten sphere");
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+}
+
+TEST(MarchingCubes, ThousandRandomFieldsGiveClosedManifoldOrientedMeshes) {
+    // Random values make every ambiguous configuration appear many times; an inconsistent
+    // face resolution shows up as holes here.
+    std::mt19937 rng(12345);
+    std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+    auto grid = blockGrid(0, 11, 1.0f);
+    std::uint64_t triangles = 0;
+    for (int run = 0; run < 1000; ++run) {
+        for (int x = 1; x < 11; ++x)
+            for (int y = 1; y < 11; ++y)
+                for (int z = 1; z < 11; ++z) grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
+        const TriangleMesh m = extractSurface(*grid);
+        const MeshCheck c = checkMesh(m);
+        triangles += c.triangles;
+        ASSERT_EQ(c.boundaryEdges, 0u) << "run " << run;
+        ASSERT_EQ(c.nonManifoldEdges, 0u) << "run " << run;
+        ASSERT_EQ(c.nonManifoldVertices, 0u) << "run " << run;
+        ASSERT_EQ(c.misorientedEdges, 0u) << "run " << run;
+        ASSERT_EQ(c.degenerateTriangles, 0u) << "run " << run;
+    }
+    EXPECT_GT(triangles, 1000u * 500u);  // the fields are busy
+}
+
+TEST(MarchingCubes, LeafSeamsHaveNoCracksAndNoDuplicateVertices) {
+    // Radius 37 at an odd centre: the surface crosses hundreds of leaves along every axis.
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        37.0f, openvdb::Vec3f(3.7f, -5.1f, 8.9f), 1.0f, 3.0f);
+    EXPECT_GT(grid->tree().leafCount(), 300u);
+    const TriangleMesh m = extractSurface(*grid);
+    EXPECT_TRUE(checkMesh(m).closed());
+    std::vector<Vec3f> p = m.positions;
+    std::sort(p.begin(), p.end());
+    EXPECT_EQ(std::adjacent_find(p.begin(), p.end()), p.end()) << "a vertex was created twice";
+}
+
+TEST(MarchingCubes, AgreesWithOpenVdbVolumeToMesh) {
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        30.0f, openvdb::Vec3f(0.4f, 0.1f, -0.3f), 1.0f, 3.0f);
+    const TriangleMesh ours = extractSurface(*grid);
+    std::vector<openvdb::Vec3s> points;
+    std::vector<openvdb::Vec3I> tris;
+    std::vector<openvdb::Vec4I> quads;
+    openvdb::tools::volumeToMesh(*grid, points, tris, quads, 0.0, 0.0);
+    TriangleMesh theirs;
+    for (const auto& p : points) theirs.positions.push_back({p.x(), p.y(), p.z()});
+    for (const auto& t : tris) theirs.triangles.push_back({t[0], t[1], t[2]});
+    for (const auto& q : quads) {
+        theirs.triangles.push_back({q[0], q[1], q[2]});
+        theirs.triangles.push_back({q[0], q[2], q[3]});
+    }
+    EXPECT_NEAR(checkMesh(ours).area / checkMesh(theirs).area, 1.0, 2e-3);
+    const MeshDistance d = compareMeshes(ours, theirs, 0.25);
+    EXPECT_LT(d.hausdorff, 0.5);
+}
+
+TEST(MarchingCubes, OutputIsByteIdenticalForOneAndTwoThreads) {
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        45.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+    test::TempDir dir;
+    tbb::task_arena one(1), two(2);
+    TriangleMesh a, b, c;
+    one.execute([&] { a = extractSurface(*grid); });
+    two.execute([&] { b = extractSurface(*grid); });
+    MarchingCubesSettings serial;
+    serial.threaded = false;
+    c = extractSurface(*grid, serial);
+    writeMesh(a, dir / "a.ply");
+    writeMesh(b, dir / "b.ply");
+    writeMesh(c, dir / "c.ply");
+    EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "b.ply"));
+    EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "c.ply"));
+}
+
+TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::DoubleGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    const MeshCheck d = checkMesh(extractSurface(*sphere));
+    EXPECT_TRUE(d.closed() && d.manifold() && d.oriented());
+    EXPECT_EQ(d.eulerCharacteristic, 2);
+
+    auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    openvdb::tools::sdfToFogVolume(*fog);  // 1 inside, 0 outside, active tiles inside
+    MarchingCubesSettings half;
+    half.isovalue = 0.5;
+    const TriangleMesh f = extractSurface(*fog, half);
+    const MeshCheck fc = checkMesh(f);
+    EXPECT_TRUE(fc.closed() && fc.manifold() && fc.oriented());
+    // A fog volume increases inward, so its normals point inward: winding still agrees.
+    EXPECT_EQ(windingAgreement(f), 1.0);
+
+    auto mirrored = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.setToScale(openvdb::Vec3d(-1.0, 1.0, 1.0));
+    mirrored->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    const TriangleMesh mm = extractSurface(*mirrored);
+    EXPECT_EQ(windingAgreement(mm), 1.0);
+    EXPECT_TRUE(checkMesh(mm).oriented());
+}
+
+TEST(MarchingCubes, GeoreferencedTransformKeepsMillimetres) {
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(10.0f, openvdb::Vec3f(0), 0.5f, 3.0f);
+    grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
+    const TriangleMesh m = extractSurface(*grid);
+    ASSERT_GT(m.vertexCount(), 0u);
+    EXPECT_NE(m.origin[0], 0.0);
+    double worst = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        const double r = std::hypot(w[0] - 632000.25, w[1] - 4908000.5, w[2] - 120.0);
+        worst = std::max(worst, std::abs(r - 10.0));
+    }
+    EXPECT_LT(worst, 0.5 * 0.02);  // within 0.02 voxel of the true sphere, in metres
+}

@@ -1,0 +1,79 @@
+#include "vdbrecon/mesh/MeshCheck.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace vdbrecon;
+
+namespace {
+
+TriangleMesh tetrahedron() {
+    TriangleMesh m;
+    m.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    m.triangles = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+    return m;
+}
+
+}  // namespace
+
+TEST(MeshCheck, TetrahedronIsClosedManifoldOrientedWithEulerTwo) {
+    const MeshCheck c = checkMesh(tetrahedron());
+    EXPECT_EQ(c.vertices, 4u);
+    EXPECT_EQ(c.edges, 6u);
+    EXPECT_TRUE(c.closed());
+    EXPECT_TRUE(c.manifold());
+    EXPECT_TRUE(c.oriented());
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+    EXPECT_NEAR(c.area, 1.5 + std::sqrt(3.0) / 2, 1e-6);
+}
+
+TEST(MeshCheck, DefectsAreCountedOneByOne) {
+    TriangleMesh open = tetrahedron();
+    open.triangles.pop_back();
+    EXPECT_EQ(checkMesh(open).boundaryEdges, 3u);
+
+    TriangleMesh flipped = tetrahedron();
+    std::swap(flipped.triangles[3][1], flipped.triangles[3][2]);
+    EXPECT_EQ(checkMesh(flipped).misorientedEdges, 3u);
+
+    TriangleMesh fin = tetrahedron();  // a third triangle on edge 0-1
+    fin.positions.push_back({0.5f, -1, 0});
+    fin.triangles.push_back({0, 1, 4});
+    EXPECT_EQ(checkMesh(fin).nonManifoldEdges, 1u);
+
+    TriangleMesh bowtie;  // two triangles sharing only vertex 0, and an unused vertex
+    bowtie.positions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {-1, 0, 0}, {-1, -1, 0}, {5, 5, 5}};
+    bowtie.triangles = {{0, 1, 2}, {0, 3, 4}};
+    const MeshCheck b = checkMesh(bowtie);
+    EXPECT_EQ(b.nonManifoldVertices, 1u);
+    EXPECT_EQ(b.unreferencedVertices, 1u);
+    EXPECT_EQ(b.components, 2u);
+    EXPECT_EQ(b.eulerCharacteristic, 5 - 6 + 2);
+
+    TriangleMesh degenerate = tetrahedron();
+    degenerate.positions.push_back({2, 2, 2});
+    degenerate.triangles.push_back({4, 4, 1});                    // repeated corner
+    degenerate.positions.push_back({0.5f, 0, 0});
+    degenerate.triangles.push_back({0, 5, 1});                    // collinear: zero area
+    EXPECT_EQ(checkMesh(degenerate).degenerateTriangles, 2u);
+
+    TriangleMesh twice = tetrahedron();
+    twice.triangles.push_back(twice.triangles[0]);
+    EXPECT_EQ(checkMesh(twice).duplicateTriangles, 1u);
+}
+
+TEST(MeshCheck, DistancesBetweenParallelPlanesAreTheirGap) {
+    TriangleMesh a, b;
+    a.positions = {{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}};
+    a.triangles = {{0, 1, 2}, {0, 2, 3}};
+    b = a;
+    for (auto& p : b.positions) p[2] = 0.25f;
+    const MeshDistance d = compareMeshes(a, b, 0.3, 5000);
+    EXPECT_NEAR(d.chamfer, 0.25, 1e-6);
+    EXPECT_NEAR(d.hausdorff, 0.25, 1e-6);
+    EXPECT_EQ(d.fScore, 1.0);
+    EXPECT_EQ(compareMeshes(a, b, 0.2, 5000).fScore, 0.0);
+    EXPECT_NEAR(compareMeshes(a, a, 0.0, 5000).hausdorff, 0.0, 1e-12);
+}
