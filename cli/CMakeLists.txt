@@ -1,9 +1,11 @@
 # The `vdbrecon` executable: option tables, report rendering, error-to-exit-code mapping.
 add_executable(vdbrecon
     main.cpp
+    CheckCommand.cpp
     ConvertCommand.cpp
     DemoCommand.cpp
     InfoCommand.cpp
+    MeshCommand.cpp
     Output.cpp)
 target_compile_definitions(vdbrecon PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbrecon PRIVATE vdbrecon::engine CLI11::CLI11 nlohmann_json::nlohmann_json vdbrecon_warnings)

@@ -15,5 +15,7 @@ struct Command {
 Command addInfoCommand(CLI::App& app);
 Command addConvertCommand(CLI::App& app);
 Command addDemoCommand(CLI::App& app);
+Command addMeshCommand(CLI::App& app);
+Command addCheckCommand(CLI::App& app);
 
 }  // namespace vdbrecon::cli

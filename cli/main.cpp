@@ -1,7 +1,7 @@
 // vdbrecon: point clouds to surfaces through sparse volumes.
 //
 // Exit codes (also in the README): 0 success, 1 usage error, 2 bad input, 3 I/O error,
-// 4 resource limit (memory), 5 internal error.
+// 4 resource limit (memory), 5 internal error, 6 `check` found the mesh open or non-manifold.
 #include <iostream>
 #include <new>
 
@@ -22,8 +22,8 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", "vdbrecon " VDBRECON_VERSION);
     app.require_subcommand(1);
     using namespace vdbrecon::cli;
-    const Command commands[] = {addInfoCommand(app), addConvertCommand(app),
-                                addDemoCommand(app)};
+    const Command commands[] = {addInfoCommand(app), addConvertCommand(app), addMeshCommand(app),
+                                addCheckCommand(app), addDemoCommand(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -10,7 +10,8 @@ add_library(vdbrecon_engine
     src/PointCloudIo.cpp
     src/PointReader.cpp
     src/Report.cpp
-    src/TextPointReader.cpp)
+    src/TextPointReader.cpp
+    src/VolumeMeshing.cpp)
 add_library(vdbrecon::engine ALIAS vdbrecon_engine)
 set_target_properties(vdbrecon_engine PROPERTIES
     EXPORT_NAME engine
@@ -23,7 +24,7 @@ target_include_directories(vdbrecon_engine PUBLIC
 target_compile_definitions(vdbrecon_engine PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbrecon_engine
     PUBLIC vdbrecon::mesh
-    PRIVATE nlohmann_json::nlohmann_json $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE nlohmann_json::nlohmann_json TBB::tbb $<BUILD_INTERFACE:vdbrecon_warnings>)
 
 install(TARGETS vdbrecon_engine EXPORT vdbreconTargets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -35,11 +35,26 @@ void Report::setText(const std::string& name, std::string value) {
 
 void Report::warn(std::string message) { mWarnings.push_back(std::move(message)); }
 
-std::int64_t Report::count(const std::string& name, std::int64_t fallback) const {
-    for (const auto& [key, v] : mCounts) {
+namespace {
+template <typename T>
+T findNamed(const std::vector<std::pair<std::string, T>>& list, const std::string& name, T fallback) {
+    for (const auto& [key, v] : list) {
         if (key == name) return v;
     }
     return fallback;
+}
+}  // namespace
+
+std::int64_t Report::count(const std::string& name, std::int64_t fallback) const {
+    return findNamed(mCounts, name, fallback);
+}
+
+double Report::value(const std::string& name, double fallback) const {
+    return findNamed(mValues, name, fallback);
+}
+
+std::string Report::text(const std::string& name) const {
+    return findNamed(mTexts, name, std::string());
 }
 
 std::string Report::toJson() const {

@@ -29,6 +29,26 @@ BBoxd TriangleMesh::bounds() const {
     return box;
 }
 
+void TriangleMesh::append(const TriangleMesh& part, std::int32_t segment) {
+    const bool wasEmpty = positions.empty() && triangles.empty();
+    if (wasEmpty) origin = part.origin;
+    const auto base = static_cast<std::uint32_t>(positions.size());
+    const bool keepNormals = (wasEmpty || !normals.empty()) && part.normals.size() == part.positions.size();
+    if (!keepNormals) normals.clear();
+    // The origins are whole numbers (chooseOrigin), so the shift is exact in double.
+    const Vec3d shift{part.origin[0] - origin[0], part.origin[1] - origin[1], part.origin[2] - origin[2]};
+    for (const Vec3f& p : part.positions) {
+        positions.push_back({static_cast<float>(p[0] + shift[0]), static_cast<float>(p[1] + shift[1]),
+                             static_cast<float>(p[2] + shift[2])});
+    }
+    if (keepNormals) normals.insert(normals.end(), part.normals.begin(), part.normals.end());
+    if (segments.size() != triangles.size()) segments.assign(triangles.size(), 0);
+    for (const auto& t : part.triangles) {
+        triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+        segments.push_back(segment);
+    }
+}
+
 MeshFormat meshFormatFromPath(const std::filesystem::path& path) {
     std::string ext = path.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(),

@@ -6,8 +6,12 @@
 #include <cstdio>
 
 #include "MalformedCases.h"
+#include <openvdb/tools/LevelSetSphere.h>
+
 #include "TestData.h"
+#include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/volume/VdbIo.h"
 
 using namespace vdbrecon;
 
@@ -38,7 +42,7 @@ TEST(Cli, VersionAndHelpSucceed) {
     const CliRun v = runCli("--version");
     EXPECT_EQ(v.code, 0);
     EXPECT_NE(v.output.find("vdbrecon 0."), std::string::npos) << v.output;
-    for (const char* sub : {"", "info ", "convert ", "demo "}) {
+    for (const char* sub : {"", "info ", "convert ", "mesh ", "check ", "demo "}) {
         const CliRun h = runCli(std::string(sub) + "--help");
         EXPECT_EQ(h.code, 0) << sub;
         EXPECT_NE(h.output.find("Usage"), std::string::npos) << h.output;
@@ -149,4 +153,83 @@ TEST(Cli, DemoWritesItsOutputsAndSaysWhere) {
     EXPECT_NE(r.output.find("points:      20000"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find((dir / "demo" / "demo_points.ply").string()), std::string::npos);
     EXPECT_TRUE(std::filesystem::exists(dir / "demo" / "demo_report.json"));
+}
+
+namespace {
+
+std::filesystem::path writeSphereVdb(const test::TempDir& dir, const std::string& name) {
+    initializeOpenVdb();
+    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0.3f), 0.5f, 3.0f);
+    a->setName("surface");
+    auto b = openvdb::tools::createLevelSetSphere<openvdb::DoubleGrid>(5.0f, openvdb::Vec3f(30.0f), 0.5f, 3.0f);
+    b->setName("pebble");
+    auto v = openvdb::Vec3SGrid::create();
+    v->setName("velocity");
+    const auto path = dir / name;
+    writeVdbFile({a, b, v}, path);
+    return path;
+}
+
+}  // namespace
+
+TEST(CliMesh, MeshesALevelSetIntoAClosedMeshThatCheckAccepts) {
+    test::TempDir dir;
+    const auto vdb = writeSphereVdb(dir, "s.vdb");
+    const CliRun r = runCli("mesh " + quote(vdb) + " -o " + quote(dir / "s.ply") + " --report " +
+                            quote(dir / "r.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("meshed surface"), std::string::npos) << r.output;
+    EXPECT_NE(test::readBytes(dir / "r.json").find("\"active_voxels\""), std::string::npos);
+    const CliRun c = runCli("check --json " + quote(dir / "s.ply"));
+    EXPECT_EQ(c.code, 0) << c.output;
+    EXPECT_NE(c.output.find("\"euler_characteristic\": 2"), std::string::npos) << c.output;
+    EXPECT_NE(c.output.find("\"closed\": true"), std::string::npos) << c.output;
+    const CliRun text = runCli("check " + quote(dir / "s.ply"));
+    EXPECT_NE(text.output.find("manifold:               true"), std::string::npos) << text.output;
+}
+
+TEST(CliMesh, GridSelectionAndErrors) {
+    test::TempDir dir;
+    const auto vdb = writeSphereVdb(dir, "s.vdb");
+    EXPECT_EQ(runCli("mesh " + quote(vdb) + " --grid pebble -o " + quote(dir / "p.obj")).code, 0);
+    const CliRun missing = runCli("mesh " + quote(vdb) + " --grid nope -o " + quote(dir / "n.ply"));
+    EXPECT_EQ(missing.code, 2);
+    EXPECT_NE(missing.output.find("'pebble' (double)"), std::string::npos) << missing.output;
+    const CliRun vector = runCli("mesh " + quote(vdb) + " --grid velocity -o " + quote(dir / "n.ply"));
+    EXPECT_EQ(vector.code, 2);
+    EXPECT_NE(vector.output.find("only float and double"), std::string::npos) << vector.output;
+    EXPECT_EQ(runCli("mesh " + quote(vdb) + " --grid surface --all -o " + quote(dir / "n.ply")).code, 1);
+    EXPECT_EQ(runCli("mesh " + quote(dir / "none.vdb") + " -o " + quote(dir / "n.ply")).code, 3);
+    test::writeBytes(dir / "fake.vdb", "not a vdb file at all");
+    const CliRun fake = runCli("mesh " + quote(dir / "fake.vdb") + " -o " + quote(dir / "n.ply"));
+    EXPECT_EQ(fake.code, 2) << fake.output;
+    EXPECT_EQ(runCli("mesh " + quote(vdb) + " -o " + quote(dir / "n.off")).code, 2);
+    EXPECT_FALSE(std::filesystem::exists(dir / "n.ply"));
+
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " --all -o " + quote(dir / "all.ply")).code, 0);
+    const TriangleMesh all = readMesh(dir / "all.ply");
+    ASSERT_EQ(all.segments.size(), all.triangleCount());
+    EXPECT_EQ(std::count(all.segments.begin(), all.segments.end(), 1) > 0, true);
+    EXPECT_EQ(checkMesh(all).components, 2u);
+}
+
+TEST(CliMesh, OneAndTwoThreadsWriteIdenticalFiles) {
+    test::TempDir dir;
+    const auto vdb = writeSphereVdb(dir, "s.vdb");
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " --threads 1 -o " + quote(dir / "1.ply")).code, 0);
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " --threads 2 -o " + quote(dir / "2.ply")).code, 0);
+    EXPECT_EQ(test::readBytes(dir / "1.ply"), test::readBytes(dir / "2.ply"));
+}
+
+TEST(CliCheck, OpenMeshesExitWithSixAndDistancesAreReported) {
+    test::TempDir dir;
+    TriangleMesh open;
+    open.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+    open.triangles = {{0, 1, 2}};
+    writeMesh(open, dir / "open.obj");
+    const CliRun c = runCli("check --json " + quote(dir / "open.obj") + " --ref " + quote(dir / "open.obj"));
+    EXPECT_EQ(c.code, 6) << c.output;
+    EXPECT_NE(c.output.find("\"boundary_edges\": 3"), std::string::npos) << c.output;
+    EXPECT_NE(c.output.find("\"f_score\": 1.0"), std::string::npos) << c.output;
+    EXPECT_EQ(runCli("check " + quote(dir / "missing.obj")).code, 3);
 }

@@ -36,6 +36,10 @@ public:
 
     /// @brief Integer figure @p name, or @p fallback when it was never set.
     std::int64_t count(const std::string& name, std::int64_t fallback = 0) const;
+    /// @brief Real figure @p name, or @p fallback when it was never set.
+    double value(const std::string& name, double fallback = 0.0) const;
+    /// @brief Text figure @p name, or an empty string when it was never set.
+    std::string text(const std::string& name) const;
 
     /// @brief The report as a JSON object with keys "stages", "counts", "values", "texts",
     /// "warnings" and "peak_rss_bytes" (read when called).

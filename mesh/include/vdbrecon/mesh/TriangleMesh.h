@@ -37,6 +37,11 @@ struct TriangleMesh {
 
     /// @brief World-space bounds of the vertices (empty box for an empty mesh).
     BBoxd bounds() const;
+
+    /// @brief Appends @p part (re-expressed in this mesh's frame), giving each of its
+    /// triangles segment id @p segment. An empty mesh takes @p part's origin. Normals are
+    /// kept only when both meshes have them (or this one is empty).
+    void append(const TriangleMesh& part, std::int32_t segment);
 };
 
 }  // namespace vdbrecon

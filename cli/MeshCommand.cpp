@@ -1,0 +1,57 @@
+// vdbrecon mesh IN.vdb -o OUT: marching cubes over level sets and fog volumes from any tool.
+#include <cstdio>
+#include <iostream>
+
+#include "Commands.h"
+#include "Output.h"
+#include "vdbrecon/engine/VolumeMeshing.h"
+#include "vdbrecon/mesh/MeshIo.h"
+
+namespace vdbrecon::cli {
+
+Command addMeshCommand(CLI::App& app) {
+    struct Options {
+        std::string input, output, report;
+        VolumeMeshSettings settings;
+    };
+    auto o = std::make_shared<Options>();
+    CLI::App* sub = app.add_subcommand(
+        "mesh", "Extract a triangle mesh (with normals) from a .vdb level set or fog volume");
+    sub->add_option("input", o->input, "Input .vdb file")->required();
+    sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
+    auto* grid = sub->add_option("--grid", o->settings.gridName,
+                                 "Grid to mesh (default: the only one, else 'surface', else the "
+                                 "first float/double grid)");
+    sub->add_flag("--all", o->settings.allGrids,
+                  "Mesh every float/double grid; triangles carry the grid's index as segment id")
+        ->excludes(grid);
+    sub->add_option("--isovalue", o->settings.isovalue, "Surface value (0 for level sets)")
+        ->capture_default_str();
+    sub->add_option("--threads", o->settings.threads, "Worker threads (0: all cores)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
+    return {sub, [o] {
+                meshFormatFromPath(o->output);  // refuse a bad extension before the work
+                Report report;
+                const TriangleMesh mesh = meshVolumeFile(o->input, o->settings, report);
+                {
+                    ScopedStage stage(report, "write");
+                    writeMesh(mesh, o->output);
+                }
+                printWarnings(report);
+                writeReport(report, o->report);
+                char line[256];
+                std::snprintf(line, sizeof(line),
+                              "meshed %s: %lld active voxels -> %zu vertices, %zu triangles "
+                              "(%.1f M active voxels/s)\n",
+                              report.text("grids").c_str(),
+                              static_cast<long long>(report.count("active_voxels")),
+                              mesh.vertexCount(), mesh.triangleCount(),
+                              report.value("active_voxels_per_second") / 1e6);
+                std::cout << line << "wrote " << o->output << "\n";
+                return 0;
+            }};
+}
+
+}  // namespace vdbrecon::cli

@@ -1,0 +1,36 @@
+#pragma once
+/// @file VolumeMeshing.h
+/// @brief `vdbrecon mesh`: meshes the scalar grids of a `.vdb` file made by any tool.
+
+#include <filesystem>
+#include <string>
+
+#include "vdbrecon/engine/Report.h"
+#include "vdbrecon/mesh/TriangleMesh.h"
+
+namespace vdbrecon {
+
+struct VolumeMeshSettings {
+    /// Grid to mesh. Empty: the file's only scalar grid, else the one named "surface", else
+    /// the first float or double grid.
+    std::string gridName;
+    /// Mesh every float and double grid; triangles carry the grid's position in the file
+    /// (counting scalar grids only) as their segment id.
+    bool allGrids = false;
+    /// Surface value; 0 for level sets, e.g. 0.5 for fog volumes.
+    double isovalue = 0.0;
+    /// Worker threads; 0 uses every core. The mesh is identical for any count.
+    int threads = 0;
+};
+
+/// @brief Reads @p path and extracts the chosen grids' isosurfaces.
+///
+/// Adds stages "read_vdb" and "extract", counts "grids", "active_voxels", "leaf_nodes",
+/// "vertices", "triangles", the value "active_voxels_per_second" and the text "grids"
+/// (names, comma separated) to @p report.
+/// @throw IoError when the file cannot be opened; InputError when it is not a VDB file, the
+/// named grid is missing (the message lists the grids there are), or no scalar grid exists.
+TriangleMesh meshVolumeFile(const std::filesystem::path& path, const VolumeMeshSettings& settings,
+                            Report& report);
+
+}  // namespace vdbrecon
