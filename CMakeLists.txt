@@ -38,7 +38,9 @@ find_package(OpenVDB 10 REQUIRED)
 
 # Compiler warnings for the project's own targets only.
 add_library(vdbrecon_warnings INTERFACE)
-target_compile_options(vdbrecon_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow)
+target_compile_options(vdbrecon_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+    # GCC 12 reports std::string concatenation at -O3 as overlapping memcpy (GCC bug 105329).
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 
 add_subdirectory(volume)
 add_subdirectory(mesh)

@@ -1,5 +1,8 @@
 #!/usr/bin/env bash
-# Benchmarks (not tests). Usage: scripts/bench.sh read [POINTS]
+# Benchmarks (not tests). Usage: scripts/bench.sh read [POINTS] | mc [REPEATS]
+#   mc:   marching cubes, vdbrecon's extractor against OpenVDB's volumeToMesh in the same
+#         process on the same grids (sphere r=400 voxels; a ~50 M voxel city scene), at 1 and
+#         2 threads; medians of REPEATS runs (default 3).
 #   read: reading speed of a generated binary PLY (double xyz, normals, labels) and a LAS 1.2
 #         file of POINTS points (default 10,000,000), through `vdbrecon info`, which streams
 #         every point and computes the bounds. Three runs each; the median is reported.
@@ -9,9 +12,8 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 build=${VDBRECON_BUILD_DIR:-$root/build}
 work=${VDBRECON_BENCH_DIR:-/tmp/vdbrecon-bench}
 what=${1:-read}
-points=${2:-10000000}
 "$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" vdbrecon vdbrecon_make_bench_data
+"$root/scripts/build.sh" vdbrecon vdbrecon_make_bench_data vdbrecon_mc_bench
 mkdir -p "$work"
 exe="$build/cli/vdbrecon"
 
@@ -24,6 +26,7 @@ median_read() {  # prints "seconds MB/s Mpoints/s" of the median of three `info`
 
 case "$what" in
     read)
+        points=${2:-10000000}
         ply="$work/demo/demo_points.ply"
         las="$work/points.las"
         [ -f "$ply" ] && [ "$("$exe" info --json "$ply" | awk -F': ' '/"points"/ {print $2+0}')" = "$points" ] ||
@@ -35,8 +38,11 @@ case "$what" in
             printf '%-32s %12s %10s %10s %12s\n' "$(basename "$f")" "$(stat -c %s "$f")" "$s" "$mbs" "$mps"
         done
         ;;
+    mc)
+        "$build/tests/vdbrecon_mc_bench" "$work" "${2:-3}"
+        ;;
     *)
-        echo "usage: scripts/bench.sh read [POINTS]" >&2
+        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS]" >&2
         exit 1
         ;;
 esac

@@ -1,0 +1,166 @@
+// Marching cubes benchmark (not a test): vdbrecon's extractor against OpenVDB's
+// tools::volumeToMesh (adaptivity 0), side by side in one process on the same grids, at 1 and
+// 2 threads. Prints active voxels per second for both, their ratio, and peak memory growth.
+//
+// Usage: vdbrecon_mc_bench [WORK_DIR] [REPEATS]
+//   Grids: a level-set sphere of radius 400 voxels, and a city scene (the demo scene's
+//   points splatted with tools::particlesToSdf, voxel 4 cm), cached in WORK_DIR.
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <openvdb/tools/LevelSetSphere.h>
+#include <openvdb/tools/ParticlesToLevelSet.h>
+#include <openvdb/tools/VolumeToMesh.h>
+
+#include "vdbrecon/engine/DemoScene.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
+#include "vdbrecon/volume/VdbIo.h"
+
+namespace {
+
+struct Particles {
+    using PosType = openvdb::Vec3R;  // ParticlesToLevelSet's point partitioner asks for it
+    const vdbrecon::PointCloud& cloud;
+    double radius;
+    std::size_t size() const { return cloud.size(); }
+    void getPos(std::size_t n, openvdb::Vec3R& p) const {
+        const auto w = cloud.world(n);
+        p = openvdb::Vec3R(w[0], w[1], w[2]);
+    }
+    void getPosRad(std::size_t n, openvdb::Vec3R& p, openvdb::Real& r) const {
+        getPos(n, p);
+        r = radius;
+    }
+};
+
+// Peak resident memory since the last reset (Linux: clear_refs 5 resets VmHWM).
+void resetPeak() { std::ofstream("/proc/self/clear_refs") << "5"; }
+double peakMiB() {
+    std::ifstream status("/proc/self/status");
+    std::string key;
+    while (status >> key) {
+        if (key == "VmHWM:") {
+            double kb;
+            status >> kb;
+            return kb / 1024.0;
+        }
+    }
+    return 0.0;
+}
+double rssMiB() {
+    std::ifstream status("/proc/self/status");
+    std::string key;
+    while (status >> key) {
+        if (key == "VmRSS:") {
+            double kb;
+            status >> kb;
+            return kb / 1024.0;
+        }
+    }
+    return 0.0;
+}
+
+struct Sample {
+    double seconds;
+    double peakGrowthMiB;
+};
+
+Sample timeOnce(int threads, const std::function<void()>& work) {
+    tbb::task_arena arena(threads);
+    const double before = rssMiB();
+    resetPeak();
+    const auto t0 = std::chrono::steady_clock::now();
+    arena.execute(work);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return {s, peakMiB() - before};
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats) {
+    const double voxels = static_cast<double>(grid.activeVoxelCount());
+    std::printf("\n%s: %.1f M active voxels, %zu leaves\n", name.c_str(), voxels / 1e6,
+                static_cast<std::size_t>(grid.tree().leafCount()));
+    std::printf("%-8s %-22s %10s %14s %12s %16s\n", "threads", "extractor", "seconds",
+                "Mvoxels/s", "peak MiB", "output");
+    double ours1 = 0, ours2 = 0;
+    for (int threads : {1, 2}) {
+        std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak;
+        std::size_t ourTris = 0, vdbQuads = 0, vdbTris = 0;
+        for (int r = 0; r < repeats; ++r) {
+            // Alternate the two so that machine noise hits both alike.
+            vdbrecon::TriangleMesh mesh;
+            const Sample a = timeOnce(threads, [&] { mesh = vdbrecon::extractSurface(grid); });
+            ourTris = mesh.triangleCount();
+            mesh = {};
+            std::vector<openvdb::Vec3s> points;
+            std::vector<openvdb::Vec3I> tris;
+            std::vector<openvdb::Vec4I> quads;
+            const Sample b = timeOnce(threads, [&] {
+                openvdb::tools::volumeToMesh(grid, points, tris, quads, 0.0, 0.0);
+            });
+            vdbQuads = quads.size();
+            vdbTris = tris.size();
+            ourTimes.push_back(a.seconds);
+            vdbTimes.push_back(b.seconds);
+            ourPeak.push_back(a.peakGrowthMiB);
+            vdbPeak.push_back(b.peakGrowthMiB);
+        }
+        const double o = median(ourTimes), v = median(vdbTimes);
+        std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads, "vdbrecon",
+                    o, voxels / o / 1e6, median(ourPeak), ourTris);
+        std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu quads, %zu tris\n", threads,
+                    "openvdb volumeToMesh", v, voxels / v / 1e6, median(vdbPeak), vdbQuads, vdbTris);
+        std::printf("%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx\n", threads, v / o);
+        (threads == 1 ? ours1 : ours2) = o;
+    }
+    std::printf("vdbrecon speed-up from 1 to 2 threads: %.2fx\n", ours1 / ours2);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const std::filesystem::path work = argc > 1 ? argv[1] : "/tmp/vdbrecon-bench";
+    const int repeats = argc > 2 ? std::max(1, std::atoi(argv[2])) : 3;
+    std::filesystem::create_directories(work);
+    vdbrecon::initializeOpenVdb();
+
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        400.0f, openvdb::Vec3f(0.25f, 0.5f, 0.75f), 1.0f, 3.0f);
+    bench("sphere r=400 voxels", *sphere, repeats);
+    sphere.reset();
+
+    const auto scenePath = work / "mc_bench_scene.vdb";
+    openvdb::FloatGrid::Ptr scene;
+    if (std::filesystem::exists(scenePath)) {
+        scene = openvdb::GridBase::grid<openvdb::FloatGrid>(vdbrecon::readVdbFile(scenePath).at(0));
+    } else {
+        std::printf("\nbuilding the scene grid (cached in %s) ...\n", scenePath.string().c_str());
+        vdbrecon::DemoSceneSettings s;
+        s.pointCount = 6'000'000;
+        s.origin = {0, 0, 0};
+        s.noise = 0.005;
+        const vdbrecon::PointCloud cloud = vdbrecon::generateDemoScene(s);
+        const double voxel = 0.04;
+        scene = openvdb::FloatGrid::create(static_cast<float>(3 * voxel));
+        scene->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
+        scene->setGridClass(openvdb::GRID_LEVEL_SET);
+        scene->setName("scene");
+        openvdb::tools::particlesToSdf(Particles{cloud, 1.5 * voxel}, *scene);
+        vdbrecon::writeVdbFile({scene}, scenePath);
+    }
+    bench("city scene (particlesToSdf, voxel 4 cm)", *scene, repeats);
+    std::printf("\nprocess peak RSS: %.0f MiB\n", peakMiB());
+    return 0;
+}
