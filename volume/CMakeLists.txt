@@ -4,6 +4,7 @@
 add_library(vdbrecon_volume
     src/AtomicFile.cpp
     src/InputFile.cpp
+    src/Memory.cpp
     src/VdbIo.cpp)
 add_library(vdbrecon::volume ALIAS vdbrecon_volume)
 set_target_properties(vdbrecon_volume PROPERTIES

@@ -1,4 +1,10 @@
 // Leaf-parallel marching cubes over OpenVDB grids (see MarchingCubes.h for the contract).
+//
+// Pass 0 (per leaf): label bits (value >= isovalue) and active bits, 512 each, and the
+// indices of the 26 neighbouring leaves. Passes 1 and 2 then work on bit columns: for each
+// (x, y) of a leaf's 11 x 11 neighbourhood, an 11-bit mask over z, so that whole columns of
+// cubes are classified with a few AND/OR operations and only cubes that are complete (all
+// corners active) and cut by the surface are visited one by one.
 #include "vdbrecon/mesh/MarchingCubes.h"
 
 #include <tbb/blocked_range.h>
@@ -11,7 +17,6 @@
 #include <vector>
 
 #include <openvdb/tools/Morphology.h>
-#include <openvdb/tree/ValueAccessor.h>
 
 #include "vdbrecon/mesh/MarchingCubesTable.h"
 #include "vdbrecon/volume/Error.h"
@@ -22,19 +27,23 @@ namespace vdbrecon {
 namespace {
 
 constexpr int kLeafDim = 8;
-// A leaf's block holds local coordinates -1 .. 9 on each axis: cubes with minimum corner
-// -1 .. 7 (the -1 layer only to learn which of the leaf's own edges they use) and gradients
-// at corners 0 .. 8.
-constexpr int kBlockLo = -1;
-constexpr int kBlockDim = 11;
-constexpr int kEdgeBits = 3 * kLeafDim * kLeafDim * kLeafDim;  // owned edges: 3 axes x 512
-constexpr int kEdgeWords = kEdgeBits / 64;
+// Neighbourhood of a leaf: local coordinates -1 .. 9 on each axis. Cubes with minimum corner
+// -1 .. 7 are classified (the -1 layer only to learn which of the leaf's own edges its
+// neighbours' cubes use); gradients need values at -1 .. 9.
+constexpr int kSpan = 11;
+constexpr int kEdgeWords = 3 * 512 / 64;  // owned edges: 3 axes x 512 lower ends
 
-inline int blockIndex(int x, int y, int z) {
-    return ((x - kBlockLo) * kBlockDim + (y - kBlockLo)) * kBlockDim + (z - kBlockLo);
-}
 inline int edgeBit(int axis, int x, int y, int z) { return (axis << 9) | (x << 6) | (y << 3) | z; }
 inline int cornerOffset(int corner, int axis) { return (corner >> axis) & 1; }
+// Which neighbour (0: -1, 1: this leaf, 2: +1) holds local coordinate c, and where in it.
+inline int neighbourOf(int c) { return c < 0 ? 0 : c < kLeafDim ? 1 : 2; }
+inline int localIn(int c) { return c & (kLeafDim - 1); }
+
+struct LeafBits {
+    std::array<std::uint64_t, 8> label{};   ///< offset x*64 + y*8 + z; bit set: value >= iso
+    std::array<std::uint64_t, 8> active{};
+    std::array<std::int32_t, 27> neighbour{};  ///< [dx+1][dy+1][dz+1] leaf index, -1: none
+};
 
 // Per-leaf results of pass 1, read by the leaf itself and its -x/-y/-z neighbours in pass 2.
 struct LeafEdges {
@@ -50,34 +59,69 @@ struct LeafEdges {
     }
 };
 
+// Label and active masks of the neighbourhood: column (x, y), bit z + 1.
+struct Columns {
+    std::array<std::array<std::uint16_t, kSpan>, kSpan> label, active;
+
+    std::uint16_t lab(int x, int y) const { return label[x + 1][y + 1]; }
+    std::uint16_t act(int x, int y) const { return active[x + 1][y + 1]; }
+    bool on(int x, int y, int z) const { return (active[x + 1][y + 1] >> (z + 1)) & 1; }
+
+    // Complete cubes cut by the surface in the cube column at (x, y): bit z + 1 for the cube
+    // with minimum corner z, z in -1 .. 7.
+    std::uint16_t cutCubes(int x, int y) const {
+        const unsigned a = act(x, y) & act(x + 1, y) & act(x, y + 1) & act(x + 1, y + 1);
+        const unsigned any = lab(x, y) | lab(x + 1, y) | lab(x, y + 1) | lab(x + 1, y + 1);
+        const unsigned all = lab(x, y) & lab(x + 1, y) & lab(x, y + 1) & lab(x + 1, y + 1);
+        return static_cast<std::uint16_t>((a & (a >> 1)) & (any | (any >> 1)) & ~(all & (all >> 1)) &
+                                          0x1FFu);
+    }
+
+    // Case index of the cube with minimum corner (x, y, z).
+    int cubeCase(int x, int y, int z) const {
+        int c = 0;
+        for (int dy = 0; dy < 2; ++dy) {
+            for (int dx = 0; dx < 2; ++dx) {
+                const unsigned w = (lab(x + dx, y + dy) >> (z + 1)) & 3u;
+                const int at = dx | (dy << 1);
+                c |= static_cast<int>(w & 1u) << at;
+                c |= static_cast<int>(w >> 1) << (at + 4);
+            }
+        }
+        return c;
+    }
+};
+
 template <typename GridT>
 class Extractor {
 public:
     using TreeT = typename GridT::TreeType;
     using LeafT = typename TreeT::LeafNodeType;
     using ValueT = typename GridT::ValueType;
-    using Accessor = openvdb::tree::ValueAccessor<const TreeT>;
     static_assert(LeafT::DIM == kLeafDim, "vdbrecon expects 8^3 leaf nodes");
 
     Extractor(const GridT& grid, const MarchingCubesSettings& settings)
-        : mGrid(grid), mTree(grid.tree()), mIso(static_cast<ValueT>(settings.isovalue)),
-          mThreaded(settings.threaded) {
+        : mGrid(grid), mIso(static_cast<ValueT>(settings.isovalue)), mThreaded(settings.threaded) {
         // Snapshot the work list in tree order; every pass indexes it.
-        for (auto it = mTree.cbeginLeaf(); it; ++it) mLeaves.push_back(it.getLeaf());
+        for (auto it = grid.tree().cbeginLeaf(); it; ++it) mLeaves.push_back(it.getLeaf());
         mByOrigin.reserve(mLeaves.size());
         for (std::size_t i = 0; i < mLeaves.size(); ++i) {
-            mByOrigin.emplace_back(mLeaves[i]->origin(), static_cast<std::uint32_t>(i));
+            mByOrigin.emplace_back(mLeaves[i]->origin(), static_cast<std::int32_t>(i));
         }
         std::sort(mByOrigin.begin(), mByOrigin.end(),
                   [](const auto& a, const auto& b) { return a.first < b.first; });
+        mBits.resize(mLeaves.size());
         mEdges.resize(mLeaves.size());
+        setUpTransform();
     }
 
     TriangleMesh run() {
         TriangleMesh mesh;
         if (mLeaves.empty()) return mesh;
-        // Pass 1 of 2: which owned edges carry a vertex, how many triangles each leaf makes.
-        forEachLeaf([this](std::size_t i, Block& block, Accessor& acc) { count(i, block, acc); });
+        // Pass 0: bits and neighbours.
+        forEachLeaf([this](std::size_t i, Scratch&) { classify(i); });
+        // Pass 1: which owned edges carry a vertex, how many triangles each leaf makes.
+        forEachLeaf([this](std::size_t i, Scratch& s) { count(i, s); });
         // Exclusive scans: leaf i writes vertices [mVertexStart[i], ...) and triangles
         // [mTriangleStart[i], ...).
         mVertexStart.resize(mLeaves.size());
@@ -94,32 +138,34 @@ public:
         }
         const openvdb::Vec3d first = mGrid.transform().indexToWorld(mLeaves.front()->origin());
         mesh.origin = chooseOrigin({first.x(), first.y(), first.z()});
+        mOrigin = openvdb::Vec3d(mesh.origin[0], mesh.origin[1], mesh.origin[2]);
         mesh.positions.resize(vertices);
         mesh.normals.resize(vertices);
         mesh.triangles.resize(triangles);
         mOut = &mesh;
-        // A mirroring transform turns index-space counter-clockwise into world clockwise.
-        mFlip = mGrid.transform().baseMap()->determinant() < 0.0;
-        // Pass 2 of 2: fill the ranges.
-        forEachLeaf([this](std::size_t i, Block& block, Accessor& acc) { fill(i, block, acc); });
+        // Pass 2: fill the ranges.
+        forEachLeaf([this](std::size_t i, Scratch& s) { fill(i, s); });
         return mesh;
     }
 
 private:
-    struct Block {
-        std::array<ValueT, kBlockDim * kBlockDim * kBlockDim> value;
-        std::array<std::uint8_t, kBlockDim * kBlockDim * kBlockDim> on;
+    // Per-task scratch, never shared.
+    struct Scratch {
+        Columns columns;
+        std::array<ValueT, kSpan * kSpan * kSpan> value;
+        std::array<openvdb::Vec3d, 9 * 9 * 9> gradient;  ///< at corners 0 .. 8, when known
+        std::array<std::uint8_t, 9 * 9 * 9> haveGradient;
     };
+
+    static int valueIndex(int x, int y, int z) { return ((x + 1) * kSpan + (y + 1)) * kSpan + (z + 1); }
 
     template <typename Body>
     void forEachLeaf(const Body& body) {
-        // Accessors and scratch blocks are per task, never shared.
         auto range = [&](const tbb::blocked_range<std::size_t>& r) {
-            Accessor acc(mTree);
-            auto block = std::make_unique<Block>();
-            for (std::size_t i = r.begin(); i != r.end(); ++i) body(i, *block, acc);
+            auto scratch = std::make_unique<Scratch>();
+            for (std::size_t i = r.begin(); i != r.end(); ++i) body(i, *scratch);
         };
-        const tbb::blocked_range<std::size_t> all(0, mLeaves.size(), 16);
+        const tbb::blocked_range<std::size_t> all(0, mLeaves.size(), 32);
         if (mThreaded) {
             tbb::parallel_for(all, range);
         } else {
@@ -127,74 +173,98 @@ private:
         }
     }
 
-    // Copies values and active states around leaf i into the block, reading each neighbour
-    // leaf's buffer directly.
-    void load(std::size_t i, Block& b, Accessor& acc) const {
-        const openvdb::Coord o = mLeaves[i]->origin();
-        for (int dx = -1; dx <= 1; ++dx) {
-            for (int dy = -1; dy <= 1; ++dy) {
-                for (int dz = -1; dz <= 1; ++dz) {
-                    const openvdb::Coord no = o + openvdb::Coord(dx * kLeafDim, dy * kLeafDim, dz * kLeafDim);
-                    const LeafT* leaf =
-                        (dx | dy | dz) == 0 ? mLeaves[i] : acc.probeConstLeaf(no);
-                    // Local ranges of the block this neighbour covers.
-                    const int lo[3] = {dx < 0 ? -1 : dx * 8, dy < 0 ? -1 : dy * 8, dz < 0 ? -1 : dz * 8};
-                    const int hi[3] = {dx < 0 ? -1 : dx * 8 + (dx ? 1 : 7),
-                                       dy < 0 ? -1 : dy * 8 + (dy ? 1 : 7),
-                                       dz < 0 ? -1 : dz * 8 + (dz ? 1 : 7)};
-                    const ValueT fill = leaf ? ValueT(0) : acc.getValue(no);
-                    for (int x = lo[0]; x <= hi[0]; ++x) {
-                        for (int y = lo[1]; y <= hi[1]; ++y) {
-                            for (int z = lo[2]; z <= hi[2]; ++z) {
-                                const int bi = blockIndex(x, y, z);
-                                if (!leaf) {
-                                    b.value[bi] = fill;
-                                    b.on[bi] = 0;
-                                    continue;
-                                }
-                                const openvdb::Index n =
-                                    LeafT::coordToOffset(o + openvdb::Coord(x, y, z));
-                                b.value[bi] = leaf->getValue(n);
-                                b.on[bi] = leaf->isValueOn(n) ? 1 : 0;
-                            }
-                        }
+    void setUpTransform() {
+        const openvdb::math::Transform& xform = mGrid.transform();
+        mLinear = xform.isLinear();
+        // A mirroring transform turns index-space counter-clockwise into world clockwise.
+        mFlip = xform.baseMap()->determinant() < 0.0;
+        if (!mLinear) return;
+        // Linear maps: world = w0 + J p and world gradient = J^-T g, both constant.
+        mW0 = xform.indexToWorld(openvdb::Vec3d(0.0));
+        for (int a = 0; a < 3; ++a) {
+            openvdb::Vec3d e(0.0);
+            e[a] = 1.0;
+            mJ[a] = xform.indexToWorld(e) - mW0;
+            mIJT[a] = xform.baseMap()->applyIJT(e);
+        }
+    }
+
+    std::int32_t findLeaf(const openvdb::Coord& origin) const {
+        const auto it = std::lower_bound(mByOrigin.begin(), mByOrigin.end(), origin,
+                                         [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
+        return it != mByOrigin.end() && it->first == origin ? it->second : -1;
+    }
+
+    void classify(std::size_t i) {
+        const LeafT& leaf = *mLeaves[i];
+        LeafBits& b = mBits[i];
+        const ValueT* v = leaf.buffer().data();
+        for (int w = 0; w < 8; ++w) {
+            std::uint64_t word = 0;
+            for (int k = 0; k < 64; ++k) word |= std::uint64_t{v[w * 64 + k] >= mIso} << k;
+            b.label[w] = word;
+            b.active[w] = leaf.getValueMask().template getWord<std::uint64_t>(w);
+        }
+        const openvdb::Coord o = leaf.origin();
+        for (int n = 0; n < 27; ++n) {
+            const openvdb::Coord d((n / 9 - 1) * kLeafDim, ((n / 3) % 3 - 1) * kLeafDim,
+                                   (n % 3 - 1) * kLeafDim);
+            b.neighbour[n] = n == 13 ? static_cast<std::int32_t>(i) : findLeaf(o + d);
+        }
+    }
+
+    void buildColumns(std::size_t i, Columns& c) const {
+        const LeafBits& b = mBits[i];
+        for (int x = -1; x < kSpan - 1; ++x) {
+            for (int y = -1; y < kSpan - 1; ++y) {
+                const int nx = neighbourOf(x), ny = neighbourOf(y);
+                const int row = localIn(x) * 64 + localIn(y) * 8;  // bit of z = 0 in a word pair
+                std::uint16_t lab = 0, act = 0;
+                for (int nz = 0; nz < 3; ++nz) {
+                    const std::int32_t n = b.neighbour[nx * 9 + ny * 3 + nz];
+                    if (n < 0) continue;
+                    const LeafBits& nb = mBits[n];
+                    const unsigned l = static_cast<unsigned>(nb.label[row >> 6] >> (row & 63)) & 0xFFu;
+                    const unsigned a = static_cast<unsigned>(nb.active[row >> 6] >> (row & 63)) & 0xFFu;
+                    // z = -1 is the -z leaf's z = 7; z = 0..7 this leaf's; z = 8, 9 the +z
+                    // leaf's z = 0, 1.
+                    if (nz == 0) {
+                        lab |= static_cast<std::uint16_t>((l >> 7) & 1u);
+                        act |= static_cast<std::uint16_t>((a >> 7) & 1u);
+                    } else if (nz == 1) {
+                        lab |= static_cast<std::uint16_t>(l << 1);
+                        act |= static_cast<std::uint16_t>(a << 1);
+                    } else {
+                        lab |= static_cast<std::uint16_t>((l & 3u) << 9);
+                        act |= static_cast<std::uint16_t>((a & 3u) << 9);
                     }
                 }
+                c.label[x + 1][y + 1] = lab;
+                c.active[x + 1][y + 1] = act;
             }
         }
     }
 
-    // Case of the cube with minimum corner (x, y, z), 0 when a corner is inactive.
-    int cubeCase(const Block& b, int x, int y, int z) const {
-        int c = 0;
-        for (int k = 0; k < 8; ++k) {
-            const int bi = blockIndex(x + cornerOffset(k, 0), y + cornerOffset(k, 1), z + cornerOffset(k, 2));
-            if (!b.on[bi]) return 0;
-            if (b.value[bi] >= mIso) c |= 1 << k;
-        }
-        return c;
-    }
-
-    void count(std::size_t i, Block& b, Accessor& acc) {
-        load(i, b, acc);
+    void count(std::size_t i, Scratch& s) {
+        Columns& c = s.columns;
+        buildColumns(i, c);
         LeafEdges& out = mEdges[i];
         const auto& table = mc::cubeCases();
         std::uint32_t triangles = 0;
         for (int x = -1; x < kLeafDim; ++x) {
             for (int y = -1; y < kLeafDim; ++y) {
-                for (int z = -1; z < kLeafDim; ++z) {
-                    const int c = cubeCase(b, x, y, z);
-                    if (c == 0 || c == 255) continue;
-                    const bool owned = x >= 0 && y >= 0 && z >= 0;
-                    if (owned) triangles += table[c].triangleCount;
-                    for (std::uint16_t m = table[c].edgeMask; m; m &= m - 1) {
+                for (unsigned cut = c.cutCubes(x, y); cut; cut &= cut - 1) {
+                    const int z = std::countr_zero(cut) - 1;
+                    const mc::CubeCase& cc = table[c.cubeCase(x, y, z)];
+                    if (x >= 0 && y >= 0 && z >= 0) triangles += cc.triangleCount;
+                    for (unsigned m = cc.edgeMask; m; m &= m - 1) {
                         const int e = std::countr_zero(m);
                         const int c0 = mc::kEdgeCorners[e][0];
                         const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
                                   ez = z + cornerOffset(c0, 2);
-                        if (ex < 0 || ey < 0 || ez < 0 || ex >= kLeafDim || ey >= kLeafDim ||
-                            ez >= kLeafDim) {
-                            continue;  // owned by another leaf
+                        // Edges whose lower end lies in another leaf are that leaf's.
+                        if (ex < 0 || ey < 0 || ez < 0 || ex >= kLeafDim || ey >= kLeafDim || ez >= kLeafDim) {
+                            continue;
                         }
                         const int bit = edgeBit(e / 4, ex, ey, ez);
                         out.used[bit >> 6] |= std::uint64_t{1} << (bit & 63);
@@ -211,34 +281,60 @@ private:
         out.triangleCount = triangles;
     }
 
-    // Index-space gradient at a block corner: central differences, one-sided where a
-    // neighbour lies outside the band.
-    openvdb::Vec3d gradient(const Block& b, int x, int y, int z) const {
-        openvdb::Vec3d g;
-        const int at = blockIndex(x, y, z);
-        const int step[3] = {kBlockDim * kBlockDim, kBlockDim, 1};
-        for (int a = 0; a < 3; ++a) {
-            const int lo = at - step[a], hi = at + step[a];
-            const double v = b.value[at];
-            if (b.on[lo] && b.on[hi]) {
-                g[a] = 0.5 * (double(b.value[hi]) - double(b.value[lo]));
-            } else if (b.on[hi]) {
-                g[a] = double(b.value[hi]) - v;
-            } else if (b.on[lo]) {
-                g[a] = v - double(b.value[lo]);
-            } else {
-                g[a] = 0.0;
+    // Copies the values of the neighbourhood, one z-run per neighbour leaf.
+    void loadValues(std::size_t i, Scratch& s) const {
+        const LeafBits& b = mBits[i];
+        const ValueT background = mGrid.background();
+        for (int x = -1; x < kSpan - 1; ++x) {
+            for (int y = -1; y < kSpan - 1; ++y) {
+                const int nx = neighbourOf(x), ny = neighbourOf(y);
+                ValueT* dst = &s.value[valueIndex(x, y, -1)];
+                const int row = localIn(x) * 64 + localIn(y) * 8;
+                constexpr int kFirst[3] = {7, 0, 0}, kCount[3] = {1, 8, 2};
+                for (int nz = 0; nz < 3; ++nz) {
+                    const std::int32_t n = b.neighbour[nx * 9 + ny * 3 + nz];
+                    if (n >= 0) {
+                        const ValueT* src = mLeaves[n]->buffer().data() + row + kFirst[nz];
+                        std::copy(src, src + kCount[nz], dst);
+                    } else {
+                        std::fill(dst, dst + kCount[nz], background);
+                    }
+                    dst += kCount[nz];
+                }
             }
         }
-        return g;
     }
 
-    void fill(std::size_t i, Block& b, Accessor& acc) const {
-        load(i, b, acc);
+    // Index-space gradient at corner (x, y, z) in 0 .. 8: central differences, one-sided
+    // where a neighbour lies outside the band.
+    const openvdb::Vec3d& gradient(Scratch& s, int x, int y, int z) const {
+        const int gi = (x * 9 + y) * 9 + z;
+        if (s.haveGradient[gi]) return s.gradient[gi];
+        const Columns& c = s.columns;
+        const int at = valueIndex(x, y, z);
+        const int step[3] = {kSpan * kSpan, kSpan, 1};
+        const bool lo[3] = {c.on(x - 1, y, z), c.on(x, y - 1, z), c.on(x, y, z - 1)};
+        const bool hi[3] = {c.on(x + 1, y, z), c.on(x, y + 1, z), c.on(x, y, z + 1)};
+        openvdb::Vec3d g;
+        const double v = s.value[at];
+        for (int a = 0; a < 3; ++a) {
+            const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
+            g[a] = lo[a] && hi[a] ? 0.5 * (vh - vl) : hi[a] ? vh - v : lo[a] ? v - vl : 0.0;
+        }
+        s.haveGradient[gi] = 1;
+        return s.gradient[gi] = g;
+    }
+
+    void fill(std::size_t i, Scratch& s) const {
         const LeafEdges& own = mEdges[i];
+        const LeafBits& bits = mBits[i];
         const openvdb::Coord o = mLeaves[i]->origin();
-        const openvdb::math::Transform& xform = mGrid.transform();
         const auto& table = mc::cubeCases();
+        buildColumns(i, s.columns);
+        if (own.vertexCount > 0) {
+            loadValues(i, s);
+            std::fill(s.haveGradient.begin(), s.haveGradient.end(), std::uint8_t{0});
+        }
 
         // Vertices, in the order of the owned-edge bits.
         std::uint64_t v = mVertexStart[i];
@@ -247,47 +343,45 @@ private:
                 const int bit = (w << 6) | std::countr_zero(m);
                 const int axis = bit >> 9, x = (bit >> 6) & 7, y = (bit >> 3) & 7, z = bit & 7;
                 const int x1 = x + (axis == 0), y1 = y + (axis == 1), z1 = z + (axis == 2);
-                const double v0 = b.value[blockIndex(x, y, z)];
-                const double v1 = b.value[blockIndex(x1, y1, z1)];
+                const double v0 = s.value[valueIndex(x, y, z)];
+                const double v1 = s.value[valueIndex(x1, y1, z1)];
                 const double t = (double(mIso) - v0) / (v1 - v0);
                 openvdb::Vec3d p(o.x() + x, o.y() + y, o.z() + z);
                 p[axis] += t;
-                const openvdb::Vec3d gi =
-                    gradient(b, x, y, z) * (1.0 - t) + gradient(b, x1, y1, z1) * t;
-                const openvdb::Vec3d w3 = xform.indexToWorld(p);
-                openvdb::Vec3d n = xform.baseMap()->applyIJT(gi, p);
+                const openvdb::Vec3d g = gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
+                openvdb::Vec3d world, n;
+                if (mLinear) {
+                    world = (mW0 - mOrigin) + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
+                    n = mIJT[0] * g.x() + mIJT[1] * g.y() + mIJT[2] * g.z();
+                } else {
+                    world = mGrid.transform().indexToWorld(p) - mOrigin;
+                    n = mGrid.transform().baseMap()->applyIJT(g, p);
+                }
                 const double len = n.length();
                 if (len > 0.0) n /= len;
-                mOut->positions[v] = {static_cast<float>(w3.x() - mOut->origin[0]),
-                                      static_cast<float>(w3.y() - mOut->origin[1]),
-                                      static_cast<float>(w3.z() - mOut->origin[2])};
+                mOut->positions[v] = {static_cast<float>(world.x()), static_cast<float>(world.y()),
+                                      static_cast<float>(world.z())};
                 mOut->normals[v] = {static_cast<float>(n.x()), static_cast<float>(n.y()),
                                     static_cast<float>(n.z())};
                 ++v;
             }
         }
 
-        // The up to eight leaves that own the edges of this leaf's cubes: this one and its
-        // +x, +y, +z neighbours.
-        std::array<const LeafEdges*, 8> owner{};
-        std::array<std::uint64_t, 8> ownerStart{};
+        // Triangles. The edges of this leaf's cubes belong to it or to its +x, +y, +z
+        // neighbours (corner k of the 2 x 2 x 2 block of leaves starting here).
+        std::array<std::int32_t, 8> owner;
         for (int k = 0; k < 8; ++k) {
-            const openvdb::Coord no =
-                o + openvdb::Coord(cornerOffset(k, 0) * kLeafDim, cornerOffset(k, 1) * kLeafDim, cornerOffset(k, 2) * kLeafDim);
-            const auto it = std::lower_bound(mByOrigin.begin(), mByOrigin.end(), no,
-                                             [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
-            if (it != mByOrigin.end() && it->first == no) {
-                owner[k] = &mEdges[it->second];
-                ownerStart[k] = mVertexStart[it->second];
-            }
+            owner[k] = bits.neighbour[(1 + cornerOffset(k, 0)) * 9 + (1 + cornerOffset(k, 1)) * 3 +
+                                      (1 + cornerOffset(k, 2))];
         }
-
+        const Columns& c = s.columns;
         std::uint64_t t = mTriangleStart[i];
         for (int x = 0; x < kLeafDim; ++x) {
             for (int y = 0; y < kLeafDim; ++y) {
-                for (int z = 0; z < kLeafDim; ++z) {
-                    const int c = cubeCase(b, x, y, z);
-                    const mc::CubeCase& cc = table[c];
+                // Owned cubes only: z >= 0, i.e. bits 1 .. 8.
+                for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
+                    const int z = std::countr_zero(cut) - 1;
+                    const mc::CubeCase& cc = table[c.cubeCase(x, y, z)];
                     for (int tri = 0; tri < cc.triangleCount; ++tri) {
                         std::array<std::uint32_t, 3> idx;
                         for (int k = 0; k < 3; ++k) {
@@ -295,11 +389,10 @@ private:
                             const int c0 = mc::kEdgeCorners[e][0];
                             const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
                                       ez = z + cornerOffset(c0, 2);
-                            const int ox = ex >> 3, oy = ey >> 3, oz = ez >> 3;
-                            const int k8 = ox | (oy << 1) | (oz << 2);
                             // The owner exists: the edge's lower end is an active corner.
+                            const std::int32_t n = owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
                             const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
-                            idx[k] = static_cast<std::uint32_t>(ownerStart[k8] + owner[k8]->rank(bit));
+                            idx[k] = static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
                         }
                         if (mFlip) std::swap(idx[1], idx[2]);
                         mOut->triangles[t++] = idx;
@@ -310,15 +403,19 @@ private:
     }
 
     const GridT& mGrid;
-    const TreeT& mTree;
     ValueT mIso;
     bool mThreaded;
     std::vector<const LeafT*> mLeaves;
-    std::vector<std::pair<openvdb::Coord, std::uint32_t>> mByOrigin;  ///< sorted for lookups
+    std::vector<std::pair<openvdb::Coord, std::int32_t>> mByOrigin;  ///< sorted for lookups
+    std::vector<LeafBits> mBits;
     std::vector<LeafEdges> mEdges;
     std::vector<std::uint64_t> mVertexStart, mTriangleStart;
     TriangleMesh* mOut = nullptr;
+    openvdb::Vec3d mOrigin{0.0};
     bool mFlip = false;
+    bool mLinear = false;
+    openvdb::Vec3d mW0{0.0};
+    std::array<openvdb::Vec3d, 3> mJ, mIJT;
 };
 
 template <typename GridT>

@@ -70,7 +70,7 @@ D3 closestOnTriangle(const D3& p, const D3& a, const D3& b, const D3& c) {
 // Triangles bucketed into a uniform grid of cells, for nearest-triangle queries.
 class TriangleGrid {
 public:
-    TriangleGrid(const std::vector<D3>& points, const std::vector<std::array<std::uint32_t, 3>>& tris)
+    TriangleGrid(const std::vector<D3>& points, const Buffer<std::array<std::uint32_t, 3>>& tris)
         : mPoints(points), mTris(tris) {
         for (const D3& p : points) {
             mMin = {std::min(mMin.x, p.x), std::min(mMin.y, p.y), std::min(mMin.z, p.z)};
@@ -148,7 +148,7 @@ private:
     }
 
     const std::vector<D3>& mPoints;
-    const std::vector<std::array<std::uint32_t, 3>>& mTris;
+    const Buffer<std::array<std::uint32_t, 3>>& mTris;
     D3 mMin{1e300, 1e300, 1e300}, mMax{-1e300, -1e300, -1e300};
     double mCell = 1.0;
     std::array<long, 3> mDims{1, 1, 1};

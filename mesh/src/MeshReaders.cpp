@@ -110,7 +110,7 @@ bool parseDoubles(std::string_view text, double* out, int n) {
 TriangleMesh readObjMesh(const std::filesystem::path& path) {
     InputFile file(path);
     TriangleMesh mesh;
-    std::vector<Vec3f> fileNormals;
+    Buffer<Vec3f> fileNormals;
     bool normalsMatchVertices = true;  // every corner's vn index equals its v index
     bool anyNormalRef = false;
     std::int32_t segment = 0;

@@ -4,7 +4,8 @@
 //
 // Usage: vdbrecon_mc_bench [WORK_DIR] [REPEATS]
 //   Grids: a level-set sphere of radius 400 voxels, and a city scene (the demo scene's
-//   points splatted with tools::particlesToSdf, voxel 4 cm), cached in WORK_DIR.
+//   points splatted with tools::particlesToSdf, voxel 3.6 cm, ~52 M active voxels), cached
+//   in WORK_DIR.
 #include <tbb/task_arena.h>
 
 #include <algorithm>
@@ -141,7 +142,7 @@ int main(int argc, char** argv) {
     bench("sphere r=400 voxels", *sphere, repeats);
     sphere.reset();
 
-    const auto scenePath = work / "mc_bench_scene.vdb";
+    const auto scenePath = work / "mc_bench_scene_36mm.vdb";
     openvdb::FloatGrid::Ptr scene;
     if (std::filesystem::exists(scenePath)) {
         scene = openvdb::GridBase::grid<openvdb::FloatGrid>(vdbrecon::readVdbFile(scenePath).at(0));
@@ -152,7 +153,7 @@ int main(int argc, char** argv) {
         s.origin = {0, 0, 0};
         s.noise = 0.005;
         const vdbrecon::PointCloud cloud = vdbrecon::generateDemoScene(s);
-        const double voxel = 0.04;
+        const double voxel = 0.036;
         scene = openvdb::FloatGrid::create(static_cast<float>(3 * voxel));
         scene->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
         scene->setGridClass(openvdb::GRID_LEVEL_SET);
@@ -160,7 +161,7 @@ int main(int argc, char** argv) {
         openvdb::tools::particlesToSdf(Particles{cloud, 1.5 * voxel}, *scene);
         vdbrecon::writeVdbFile({scene}, scenePath);
     }
-    bench("city scene (particlesToSdf, voxel 4 cm)", *scene, repeats);
+    bench("city scene (particlesToSdf, voxel 3.6 cm)", *scene, repeats);
     std::printf("\nprocess peak RSS: %.0f MiB\n", peakMiB());
     return 0;
 }

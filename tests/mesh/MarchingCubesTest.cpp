@@ -209,7 +209,7 @@ TEST(MarchingCubes, LeafSeamsHaveNoCracksAndNoDuplicateVertices) {
     EXPECT_GT(grid->tree().leafCount(), 300u);
     const TriangleMesh m = extractSurface(*grid);
     EXPECT_TRUE(checkMesh(m).closed());
-    std::vector<Vec3f> p = m.positions;
+    auto p = m.positions;
     std::sort(p.begin(), p.end());
     EXPECT_EQ(std::adjacent_find(p.begin(), p.end()), p.end()) << "a vertex was created twice";
 }

@@ -16,13 +16,14 @@ namespace vdbrecon {
 ///
 /// Invariants (checked by consistent()): normals is empty or has one entry per vertex;
 /// segments is empty or has one entry per triangle; every index is < positions.size().
-/// Triangles are counter-clockwise seen from the side their normals point to.
+/// Triangles are counter-clockwise seen from the side their normals point to. The arrays are
+/// Buffers: resize() leaves new elements uninitialized, for writers that fill them in full.
 struct TriangleMesh {
     Vec3d origin{0.0, 0.0, 0.0};
-    std::vector<Vec3f> positions;
-    std::vector<Vec3f> normals;
-    std::vector<std::array<std::uint32_t, 3>> triangles;
-    std::vector<std::int32_t> segments;
+    Buffer<Vec3f> positions;
+    Buffer<Vec3f> normals;
+    Buffer<std::array<std::uint32_t, 3>> triangles;
+    Buffer<std::int32_t> segments;
 
     std::size_t vertexCount() const { return positions.size(); }
     std::size_t triangleCount() const { return triangles.size(); }
