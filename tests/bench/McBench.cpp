@@ -89,12 +89,15 @@ double median(std::vector<double> v) {
     return v[v.size() / 2];
 }
 
+// Memory growth is largest on the first run; later runs reuse what the allocator kept.
+double largest(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
+
 void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats) {
     const double voxels = static_cast<double>(grid.activeVoxelCount());
     std::printf("\n%s: %.1f M active voxels, %zu leaves\n", name.c_str(), voxels / 1e6,
                 static_cast<std::size_t>(grid.tree().leafCount()));
     std::printf("%-8s %-22s %10s %14s %12s %16s\n", "threads", "extractor", "seconds",
-                "Mvoxels/s", "peak MiB", "output");
+                "Mvoxels/s", "+peak MiB", "output");
     double ours1 = 0, ours2 = 0;
     for (int threads : {1, 2}) {
         std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak;
@@ -120,9 +123,9 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
         }
         const double o = median(ourTimes), v = median(vdbTimes);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads, "vdbrecon",
-                    o, voxels / o / 1e6, median(ourPeak), ourTris);
+                    o, voxels / o / 1e6, largest(ourPeak), ourTris);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu quads, %zu tris\n", threads,
-                    "openvdb volumeToMesh", v, voxels / v / 1e6, median(vdbPeak), vdbQuads, vdbTris);
+                    "openvdb volumeToMesh", v, voxels / v / 1e6, largest(vdbPeak), vdbQuads, vdbTris);
         std::printf("%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx\n", threads, v / o);
         (threads == 1 ? ours1 : ours2) = o;
     }
@@ -158,7 +161,12 @@ int main(int argc, char** argv) {
         scene->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
         scene->setGridClass(openvdb::GRID_LEVEL_SET);
         scene->setName("scene");
-        openvdb::tools::particlesToSdf(Particles{cloud, 1.5 * voxel}, *scene);
+        // Radius 1.6 voxels: ParticlesToLevelSet skips particles under 1.5 voxels.
+        openvdb::tools::particlesToSdf(Particles{cloud, 1.6 * voxel}, *scene);
+        if (scene->activeVoxelCount() == 0) {
+            std::fprintf(stderr, "the scene grid came out empty\n");
+            return 1;
+        }
         vdbrecon::writeVdbFile({scene}, scenePath);
     }
     bench("city scene (particlesToSdf, voxel 3.6 cm)", *scene, repeats);
