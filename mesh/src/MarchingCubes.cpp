@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -39,18 +40,20 @@ inline int cornerOffset(int corner, int axis) { return (corner >> axis) & 1; }
 inline int neighbourOf(int c) { return c < 0 ? 0 : c < kLeafDim ? 1 : 2; }
 inline int localIn(int c) { return c & (kLeafDim - 1); }
 
+// Trivial types on purpose: pass 0 and pass 1 write every field, so the arrays holding them
+// are never zero-filled.
 struct LeafBits {
-    std::array<std::uint64_t, 8> label{};   ///< offset x*64 + y*8 + z; bit set: value >= iso
-    std::array<std::uint64_t, 8> active{};
-    std::array<std::int32_t, 27> neighbour{};  ///< [dx+1][dy+1][dz+1] leaf index, -1: none
+    std::array<std::uint64_t, 8> label;   ///< offset x*64 + y*8 + z; bit set: value >= iso
+    std::array<std::uint64_t, 8> active;
+    std::array<std::int32_t, 27> neighbour;  ///< [dx+1][dy+1][dz+1] leaf index, -1: none
 };
 
-// Per-leaf results of pass 1, read by the leaf itself and its -x/-y/-z neighbours in pass 2.
+// Per-leaf results of pass 1 (which writes every field), read by the leaf itself and its -x/-y/-z neighbours in pass 2.
 struct LeafEdges {
-    std::array<std::uint64_t, kEdgeWords> used{};    ///< owned edges that carry a vertex
-    std::array<std::uint32_t, kEdgeWords> before{};  ///< used bits in earlier words
-    std::uint32_t vertexCount = 0;
-    std::uint32_t triangleCount = 0;
+    std::array<std::uint64_t, kEdgeWords> used;    ///< owned edges that carry a vertex
+    std::array<std::uint32_t, kEdgeWords> before;  ///< used bits in earlier words
+    std::uint32_t vertexCount;
+    std::uint32_t triangleCount;
 
     std::uint32_t rank(int bit) const {
         const int w = bit >> 6;
@@ -199,9 +202,18 @@ private:
         const LeafT& leaf = *mLeaves[i];
         LeafBits& b = mBits[i];
         const ValueT* v = leaf.buffer().data();
+        // Compare into bytes (vectorizes), then pack eight 0/1 bytes into eight bits with one
+        // multiply: byte j of x lands in bit 56 + j of x * 0x0102040810204080.
+        alignas(8) std::uint8_t flags[64];
         for (int w = 0; w < 8; ++w) {
+            for (int k = 0; k < 64; ++k) flags[k] = v[w * 64 + k] >= mIso;
             std::uint64_t word = 0;
-            for (int k = 0; k < 64; ++k) word |= std::uint64_t{v[w * 64 + k] >= mIso} << k;
+            for (int j = 0; j < 8; ++j) {
+                std::uint64_t x;
+                std::memcpy(&x, flags + 8 * j, 8);
+                if constexpr (std::endian::native == std::endian::big) x = __builtin_bswap64(x);
+                word |= ((x * 0x0102040810204080ull) >> 56) << (8 * j);
+            }
             b.label[w] = word;
             b.active[w] = leaf.getValueMask().template getWord<std::uint64_t>(w);
         }
@@ -249,6 +261,7 @@ private:
         Columns& c = s.columns;
         buildColumns(i, c);
         LeafEdges& out = mEdges[i];
+        out.used.fill(0);
         const auto& table = mc::cubeCases();
         std::uint32_t triangles = 0;
         for (int x = -1; x < kLeafDim; ++x) {
@@ -407,9 +420,10 @@ private:
     bool mThreaded;
     std::vector<const LeafT*> mLeaves;
     std::vector<std::pair<openvdb::Coord, std::int32_t>> mByOrigin;  ///< sorted for lookups
-    std::vector<LeafBits> mBits;
-    std::vector<LeafEdges> mEdges;
-    std::vector<std::uint64_t> mVertexStart, mTriangleStart;
+    // Per-leaf state, sized once and written in full by the passes (first touch in parallel).
+    Buffer<LeafBits> mBits;
+    Buffer<LeafEdges> mEdges;
+    Buffer<std::uint64_t> mVertexStart, mTriangleStart;
     TriangleMesh* mOut = nullptr;
     openvdb::Vec3d mOrigin{0.0};
     bool mFlip = false;
