@@ -17,5 +17,7 @@ Command addConvertCommand(CLI::App& app);
 Command addDemoCommand(CLI::App& app);
 Command addMeshCommand(CLI::App& app);
 Command addCheckCommand(CLI::App& app);
+Command addReconstructCommand(CLI::App& app);
+Command addSplatCommand(CLI::App& app);
 
 }  // namespace vdbrecon::cli

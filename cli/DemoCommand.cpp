@@ -1,5 +1,6 @@
 // vdbrecon demo [-o DIR]: runs the main job on the embedded default sample, so a fresh
 // checkout shows what the tool does without any input file.
+#include <cstdio>
 #include <iostream>
 
 #include "Commands.h"
@@ -7,6 +8,7 @@
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/volume/Error.h"
 
 namespace vdbrecon::cli {
@@ -17,11 +19,12 @@ Command addDemoCommand(CLI::App& app) {
         std::uint64_t points = DemoSceneSettings{}.pointCount;
         std::uint64_t seed = DemoSceneSettings{}.seed;
         double noise = DemoSceneSettings{}.noise;
+        int threads = 0;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
-        "demo", "Generate the embedded sample (a georeferenced city block and a sphere, "
-                "sampled with noise), write it, read it back and summarize it");
+        "demo", "Reconstruct the embedded sample (a georeferenced city block and a sphere, "
+                "sampled with noise): writes its points, mesh, level set and report");
     sub->add_option("-o,--output", o->outDir, "Output folder (created if missing)")
         ->capture_default_str();
     sub->add_option("--points", o->points, "Number of points to sample")
@@ -30,6 +33,9 @@ Command addDemoCommand(CLI::App& app) {
     sub->add_option("--seed", o->seed, "Random seed")->capture_default_str();
     sub->add_option("--noise", o->noise, "Noise along the normal, metres")
         ->check(CLI::Range(0.0, 1.0))
+        ->capture_default_str();
+    sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")
+        ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
     return {sub, [o] {
                 const std::filesystem::path dir = o->outDir;
@@ -51,15 +57,24 @@ Command addDemoCommand(CLI::App& app) {
                     ScopedStage stage(report, "write");
                     writePointCloudPly(cloud, points);
                 }
-                report.setCount("points", static_cast<std::int64_t>(cloud.size()));
                 const FileSummary summary = summarizeFile(points);
-                report.addStage("read_back", summary.readSeconds);
                 printSummary(std::cout, summary);
+                const std::filesystem::path mesh = dir / "demo_mesh.ply";
+                const std::filesystem::path vdb = dir / "demo_surface.vdb";
+                ReconstructSettings reconstruct;
+                reconstruct.threads = o->threads;
+                reconstructToFiles(points, reconstruct, {mesh, vdb}, report);
                 const std::filesystem::path reportPath = dir / "demo_report.json";
                 writeReport(report, reportPath);
                 printWarnings(report);
-                std::cout << "\noutputs:\n  points: " << points.string()
-                          << "\n  report: " << reportPath.string() << "\n";
+                std::printf("\nreconstructed %lld points at voxel %.3f m: %lld active voxels, "
+                            "%lld vertices, %lld triangles\n",
+                            static_cast<long long>(report.count("points")), report.value("voxel_size"),
+                            static_cast<long long>(report.count("active_voxels")),
+                            static_cast<long long>(report.count("vertices")),
+                            static_cast<long long>(report.count("triangles")));
+                std::cout << "\noutputs:\n  points: " << points.string() << "\n  mesh:   " << mesh.string()
+                          << "\n  volume: " << vdb.string() << "\n  report: " << reportPath.string() << "\n";
                 return 0;
             }};
 }

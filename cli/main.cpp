@@ -22,8 +22,10 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", "vdbrecon " VDBRECON_VERSION);
     app.require_subcommand(1);
     using namespace vdbrecon::cli;
-    const Command commands[] = {addInfoCommand(app), addConvertCommand(app), addMeshCommand(app),
-                                addCheckCommand(app), addDemoCommand(app)};
+    const Command commands[] = {addInfoCommand(app),        addConvertCommand(app),
+                                addReconstructCommand(app), addSplatCommand(app),
+                                addMeshCommand(app),        addCheckCommand(app),
+                                addDemoCommand(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -9,6 +9,7 @@ add_library(vdbrecon_engine
     src/PointCloud.cpp
     src/PointCloudIo.cpp
     src/PointReader.cpp
+    src/Reconstruct.cpp
     src/Report.cpp
     src/TextPointReader.cpp
     src/VolumeMeshing.cpp)

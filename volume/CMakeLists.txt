@@ -5,6 +5,7 @@ add_library(vdbrecon_volume
     src/AtomicFile.cpp
     src/InputFile.cpp
     src/Memory.cpp
+    src/Splat.cpp
     src/VdbIo.cpp)
 add_library(vdbrecon::volume ALIAS vdbrecon_volume)
 set_target_properties(vdbrecon_volume PROPERTIES
@@ -18,7 +19,7 @@ target_include_directories(vdbrecon_volume PUBLIC
 target_compile_features(vdbrecon_volume PUBLIC cxx_std_20)
 target_link_libraries(vdbrecon_volume
     PUBLIC OpenVDB::openvdb
-    PRIVATE $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE TBB::tbb $<BUILD_INTERFACE:vdbrecon_warnings>)
 
 install(TARGETS vdbrecon_volume EXPORT vdbreconTargets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

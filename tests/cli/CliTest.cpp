@@ -42,7 +42,7 @@ TEST(Cli, VersionAndHelpSucceed) {
     const CliRun v = runCli("--version");
     EXPECT_EQ(v.code, 0);
     EXPECT_NE(v.output.find("vdbrecon 0."), std::string::npos) << v.output;
-    for (const char* sub : {"", "info ", "convert ", "mesh ", "check ", "demo "}) {
+    for (const char* sub : {"", "info ", "convert ", "reconstruct ", "splat ", "mesh ", "check ", "demo "}) {
         const CliRun h = runCli(std::string(sub) + "--help");
         EXPECT_EQ(h.code, 0) << sub;
         EXPECT_NE(h.output.find("Usage"), std::string::npos) << h.output;
@@ -151,8 +151,10 @@ TEST(Cli, DemoWritesItsOutputsAndSaysWhere) {
     const CliRun r = runCli("demo --points 20000 -o " + quote(dir / "demo"));
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("points:      20000"), std::string::npos) << r.output;
-    EXPECT_NE(r.output.find((dir / "demo" / "demo_points.ply").string()), std::string::npos);
-    EXPECT_TRUE(std::filesystem::exists(dir / "demo" / "demo_report.json"));
+    for (const char* f : {"demo_points.ply", "demo_mesh.ply", "demo_surface.vdb", "demo_report.json"}) {
+        EXPECT_NE(r.output.find((dir / "demo" / f).string()), std::string::npos) << f;
+        EXPECT_TRUE(std::filesystem::exists(dir / "demo" / f)) << f;
+    }
 }
 
 namespace {
@@ -232,4 +234,45 @@ TEST(CliCheck, OpenMeshesExitWithSixAndDistancesAreReported) {
     EXPECT_NE(c.output.find("\"boundary_edges\": 3"), std::string::npos) << c.output;
     EXPECT_NE(c.output.find("\"f_score\": 1.0"), std::string::npos) << c.output;
     EXPECT_EQ(runCli("check " + quote(dir / "missing.obj")).code, 3);
+}
+
+TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
+    test::TempDir dir;
+    // A sampled box-like cloud: the demo scene's sphere and buildings, small.
+    const CliRun demo = runCli("demo --points 60000 -o " + quote(dir / "demo"));
+    ASSERT_EQ(demo.code, 0) << demo.output;
+    for (const char* f : {"demo_points.ply", "demo_mesh.ply", "demo_surface.vdb", "demo_report.json"}) {
+        EXPECT_TRUE(std::filesystem::exists(dir / "demo" / f)) << f;
+    }
+    const auto points = dir / "demo" / "demo_points.ply";
+    const CliRun r = runCli("reconstruct " + quote(points) + " -o " + quote(dir / "m.obj") + " --vdb " +
+                            quote(dir / "m.vdb") + " --voxel 0.25 --report " + quote(dir / "r.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("voxel 0.25"), std::string::npos) << r.output;
+    const std::string report = test::readBytes(dir / "r.json");
+    for (const char* key : {"\"splat\"", "\"extract\"", "\"voxel_size\": 0.25", "\"peak_rss_bytes\""}) {
+        EXPECT_NE(report.find(key), std::string::npos) << key;
+    }
+    const TriangleMesh m = readMesh(dir / "m.obj");
+    EXPECT_GT(m.triangleCount(), 1000u);
+    // Georeferenced: the mesh sits at the scene's true coordinates.
+    EXPECT_NEAR(m.bounds().min[0], 632000.0, 1.0);
+    EXPECT_EQ(runCli("mesh " + quote(dir / "m.vdb") + " -o " + quote(dir / "again.ply")).code, 0);
+    EXPECT_EQ(runCli("splat " + quote(points) + " --voxel 0.25 -o " + quote(dir / "s.vdb")).code, 0);
+    EXPECT_EQ(test::readBytes(dir / "s.vdb").substr(0, 8), test::readBytes(dir / "m.vdb").substr(0, 8));
+}
+
+TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
+    test::TempDir dir;
+    test::writeText(dir / "p.xyz", test::randomPoints(100, 1));
+    const CliRun r = runCli("reconstruct " + quote(dir / "p.xyz") + " -o " + quote(dir / "m.ply"));
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.output.find("no normals"), std::string::npos) << r.output;
+    test::writeText(dir / "n.xyz", test::randomPoints(100, 1), {' ', false, false, true, false});
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sideways -o " + quote(dir / "m.ply")).code, 2);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sensor -o " + quote(dir / "m.ply")).code, 2);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sensor:0,0,50 --voxel 0.5 -o " +
+                     quote(dir / "m.ply")).code, 0);
+    EXPECT_EQ(runCli("splat " + quote(dir / "n.xyz") + " -o " + quote(dir / "s.ply")).code, 2);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " -o " + quote(dir / "m.off")).code, 2);
 }

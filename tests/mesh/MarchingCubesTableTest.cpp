@@ -114,7 +114,9 @@ TEST(MarchingCubesTable, TrianglesUseExactlyTheSignChangingEdges) {
             used |= static_cast<std::uint16_t>(1u << e);
         }
         EXPECT_EQ(used, cc.edgeMask) << "case " << c;
-        if (c == 0 || c == 255) EXPECT_EQ(cc.triangleCount, 0);
+        if (c == 0 || c == 255) {
+            EXPECT_EQ(cc.triangleCount, 0);
+        }
         for (int t = 0; t < cc.triangleCount; ++t) {
             const auto* v = &cc.triangles[3 * t];
             EXPECT_TRUE(v[0] != v[1] && v[1] != v[2] && v[0] != v[2]) << "case " << c;

@@ -1,0 +1,112 @@
+// vdbrecon splat IN -o OUT.vdb and vdbrecon reconstruct IN -o OUT.{ply,obj,stl}.
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include "Commands.h"
+#include "Output.h"
+#include "vdbrecon/engine/Reconstruct.h"
+#include "vdbrecon/volume/Error.h"
+
+namespace vdbrecon::cli {
+
+namespace {
+
+struct Options {
+    std::string input, output, vdb, report, orient = "auto";
+    ReconstructSettings settings;
+    bool skipInvalid = false;
+};
+
+// "auto", "keep", "up", "sensor" or "sensor:x,y,z".
+void parseOrientation(const std::string& text, ReconstructSettings& s) {
+    if (text == "auto") {
+        s.orientation = Orientation::Auto;
+    } else if (text == "keep") {
+        s.orientation = Orientation::Keep;
+    } else if (text == "up") {
+        s.orientation = Orientation::Up;
+    } else if (text.rfind("sensor", 0) == 0) {
+        s.orientation = Orientation::Sensor;
+        if (text.size() > 6) {
+            Vec3d p;
+            char c1 = 0, c2 = 0, colon = 0;
+            std::istringstream in(text.substr(6));
+            if (!(in >> colon >> p[0] >> c1 >> p[1] >> c2 >> p[2]) || colon != ':' || c1 != ',' || c2 != ',') {
+                throw InputError("--orient: expected sensor:x,y,z, got '" + text + "'");
+            }
+            s.sensor = p;
+        }
+    } else {
+        throw InputError("--orient: expected auto, keep, up, sensor or sensor:x,y,z, got '" + text + "'");
+    }
+}
+
+void addCommonOptions(CLI::App* sub, Options& o) {
+    sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD) with normals")->required();
+    sub->add_option("--voxel", o.settings.voxelSize, "Voxel size, world units (default: the mean point spacing)");
+    sub->add_option("--band", o.settings.bandVoxels, "Narrow-band half-width, voxels")
+        ->check(CLI::Range(1.0, 64.0))
+        ->capture_default_str();
+    sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1)");
+    sub->add_option("--orient", o.orient, "Normal orientation: auto, keep, up, sensor or sensor:x,y,z")
+        ->capture_default_str();
+    sub->add_option("--threads", o.settings.threads, "Worker threads (0: all cores)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    sub->add_flag("--skip-invalid", o.skipInvalid, "Drop points with NaN/Inf coordinates");
+    sub->add_option("--report", o.report, "Write a JSON report of the run to this file");
+}
+
+void printSummaryLine(const Report& report) {
+    std::printf("%lld points -> voxel %.6g, %lld active voxels -> %lld vertices, %lld triangles\n",
+                static_cast<long long>(report.count("points")), report.value("voxel_size"),
+                static_cast<long long>(report.count("active_voxels")),
+                static_cast<long long>(report.count("vertices")),
+                static_cast<long long>(report.count("triangles")));
+}
+
+}  // namespace
+
+Command addReconstructCommand(CLI::App& app) {
+    auto o = std::make_shared<Options>();
+    CLI::App* sub = app.add_subcommand(
+        "reconstruct", "Points with normals to a mesh: splat a narrow-band level set, run marching cubes");
+    addCommonOptions(sub, *o);
+    sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
+    sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
+    return {sub, [o] {
+                parseOrientation(o->orient, o->settings);
+                o->settings.read.skipInvalid = o->skipInvalid;
+                Report report;
+                reconstructToFiles(o->input, o->settings, {o->output, o->vdb}, report);
+                printWarnings(report);
+                writeReport(report, o->report);
+                printSummaryLine(report);
+                std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : " and " + o->vdb) << "\n";
+                return 0;
+            }};
+}
+
+Command addSplatCommand(CLI::App& app) {
+    auto o = std::make_shared<Options>();
+    CLI::App* sub = app.add_subcommand("splat", "Points with normals to a narrow-band level set (.vdb)");
+    addCommonOptions(sub, *o);
+    sub->add_option("-o,--output", o->output, "Output .vdb file")->required();
+    return {sub, [o] {
+                parseOrientation(o->orient, o->settings);
+                o->settings.read.skipInvalid = o->skipInvalid;
+                if (std::filesystem::path(o->output).extension() != ".vdb") {
+                    throw InputError(o->output, "splat writes a .vdb file");
+                }
+                Report report;
+                reconstructToFiles(o->input, o->settings, {{}, o->output}, report);
+                printWarnings(report);
+                writeReport(report, o->report);
+                printSummaryLine(report);
+                std::cout << "wrote " << o->output << "\n";
+                return 0;
+            }};
+}
+
+}  // namespace vdbrecon::cli

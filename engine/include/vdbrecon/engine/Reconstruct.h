@@ -1,0 +1,58 @@
+#pragma once
+/// @file Reconstruct.h
+/// @brief Points to surface: orient normals, splat a narrow-band level set, extract a mesh.
+/// (ReconstructVolume.h gives the level set itself to library users.)
+
+#include <filesystem>
+#include <optional>
+
+#include "vdbrecon/engine/PointCloud.h"
+#include "vdbrecon/engine/PointReader.h"
+#include "vdbrecon/engine/Report.h"
+#include "vdbrecon/mesh/TriangleMesh.h"
+
+namespace vdbrecon {
+
+/// How normals are made to point out of the surface.
+enum class Orientation {
+    Auto,    ///< keep the file's normals (the only choice until normal estimation lands)
+    Keep,    ///< use the file's normals as they are
+    Sensor,  ///< flip each normal to face the sensor (ReconstructSettings::sensor, else the file's)
+    Up,      ///< flip each normal to have a non-negative z (terrain, roofs seen from above)
+};
+
+struct ReconstructSettings {
+    double voxelSize = 0.0;     ///< world units; 0 derives it with estimateSpacing()
+    double bandVoxels = 3.0;    ///< narrow-band half-width W, voxels
+    double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1
+    Orientation orientation = Orientation::Auto;
+    std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
+    int threads = 0;              ///< 0: every core; results are identical for any count
+    ReadOptions read;
+};
+
+/// @brief Mean point spacing of a surface sample: sqrt(A / N), with the sampled area A
+/// estimated by the cells of size diagonal / 256 that hold points. Deterministic.
+/// @return 0 for fewer than two points or a zero-size cloud.
+double estimateSpacing(const PointCloud& cloud);
+
+/// Files that reconstructToFiles() writes; an empty path is not written.
+struct ReconstructOutputs {
+    std::filesystem::path mesh;  ///< .ply, .obj or .stl
+    std::filesystem::path vdb;   ///< the level set, grid "surface"
+};
+
+/// @brief Reads @p input, orients, splats and meshes it, and writes @p outputs (each file
+/// atomically). Adds stages "read", "orient", "splat", "extract", "write", the counts
+/// "points", "active_voxels", "leaf_nodes", "vertices", "triangles" and the values
+/// "voxel_size", "band_voxels" to @p report.
+/// @throw InputError for unreadable or unusable input (no points, no normals, no sensor for
+/// --orient sensor, a bad output extension); IoError when a file cannot be read or written.
+void reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                        const ReconstructOutputs& outputs, Report& report);
+
+/// @brief Orients, splats and meshes @p cloud, which must have normals.
+/// @throw InputError as reconstructToFiles().
+TriangleMesh reconstructMesh(PointCloud cloud, const ReconstructSettings& settings, Report& report);
+
+}  // namespace vdbrecon

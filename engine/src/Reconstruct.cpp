@@ -1,0 +1,140 @@
+#include "vdbrecon/engine/ReconstructVolume.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <unordered_set>
+
+#include "Threads.h"
+#include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
+#include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/volume/VdbIo.h"
+#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/volume/Splat.h"
+
+namespace vdbrecon {
+
+double estimateSpacing(const PointCloud& cloud) {
+    if (cloud.size() < 2) return 0.0;
+    Vec3f lo = cloud.positions[0], hi = lo;
+    for (const Vec3f& p : cloud.positions) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    }
+    const double diag = std::hypot(double(hi[0] - lo[0]), double(hi[1] - lo[1]), double(hi[2] - lo[2]));
+    if (diag <= 0) return 0.0;
+    const double cell = diag / 256.0;
+    std::unordered_set<std::uint64_t> occupied;
+    for (const Vec3f& p : cloud.positions) {
+        std::uint64_t key = 0;
+        for (int a = 0; a < 3; ++a) {
+            key = (key << 21) | static_cast<std::uint64_t>(std::floor((p[a] - lo[a]) / cell));
+        }
+        occupied.insert(key);
+    }
+    const double area = static_cast<double>(occupied.size()) * cell * cell;
+    return std::sqrt(area / static_cast<double>(cloud.size()));
+}
+
+namespace {
+
+void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
+    if (cloud.normals.size() != cloud.size()) {
+        throw InputError("the points have no normals; normal estimation is not available yet, so "
+                         "the input must carry nx ny nz (PLY, XYZ with normals, PCD normal_x...)");
+    }
+    std::size_t flipped = 0;
+    if (s.orientation == Orientation::Sensor) {
+        const auto sensor = s.sensor ? s.sensor : cloud.sensorOrigin;
+        if (!sensor) throw InputError("--orient sensor needs a sensor position (sensor:x,y,z or a PCD VIEWPOINT)");
+        const Vec3d local{(*sensor)[0] - cloud.origin[0], (*sensor)[1] - cloud.origin[1], (*sensor)[2] - cloud.origin[2]};
+        for (std::size_t i = 0; i < cloud.size(); ++i) {
+            Vec3f& n = cloud.normals[i];
+            const Vec3f& p = cloud.positions[i];
+            const double d = n[0] * (local[0] - p[0]) + n[1] * (local[1] - p[1]) + n[2] * (local[2] - p[2]);
+            if (d < 0) {
+                n = {-n[0], -n[1], -n[2]};
+                ++flipped;
+            }
+        }
+    } else if (s.orientation == Orientation::Up) {
+        for (Vec3f& n : cloud.normals) {
+            if (n[2] < 0) {
+                n = {-n[0], -n[1], -n[2]};
+                ++flipped;
+            }
+        }
+    }
+    // Splatting needs unit normals; files carry all sorts.
+    std::size_t zero = 0;
+    for (Vec3f& n : cloud.normals) {
+        const float len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (len > 0 && std::isfinite(len)) {
+            n = {n[0] / len, n[1] / len, n[2] / len};
+        } else {
+            ++zero;
+        }
+    }
+    report.setCount("normals_flipped", static_cast<std::int64_t>(flipped));
+    if (zero > 0) {
+        report.warn(std::to_string(zero) + " points have a zero or invalid normal and do not shape the surface");
+    }
+}
+
+}  // namespace
+
+Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, Report& report) {
+    if (cloud.empty()) throw InputError("no points to reconstruct");
+    Reconstruction r;
+    {
+        ScopedStage stage(report, "orient");
+        orient(cloud, s, report);
+    }
+    r.voxelSize = s.voxelSize > 0 ? s.voxelSize : estimateSpacing(cloud);
+    if (!(r.voxelSize > 0)) throw InputError("cannot derive a voxel size (all points coincide); pass --voxel");
+    report.setValue("voxel_size", r.voxelSize);
+    report.setValue("band_voxels", s.bandVoxels);
+    SplatSettings splat;
+    splat.voxelSize = r.voxelSize;
+    splat.bandVoxels = s.bandVoxels;
+    splat.radiusVoxels = s.radiusVoxels;
+    detail::runWithThreads(s.threads, [&] {
+        {
+            ScopedStage stage(report, "splat");
+            r.grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
+        }
+        ScopedStage stage(report, "extract");
+        r.mesh = extractSurface(*r.grid);
+    });
+    report.setCount("points", static_cast<std::int64_t>(cloud.size()));
+    report.setCount("active_voxels", static_cast<std::int64_t>(r.grid->activeVoxelCount()));
+    report.setCount("leaf_nodes", static_cast<std::int64_t>(r.grid->tree().leafCount()));
+    report.setCount("vertices", static_cast<std::int64_t>(r.mesh.vertexCount()));
+    report.setCount("triangles", static_cast<std::int64_t>(r.mesh.triangleCount()));
+    return r;
+}
+
+TriangleMesh reconstructMesh(PointCloud cloud, const ReconstructSettings& settings, Report& report) {
+    return reconstructCloud(std::move(cloud), settings, report).mesh;
+}
+
+void reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                        const ReconstructOutputs& outputs, Report& report) {
+    if (!outputs.mesh.empty()) meshFormatFromPath(outputs.mesh);  // refuse before the work
+    PointCloud cloud = readPointCloud(input, settings.read, report);
+    if (cloud.empty()) throw InputError(input, "no points to reconstruct");
+    Reconstruction r;
+    try {
+        r = reconstructCloud(std::move(cloud), settings, report);
+    } catch (const InputError& e) {
+        throw InputError(input, e.what());
+    }
+    ScopedStage stage(report, "write");
+    if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
+    if (!outputs.vdb.empty()) writeVdbFile({r.grid}, outputs.vdb);
+}
+
+}  // namespace vdbrecon

@@ -1,0 +1,206 @@
+// Oriented points to level set to mesh: accuracy, topology, sheets, offsets, an oracle,
+// determinism.
+#include "vdbrecon/engine/ReconstructVolume.h"
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "TestData.h"
+#include "vdbrecon/mesh/MeshCheck.h"
+#include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/volume/Splat.h"
+
+using namespace vdbrecon;
+
+namespace {
+
+// Uniform samples on a sphere of radius r around the origin with exact outward normals and
+// optional Gaussian noise along the normal.
+PointCloud spherePoints(std::size_t n, double r, double noise, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::normal_distribution<double> g(0.0, 1.0);
+    PointCloud c;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng);
+        const double s = std::sqrt(1 - z * z);
+        const Vec3d d{s * std::cos(a), s * std::sin(a), z};
+        const double rr = r + noise * g(rng);
+        c.positions.push_back({float(rr * d[0]), float(rr * d[1]), float(rr * d[2])});
+        c.normals.push_back({float(d[0]), float(d[1]), float(d[2])});
+    }
+    return c;
+}
+
+struct SphereError {
+    double mean = 0, worst = 0;
+};
+SphereError sphereError(const TriangleMesh& m, double r, const Vec3d& center = {0, 0, 0}) {
+    SphereError e;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        const double d = std::abs(std::hypot(w[0] - center[0], w[1] - center[1], w[2] - center[2]) - r);
+        e.mean += d;
+        e.worst = std::max(e.worst, d);
+    }
+    e.mean /= static_cast<double>(std::max<std::size_t>(1, m.vertexCount()));
+    return e;
+}
+
+ReconstructSettings voxel(double v) {
+    ReconstructSettings s;
+    s.voxelSize = v;
+    return s;
+}
+
+}  // namespace
+
+TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
+    Report report;
+    const Reconstruction r = reconstructCloud(spherePoints(200'000, 1.0, 0.0, 1), voxel(0.01), report);
+    const MeshCheck c = checkMesh(r.mesh);
+    EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+    const SphereError e = sphereError(r.mesh, 1.0);
+    EXPECT_LE(e.mean, 0.05 * 0.01);
+    EXPECT_LE(e.worst, 0.3 * 0.01);
+    EXPECT_EQ(r.grid->getGridClass(), openvdb::GRID_LEVEL_SET);
+}
+
+TEST(Reconstruct, NoisySphereStaysWithinAThirdOfAVoxel) {
+    Report report;
+    const TriangleMesh m = reconstructMesh(spherePoints(200'000, 1.0, 0.005, 2), voxel(0.01), report);
+    EXPECT_TRUE(checkMesh(m).closed());
+    EXPECT_LE(sphereError(m, 1.0).mean, 0.3 * 0.01);
+}
+
+TEST(Reconstruct, OpenSheetIsOneSheetEndingAtTheDataEdge) {
+    // A 1 x 1 plane patch: one sheet (Euler characteristic 1, a disc), no second wall, no
+    // face farther than the band from the data.
+    PointCloud c;
+    for (int i = 0; i <= 200; ++i) {
+        for (int j = 0; j <= 200; ++j) {
+            c.positions.push_back({i * 0.005f, j * 0.005f, 0.0f});
+            c.normals.push_back({0, 0, 1});
+        }
+    }
+    Report report;
+    const TriangleMesh m = reconstructMesh(c, voxel(0.01), report);
+    const MeshCheck k = checkMesh(m);
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 1);
+    EXPECT_TRUE(k.manifold() && k.oriented());
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        EXPECT_NEAR(w[2], 0.0, 1e-5);
+        EXPECT_GE(w[0], -0.03 - 1e-6);
+        EXPECT_LE(w[0], 1.03 + 1e-6);
+    }
+    // The sheet covers the data and runs on past its edge by less than the band.
+    EXPECT_GE(k.area, 1.0);
+    EXPECT_LE(k.area, (1.0 + 2 * 0.03) * (1.0 + 2 * 0.03));
+}
+
+TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
+    PointCloud local = spherePoints(50'000, 0.5, 0.0, 3);
+    PointCloud geo = local;
+    geo.origin = {6.3e5, 4.9e6, 2.3e3};
+    Report report;
+    const TriangleMesh a = reconstructMesh(local, voxel(0.02), report);
+    const TriangleMesh b = reconstructMesh(geo, voxel(0.02), report);
+    ASSERT_EQ(a.vertexCount(), b.vertexCount());
+    ASSERT_EQ(a.triangles, b.triangles);
+    double worst = 0;
+    for (std::size_t i = 0; i < a.vertexCount(); ++i) {
+        for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(b.world(i)[k] - geo.origin[k] - a.world(i)[k]));
+    }
+    EXPECT_LT(worst, 1e-3);
+}
+
+TEST(Splat, EveryActiveVoxelMatchesTheFormulaByBruteForce) {
+    const PointCloud c = spherePoints(300, 0.1, 0.002, 4);
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    auto grid = splatPoints(c.positions, c.normals, {1.5, -2.0, 0.25}, s);
+    const double h = 0.01, W = 3 * h, R = 4 * h;
+    std::size_t checked = 0;
+    for (auto it = grid->cbeginValueOn(); it; ++it) {
+        const openvdb::Coord ijk = it.getCoord();
+        const double x[3] = {ijk.x() * h, ijk.y() * h, ijk.z() * h};
+        double sw = 0, swd = 0, nearest = 1e300;
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            const double d[3] = {x[0] - c.positions[i][0], x[1] - c.positions[i][1], x[2] - c.positions[i][2]};
+            const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            nearest = std::min(nearest, r2);
+            if (r2 >= R * R) continue;
+            const double w = std::pow(1 - r2 / (R * R), 2);
+            sw += w;
+            swd += w * (c.normals[i][0] * d[0] + c.normals[i][1] * d[1] + c.normals[i][2] * d[2]);
+        }
+        ASSERT_LE(nearest, W * W + 1e-12);
+        ASSERT_NEAR(*it, std::clamp(swd / sw, -W, W), 1e-6) << ijk;
+        ++checked;
+    }
+    EXPECT_GT(checked, 1000u);
+    // And the world transform puts index (0, 0, 0) at the origin given.
+    const openvdb::Vec3d o = grid->indexToWorld(openvdb::Coord(0));
+    EXPECT_EQ(o, openvdb::Vec3d(1.5, -2.0, 0.25));
+}
+
+TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
+    const PointCloud c = spherePoints(60'000, 1.0, 0.003, 5);
+    test::TempDir dir;
+    Reconstruction a, b;
+    Report report;
+    tbb::task_arena one(1), two(2);
+    one.execute([&] { a = reconstructCloud(c, voxel(0.02), report); });
+    two.execute([&] { b = reconstructCloud(c, voxel(0.02), report); });
+    writeMesh(a.mesh, dir / "a.ply");
+    writeMesh(b.mesh, dir / "b.ply");
+    EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "b.ply"));
+    ASSERT_EQ(a.grid->activeVoxelCount(), b.grid->activeVoxelCount());
+    auto acc = b.grid->getConstAccessor();
+    for (auto it = a.grid->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord()));
+        ASSERT_EQ(acc.getValue(it.getCoord()), *it);
+    }
+}
+
+TEST(Reconstruct, MissingNormalsAndEmptyCloudsAreInputErrors) {
+    PointCloud c = spherePoints(100, 1.0, 0.0, 6);
+    c.normals.clear();
+    Report report;
+    EXPECT_THROW(reconstructMesh(c, voxel(0.1), report), InputError);
+    EXPECT_THROW(reconstructMesh(PointCloud{}, voxel(0.1), report), InputError);
+    ReconstructSettings sensor = voxel(0.1);
+    sensor.orientation = Orientation::Sensor;
+    EXPECT_THROW(reconstructMesh(spherePoints(100, 1.0, 0.0, 6), sensor, report), InputError);
+}
+
+TEST(Reconstruct, SensorAndUpOrientationFlipNormals) {
+    PointCloud c = spherePoints(20'000, 1.0, 0.0, 7);
+    for (auto& n : c.normals) n = {-n[0], -n[1], -n[2]};  // all inward
+    ReconstructSettings s = voxel(0.03);
+    s.orientation = Orientation::Sensor;
+    s.sensor = Vec3d{0, 0, 0};  // a sensor inside: normals must face the centre
+    Report report;
+    reconstructMesh(c, s, report);
+    EXPECT_EQ(report.count("normals_flipped"), 0);
+    s.sensor = Vec3d{0, 0, 100};
+    reconstructMesh(c, s, report);
+    EXPECT_GT(report.count("normals_flipped"), 8000);
+}
+
+TEST(Reconstruct, SpacingEstimateMatchesAGrid) {
+    PointCloud c;
+    for (int i = 0; i < 300; ++i) {
+        for (int j = 0; j < 300; ++j) c.positions.push_back({i * 0.1f, j * 0.1f, 0.0f});
+    }
+    EXPECT_NEAR(estimateSpacing(c), 0.1, 0.01);
+}
