@@ -43,13 +43,19 @@ void parseOrientation(const std::string& text, ReconstructSettings& s) {
 }
 
 void addCommonOptions(CLI::App* sub, Options& o) {
-    sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD) with normals")->required();
+    sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
     sub->add_option("--voxel", o.settings.voxelSize, "Voxel size, world units (default: the mean point spacing)");
     sub->add_option("--band", o.settings.bandVoxels, "Narrow-band half-width, voxels")
         ->check(CLI::Range(1.0, 64.0))
         ->capture_default_str();
     sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1)");
-    sub->add_option("--orient", o.orient, "Normal orientation: auto, keep, up, sensor or sensor:x,y,z")
+    sub->add_option("--orient", o.orient,
+                    "Normal orientation: auto (file normals; else estimated, toward the file's "
+                    "sensor if any, else up), keep, up, sensor or sensor:x,y,z")
+        ->capture_default_str();
+    sub->add_option("-k,--neighbours", o.settings.neighbours,
+                    "Neighbours for normal estimation (files without normals)")
+        ->check(CLI::Range(3, 256))
         ->capture_default_str();
     sub->add_option("--threads", o.settings.threads, "Worker threads (0: all cores)")
         ->check(CLI::NonNegativeNumber)
@@ -71,7 +77,8 @@ void printSummaryLine(const Report& report) {
 Command addReconstructCommand(CLI::App& app) {
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
-        "reconstruct", "Points with normals to a mesh: splat a narrow-band level set, run marching cubes");
+        "reconstruct", "Points to a mesh: normals (from the file or estimated), a splatted "
+                       "narrow-band level set, marching cubes");
     addCommonOptions(sub, *o);
     sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
@@ -90,7 +97,7 @@ Command addReconstructCommand(CLI::App& app) {
 
 Command addSplatCommand(CLI::App& app) {
     auto o = std::make_shared<Options>();
-    CLI::App* sub = app.add_subcommand("splat", "Points with normals to a narrow-band level set (.vdb)");
+    CLI::App* sub = app.add_subcommand("splat", "Points to a narrow-band level set (.vdb)");
     addCommonOptions(sub, *o);
     sub->add_option("-o,--output", o->output, "Output .vdb file")->required();
     return {sub, [o] {

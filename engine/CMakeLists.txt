@@ -4,6 +4,7 @@ add_library(vdbrecon_engine
     src/DemoScene.cpp
     src/FileSummary.cpp
     src/LasPointReader.cpp
+    src/Normals.cpp
     src/PcdPointReader.cpp
     src/PlyPointReader.cpp
     src/PointCloud.cpp
@@ -25,7 +26,8 @@ target_include_directories(vdbrecon_engine PUBLIC
 target_compile_definitions(vdbrecon_engine PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbrecon_engine
     PUBLIC vdbrecon::mesh
-    PRIVATE nlohmann_json::nlohmann_json TBB::tbb $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE nlohmann_json::nlohmann_json TBB::tbb Eigen3::Eigen nanoflann::nanoflann
+            $<BUILD_INTERFACE:vdbrecon_warnings>)
 
 install(TARGETS vdbrecon_engine EXPORT vdbreconTargets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

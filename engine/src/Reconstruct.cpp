@@ -1,11 +1,14 @@
 #include "vdbrecon/engine/ReconstructVolume.h"
 
+#include <chrono>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <unordered_set>
 
 #include "Threads.h"
+#include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/mesh/MeshIo.h"
@@ -41,16 +44,14 @@ double estimateSpacing(const PointCloud& cloud) {
 
 namespace {
 
-void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
-    if (cloud.normals.size() != cloud.size()) {
-        throw InputError("the points have no normals; normal estimation is not available yet, so "
-                         "the input must carry nx ny nz (PLY, XYZ with normals, PCD normal_x...)");
-    }
+// Flips normals per settings.orientation (Keep and Auto leave them) and normalizes them.
+void orientNormals(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     std::size_t flipped = 0;
     if (s.orientation == Orientation::Sensor) {
         const auto sensor = s.sensor ? s.sensor : cloud.sensorOrigin;
         if (!sensor) throw InputError("--orient sensor needs a sensor position (sensor:x,y,z or a PCD VIEWPOINT)");
-        const Vec3d local{(*sensor)[0] - cloud.origin[0], (*sensor)[1] - cloud.origin[1], (*sensor)[2] - cloud.origin[2]};
+        const Vec3d local{(*sensor)[0] - cloud.origin[0], (*sensor)[1] - cloud.origin[1],
+                          (*sensor)[2] - cloud.origin[2]};
         for (std::size_t i = 0; i < cloud.size(); ++i) {
             Vec3f& n = cloud.normals[i];
             const Vec3f& p = cloud.positions[i];
@@ -84,24 +85,53 @@ void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     }
 }
 
+// Estimates normals when the cloud has none, resolves Auto, then orients.
+void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
+    Orientation how = s.orientation;
+    if (cloud.normals.size() != cloud.size()) {
+        if (how == Orientation::Keep) {
+            throw InputError("--orient keep: the points have no normals (nx ny nz) to keep");
+        }
+        NormalSettings ns;
+        ns.neighbours = s.neighbours;
+        const auto start = std::chrono::steady_clock::now();
+        const std::size_t degenerate = estimateNormals(cloud, ns);
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        report.addStage("normals", seconds);
+        report.setCount("normals_degenerate", static_cast<std::int64_t>(degenerate));
+        if (seconds > 0) report.setValue("normals_points_per_second", static_cast<double>(cloud.size()) / seconds);
+        if (how == Orientation::Auto) {
+            how = s.sensor || cloud.sensorOrigin ? Orientation::Sensor : Orientation::Up;
+            if (how == Orientation::Up) {
+                report.warn("estimated normals were oriented up (+z): right for terrain and roofs; "
+                            "give --orient sensor:x,y,z for scans of objects or rooms");
+            }
+        }
+    }
+    ReconstructSettings effective = s;
+    effective.orientation = how;
+    orientNormals(cloud, effective, report);
+}
+
 }  // namespace
 
 Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, Report& report) {
     if (cloud.empty()) throw InputError("no points to reconstruct");
     Reconstruction r;
-    {
-        ScopedStage stage(report, "orient");
-        orient(cloud, s, report);
-    }
-    r.voxelSize = s.voxelSize > 0 ? s.voxelSize : estimateSpacing(cloud);
-    if (!(r.voxelSize > 0)) throw InputError("cannot derive a voxel size (all points coincide); pass --voxel");
-    report.setValue("voxel_size", r.voxelSize);
-    report.setValue("band_voxels", s.bandVoxels);
-    SplatSettings splat;
-    splat.voxelSize = r.voxelSize;
-    splat.bandVoxels = s.bandVoxels;
-    splat.radiusVoxels = s.radiusVoxels;
+    // Every parallel pass below runs in one arena sized by --threads.
     detail::runWithThreads(s.threads, [&] {
+        {
+            ScopedStage stage(report, "orient");
+            orient(cloud, s, report);
+        }
+        r.voxelSize = s.voxelSize > 0 ? s.voxelSize : estimateSpacing(cloud);
+        if (!(r.voxelSize > 0)) throw InputError("cannot derive a voxel size (all points coincide); pass --voxel");
+        report.setValue("voxel_size", r.voxelSize);
+        report.setValue("band_voxels", s.bandVoxels);
+        SplatSettings splat;
+        splat.voxelSize = r.voxelSize;
+        splat.bandVoxels = s.bandVoxels;
+        splat.radiusVoxels = s.radiusVoxels;
         {
             ScopedStage stage(report, "splat");
             r.grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);

@@ -265,7 +265,7 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(100, 1));
-    const CliRun r = runCli("reconstruct " + quote(dir / "p.xyz") + " -o " + quote(dir / "m.ply"));
+    const CliRun r = runCli("reconstruct " + quote(dir / "p.xyz") + " --orient keep -o " + quote(dir / "m.ply"));
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.output.find("no normals"), std::string::npos) << r.output;
     test::writeText(dir / "n.xyz", test::randomPoints(100, 1), {' ', false, false, true, false});

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "TestData.h"
+#include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/Error.h"
@@ -172,11 +173,13 @@ TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
     }
 }
 
-TEST(Reconstruct, MissingNormalsAndEmptyCloudsAreInputErrors) {
+TEST(Reconstruct, MissingNormalsToKeepAndEmptyCloudsAreInputErrors) {
     PointCloud c = spherePoints(100, 1.0, 0.0, 6);
     c.normals.clear();
     Report report;
-    EXPECT_THROW(reconstructMesh(c, voxel(0.1), report), InputError);
+    ReconstructSettings keep = voxel(0.1);
+    keep.orientation = Orientation::Keep;
+    EXPECT_THROW(reconstructMesh(c, keep, report), InputError);
     EXPECT_THROW(reconstructMesh(PointCloud{}, voxel(0.1), report), InputError);
     ReconstructSettings sensor = voxel(0.1);
     sensor.orientation = Orientation::Sensor;
@@ -203,4 +206,43 @@ TEST(Reconstruct, SpacingEstimateMatchesAGrid) {
         for (int j = 0; j < 300; ++j) c.positions.push_back({i * 0.1f, j * 0.1f, 0.0f});
     }
     EXPECT_NEAR(estimateSpacing(c), 0.1, 0.01);
+}
+
+TEST(Normals, PcaNormalsOnASphereAreWithinTwoDegrees) {
+    PointCloud c = spherePoints(200'000, 1.0, 0.0, 8);
+    const PointCloud exact = c;
+    EXPECT_EQ(estimateNormals(c), 0u);
+    double sum = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        const Vec3f &a = c.normals[i], &b = exact.normals[i];
+        const double d = std::abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]);  // unoriented
+        sum += std::acos(std::min(1.0, d)) * 180.0 / std::numbers::pi;
+    }
+    EXPECT_LE(sum / static_cast<double>(c.size()), 2.0);
+}
+
+TEST(Normals, CollinearNeighbourhoodsAreFlaggedNotGuessed) {
+    PointCloud line;
+    for (int i = 0; i < 100; ++i) line.positions.push_back({i * 0.1f, 0.0f, 0.0f});
+    EXPECT_EQ(estimateNormals(line), 100u);
+    for (const Vec3f& n : line.normals) EXPECT_EQ(n, (Vec3f{0, 0, 0}));
+}
+
+TEST(Reconstruct, FilesWithoutNormalsGetEstimatedOrientedNormals) {
+    // Terrain-like: a gently sloped plane sampled on a grid; estimated normals, oriented up.
+    PointCloud c;
+    for (int i = 0; i < 150; ++i) {
+        for (int j = 0; j < 150; ++j) c.positions.push_back({i * 0.02f, j * 0.02f, 0.1f * i * 0.02f});
+    }
+    Report report;
+    const TriangleMesh m = reconstructMesh(c, voxel(0.02), report);
+    EXPECT_EQ(report.count("normals_degenerate"), 0);
+    const MeshCheck k = checkMesh(m);
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 1);
+    // Normals up: the mesh's vertex normals have positive z.
+    std::size_t up = 0;
+    for (const Vec3f& n : m.normals) up += n[2] > 0;
+    EXPECT_EQ(up, m.normals.size());
+    EXPECT_EQ(report.warnings().size(), 1u);  // told that "up" was assumed
 }

@@ -13,10 +13,12 @@
 
 namespace vdbrecon {
 
-/// How normals are made to point out of the surface.
+/// How normals are made to point out of the surface. Points without normals in the file get
+/// PCA normals (estimateNormals) first.
 enum class Orientation {
-    Auto,    ///< keep the file's normals (the only choice until normal estimation lands)
-    Keep,    ///< use the file's normals as they are
+    Auto,    ///< the file's normals as they are; else estimated, toward the sensor when one
+             ///< is known (a PCD VIEWPOINT), else up (+z)
+    Keep,    ///< the file's normals as they are (the file must have them)
     Sensor,  ///< flip each normal to face the sensor (ReconstructSettings::sensor, else the file's)
     Up,      ///< flip each normal to have a non-negative z (terrain, roofs seen from above)
 };
@@ -25,6 +27,7 @@ struct ReconstructSettings {
     double voxelSize = 0.0;     ///< world units; 0 derives it with estimateSpacing()
     double bandVoxels = 3.0;    ///< narrow-band half-width W, voxels
     double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1
+    int neighbours = 16;        ///< k for normal estimation, when the file has no normals
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count
