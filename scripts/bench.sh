@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Benchmarks (not tests). Usage: scripts/bench.sh read [POINTS] | mc [REPEATS]
+# Benchmarks (not tests). Usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...]
+#   splat: points per second of vdbrecon's oriented splat and OpenVDB's particlesToSdf on the
+#         same generated city points (default 1 M and 10 M), same voxel size and band.
 #   mc:   marching cubes, vdbrecon's extractor against OpenVDB's volumeToMesh in the same
 #         process on the same grids (sphere r=400 voxels; a ~50 M voxel city scene), at 1 and
 #         2 threads; medians of REPEATS runs (default 3).
@@ -13,7 +15,7 @@ build=${VDBRECON_BUILD_DIR:-$root/build}
 work=${VDBRECON_BENCH_DIR:-/tmp/vdbrecon-bench}
 what=${1:-read}
 "$root/scripts/install-deps.sh"
-"$root/scripts/build.sh" vdbrecon vdbrecon_make_bench_data vdbrecon_mc_bench
+"$root/scripts/build.sh" vdbrecon vdbrecon_make_bench_data vdbrecon_mc_bench vdbrecon_splat_bench
 mkdir -p "$work"
 exe="$build/cli/vdbrecon"
 
@@ -41,8 +43,12 @@ case "$what" in
     mc)
         "$build/tests/vdbrecon_mc_bench" "$work" "${2:-3}"
         ;;
+    splat)
+        shift
+        "$build/tests/vdbrecon_splat_bench" "$@"
+        ;;
     *)
-        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS]" >&2
+        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...]" >&2
         exit 1
         ;;
 esac
