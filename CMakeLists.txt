@@ -52,6 +52,30 @@ target_compile_options(vdbrecon_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsh
     # GCC 12 reports std::string concatenation at -O3 as overlapping memcpy (GCC bug 105329).
     $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 
+# One library per module: target vdbrecon_NAME, alias and export name vdbrecon::NAME, public
+# headers in NAME/include, installed with the package.
+function(vdbrecon_add_module name)
+    cmake_parse_arguments(ARG "" "" "SOURCES" ${ARGN})
+    set(target vdbrecon_${name})
+    add_library(${target} ${ARG_SOURCES})
+    add_library(vdbrecon::${name} ALIAS ${target})
+    set_target_properties(${target} PROPERTIES
+        EXPORT_NAME ${name}
+        OUTPUT_NAME ${target}
+        VERSION ${PROJECT_VERSION}
+        SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+    target_include_directories(${target} PUBLIC
+        $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+        $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+    target_compile_features(${target} PUBLIC cxx_std_20)
+    target_compile_definitions(${target} PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
+    install(TARGETS ${target} EXPORT vdbreconTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+    install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endfunction()
+
 add_subdirectory(volume)
 add_subdirectory(mesh)
 add_subdirectory(engine)

@@ -21,53 +21,17 @@
 #include <openvdb/tools/ParticlesToLevelSet.h>
 #include <openvdb/tools/VolumeToMesh.h>
 
+#include "BenchSupport.h"
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace {
 
-struct Particles {
-    using PosType = openvdb::Vec3R;  // ParticlesToLevelSet's point partitioner asks for it
-    const vdbrecon::PointCloud& cloud;
-    double radius;
-    std::size_t size() const { return cloud.size(); }
-    void getPos(std::size_t n, openvdb::Vec3R& p) const {
-        const auto w = cloud.world(n);
-        p = openvdb::Vec3R(w[0], w[1], w[2]);
-    }
-    void getPosRad(std::size_t n, openvdb::Vec3R& p, openvdb::Real& r) const {
-        getPos(n, p);
-        r = radius;
-    }
-};
-
 // Peak resident memory since the last reset (Linux: clear_refs 5 resets VmHWM).
 void resetPeak() { std::ofstream("/proc/self/clear_refs") << "5"; }
-double peakMiB() {
-    std::ifstream status("/proc/self/status");
-    std::string key;
-    while (status >> key) {
-        if (key == "VmHWM:") {
-            double kb;
-            status >> kb;
-            return kb / 1024.0;
-        }
-    }
-    return 0.0;
-}
-double rssMiB() {
-    std::ifstream status("/proc/self/status");
-    std::string key;
-    while (status >> key) {
-        if (key == "VmRSS:") {
-            double kb;
-            status >> kb;
-            return kb / 1024.0;
-        }
-    }
-    return 0.0;
-}
+double peakMiB() { return vdbrecon::bench::statusMiB("VmHWM:"); }
+double rssMiB() { return vdbrecon::bench::statusMiB("VmRSS:"); }
 
 struct Sample {
     double seconds;
@@ -162,7 +126,7 @@ int main(int argc, char** argv) {
         scene->setGridClass(openvdb::GRID_LEVEL_SET);
         scene->setName("scene");
         // Radius 1.6 voxels: ParticlesToLevelSet skips particles under 1.5 voxels.
-        openvdb::tools::particlesToSdf(Particles{cloud, 1.6 * voxel}, *scene);
+        openvdb::tools::particlesToSdf(vdbrecon::bench::Particles{cloud, 1.6 * voxel}, *scene);
         if (scene->activeVoxelCount() == 0) {
             std::fprintf(stderr, "the scene grid came out empty\n");
             return 1;

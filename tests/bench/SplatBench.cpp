@@ -12,27 +12,13 @@
 
 #include <openvdb/tools/ParticlesToLevelSet.h>
 
+#include "BenchSupport.h"
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/volume/Splat.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace {
-
-struct Particles {
-    using PosType = openvdb::Vec3R;  // ParticlesToLevelSet's point partitioner asks for it
-    const vdbrecon::PointCloud& cloud;
-    double radius;
-    std::size_t size() const { return cloud.size(); }
-    void getPos(std::size_t n, openvdb::Vec3R& p) const {
-        const auto& q = cloud.positions[n];
-        p = openvdb::Vec3R(q[0], q[1], q[2]);
-    }
-    void getPosRad(std::size_t n, openvdb::Vec3R& p, openvdb::Real& r) const {
-        getPos(n, p);
-        r = radius;
-    }
-};
 
 double seconds(const std::function<void()>& f) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -69,7 +55,7 @@ int main(int argc, char** argv) {
                     theirs->setTransform(openvdb::math::Transform::createLinearTransform(splat.voxelSize));
                     theirs->setGridClass(openvdb::GRID_LEVEL_SET);
                     // 1.6 voxels: ParticlesToLevelSet skips particles under 1.5 voxels.
-                    openvdb::tools::particlesToSdf(Particles{cloud, 1.6 * splat.voxelSize}, *theirs);
+                    openvdb::tools::particlesToSdf(vdbrecon::bench::Particles{cloud, 1.6 * splat.voxelSize}, *theirs);
                 });
             });
             std::printf("%-10llu %-8d %-10s %12.3f %14.2f %14s %8s\n", static_cast<unsigned long long>(n),
