@@ -18,7 +18,7 @@ struct Options {
     bool skipInvalid = false;
 };
 
-// "auto", "keep", "up", "sensor" or "sensor:x,y,z".
+// "auto", "keep", "up", "propagate", "sensor" or "sensor:x,y,z".
 void parseOrientation(const std::string& text, ReconstructSettings& s) {
     if (text == "auto") {
         s.orientation = Orientation::Auto;
@@ -26,6 +26,8 @@ void parseOrientation(const std::string& text, ReconstructSettings& s) {
         s.orientation = Orientation::Keep;
     } else if (text == "up") {
         s.orientation = Orientation::Up;
+    } else if (text == "propagate") {
+        s.orientation = Orientation::Propagate;
     } else if (text.rfind("sensor", 0) == 0) {
         s.orientation = Orientation::Sensor;
         if (text.size() > 6) {
@@ -38,7 +40,8 @@ void parseOrientation(const std::string& text, ReconstructSettings& s) {
             s.sensor = p;
         }
     } else {
-        throw InputError("--orient: expected auto, keep, up, sensor or sensor:x,y,z, got '" + text + "'");
+        throw InputError("--orient: expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" +
+                         text + "'");
     }
 }
 
@@ -51,7 +54,7 @@ void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1)");
     sub->add_option("--orient", o.orient,
                     "Normal orientation: auto (file normals; else estimated, toward the file's "
-                    "sensor if any, else up), keep, up, sensor or sensor:x,y,z")
+                    "sensor if any, else propagated), keep, up, propagate, sensor or sensor:x,y,z")
         ->capture_default_str();
     sub->add_option("-k,--neighbours", o.settings.neighbours,
                     "Neighbours for normal estimation (files without normals)")

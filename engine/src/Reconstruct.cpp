@@ -68,6 +68,10 @@ void orientNormals(PointCloud& cloud, const ReconstructSettings& s, Report& repo
                 ++flipped;
             }
         }
+    } else if (s.orientation == Orientation::Propagate) {
+        NormalSettings ns;
+        ns.neighbours = s.neighbours;
+        flipped = propagateOrientation(cloud, ns);
     }
     // Splatting needs unit normals; files carry all sorts.
     std::size_t zero = 0;
@@ -101,11 +105,7 @@ void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
         report.setCount("normals_degenerate", static_cast<std::int64_t>(degenerate));
         if (seconds > 0) report.setValue("normals_points_per_second", static_cast<double>(cloud.size()) / seconds);
         if (how == Orientation::Auto) {
-            how = s.sensor || cloud.sensorOrigin ? Orientation::Sensor : Orientation::Up;
-            if (how == Orientation::Up) {
-                report.warn("estimated normals were oriented up (+z): right for terrain and roofs; "
-                            "give --orient sensor:x,y,z for scans of objects or rooms");
-            }
+            how = s.sensor || cloud.sensorOrigin ? Orientation::Sensor : Orientation::Propagate;
         }
     }
     ReconstructSettings effective = s;

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "TestData.h"
+#include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
@@ -244,5 +245,63 @@ TEST(Reconstruct, FilesWithoutNormalsGetEstimatedOrientedNormals) {
     std::size_t up = 0;
     for (const Vec3f& n : m.normals) up += n[2] > 0;
     EXPECT_EQ(up, m.normals.size());
-    EXPECT_EQ(report.warnings().size(), 1u);  // told that "up" was assumed
+}
+
+namespace {
+
+// Fraction of normals agreeing in sign with the reference normals.
+double agreement(const PointCloud& c, const PointCloud& ref) {
+    std::size_t same = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        const Vec3f &a = c.normals[i], &b = ref.normals[i];
+        same += a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0;
+    }
+    return static_cast<double>(same) / static_cast<double>(c.size());
+}
+
+PointCloud torusPoints(std::size_t n, double major, double minor, std::uint64_t seed) {
+    // Area-uniform: accept the tube angle with probability (R + r cos v) / (R + r).
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    PointCloud c;
+    while (c.size() < n) {
+        const double a = 2 * std::numbers::pi * u(rng), v = 2 * std::numbers::pi * u(rng);
+        if (u(rng) * (major + minor) > major + minor * std::cos(v)) continue;
+        const double ring = major + minor * std::cos(v);
+        c.positions.push_back({float(ring * std::cos(a)), float(ring * std::sin(a)), float(minor * std::sin(v))});
+        c.normals.push_back({float(std::cos(v) * std::cos(a)), float(std::cos(v) * std::sin(a)), float(std::sin(v))});
+    }
+    return c;
+}
+
+}  // namespace
+
+TEST(Normals, PropagationOrientsSphereAndTorusOutwardEverywhere) {
+    for (int shape = 0; shape < 2; ++shape) {
+        const PointCloud exact = shape == 0 ? spherePoints(100'000, 1.0, 0.0, 9) : torusPoints(100'000, 1.0, 0.35, 10);
+        PointCloud c = exact;
+        ASSERT_EQ(estimateNormals(c), 0u);
+        propagateOrientation(c);
+        EXPECT_EQ(agreement(c, exact), 1.0) << (shape == 0 ? "sphere" : "torus");
+    }
+}
+
+TEST(Normals, PropagationOnACityBlockPointsToOpenAir) {
+    DemoSceneSettings s;
+    s.pointCount = 100'000;
+    s.noise = 0.0;
+    const PointCloud exact = generateDemoScene(s);
+    PointCloud c = exact;
+    estimateNormals(c);
+    propagateOrientation(c);
+    // Ground and buildings (labels 0-4). The scene's sphere (label 5) rests tangentially on
+    // the ground, where no local rule tells one surface from the other; it is left out.
+    std::size_t same = 0, counted = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        if (exact.labels[i] == 5) continue;
+        const Vec3f &a = c.normals[i], &b = exact.normals[i];
+        same += a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0;
+        ++counted;
+    }
+    EXPECT_GE(static_cast<double>(same) / static_cast<double>(counted), 0.999);
 }

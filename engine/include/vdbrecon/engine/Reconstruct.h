@@ -16,11 +16,12 @@ namespace vdbrecon {
 /// How normals are made to point out of the surface. Points without normals in the file get
 /// PCA normals (estimateNormals) first.
 enum class Orientation {
-    Auto,    ///< the file's normals as they are; else estimated, toward the sensor when one
-             ///< is known (a PCD VIEWPOINT), else up (+z)
-    Keep,    ///< the file's normals as they are (the file must have them)
-    Sensor,  ///< flip each normal to face the sensor (ReconstructSettings::sensor, else the file's)
-    Up,      ///< flip each normal to have a non-negative z (terrain, roofs seen from above)
+    Auto,       ///< the file's normals as they are; else estimated, toward the sensor when
+                ///< one is known (a PCD VIEWPOINT), else by propagation
+    Keep,       ///< the file's normals as they are (the file must have them)
+    Sensor,     ///< flip each normal to face the sensor (ReconstructSettings::sensor, else the file's)
+    Up,         ///< flip each normal to have a non-negative z (terrain, roofs seen from above)
+    Propagate,  ///< consistent signs over the neighbour graph (propagateOrientation)
 };
 
 struct ReconstructSettings {
