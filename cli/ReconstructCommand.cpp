@@ -13,7 +13,7 @@ namespace vdbrecon::cli {
 namespace {
 
 struct Options {
-    std::string input, output, vdb, report, orient = "auto";
+    std::string input, output, vdb, report, orient = "auto", method = "oriented";
     ReconstructSettings settings;
     bool skipInvalid = false;
 };
@@ -63,6 +63,14 @@ void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("--threads", o.settings.threads, "Worker threads (0: all cores)")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
+    sub->add_option("--method", o.method,
+                    "oriented (tangent planes of oriented points) or spheres (OpenVDB's sphere "
+                    "union: no normals needed, two walls per sheet)")
+        ->check(CLI::IsMember({"oriented", "spheres"}))
+        ->capture_default_str();
+    sub->add_option("--smooth", o.settings.smoothSteps, "Mean-curvature smoothing steps on the level set")
+        ->check(CLI::Range(0, 100))
+        ->capture_default_str();
     sub->add_flag("--skip-invalid", o.skipInvalid, "Drop points with NaN/Inf coordinates");
     sub->add_option("--report", o.report, "Write a JSON report of the run to this file");
 }
@@ -87,6 +95,7 @@ Command addReconstructCommand(CLI::App& app) {
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
     return {sub, [o] {
                 parseOrientation(o->orient, o->settings);
+                o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
                 Report report;
                 reconstructToFiles(o->input, o->settings, {o->output, o->vdb}, report);
@@ -105,6 +114,7 @@ Command addSplatCommand(CLI::App& app) {
     sub->add_option("-o,--output", o->output, "Output .vdb file")->required();
     return {sub, [o] {
                 parseOrientation(o->orient, o->settings);
+                o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
                 if (std::filesystem::path(o->output).extension() != ".vdb") {
                     throw InputError(o->output, "splat writes a .vdb file");

@@ -3,6 +3,7 @@
 vdbrecon_add_module(volume SOURCES
     src/AtomicFile.cpp
     src/InputFile.cpp
+    src/LevelSetOps.cpp
     src/Memory.cpp
     src/Splat.cpp
     src/VdbIo.cpp)

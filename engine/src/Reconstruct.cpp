@@ -14,6 +14,7 @@
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/VdbIo.h"
 #include "vdbrecon/volume/Error.h"
+#include "vdbrecon/volume/LevelSetOps.h"
 #include "vdbrecon/volume/Splat.h"
 
 namespace vdbrecon {
@@ -120,7 +121,7 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
     Reconstruction r;
     // Every parallel pass below runs in one arena sized by --threads.
     detail::runWithThreads(s.threads, [&] {
-        {
+        if (s.method == SplatMethod::Oriented) {
             ScopedStage stage(report, "orient");
             orient(cloud, s, report);
         }
@@ -134,7 +135,18 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         splat.radiusVoxels = s.radiusVoxels;
         {
             ScopedStage stage(report, "splat");
-            r.grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
+            if (s.method == SplatMethod::Oriented) {
+                r.grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
+            } else {
+                // Spheres of the support radius (default band + 1 voxels) must overlap along
+                // the surface; 1.5 voxels is OpenVDB's smallest.
+                const double radius = std::max(1.5, s.radiusVoxels > 0 ? s.radiusVoxels : 1.5);
+                r.grid = splatSpheres(cloud.positions, cloud.origin, r.voxelSize, radius, s.bandVoxels);
+            }
+        }
+        if (s.smoothSteps > 0) {
+            ScopedStage stage(report, "smooth");
+            smoothLevelSet(*r.grid, s.smoothSteps);
         }
         ScopedStage stage(report, "extract");
         r.mesh = extractSurface(*r.grid);

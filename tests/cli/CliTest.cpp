@@ -274,5 +274,8 @@ TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
     EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sensor:0,0,50 --voxel 0.5 -o " +
                      quote(dir / "m.ply")).code, 0);
     EXPECT_EQ(runCli("splat " + quote(dir / "n.xyz") + " -o " + quote(dir / "s.ply")).code, 2);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "p.xyz") + " --method spheres --voxel 0.5 --smooth 1 -o " +
+                     quote(dir / "spheres.ply")).code, 0);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "p.xyz") + " --method blobs -o " + quote(dir / "b.ply")).code, 1);
     EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " -o " + quote(dir / "m.off")).code, 2);
 }

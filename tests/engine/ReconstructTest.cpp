@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -304,4 +305,39 @@ TEST(Normals, PropagationOnACityBlockPointsToOpenAir) {
         ++counted;
     }
     EXPECT_GE(static_cast<double>(same) / static_cast<double>(counted), 0.999);
+}
+
+TEST(Reconstruct, SmoothingReducesNoise) {
+    const PointCloud c = spherePoints(100'000, 1.0, 0.01, 11);  // σ = one voxel
+    Report report;
+    const TriangleMesh rough = reconstructMesh(c, voxel(0.01), report);
+    ReconstructSettings smooth = voxel(0.01);
+    smooth.smoothSteps = 3;
+    const TriangleMesh smoothed = reconstructMesh(c, smooth, report);
+    EXPECT_TRUE(checkMesh(smoothed).closed());
+    EXPECT_LT(sphereError(smoothed, 1.0).worst, sphereError(rough, 1.0).worst);
+    const auto& stages = report.stages();
+    EXPECT_TRUE(std::any_of(stages.begin(), stages.end(), [](const Report::Stage& st) { return st.name == "smooth"; }));
+}
+
+TEST(Reconstruct, SphereUnionNeedsNoNormalsButGivesTwoWalls) {
+    PointCloud c = spherePoints(100'000, 1.0, 0.0, 12);
+    c.normals.clear();
+    ReconstructSettings s = voxel(0.01);
+    s.method = SplatMethod::Spheres;
+    s.radiusVoxels = 3.0;
+    Report report;
+    const TriangleMesh m = reconstructMesh(c, s, report);
+    EXPECT_TRUE(checkMesh(m).closed());
+    // The shell of spheres has an outer wall about a radius outside the data and an inner
+    // one about a radius inside: the double wall the oriented splat avoids.
+    std::size_t outer = 0, inner = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        const double r = std::hypot(w[0], w[1], w[2]);
+        outer += r > 1.0 + 0.02;
+        inner += r < 1.0 - 0.02;
+    }
+    EXPECT_GT(outer, m.vertexCount() / 3);
+    EXPECT_GT(inner, m.vertexCount() / 3);
 }

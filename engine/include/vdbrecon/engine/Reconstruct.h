@@ -24,11 +24,19 @@ enum class Orientation {
     Propagate,  ///< consistent signs over the neighbour graph (propagateOrientation)
 };
 
+/// How points become a level set.
+enum class SplatMethod {
+    Oriented,  ///< weighted tangent planes of oriented points (splatPoints): one wall per sheet
+    Spheres,   ///< union of spheres (OpenVDB's particlesToSdf): no normals, two walls per sheet
+};
+
 struct ReconstructSettings {
     double voxelSize = 0.0;     ///< world units; 0 derives it with estimateSpacing()
     double bandVoxels = 3.0;    ///< narrow-band half-width W, voxels
     double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1
     int neighbours = 16;        ///< k for normal estimation, when the file has no normals
+    SplatMethod method = SplatMethod::Oriented;
+    int smoothSteps = 0;        ///< mean-curvature smoothing steps on the level set
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count
