@@ -51,7 +51,8 @@ void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("--band", o.settings.bandVoxels, "Narrow-band half-width, voxels")
         ->check(CLI::Range(1.0, 64.0))
         ->capture_default_str();
-    sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1)");
+    sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1; with --method spheres, the sphere radius, "
+                    "default 1.5)");
     sub->add_option("--orient", o.orient,
                     "Normal orientation: auto (file normals; else estimated, toward the file's "
                     "sensor if any, else propagated), keep, up, propagate, sensor or sensor:x,y,z")

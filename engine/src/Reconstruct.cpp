@@ -138,9 +138,9 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
             if (s.method == SplatMethod::Oriented) {
                 r.grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
             } else {
-                // Spheres of the support radius (default band + 1 voxels) must overlap along
-                // the surface; 1.5 voxels is OpenVDB's smallest.
-                const double radius = std::max(1.5, s.radiusVoxels > 0 ? s.radiusVoxels : 1.5);
+                // Sphere radius: --radius, else 1.5 voxels, OpenVDB's smallest (with points
+                // about a voxel apart the spheres overlap along the surface).
+                const double radius = std::max(1.5, s.radiusVoxels);
                 r.grid = splatSpheres(cloud.positions, cloud.origin, r.voxelSize, radius, s.bandVoxels);
             }
         }

@@ -33,7 +33,7 @@ enum class SplatMethod {
 struct ReconstructSettings {
     double voxelSize = 0.0;     ///< world units; 0 derives it with estimateSpacing()
     double bandVoxels = 3.0;    ///< narrow-band half-width W, voxels
-    double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1
+    double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1 (spheres: 1.5)
     int neighbours = 16;        ///< k for normal estimation, when the file has no normals
     SplatMethod method = SplatMethod::Oriented;
     int smoothSteps = 0;        ///< mean-curvature smoothing steps on the level set
