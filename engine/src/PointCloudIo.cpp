@@ -41,6 +41,7 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
     report.setText("input", path.string());
     report.setText("input_format", pointFormatName(info.format));
     report.setCount("points_read", static_cast<std::int64_t>(cloud.size()));
+    report.setCount("bytes_per_point", static_cast<std::int64_t>(cloud.bytesPerPoint()));
     report.setCount("points_skipped_invalid", static_cast<std::int64_t>(reader->skippedInvalid()));
     report.setCount("points_skipped_no_return",
                     static_cast<std::int64_t>(reader->skippedNoReturn()));

@@ -99,6 +99,7 @@ TEST(PointCloudPly, WriterOutputReadsBackWithEveryAttribute) {
     EXPECT_EQ(back.classifications, cloud.classifications);
     EXPECT_EQ(back.labels, cloud.labels);
     EXPECT_EQ(report.count("points_read"), 5000);
+    EXPECT_EQ(report.count("bytes_per_point"), 12 + 12 + 3 + 2 + 1 + 4);
 }
 
 struct TextCase {

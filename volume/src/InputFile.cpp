@@ -42,8 +42,6 @@ bool InputFile::fill() {
     return mLen > 0;
 }
 
-bool InputFile::atEnd() { return mPos == mLen && !fill(); }
-
 std::size_t InputFile::read(void* dst, std::size_t n) {
     auto* out = static_cast<char*>(dst);
     std::size_t done = 0;

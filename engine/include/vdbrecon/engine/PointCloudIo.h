@@ -13,9 +13,9 @@ namespace vdbrecon {
 /// @brief Reads every point of @p path (streamed in batches) into a cloud whose origin is
 /// the file's origin hint, else its first point, by chooseOrigin().
 ///
-/// Adds to @p report the stage "read", the counts "points_read", "points_skipped_invalid"
-/// and "points_skipped_no_return", and a warning when the cloud is too large for millimetre
-/// precision in one local frame. An empty result is not an error here: commands that need
+/// Adds to @p report the stage "read", the counts "points_read", "bytes_per_point",
+/// "points_skipped_invalid" and "points_skipped_no_return", and a warning when the cloud is
+/// too large for millimetre precision in one local frame. An empty result is not an error here: commands that need
 /// points check for it.
 /// @throw InputError, IoError as openPointReader() and PointReader::read().
 PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& options,

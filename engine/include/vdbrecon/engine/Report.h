@@ -29,9 +29,6 @@ public:
     void warn(std::string message);
 
     const std::vector<Stage>& stages() const { return mStages; }
-    const std::vector<std::pair<std::string, std::int64_t>>& counts() const { return mCounts; }
-    const std::vector<std::pair<std::string, double>>& values() const { return mValues; }
-    const std::vector<std::pair<std::string, std::string>>& texts() const { return mTexts; }
     const std::vector<std::string>& warnings() const { return mWarnings; }
 
     /// @brief Integer figure @p name, or @p fallback when it was never set.

@@ -32,7 +32,6 @@ public:
     std::uint64_t offset() const { return mBufferStart + mPos; }
     /// @brief Number of the line readLine() returned last (1-based; 0 before the first).
     std::uint64_t lineNumber() const { return mLine; }
-    bool atEnd();
 
     /// @brief Copies up to @p n bytes into @p dst.
     /// @return the number of bytes copied; less than @p n only at the end of the file.

@@ -95,12 +95,6 @@ struct BBoxd {
             max[a] = std::max(max[a], p[a]);
         }
     }
-
-    void expand(const BBoxd& other) {
-        if (other.empty()) return;
-        expand(other.min);
-        expand(other.max);
-    }
 };
 
 }  // namespace vdbrecon
