@@ -126,34 +126,51 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     EXPECT_LT(worst, 1e-3);
 }
 
-TEST(Splat, EveryActiveVoxelMatchesTheFormulaByBruteForce) {
+// The default support (R = W + 1, where activity needs the nearest point) and R = W (where a
+// weight alone tells it).
+TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
     const PointCloud c = spherePoints(300, 0.1, 0.002, 4);
-    SplatSettings s;
-    s.voxelSize = 0.01;
-    auto grid = splatPoints(c.positions, c.normals, {1.5, -2.0, 0.25}, s);
-    const double h = 0.01, W = 3 * h, R = 4 * h;
-    std::size_t checked = 0;
-    for (auto it = grid->cbeginValueOn(); it; ++it) {
-        const openvdb::Coord ijk = it.getCoord();
-        const double x[3] = {ijk.x() * h, ijk.y() * h, ijk.z() * h};
-        double sw = 0, swd = 0, nearest = 1e300;
-        for (std::size_t i = 0; i < c.size(); ++i) {
-            const double d[3] = {x[0] - c.positions[i][0], x[1] - c.positions[i][1], x[2] - c.positions[i][2]};
-            const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            nearest = std::min(nearest, r2);
-            if (r2 >= R * R) continue;
-            const double w = std::pow(1 - r2 / (R * R), 2);
-            sw += w;
-            swd += w * (c.normals[i][0] * d[0] + c.normals[i][1] * d[1] + c.normals[i][2] * d[2]);
+    const Vec3d origin{1.5, -2.0, 0.25};
+    for (const double radiusVoxels : {0.0, 3.0}) {
+        SCOPED_TRACE(radiusVoxels);
+        SplatSettings s;
+        s.voxelSize = 0.01;
+        s.radiusVoxels = radiusVoxels;
+        auto grid = splatPoints(c.positions, c.normals, origin, s);
+        const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.0) * h;
+        // Every voxel of the points' bounds widened by the reach: active exactly when a point
+        // lies within min(R, W) (up to rounding at the rim), with the formula's value.
+        const openvdb::CoordBBox box(openvdb::Coord(-16), openvdb::Coord(16));
+        auto acc = grid->getConstAccessor();
+        std::size_t checked = 0;
+        for (auto ijk = box.begin(); ijk; ++ijk) {
+            const double x[3] = {(*ijk).x() * h, (*ijk).y() * h, (*ijk).z() * h};
+            double sw = 0, swd = 0, nearest = 1e300;
+            for (std::size_t i = 0; i < c.size(); ++i) {
+                const double d[3] = {x[0] - c.positions[i][0], x[1] - c.positions[i][1], x[2] - c.positions[i][2]};
+                const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                nearest = std::min(nearest, r2);
+                if (r2 >= R * R) continue;
+                const double w = std::pow(1 - r2 / (R * R), 2);
+                sw += w;
+                swd += w * (c.normals[i][0] * d[0] + c.normals[i][1] * d[1] + c.normals[i][2] * d[2]);
+            }
+            const double limit = std::min(R, W);
+            if (nearest > (limit + 1e-6) * (limit + 1e-6)) {
+                ASSERT_FALSE(acc.isValueOn(*ijk)) << *ijk;
+                continue;
+            }
+            if (nearest < (limit - 1e-6) * (limit - 1e-6)) {
+                ASSERT_TRUE(acc.isValueOn(*ijk)) << *ijk;
+            }
+            if (!acc.isValueOn(*ijk)) continue;
+            ASSERT_NEAR(acc.getValue(*ijk), std::clamp(swd / sw, -W, W), 1e-6) << *ijk;
+            ++checked;
         }
-        ASSERT_LE(nearest, W * W + 1e-12);
-        ASSERT_NEAR(*it, std::clamp(swd / sw, -W, W), 1e-6) << ijk;
-        ++checked;
+        EXPECT_GT(checked, 1000u);
+        // And the world transform puts index (0, 0, 0) at the origin given.
+        EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)), openvdb::Vec3d(1.5, -2.0, 0.25));
     }
-    EXPECT_GT(checked, 1000u);
-    // And the world transform puts index (0, 0, 0) at the origin given.
-    const openvdb::Vec3d o = grid->indexToWorld(openvdb::Coord(0));
-    EXPECT_EQ(o, openvdb::Vec3d(1.5, -2.0, 0.25));
 }
 
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {

@@ -5,7 +5,9 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include <openvdb/tools/SignedFloodFill.h>
@@ -20,25 +22,36 @@ namespace {
 using Leaf = openvdb::FloatTree::LeafNodeType;
 constexpr int kLeafDim = 8;
 
-// Leaf origin packed into one key (21 bits per axis, offset to be non-negative): sorting by
-// key orders leaves by x, then y, then z.
+// Leaf coordinates (index >> 3) packed into one key, 21 bits per axis offset to be
+// non-negative: sorting by key orders leaves by x, then y, then z.
 constexpr std::int64_t kKeyBias = 1 << 20;
-std::uint64_t leafKey(int x, int y, int z) {
-    return (static_cast<std::uint64_t>((x >> 3) + kKeyBias) << 42) |
-           (static_cast<std::uint64_t>((y >> 3) + kKeyBias) << 21) |
-           static_cast<std::uint64_t>((z >> 3) + kKeyBias);
+std::uint64_t leafKey(int lx, int ly, int lz) {
+    return (static_cast<std::uint64_t>(lx + kKeyBias) << 42) | (static_cast<std::uint64_t>(ly + kKeyBias) << 21) |
+           static_cast<std::uint64_t>(lz + kKeyBias);
 }
-openvdb::Coord keyOrigin(std::uint64_t key) {
-    const auto axis = [&](int shift) {
-        return static_cast<int>((static_cast<std::int64_t>((key >> shift) & ((1u << 21) - 1)) - kKeyBias) * kLeafDim);
-    };
-    return {axis(42), axis(21), axis(0)};
+int keyAxis(std::uint64_t key, int shift) {
+    return static_cast<int>(static_cast<std::int64_t>((key >> shift) & ((1u << 21) - 1)) - kKeyBias);
 }
 
 struct Entry {
     std::uint64_t key;
     std::uint32_t point;
     bool operator<(const Entry& o) const { return key != o.key ? key < o.key : point < o.point; }
+};
+
+// The points whose own leaf (the leaf holding floor(p / h)) is `key`: points[begin, end), with
+// their bounds in index units relative to that leaf's origin.
+struct Bucket {
+    std::uint64_t key;
+    std::uint32_t begin, end;
+    float lo[3], hi[3];
+};
+
+// A point in bucket order, in index units relative to its own leaf's origin (so in [0, 8)),
+// with its unit normal: the kernel reads these sequentially.
+struct LocalPoint {
+    float q[3];
+    float n[3];
 };
 
 template <typename Body>
@@ -51,6 +64,102 @@ void run(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
     }
 }
 
+template <typename It>
+void sortEntries(bool threaded, It first, It last) {
+    // (key, point) is a total order, so the parallel sort's result does not depend on threads.
+    if (threaded) {
+        tbb::parallel_sort(first, last);
+    } else {
+        std::sort(first, last);
+    }
+}
+
+// Eight floats, one leaf row along z, as a GCC/Clang vector: the compilers turn the row
+// arithmetic into SIMD instructions of whatever width the target has.
+using Row = float __attribute__((vector_size(32)));
+using Mask = std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
+
+// Per-leaf sums, in index units, one Row per (x, y) of the leaf (offset x * 8 + y). nearest2
+// (the squared distance to the nearest point) is kept only when R > W, where a weight alone
+// does not tell that a point lies within the band.
+struct LeafSums {
+    Row w[64];
+    Row wd[64];
+    Row nearest2[64];
+};
+
+// Adds one point's contributions to the voxels of a leaf: q is the point in index units relative
+// to the leaf's origin, n its unit normal. Each (x, y) row inside the point's reach is one
+// 8-wide z step without branches (the weight is zero past R).
+template <bool TrackNearest>
+inline void addPoint(LeafSums& sums, const float q[3], const float n[3], float reach, float invR2) {
+    const int x0 = std::max(0, static_cast<int>(std::ceil(q[0] - reach)));
+    const int x1 = std::min(kLeafDim - 1, static_cast<int>(std::floor(q[0] + reach)));
+    const int y0 = std::max(0, static_cast<int>(std::ceil(q[1] - reach)));
+    const int y1 = std::min(kLeafDim - 1, static_cast<int>(std::floor(q[1] + reach)));
+    if (x0 > x1 || y0 > y1 || q[2] - reach > kLeafDim - 1 || q[2] + reach < 0) return;
+    const Row z = {0, 1, 2, 3, 4, 5, 6, 7};
+    const Row dz = z - q[2];
+    const Row dz2 = dz * dz;
+    const Row ndz = n[2] * dz;
+    // A row is skipped when even its voxel nearest to the point along z is out of reach.
+    const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
+    const float reach2 = reach * reach - gapZ * gapZ;
+    const Row zero = {};
+    for (int x = x0; x <= x1; ++x) {
+        const float dx = static_cast<float>(x) - q[0];
+        for (int y = y0; y <= y1; ++y) {
+            const float dy = static_cast<float>(y) - q[1];
+            const float rr = dx * dx + dy * dy;
+            if (rr > reach2) continue;
+            const float base = n[0] * dx + n[1] * dy;
+            const int row = x << 3 | y;
+            const Row r2 = rr + dz2;
+            Row w = 1.0f - r2 * invR2;
+            w = w > zero ? w : zero;
+            w *= w;
+            sums.w[row] += w;
+            sums.wd[row] += w * (base + ndz);
+            if constexpr (TrackNearest) sums.nearest2[row] = r2 < sums.nearest2[row] ? r2 : sums.nearest2[row];
+        }
+    }
+}
+
+// On x86-64 the accumulation is also built for x86-64-v3 (AVX2, one instruction per Row) and
+// picked at run time. This file is compiled without floating-point contraction, so both
+// versions round identically and the grid does not depend on the CPU.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define VDBRECON_SPLAT_CLONES
+#endif
+
+// Sums into `sums` the points of `count` buckets (the neighbours of the leaf at `leaf`, in a
+// fixed order), skipping buckets whose reach misses the leaf.
+VDBRECON_SPLAT_CLONES
+void accumulateLeaf(LeafSums& sums, bool trackNearest, const int leaf[3], const Bucket* const* near, int count,
+                    const LocalPoint* points, float reach, float invR2) {
+    for (int c = 0; c < count; ++c) {
+        const Bucket& b = *near[c];
+        float shift[3];
+        bool misses = false;
+        for (int a = 0; a < 3; ++a) {
+            shift[a] = static_cast<float>((keyAxis(b.key, 42 - 21 * a) - leaf[a]) * kLeafDim);
+            misses |= b.lo[a] + shift[a] - reach > kLeafDim - 1 || b.hi[a] + shift[a] + reach < 0;
+        }
+        if (misses) continue;
+        for (std::uint32_t i = b.begin; i < b.end; ++i) {
+            const LocalPoint& p = points[i];
+            const float q[3] = {p.q[0] + shift[0], p.q[1] + shift[1], p.q[2] + shift[2]};
+            if (trackNearest) {
+                addPoint<true>(sums, q, p.n, reach, invR2);
+            } else {
+                addPoint<false>(sums, q, p.n, reach, invR2);
+            }
+        }
+    }
+}
+
 }  // namespace
 
 openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
@@ -60,11 +169,16 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
     if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
     if (positions.size() > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
     const double h = s.voxelSize;
-    const double W = s.bandVoxels * h;
-    const double R = (s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.0) * h;
-    const double reach = std::max(R, W);  // farthest voxel a point can influence
-    const float background = static_cast<float>(W);
-    const double invR2 = 1.0 / (R * R);
+    // The kernel works in index units: voxel (i, j, k) sits at (i, j, k), a point at p / h.
+    const double W = s.bandVoxels;
+    const double R = s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0;
+    const float reach = static_cast<float>(std::max(R, W));  // farthest voxel a point can influence
+    // With R <= W a voxel has weight exactly when a point lies within R, so within the band.
+    const bool trackNearest = R > W;
+    // A point reaches voxels of leaves up to `halo` leaves beyond its own.
+    const int halo = static_cast<int>(std::ceil(reach / kLeafDim));
+    const float invR2 = static_cast<float>(1.0 / (R * R));
+    const float background = static_cast<float>(W * h);
 
     auto grid = openvdb::FloatGrid::create(background);
     openvdb::math::Transform::Ptr xform = openvdb::math::Transform::createLinearTransform(h);
@@ -74,114 +188,125 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
     grid->setName("surface");
     const std::size_t n = positions.size();
     if (n == 0) return grid;
+    const double invH = 1.0 / h;
+    auto leafOf = [&](float p) { return static_cast<int>(std::floor(p * invH)) >> 3; };
 
-    // Index-space box of voxels a point can influence.
-    auto span = [&](std::size_t i, int a, int& lo, int& hi) {
-        const double c = positions[i][a] / h;
-        lo = static_cast<int>(std::ceil(c - reach / h));
-        hi = static_cast<int>(std::floor(c + reach / h));
-    };
-    // Pass 1 of 3: how many leaves each point touches; scan; fill (point, leaf) entries.
-    std::vector<std::uint32_t> counts(n + 1, 0);
-    run(s.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+    // Step 1: bucket the points by their own leaf (a sort by (leaf, point)), then copy them in
+    // bucket order, relative to their leaf, for sequential reads in step 3.
+    std::vector<Entry> entries(n);
+    run(s.threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            const Vec3f& p = positions[i];
+            entries[i] = {leafKey(leafOf(p[0]), leafOf(p[1]), leafOf(p[2])), static_cast<std::uint32_t>(i)};
+        }
+    });
+    sortEntries(s.threaded, entries.begin(), entries.end());
+    std::vector<Bucket> buckets;
+    for (std::size_t e = 0; e < n; ++e) {
+        if (e == 0 || entries[e].key != entries[e - 1].key) {
+            buckets.push_back({entries[e].key, static_cast<std::uint32_t>(e), 0, {}, {}});
+        }
+        buckets.back().end = static_cast<std::uint32_t>(e + 1);
+    }
+    std::vector<LocalPoint> points(n);
+    std::vector<std::uint32_t> reachCount(buckets.size() + 1, 0);
+    std::vector<std::array<int, 6>> reachBox(buckets.size());
+    run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+            Bucket& b = buckets[bi];
+            const int leaf[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
+            std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
+            std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
+            for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                const std::uint32_t i = entries[e].point;
+                LocalPoint& p = points[e];
+                for (int a = 0; a < 3; ++a) {
+                    p.q[a] = static_cast<float>(positions[i][a] * invH - leaf[a] * kLeafDim);
+                    p.n[a] = normals[i][a];
+                    b.lo[a] = std::min(b.lo[a], p.q[a]);
+                    b.hi[a] = std::max(b.hi[a], p.q[a]);
+                }
+            }
+            // Step 2: the leaves this bucket's points reach.
             std::uint32_t c = 1;
             for (int a = 0; a < 3; ++a) {
-                int lo, hi;
-                span(i, a, lo, hi);
-                c *= static_cast<std::uint32_t>((hi >> 3) - (lo >> 3) + 1);
+                reachBox[bi][2 * a] = (leaf[a] * kLeafDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
+                reachBox[bi][2 * a + 1] = (leaf[a] * kLeafDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
+                c *= static_cast<std::uint32_t>(reachBox[bi][2 * a + 1] - reachBox[bi][2 * a] + 1);
             }
-            counts[i + 1] = c;
+            reachCount[bi + 1] = c;
         }
     });
-    for (std::size_t i = 0; i < n; ++i) counts[i + 1] += counts[i];
-    std::vector<Entry> entries(counts[n]);
-    run(s.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            int lo[3], hi[3];
-            for (int a = 0; a < 3; ++a) span(i, a, lo[a], hi[a]);
-            std::uint32_t k = counts[i];
-            for (int x = lo[0] >> 3; x <= hi[0] >> 3; ++x)
-                for (int y = lo[1] >> 3; y <= hi[1] >> 3; ++y)
-                    for (int z = lo[2] >> 3; z <= hi[2] >> 3; ++z)
-                        entries[k++] = {leafKey(x * kLeafDim, y * kLeafDim, z * kLeafDim),
-                                        static_cast<std::uint32_t>(i)};
+    entries = {};
+    for (std::size_t b = 0; b < buckets.size(); ++b) reachCount[b + 1] += reachCount[b];
+    std::vector<std::uint64_t> leafKeys(reachCount.back());
+    run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t b = r.begin(); b != r.end(); ++b) {
+            const auto& box = reachBox[b];
+            std::uint32_t k = reachCount[b];
+            for (int x = box[0]; x <= box[1]; ++x)
+                for (int y = box[2]; y <= box[3]; ++y)
+                    for (int z = box[4]; z <= box[5]; ++z) leafKeys[k++] = leafKey(x, y, z);
         }
     });
-    // (key, point) is a total order, so the parallel sort's result does not depend on threads.
-    if (s.threaded) {
-        tbb::parallel_sort(entries.begin(), entries.end());
-    } else {
-        std::sort(entries.begin(), entries.end());
-    }
-    std::vector<std::size_t> groupStart;
-    for (std::size_t e = 0; e < entries.size(); ++e) {
-        if (e == 0 || entries[e].key != entries[e - 1].key) groupStart.push_back(e);
-    }
-    groupStart.push_back(entries.size());
-    const std::size_t leaves = groupStart.size() - 1;
+    sortEntries(s.threaded, leafKeys.begin(), leafKeys.end());
+    leafKeys.erase(std::unique(leafKeys.begin(), leafKeys.end()), leafKeys.end());
+    const auto findBucket = [&](std::uint64_t key) -> const Bucket* {
+        const auto it = std::lower_bound(buckets.begin(), buckets.end(), key,
+                                         [](const Bucket& b, std::uint64_t k) { return b.key < k; });
+        return it != buckets.end() && it->key == key ? &*it : nullptr;
+    };
 
-    // Pass 2 of 3: each leaf on its own, summing its points in index order.
-    std::vector<std::unique_ptr<Leaf>> built(leaves);
-    run(s.threaded, leaves, 8, [&](const tbb::blocked_range<std::size_t>& r) {
-        std::vector<double> sumWD(512), sumW(512), nearest(512);
+    // Step 3: each leaf on its own, from the buckets of the leaves within `halo` in a fixed
+    // order (and each bucket in point order), so every sum is made in the same order for any
+    // number of threads.
+    const Row zero = {}, one = zero + 1.0f, W2 = zero + static_cast<float>(W * W), Wf = zero + static_cast<float>(W);
+    const float hf = static_cast<float>(h);
+    const int side = 2 * halo + 1;
+    std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
+    run(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
+        LeafSums sums;
+        std::vector<const Bucket*> near(static_cast<std::size_t>(side * side * side));
         for (std::size_t g = r.begin(); g != r.end(); ++g) {
-            const openvdb::Coord o = keyOrigin(entries[groupStart[g]].key);
-            std::fill(sumWD.begin(), sumWD.end(), 0.0);
-            std::fill(sumW.begin(), sumW.end(), 0.0);
-            std::fill(nearest.begin(), nearest.end(), std::numeric_limits<double>::infinity());
-            for (std::size_t e = groupStart[g]; e < groupStart[g + 1]; ++e) {
-                const std::uint32_t i = entries[e].point;
-                const Vec3f& p = positions[i];
-                const Vec3f& nn = normals[i];
-                int lo[3], hi[3];
-                for (int a = 0; a < 3; ++a) {
-                    span(i, a, lo[a], hi[a]);
-                    lo[a] = std::max(lo[a], o[a]) - o[a];
-                    hi[a] = std::min(hi[a], o[a] + kLeafDim - 1) - o[a];
-                }
-                // Only voxels inside the point's sphere of influence: per (x, y) row the z
-                // range of the sphere (2.7 times fewer visits than the bounding cube).
-                const double reach2 = reach * reach;
-                for (int x = lo[0]; x <= hi[0]; ++x) {
-                    const double dx = (o[0] + x) * h - p[0];
-                    for (int y = lo[1]; y <= hi[1]; ++y) {
-                        const double dy = (o[1] + y) * h - p[1];
-                        const double rz2 = reach2 - dx * dx - dy * dy;
-                        if (rz2 < 0) continue;
-                        const double rz = std::sqrt(rz2);
-                        const int z0 = std::max(lo[2], static_cast<int>(std::ceil((p[2] - rz) / h)) - o[2]);
-                        const int z1 = std::min(hi[2], static_cast<int>(std::floor((p[2] + rz) / h)) - o[2]);
-                        // Row constants hoisted: the z loop is a few multiply-adds.
-                        const double rowR2 = dx * dx + dy * dy;
-                        const double rowDot = nn[0] * dx + nn[1] * dy;
-                        const int row = (x << 6) | (y << 3);
-                        for (int z = z0; z <= z1; ++z) {
-                            const double dz = (o[2] + z) * h - p[2];
-                            const double r2 = rowR2 + dz * dz;
-                            const int v = row | z;
-                            nearest[v] = std::min(nearest[v], r2);
-                            const double q = std::max(0.0, 1.0 - r2 * invR2);
-                            const double w = q * q;
-                            sumW[v] += w;
-                            sumWD[v] += w * (rowDot + nn[2] * dz);
+            const int leaf[3] = {keyAxis(leafKeys[g], 42), keyAxis(leafKeys[g], 21), keyAxis(leafKeys[g], 0)};
+            int count = 0;
+            for (int dx = -halo; dx <= halo; ++dx)
+                for (int dy = -halo; dy <= halo; ++dy)
+                    for (int dz = -halo; dz <= halo; ++dz) {
+                        if (const Bucket* b = findBucket(leafKey(leaf[0] + dx, leaf[1] + dy, leaf[2] + dz))) {
+                            near[static_cast<std::size_t>(count++)] = b;
                         }
                     }
-                }
+            const Row far = zero + INFINITY;
+            std::fill(std::begin(sums.w), std::end(sums.w), zero);
+            std::fill(std::begin(sums.wd), std::end(sums.wd), zero);
+            std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
+            accumulateLeaf(sums, trackNearest, leaf, near.data(), count, points.data(), reach, invR2);
+            const openvdb::Coord o(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim);
+            auto out = std::make_unique<Leaf>(o, background, false);
+            float* values = out->buffer().data();
+            openvdb::util::NodeMask<3> mask;
+            std::uint64_t any = 0;
+            for (int row = 0; row < 64; ++row) {
+                const Row sw = sums.w[row];
+                Mask on = sw > zero;
+                if (trackNearest) on &= sums.nearest2[row] <= W2;
+                Row d = sums.wd[row] / (on ? sw : one);
+                d = d < -Wf ? -Wf : d;
+                d = d > Wf ? Wf : d;
+                const Row v = on ? d * hf : zero + background;
+                std::memcpy(values + row * kLeafDim, &v, sizeof v);
+                std::uint64_t bits = 0;
+                for (int z = 0; z < kLeafDim; ++z) bits |= static_cast<std::uint64_t>(on[z] & 1) << z;
+                mask.getWord<std::uint64_t>(static_cast<openvdb::Index>(row >> 3)) |= bits << ((row & 7) * kLeafDim);
+                any |= bits;
             }
-            auto leaf = std::make_unique<Leaf>(o, background, false);
-            bool any = false;
-            for (int v = 0; v < 512; ++v) {
-                if (sumW[v] <= 0.0 || nearest[v] > W * W) continue;
-                const double d = std::clamp(sumWD[v] / sumW[v], -W, W);
-                leaf->setValueOn(static_cast<openvdb::Index>(v), static_cast<float>(d));
-                any = true;
-            }
-            if (any) built[g] = std::move(leaf);
+            out->setValueMask(mask);
+            if (any) built[g] = std::move(out);
         }
     });
 
-    // Pass 3 of 3: leaves join the tree in key order; then inactive voxels get their sign.
+    // Step 4: leaves join the tree in key order; then inactive voxels get their sign.
     openvdb::FloatTree& tree = grid->tree();
     for (auto& leaf : built) {
         if (leaf) tree.addLeaf(leaf.release());

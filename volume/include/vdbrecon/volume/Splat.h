@@ -11,10 +11,11 @@
 /// and no surface farther than W from the data (a sheet's boundary follows the data's edge).
 /// Inactive voxels hold +W outside and -W inside (sign flood fill).
 ///
-/// Parallel and deterministic: points are bucketed by the leaf nodes their support touches
-/// (count, scan, fill, then a sort by leaf and point index); each leaf is computed on its own
-/// from its bucket, summing in point order; leaves join the tree in leaf order. The grid is
-/// identical for any number of threads.
+/// Parallel and deterministic: points are bucketed by the leaf node that holds them (a sort by
+/// leaf and point index); each leaf the points reach is computed on its own from the buckets
+/// around it, visited in a fixed order and each in point order, with single-precision sums in
+/// index units; leaves join the tree in leaf order. The grid is identical for any number of
+/// threads.
 
 #include <cstdint>
 #include <span>
