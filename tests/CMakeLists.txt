@@ -49,7 +49,7 @@ set_tests_properties(consumer_project PROPERTIES LABELS "slow;install" TIMEOUT 6
 
 # Benchmark helpers: built with the tests, never run by ctest.
 add_executable(vdbrecon_make_bench_data bench/MakeBenchData.cpp)
-target_link_libraries(vdbrecon_make_bench_data PRIVATE vdbrecon_test_support vdbrecon_warnings)
+target_link_libraries(vdbrecon_make_bench_data PRIVATE vdbrecon_test_support vdbrecon::engine vdbrecon_warnings)
 add_executable(vdbrecon_mc_bench bench/McBench.cpp)
 target_link_libraries(vdbrecon_mc_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
 add_executable(vdbrecon_splat_bench bench/SplatBench.cpp)

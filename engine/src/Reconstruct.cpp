@@ -46,7 +46,8 @@ double estimateSpacing(const PointCloud& cloud) {
 namespace {
 
 // Flips normals per settings.orientation (Keep and Auto leave them) and normalizes them.
-void orientNormals(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
+// Propagation uses @p graph when given (the lists normal estimation found), else its own.
+void orientNormals(PointCloud& cloud, const ReconstructSettings& s, const NeighbourGraph* graph, Report& report) {
     std::size_t flipped = 0;
     if (s.orientation == Orientation::Sensor) {
         const auto sensor = s.sensor ? s.sensor : cloud.sensorOrigin;
@@ -72,7 +73,8 @@ void orientNormals(PointCloud& cloud, const ReconstructSettings& s, Report& repo
     } else if (s.orientation == Orientation::Propagate) {
         NormalSettings ns;
         ns.neighbours = s.neighbours;
-        flipped = propagateOrientation(cloud, ns);
+        ScopedStage stage(report, "propagate");
+        flipped = graph ? propagateOrientation(cloud, *graph, ns) : propagateOrientation(cloud, ns);
     }
     // Splatting needs unit normals; files carry all sorts.
     std::size_t zero = 0;
@@ -93,6 +95,7 @@ void orientNormals(PointCloud& cloud, const ReconstructSettings& s, Report& repo
 // Estimates normals when the cloud has none, resolves Auto, then orients.
 void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     Orientation how = s.orientation;
+    NeighbourGraph graph;
     if (cloud.normals.size() != cloud.size()) {
         if (how == Orientation::Keep) {
             throw InputError("--orient keep: the points have no normals (nx ny nz) to keep");
@@ -100,7 +103,8 @@ void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
         NormalSettings ns;
         ns.neighbours = s.neighbours;
         const auto start = std::chrono::steady_clock::now();
-        const std::size_t degenerate = estimateNormals(cloud, ns);
+        graph = findNeighbours(cloud, ns.neighbours);
+        const std::size_t degenerate = estimateNormals(cloud, graph, ns);
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         report.addStage("normals", seconds);
         report.setCount("normals_degenerate", static_cast<std::int64_t>(degenerate));
@@ -111,7 +115,7 @@ void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     }
     ReconstructSettings effective = s;
     effective.orientation = how;
-    orientNormals(cloud, effective, report);
+    orientNormals(cloud, effective, graph.index.empty() ? nullptr : &graph, report);
 }
 
 }  // namespace

@@ -20,7 +20,7 @@ void setNamed(std::vector<std::pair<std::string, T>>& list, const std::string& n
 }  // namespace
 
 void Report::addStage(std::string name, double seconds) {
-    mStages.push_back({std::move(name), seconds});
+    mStages.push_back({std::move(name), seconds, peakRssBytes()});
 }
 
 void Report::setCount(const std::string& name, std::int64_t value) {
@@ -61,7 +61,9 @@ std::string Report::toJson() const {
     // ordered_json keeps the insertion order, so reports read in pipeline order.
     nlohmann::ordered_json j;
     j["stages"] = nlohmann::ordered_json::array();
-    for (const auto& s : mStages) j["stages"].push_back({{"name", s.name}, {"seconds", s.seconds}});
+    for (const auto& s : mStages) {
+        j["stages"].push_back({{"name", s.name}, {"seconds", s.seconds}, {"peak_rss_bytes", s.peakRssBytes}});
+    }
     j["counts"] = nlohmann::ordered_json::object();
     for (const auto& [k, v] : mCounts) j["counts"][k] = v;
     j["values"] = nlohmann::ordered_json::object();

@@ -123,7 +123,9 @@ TEST_P(TextRoundTrip, ReadsBackEqual) {
         expectColors(r, pts);
         ASSERT_EQ(r.points.intensities.size(), pts.size());
     }
-    if (c.options.countLine) EXPECT_EQ(r.info.declaredPoints, pts.size());
+    if (c.options.countLine) {
+        EXPECT_EQ(r.info.declaredPoints, pts.size());
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -202,7 +204,9 @@ TEST_P(PcdRoundTrip, EveryDataKindReadsBackAndSkipsNoReturnPoints) {
     ASSERT_TRUE(r.info.sensorOrigin);
     EXPECT_EQ(*r.info.sensorOrigin, (Vec3d{0.5, -1.0, 2.0}));
     EXPECT_EQ(r.skippedNoReturn + pts.size(), *r.info.declaredPoints);
-    if (organized) EXPECT_GT(r.skippedNoReturn, 0u);
+    if (organized) {
+        EXPECT_GT(r.skippedNoReturn, 0u);
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(DataKinds, PcdRoundTrip,

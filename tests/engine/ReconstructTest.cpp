@@ -324,6 +324,33 @@ TEST(Normals, PropagationOnACityBlockPointsToOpenAir) {
     EXPECT_GE(static_cast<double>(same) / static_cast<double>(counted), 0.999);
 }
 
+TEST(Normals, EstimationAndPropagationDoNotDependOnThreads) {
+    DemoSceneSettings s;
+    s.pointCount = 50'000;
+    PointCloud one = generateDemoScene(s), two = one;
+    NormalSettings serial;
+    serial.threaded = false;
+    estimateNormals(one, serial);
+    const std::size_t flippedOne = propagateOrientation(one, serial);
+    std::size_t flippedTwo = 0;
+    tbb::task_arena(2).execute([&] {
+        estimateNormals(two);
+        flippedTwo = propagateOrientation(two);
+    });
+    EXPECT_EQ(flippedOne, flippedTwo);
+    EXPECT_TRUE(one.normals == two.normals);
+}
+
+TEST(Normals, CloudsSmallerThanKStillGetNormals) {
+    PointCloud square;
+    square.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+    const NeighbourGraph g = findNeighbours(square, 16);
+    EXPECT_EQ(g.k, 4u);
+    EXPECT_EQ(estimateNormals(square, g), 0u);
+    propagateOrientation(square, g);
+    for (const Vec3f& n : square.normals) EXPECT_EQ(n, (Vec3f{0, 0, 1}));
+}
+
 TEST(Reconstruct, SmoothingReducesNoise) {
     const PointCloud c = spherePoints(100'000, 1.0, 0.01, 11);  // σ = one voxel
     Report report;

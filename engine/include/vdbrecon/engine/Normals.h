@@ -5,6 +5,8 @@
 /// the smallest eigenvalue.
 
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 
 #include "vdbrecon/engine/PointCloud.h"
 
@@ -15,27 +17,47 @@ struct NormalSettings {
     bool threaded = true; ///< in the caller's task arena; results are identical either way
 };
 
+/// The k nearest neighbours of every point (the point itself first), k per point: point i's
+/// list is index[i * k, (i + 1) * k). Where the cloud has fewer than k points the list is
+/// padded with i. Normal estimation and orientation share one.
+struct NeighbourGraph {
+    std::size_t k = 0;
+    std::vector<std::uint32_t> index;
+};
+
+/// @brief k-nearest-neighbour lists over a k-d tree (nanoflann), queries in parallel.
+/// Memory: 4 k bytes per point, plus the tree while it runs.
+/// @throw InputError when @p neighbours < 2 or points x k reaches 2^32.
+NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded = true);
+
 /// @brief Replaces @p cloud's normals with unit PCA normals, unoriented (their sign is
 /// arbitrary until an orientation step fixes it). A neighbourhood with fewer than three
 /// points, or one whose points are (nearly) collinear — second eigenvalue below 1e-6 of the
 /// largest — has no plane: its point gets a zero normal and is counted.
-/// Cost: a k-d tree (nanoflann) over the points, then one k-nearest query per point.
+/// Cost: one k-nearest query per point (findNeighbours), then a closed-form 3 x 3
+/// eigen-decomposition.
 /// @return the number of points left with a zero (degenerate) normal.
 std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings = {});
+/// @brief The same over neighbour lists already found for this cloud (k >= 3 to get normals).
+std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, const NormalSettings& settings = {});
 
 /// @brief Makes the normals' signs consistent by propagation over the k-nearest-neighbour
-/// graph (Hoppe et al. 1992): a minimum spanning tree by Prim's algorithm with edge cost
-/// 1 - |n_i . n_j|, so the orientation travels first across flat, well-agreeing regions;
-/// each point takes the sign that agrees with its tree parent. Each connected part of the
-/// graph starts from its highest point, whose normal is turned up (+z): closed objects end up
-/// pointing outward and scenes toward open air. Zero normals are skipped.
+/// graph (Hoppe et al. 1992): a minimum spanning tree with edge cost 1 - |n_i . n_j|, so the
+/// orientation travels first across flat, well-agreeing regions; each point takes the sign
+/// that agrees with its tree neighbours. Each connected part of the graph is turned so that
+/// its highest point's normal points up (+z): closed objects end up pointing outward and
+/// scenes toward open air. Zero normals are skipped.
+/// The tree is Kruskal's, over the graph's edges (each pair once) in order of cost (2^16
+/// buckets of sqrt(cost)) then entry, with a union-find that carries each point's sign
+/// relative to its part.
 /// Limits: surfaces that touch tangentially (a ball resting on the ground) or sheets closer
 /// than the neighbourhood's size (both sides of a thin wall) look like one surface to the
 /// graph, and one of them may come out inverted.
-/// Deterministic; the neighbour queries run in parallel, the tree serially.
-/// Memory: about 8 k + 9 bytes per point beyond the cloud (neighbour lists both ways), plus the
-/// tree's frontier.
+/// Deterministic for any thread count. Memory beyond the cloud and the graph: 4 bytes per
+/// edge (about 10 per point for k = 16) plus 6 bytes per point; then 13 bytes per point.
 /// @return the number of normals flipped.
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings = {});
+/// @brief The same over neighbour lists already found for this cloud.
+std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph, const NormalSettings& settings = {});
 
 }  // namespace vdbrecon

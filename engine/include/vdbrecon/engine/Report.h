@@ -16,9 +16,11 @@ public:
     struct Stage {
         std::string name;
         double seconds = 0.0;
+        std::uint64_t peakRssBytes = 0;  ///< the process's peak RSS when the stage ended
     };
 
-    /// @brief Records a finished stage (stages keep the order in which they were added).
+    /// @brief Records a finished stage (stages keep the order in which they were added) with
+    /// the peak RSS so far, which bounds the memory of the stages up to this one.
     void addStage(std::string name, double seconds);
     /// @brief Sets (or replaces) an integer figure such as "points_read".
     void setCount(const std::string& name, std::int64_t value);
