@@ -69,6 +69,10 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                     "union: no normals needed, two walls per sheet)")
         ->check(CLI::IsMember({"oriented", "spheres"}))
         ->capture_default_str();
+    sub->add_option("--fill-holes", o.settings.fillHolesVoxels,
+                    "Close holes up to this many voxels across (oriented method; open edges grow by up to half of it)")
+        ->check(CLI::Range(0.0, 64.0))
+        ->capture_default_str();
     sub->add_option("--smooth", o.settings.smoothSteps, "Mean-curvature smoothing steps on the level set")
         ->check(CLI::Range(0, 100))
         ->capture_default_str();

@@ -1,5 +1,12 @@
 #!/usr/bin/env bash
-# Benchmarks (not tests). Usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...]
+# Benchmarks (not tests). Usage:
+#   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS]
+#   e2e:  `vdbrecon reconstruct` against `vdb_tool -read -points2ls -ls2mesh -write` (OpenVDB's
+#         command-line tool, sphere union r=2 w=3) on the generated city block of POINTS
+#         points (default 10,000,000) with normals in the file, same voxel size (vdbrecon's
+#         default, from the point spacing): wall time and peak RSS, medians of three runs
+#         each, alternated. Then vdbrecon on the same points without normals: normal
+#         estimation speed, propagation time and peak RSS per point.
 #   splat: points per second of vdbrecon's oriented splat and OpenVDB's particlesToSdf on the
 #         same generated city points (default 1 M and 10 M), same voxel size and band.
 #   mc:   marching cubes, vdbrecon's extractor against OpenVDB's volumeToMesh in the same
@@ -47,8 +54,48 @@ case "$what" in
         shift
         "$build/tests/vdbrecon_splat_bench" "$@"
         ;;
+    e2e)
+        points=${2:-10000000}
+        with="$work/city_$points.ply"
+        without="$work/city_xyz_$points.ply"
+        [ -f "$with" ] || "$build/tests/vdbrecon_make_bench_data" city "$points" "$with"
+        [ -f "$without" ] || "$build/tests/vdbrecon_make_bench_data" city-xyz "$points" "$without"
+        "$exe" reconstruct "$with" -o "$work/e2e_vdbrecon.ply" --report "$work/e2e_report.json" > /dev/null
+        voxel=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['values']['voxel_size'])" "$work/e2e_report.json")
+        echo "points $points, voxel $voxel"
+        timed() {  # prints "seconds peak_KB" of one run of the command
+            /usr/bin/time -f '%e %M' -o "$work/time.txt" "$@" > /dev/null 2>&1
+            cat "$work/time.txt"
+        }
+        for _ in 1 2 3; do
+            echo "vdbrecon $(timed "$exe" reconstruct "$with" -o "$work/e2e_vdbrecon.ply" --voxel "$voxel")"
+            echo "vdb_tool $(timed vdb_tool -read "$with" -points2ls voxel="$voxel" radius=2 width=3 -ls2mesh \
+                -write "$work/e2e_vdb_tool.ply")"
+        done > "$work/e2e_runs.txt"
+        python3 - "$work/e2e_runs.txt" <<'PY'
+import statistics, sys
+runs = {}
+for line in open(sys.argv[1]):
+    tool, sec, kb = line.split()
+    runs.setdefault(tool, []).append((float(sec), int(kb)))
+med = {t: (statistics.median(s for s, _ in r), statistics.median(k for _, k in r) / 1024) for t, r in runs.items()}
+for t, (s, mb) in med.items():
+    print(f"{t:10s} {s:8.2f} s {mb:8.0f} MB   (runs: {', '.join(f'{x:.2f}' for x, _ in runs[t])})")
+a, b = med["vdbrecon"], med["vdb_tool"]
+print(f"vdbrecon is {b[0] / a[0]:.2f}x faster at {a[1] / b[1]:.2f}x the memory")
+PY
+        "$exe" reconstruct "$without" -o "$work/e2e_estimated.ply" --voxel "$voxel" --report "$work/e2e_estimated.json" > /dev/null
+        python3 - "$work/e2e_estimated.json" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+n = r["counts"]["points"]
+for s in r["stages"]:
+    print(f"  {s['name']:10s} {s['seconds']:8.2f} s  peak RSS so far {s['peak_rss_bytes'] / n:6.0f} B/point")
+print(f"normal estimation: {r['values']['normals_points_per_second'] / 1e6:.2f} M points/s")
+PY
+        ;;
     *)
-        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...]" >&2
+        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS]" >&2
         exit 1
         ;;
 esac

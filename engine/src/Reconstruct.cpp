@@ -122,6 +122,9 @@ void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
 
 Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, Report& report) {
     if (cloud.empty()) throw InputError("no points to reconstruct");
+    if (s.method == SplatMethod::Spheres && s.fillHolesVoxels > 0) {
+        throw InputError("--fill-holes needs the oriented method (the sphere union has no tangent planes to meet)");
+    }
     Reconstruction r;
     // Every parallel pass below runs in one arena sized by --threads.
     detail::runWithThreads(s.threads, [&] {
@@ -137,6 +140,8 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         splat.voxelSize = r.voxelSize;
         splat.bandVoxels = s.bandVoxels;
         splat.radiusVoxels = s.radiusVoxels;
+        splat.fillHolesVoxels = s.fillHolesVoxels;
+        if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
         {
             ScopedStage stage(report, "splat");
             if (s.method == SplatMethod::Oriented) {

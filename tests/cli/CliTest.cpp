@@ -278,4 +278,10 @@ TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
                      quote(dir / "spheres.ply")).code, 0);
     EXPECT_EQ(runCli("reconstruct " + quote(dir / "p.xyz") + " --method blobs -o " + quote(dir / "b.ply")).code, 1);
     EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " -o " + quote(dir / "m.off")).code, 2);
+    const CliRun holes = runCli("reconstruct " + quote(dir / "p.xyz") + " --method spheres --fill-holes 4 -o " +
+                                quote(dir / "h.ply"));
+    EXPECT_EQ(holes.code, 2);
+    EXPECT_NE(holes.output.find("--fill-holes"), std::string::npos) << holes.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "h.ply"));
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --fill-holes -1 -o " + quote(dir / "h.ply")).code, 1);
 }

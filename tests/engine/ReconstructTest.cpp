@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
 
@@ -63,6 +64,35 @@ ReconstructSettings voxel(double v) {
 
 }  // namespace
 
+namespace {
+
+// Fraction of normals agreeing in sign with the reference normals.
+double agreement(const PointCloud& c, const PointCloud& ref) {
+    std::size_t same = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        const Vec3f &a = c.normals[i], &b = ref.normals[i];
+        same += a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0;
+    }
+    return static_cast<double>(same) / static_cast<double>(c.size());
+}
+
+PointCloud torusPoints(std::size_t n, double major, double minor, std::uint64_t seed) {
+    // Area-uniform: accept the tube angle with probability (R + r cos v) / (R + r).
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    PointCloud c;
+    while (c.size() < n) {
+        const double a = 2 * std::numbers::pi * u(rng), v = 2 * std::numbers::pi * u(rng);
+        if (u(rng) * (major + minor) > major + minor * std::cos(v)) continue;
+        const double ring = major + minor * std::cos(v);
+        c.positions.push_back({float(ring * std::cos(a)), float(ring * std::sin(a)), float(minor * std::sin(v))});
+        c.normals.push_back({float(std::cos(v) * std::cos(a)), float(std::cos(v) * std::sin(a)), float(std::sin(v))});
+    }
+    return c;
+}
+
+}  // namespace
+
 TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
     Report report;
     const Reconstruction r = reconstructCloud(spherePoints(200'000, 1.0, 0.0, 1), voxel(0.01), report);
@@ -108,6 +138,101 @@ TEST(Reconstruct, OpenSheetIsOneSheetEndingAtTheDataEdge) {
     // The sheet covers the data and runs on past its edge by less than the band.
     EXPECT_GE(k.area, 1.0);
     EXPECT_LE(k.area, (1.0 + 2 * 0.03) * (1.0 + 2 * 0.03));
+}
+
+TEST(Reconstruct, HalfSphereIsOneSheetEndingAtItsRim) {
+    // The upper half of a unit sphere, exact outward normals: one open sheet (a disc, χ = 1),
+    // no inner wall, and no face farther than the band from the data. The distance to the
+    // data is the distance to the analytic half sphere (the samples are denser than a voxel).
+    PointCloud c = spherePoints(120'000, 1.0, 0.0, 13);
+    PointCloud upper;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.positions[i][2] < 0) continue;
+        upper.positions.push_back(c.positions[i]);
+        upper.normals.push_back(c.normals[i]);
+    }
+    const double h = 0.01, W = 3 * h;
+    Report report;
+    const TriangleMesh m = reconstructMesh(upper, voxel(h), report);
+    const MeshCheck k = checkMesh(m);
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 1);
+    EXPECT_TRUE(k.manifold() && k.oriented());
+    EXPECT_GT(k.boundaryEdges, 0u);
+    double worst = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d v = m.world(i);
+        const double rho = std::hypot(v[0], v[1]);
+        const double d = v[2] >= 0 ? std::abs(std::hypot(rho, v[2]) - 1.0) : std::hypot(rho - 1.0, v[2]);
+        worst = std::max(worst, d);
+        // Above the rim's band the sheet is the sphere itself: a second wall would sit about
+        // a band inside it.
+        if (v[2] > W + h) {
+            ASSERT_NEAR(std::hypot(rho, v[2]), 1.0, 0.3 * h) << i;
+        }
+    }
+    EXPECT_LE(worst, W + 0.5 * h);
+    // The boundary follows the data's edge: every boundary vertex lies within a band of the rim.
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> edges;
+    for (const auto& t : m.triangles) {
+        for (int e = 0; e < 3; ++e) ++edges[std::minmax(t[e], t[(e + 1) % 3])];
+    }
+    for (const auto& [e, count] : edges) {
+        if (count != 1) continue;
+        const Vec3d v = m.world(e.first);
+        EXPECT_LE(std::hypot(std::hypot(v[0], v[1]) - 1.0, v[2]), W + 0.5 * h);
+    }
+}
+
+TEST(Reconstruct, TorusIsOneClosedSurfaceOfGenusOne) {
+    const double major = 1.0, minor = 0.35, h = 0.01;
+    const PointCloud c = torusPoints(200'000, major, minor, 14);
+    Report report;
+    const TriangleMesh m = reconstructMesh(c, voxel(h), report);
+    const MeshCheck k = checkMesh(m);
+    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 0);
+    double mean = 0, worst = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d v = m.world(i);
+        const double d = std::abs(std::hypot(std::hypot(v[0], v[1]) - major, v[2]) - minor);
+        mean += d;
+        worst = std::max(worst, d);
+    }
+    mean /= static_cast<double>(m.vertexCount());
+    EXPECT_LE(mean, 0.05 * h);
+    EXPECT_LE(worst, 0.3 * h);
+}
+
+TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
+    // A unit sphere without its polar cap: a hole 12 voxels across.
+    const double h = 0.01;
+    const PointCloud all = spherePoints(150'000, 1.0, 0.0, 15);
+    PointCloud holed;
+    for (std::size_t i = 0; i < all.size(); ++i) {
+        const Vec3f& p = all.positions[i];
+        if (p[2] > 0 && std::hypot(p[0], p[1]) < 6 * h) continue;
+        holed.positions.push_back(p);
+        holed.normals.push_back(all.normals[i]);
+    }
+    Report report;
+    const MeshCheck open = checkMesh(reconstructMesh(holed, voxel(h), report));
+    EXPECT_GT(open.boundaryEdges, 0u);
+    ReconstructSettings fill = voxel(h);
+    fill.fillHolesVoxels = 12;
+    const TriangleMesh m = reconstructMesh(holed, fill, report);
+    const MeshCheck k = checkMesh(m);
+    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 2);
+    // The patch follows the sphere; the rest is the fine splat's surface.
+    const SphereError e = sphereError(m, 1.0);
+    EXPECT_LE(e.worst, 0.5 * h);
+    EXPECT_LE(e.mean, 0.05 * h);
+    // A smaller setting leaves the hole open.
+    fill.fillHolesVoxels = 6;
+    EXPECT_GT(checkMesh(reconstructMesh(holed, fill, report)).boundaryEdges, 0u);
 }
 
 TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
@@ -265,34 +390,6 @@ TEST(Reconstruct, FilesWithoutNormalsGetEstimatedOrientedNormals) {
     EXPECT_EQ(up, m.normals.size());
 }
 
-namespace {
-
-// Fraction of normals agreeing in sign with the reference normals.
-double agreement(const PointCloud& c, const PointCloud& ref) {
-    std::size_t same = 0;
-    for (std::size_t i = 0; i < c.size(); ++i) {
-        const Vec3f &a = c.normals[i], &b = ref.normals[i];
-        same += a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0;
-    }
-    return static_cast<double>(same) / static_cast<double>(c.size());
-}
-
-PointCloud torusPoints(std::size_t n, double major, double minor, std::uint64_t seed) {
-    // Area-uniform: accept the tube angle with probability (R + r cos v) / (R + r).
-    std::mt19937_64 rng(seed);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    PointCloud c;
-    while (c.size() < n) {
-        const double a = 2 * std::numbers::pi * u(rng), v = 2 * std::numbers::pi * u(rng);
-        if (u(rng) * (major + minor) > major + minor * std::cos(v)) continue;
-        const double ring = major + minor * std::cos(v);
-        c.positions.push_back({float(ring * std::cos(a)), float(ring * std::sin(a)), float(minor * std::sin(v))});
-        c.normals.push_back({float(std::cos(v) * std::cos(a)), float(std::cos(v) * std::sin(a)), float(std::sin(v))});
-    }
-    return c;
-}
-
-}  // namespace
 
 TEST(Normals, PropagationOrientsSphereAndTorusOutwardEverywhere) {
     for (int shape = 0; shape < 2; ++shape) {

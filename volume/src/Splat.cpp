@@ -10,7 +10,9 @@
 #include <cstring>
 #include <vector>
 
+#include <openvdb/tools/ChangeBackground.h>
 #include <openvdb/tools/SignedFloodFill.h>
+#include <openvdb/tree/LeafManager.h>
 
 #include "vdbrecon/volume/Error.h"
 #include "vdbrecon/volume/VdbIo.h"
@@ -160,14 +162,9 @@ void accumulateLeaf(LeafSums& sums, bool trackNearest, const int leaf[3], const 
     }
 }
 
-}  // namespace
-
-openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                                    const Vec3d& origin, const SplatSettings& s) {
-    initializeOpenVdb();
-    if (positions.size() != normals.size()) throw InputError("splat: one normal per point is required");
-    if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
-    if (positions.size() > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
+// The splat proper (no hole filling); the settings are checked by splatPoints.
+openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                                  const Vec3d& origin, const SplatSettings& s) {
     const double h = s.voxelSize;
     // The kernel works in index units: voxel (i, j, k) sits at (i, j, k), a point at p / h.
     const double W = s.bandVoxels;
@@ -313,6 +310,45 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
     }
     openvdb::tools::signedFloodFill(tree, s.threaded);
     return grid;
+}
+
+}  // namespace
+
+openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                                    const Vec3d& origin, const SplatSettings& s) {
+    initializeOpenVdb();
+    if (positions.size() != normals.size()) throw InputError("splat: one normal per point is required");
+    if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
+    if (!(s.fillHolesVoxels >= 0)) throw InputError("splat: the hole size must be >= 0 voxels");
+    if (positions.size() > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
+    openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
+    if (s.fillHolesVoxels == 0 || positions.empty()) return fine;
+
+    // Holes: a second splat whose band and support are wider by half the hole size reaches
+    // across a hole from its rim, where the rim's tangent planes agree on a surface. It is
+    // used only where the fine splat has no value; its band holds every fine band voxel.
+    SplatSettings wideSettings = s;
+    const double W = s.bandVoxels, grow = 0.5 * s.fillHolesVoxels;
+    wideSettings.bandVoxels = W + grow;
+    wideSettings.radiusVoxels = (s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0) + grow;
+    openvdb::FloatGrid::Ptr wide = splatOnce(positions, normals, origin, wideSettings);
+    const float limit = static_cast<float>(W * s.voxelSize);
+    openvdb::tree::LeafManager<openvdb::FloatTree> leaves(wide->tree());
+    const openvdb::FloatTree& fineTree = fine->tree();
+    leaves.foreach(
+        [&](Leaf& leaf, std::size_t) {
+            const Leaf* f = fineTree.probeConstLeaf(leaf.origin());
+            for (auto it = leaf.beginValueOn(); it; ++it) {
+                if (f && f->isValueOn(it.pos())) {
+                    it.setValue(f->getValue(it.pos()));
+                } else {
+                    it.setValue(std::clamp(*it, -limit, limit));
+                }
+            }
+        },
+        s.threaded);
+    openvdb::tools::changeLevelSetBackground(leaves, limit, s.threaded);
+    return wide;
 }
 
 }  // namespace vdbrecon

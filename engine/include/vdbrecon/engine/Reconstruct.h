@@ -34,6 +34,7 @@ struct ReconstructSettings {
     double voxelSize = 0.0;     ///< world units; 0 derives it with estimateSpacing()
     double bandVoxels = 3.0;    ///< narrow-band half-width W, voxels
     double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1 (spheres: 1.5)
+    double fillHolesVoxels = 0.0;  ///< close holes up to this size, voxels (SplatSettings)
     int neighbours = 16;        ///< k for normal estimation, when the file has no normals
     SplatMethod method = SplatMethod::Oriented;
     int smoothSteps = 0;        ///< mean-curvature smoothing steps on the level set

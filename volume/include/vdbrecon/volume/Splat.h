@@ -32,6 +32,12 @@ struct SplatSettings {
     /// Support radius R in voxels; 0 picks W + 1, so every band voxel sees the points that
     /// decide its value.
     double radiusVoxels = 0.0;
+    /// Closes holes up to this many voxels across (0: off, the default). Where the splat
+    /// above has no value, a second one with band and radius wider by half this size gives
+    /// it (clamped to the band): across a hole the rim's tangent planes meet. Open edges of
+    /// the data grow by up to half this size too, and faces may then lie up to W plus half
+    /// this size from the data.
+    double fillHolesVoxels = 0.0;
     bool threaded = true;      ///< run in the caller's task arena; false: serially
 };
 
