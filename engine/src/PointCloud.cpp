@@ -1,9 +1,14 @@
 #include "vdbrecon/engine/PointCloud.h"
 
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "vdbrecon/engine/PointReader.h"
+#include "vdbrecon/volume/Error.h"
 
 namespace vdbrecon {
 
@@ -51,6 +56,65 @@ std::size_t PointCloud::bytesPerPoint() const {
     if (!classifications.empty()) b += sizeof(std::uint8_t);
     if (!labels.empty()) b += sizeof(std::int32_t);
     return b;
+}
+
+namespace {
+
+// The 21 low bits of v spread to every third bit.
+std::uint64_t spreadBits(std::uint64_t v) {
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffull;
+    v = (v | v << 16) & 0x1f0000ff0000ffull;
+    v = (v | v << 8) & 0x100f00f00f00f00full;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ull;
+    v = (v | v << 2) & 0x1249249249249249ull;
+    return v;
+}
+
+template <typename T>
+void permute(std::vector<T>& values, const std::vector<std::uint32_t>& order) {
+    if (values.empty()) return;
+    std::vector<T> out(values.size());
+    tbb::parallel_for(std::size_t(0), order.size(), [&](std::size_t i) { out[i] = values[order[i]]; });
+    values = std::move(out);
+}
+
+}  // namespace
+
+std::vector<std::uint32_t> sortSpatially(PointCloud& cloud) {
+    const std::size_t n = cloud.size();
+    if (n > 0xffffffffu) throw InputError("more than 2^32 points in one cloud; tile the input");
+    std::vector<std::uint32_t> order(n);
+    if (n == 0) return order;
+    float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (const Vec3f& p : cloud.positions) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    }
+    const double extent = std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2], 1e-30});
+    const double scale = double((1u << 21) - 1) / extent;
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
+    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
+        const Vec3f& p = cloud.positions[i];
+        std::uint64_t key = 0;
+        for (int a = 0; a < 3; ++a) {
+            key |= spreadBits(static_cast<std::uint64_t>((double(p[a]) - lo[a]) * scale)) << a;
+        }
+        keyed[i] = {key, static_cast<std::uint32_t>(i)};
+    });
+    // (key, index) is a total order: the result does not depend on the thread count.
+    tbb::parallel_sort(keyed.begin(), keyed.end());
+    for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].second;
+    keyed = {};
+    permute(cloud.positions, order);
+    permute(cloud.normals, order);
+    permute(cloud.colors, order);
+    permute(cloud.intensities, order);
+    permute(cloud.classifications, order);
+    permute(cloud.labels, order);
+    return order;
 }
 
 }  // namespace vdbrecon

@@ -128,6 +128,12 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
     Reconstruction r;
     // Every parallel pass below runs in one arena sized by --threads.
     detail::runWithThreads(s.threads, [&] {
+        {
+            // Every stage below runs faster on points in spatial order; the surface is the
+            // same in any order (up to float rounding in the sums).
+            ScopedStage stage(report, "sort");
+            sortSpatially(cloud);
+        }
         if (s.method == SplatMethod::Oriented) {
             ScopedStage stage(report, "orient");
             orient(cloud, s, report);
