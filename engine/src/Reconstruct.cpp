@@ -159,6 +159,9 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
                 r.grid = splatSpheres(cloud.positions, cloud.origin, r.voxelSize, radius, s.bandVoxels);
             }
         }
+        // The points are done with: their memory goes before the mesh's arrives.
+        report.setCount("points", static_cast<std::int64_t>(cloud.size()));
+        cloud = PointCloud{};
         if (s.smoothSteps > 0) {
             ScopedStage stage(report, "smooth");
             smoothLevelSet(*r.grid, s.smoothSteps);
@@ -166,7 +169,6 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         ScopedStage stage(report, "extract");
         r.mesh = extractSurface(*r.grid);
     });
-    report.setCount("points", static_cast<std::int64_t>(cloud.size()));
     report.setCount("active_voxels", static_cast<std::int64_t>(r.grid->activeVoxelCount()));
     report.setCount("leaf_nodes", static_cast<std::int64_t>(r.grid->tree().leafCount()));
     report.setCount("vertices", static_cast<std::int64_t>(r.mesh.vertexCount()));
