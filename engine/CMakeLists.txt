@@ -12,6 +12,7 @@ vdbrecon_add_module(engine SOURCES
     src/PointReader.cpp
     src/Reconstruct.cpp
     src/Report.cpp
+    src/Segment.cpp
     src/TextPointReader.cpp
     src/VolumeMeshing.cpp)
 target_link_libraries(vdbrecon_engine

@@ -27,6 +27,7 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
 vdbrecon_add_suite(vdbrecon_engine_tests
     SOURCES engine/DemoSceneTest.cpp engine/GeoreferenceTest.cpp engine/MalformedInputTest.cpp
             engine/PointCloudTest.cpp engine/PointReaderTest.cpp engine/ReconstructTest.cpp
+            engine/SegmentTest.cpp
     LIBS vdbrecon::engine TBB::tbb)
 target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 
