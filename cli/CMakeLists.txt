@@ -7,7 +7,8 @@ add_executable(vdbrecon
     InfoCommand.cpp
     MeshCommand.cpp
     Output.cpp
-    ReconstructCommand.cpp)
+    ReconstructCommand.cpp
+    SegmentCommand.cpp)
 target_compile_definitions(vdbrecon PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbrecon PRIVATE vdbrecon::engine CLI11::CLI11 nlohmann_json::nlohmann_json vdbrecon_warnings)
 install(TARGETS vdbrecon EXPORT vdbreconTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -4,6 +4,9 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
+
+#include "vdbrecon/engine/Reconstruct.h"
 
 namespace vdbrecon::cli {
 
@@ -19,5 +22,15 @@ Command addMeshCommand(CLI::App& app);
 Command addCheckCommand(CLI::App& app);
 Command addReconstructCommand(CLI::App& app);
 Command addSplatCommand(CLI::App& app);
+Command addSegmentCommand(CLI::App& app);
+
+// Option groups shared by several subcommands.
+/// --orient (into @p orient, parsed later by parseOrientation), -k, --threads.
+void addOrientOptions(CLI::App* sub, std::string& orient, ReconstructSettings& settings);
+/// "auto", "keep", "up", "propagate", "sensor" or "sensor:x,y,z" into settings.orientation
+/// (and settings.sensor). @throw InputError for anything else.
+void parseOrientation(const std::string& text, ReconstructSettings& settings);
+/// --angle, --distance, --tolerance, --min-points.
+void addSegmentOptions(CLI::App* sub, SegmentSettings& settings);
 
 }  // namespace vdbrecon::cli

@@ -18,33 +18,6 @@ struct Options {
     bool skipInvalid = false;
 };
 
-// "auto", "keep", "up", "propagate", "sensor" or "sensor:x,y,z".
-void parseOrientation(const std::string& text, ReconstructSettings& s) {
-    if (text == "auto") {
-        s.orientation = Orientation::Auto;
-    } else if (text == "keep") {
-        s.orientation = Orientation::Keep;
-    } else if (text == "up") {
-        s.orientation = Orientation::Up;
-    } else if (text == "propagate") {
-        s.orientation = Orientation::Propagate;
-    } else if (text.rfind("sensor", 0) == 0) {
-        s.orientation = Orientation::Sensor;
-        if (text.size() > 6) {
-            Vec3d p;
-            char c1 = 0, c2 = 0, colon = 0;
-            std::istringstream in(text.substr(6));
-            if (!(in >> colon >> p[0] >> c1 >> p[1] >> c2 >> p[2]) || colon != ':' || c1 != ',' || c2 != ',') {
-                throw InputError("--orient: expected sensor:x,y,z, got '" + text + "'");
-            }
-            s.sensor = p;
-        }
-    } else {
-        throw InputError("--orient: expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" +
-                         text + "'");
-    }
-}
-
 void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
     sub->add_option("--voxel", o.settings.voxelSize, "Voxel size, world units (default: the mean point spacing)");
@@ -53,17 +26,7 @@ void addCommonOptions(CLI::App* sub, Options& o) {
         ->capture_default_str();
     sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1; with --method spheres, the sphere radius, "
                     "default 1.5)");
-    sub->add_option("--orient", o.orient,
-                    "Normal orientation: auto (file normals; else estimated, toward the file's "
-                    "sensor if any, else propagated), keep, up, propagate, sensor or sensor:x,y,z")
-        ->capture_default_str();
-    sub->add_option("-k,--neighbours", o.settings.neighbours,
-                    "Neighbours for normal estimation (files without normals)")
-        ->check(CLI::Range(3, 256))
-        ->capture_default_str();
-    sub->add_option("--threads", o.settings.threads, "Worker threads (0: all cores)")
-        ->check(CLI::NonNegativeNumber)
-        ->capture_default_str();
+    addOrientOptions(sub, o.orient, o.settings);
     sub->add_option("--method", o.method,
                     "oriented (tangent planes of oriented points) or spheres (OpenVDB's sphere "
                     "union: no normals needed, two walls per sheet)")
@@ -89,6 +52,46 @@ void printSummaryLine(const Report& report) {
 }
 
 }  // namespace
+
+void addOrientOptions(CLI::App* sub, std::string& orient, ReconstructSettings& settings) {
+    sub->add_option("--orient", orient,
+                    "Normal orientation: auto (file normals; else estimated, toward the file's "
+                    "sensor if any, else propagated), keep, up, propagate, sensor or sensor:x,y,z")
+        ->capture_default_str();
+    sub->add_option("-k,--neighbours", settings.neighbours,
+                    "Neighbours for normal estimation (files without normals)")
+        ->check(CLI::Range(3, 256))
+        ->capture_default_str();
+    sub->add_option("--threads", settings.threads, "Worker threads (0: all cores)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+}
+
+void parseOrientation(const std::string& text, ReconstructSettings& s) {
+    if (text == "auto") {
+        s.orientation = Orientation::Auto;
+    } else if (text == "keep") {
+        s.orientation = Orientation::Keep;
+    } else if (text == "up") {
+        s.orientation = Orientation::Up;
+    } else if (text == "propagate") {
+        s.orientation = Orientation::Propagate;
+    } else if (text.rfind("sensor", 0) == 0) {
+        s.orientation = Orientation::Sensor;
+        if (text.size() > 6) {
+            Vec3d p;
+            char c1 = 0, c2 = 0, colon = 0;
+            std::istringstream in(text.substr(6));
+            if (!(in >> colon >> p[0] >> c1 >> p[1] >> c2 >> p[2]) || colon != ':' || c1 != ',' || c2 != ',') {
+                throw InputError("--orient: expected sensor:x,y,z, got '" + text + "'");
+            }
+            s.sensor = p;
+        }
+    } else {
+        throw InputError("--orient: expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" +
+                         text + "'");
+    }
+}
 
 Command addReconstructCommand(CLI::App& app) {
     auto o = std::make_shared<Options>();

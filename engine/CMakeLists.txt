@@ -13,6 +13,7 @@ vdbrecon_add_module(engine SOURCES
     src/Reconstruct.cpp
     src/Report.cpp
     src/Segment.cpp
+    src/SegmentFiles.cpp
     src/TextPointReader.cpp
     src/VolumeMeshing.cpp)
 target_link_libraries(vdbrecon_engine

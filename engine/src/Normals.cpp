@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -241,20 +242,38 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
         forest.join(i, j, a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0);
     }
     edges = {};
-    // Each part's sign: its highest point (ties: the lowest index) turns up.
-    std::vector<std::uint32_t> highest(n, 0xffffffffu);
+    // Each part's sign: its points vote with their normals' z, weighted by 1 + their height
+    // within the part (0 at its lowest point, 1 at its highest); the part flips when the vote
+    // is negative. A scene faces up on balance (ground, roofs), so it turns toward open air.
+    // On a closed surface sum n_z is 0 and sum n_z z is its volume (divergence theorem), so
+    // outward normals win.
     std::vector<std::pair<std::uint32_t, std::uint8_t>> rootOf(n);
+    std::vector<std::uint32_t> partOf(n, 0xffffffffu);
+    std::vector<float> zLo, zHi;
     for (std::uint32_t i = 0; i < n; ++i) {
         if (!valid(i)) continue;
         rootOf[i] = forest.find(i);
-        std::uint32_t& h = highest[rootOf[i].first];
-        if (h == 0xffffffffu || cloud.positions[i][2] > cloud.positions[h][2]) h = i;
+        std::uint32_t& part = partOf[rootOf[i].first];
+        const float z = cloud.positions[i][2];
+        if (part == 0xffffffffu) {
+            part = static_cast<std::uint32_t>(zLo.size());
+            zLo.push_back(z);
+            zHi.push_back(z);
+        }
+        zLo[part] = std::min(zLo[part], z);
+        zHi[part] = std::max(zHi[part], z);
     }
-    // A part flips when its highest point, with its parity, would point down.
+    std::vector<double> vote(zLo.size(), 0.0);
+    for (std::uint32_t i = 0; i < n; ++i) {
+        if (!valid(i)) continue;
+        const std::uint32_t part = partOf[rootOf[i].first];
+        const double span = zHi[part] > zLo[part] ? double(zHi[part]) - zLo[part] : 1.0;
+        const double nz = rootOf[i].second ? -cloud.normals[i][2] : cloud.normals[i][2];
+        vote[part] += nz * (1.0 + (double(cloud.positions[i][2]) - zLo[part]) / span);
+    }
     std::vector<std::uint8_t> partFlip(n, 0);
     for (std::uint32_t r = 0; r < n; ++r) {
-        const std::uint32_t h = highest[r];
-        if (h != 0xffffffffu) partFlip[r] = rootOf[h].second ^ (cloud.normals[h][2] < 0 ? 1 : 0);
+        if (partOf[r] != 0xffffffffu) partFlip[r] = vote[partOf[r]] < 0 ? 1 : 0;
     }
     std::size_t flipped = 0;
     for (std::uint32_t i = 0; i < n; ++i) {

@@ -92,8 +92,9 @@ void orientNormals(PointCloud& cloud, const ReconstructSettings& s, const Neighb
     }
 }
 
-// Estimates normals when the cloud has none, resolves Auto, then orients.
-void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
+}  // namespace
+
+void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     Orientation how = s.orientation;
     NeighbourGraph graph;
     if (cloud.normals.size() != cloud.size()) {
@@ -118,8 +119,6 @@ void orient(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     orientNormals(cloud, effective, graph.index.empty() ? nullptr : &graph, report);
 }
 
-}  // namespace
-
 Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, Report& report) {
     if (cloud.empty()) throw InputError("no points to reconstruct");
     if (s.method == SplatMethod::Spheres && s.fillHolesVoxels > 0) {
@@ -136,7 +135,7 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         }
         if (s.method == SplatMethod::Oriented) {
             ScopedStage stage(report, "orient");
-            orient(cloud, s, report);
+            orientCloud(cloud, s, report);
         }
         r.voxelSize = s.voxelSize > 0 ? s.voxelSize : estimateSpacing(cloud);
         if (!(r.voxelSize > 0)) throw InputError("cannot derive a voxel size (all points coincide); pass --voxel");

@@ -2,6 +2,8 @@
 
 #include <sys/resource.h>
 
+#include <stdexcept>
+
 #include <nlohmann/json.hpp>
 
 namespace vdbrecon {
@@ -34,6 +36,11 @@ void Report::setText(const std::string& name, std::string value) {
 }
 
 void Report::warn(std::string message) { mWarnings.push_back(std::move(message)); }
+
+void Report::setSection(const std::string& name, std::string json) {
+    if (!nlohmann::json::accept(json)) throw std::invalid_argument("report section '" + name + "' is not JSON");
+    setNamed(mSections, name, std::move(json));
+}
 
 namespace {
 template <typename T>
@@ -71,6 +78,7 @@ std::string Report::toJson() const {
     j["texts"] = nlohmann::ordered_json::object();
     for (const auto& [k, v] : mTexts) j["texts"][k] = v;
     j["warnings"] = mWarnings;
+    for (const auto& [k, v] : mSections) j[k] = nlohmann::ordered_json::parse(v);
     j["peak_rss_bytes"] = peakRssBytes();
     return j.dump(2);
 }

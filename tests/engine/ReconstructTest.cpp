@@ -421,6 +421,30 @@ TEST(Normals, PropagationOnACityBlockPointsToOpenAir) {
     EXPECT_GE(static_cast<double>(same) / static_cast<double>(counted), 0.999);
 }
 
+TEST(Normals, PropagationTurnsGroundWithAWallUpEvenWhenTheWallIsHighest) {
+    // The highest points are the wall's top edge, whose normals are horizontal: the part's
+    // sign must come from the whole part, not from them.
+    PointCloud c;
+    for (int i = 0; i < 200; ++i) {
+        for (int j = 0; j < 200; ++j) c.positions.push_back({i * 0.05f, j * 0.05f, 0.0f});
+    }
+    for (int i = 0; i < 200; ++i) {
+        for (int k = 1; k <= 60; ++k) c.positions.push_back({i * 0.05f, 5.0f, k * 0.05f});
+    }
+    ASSERT_EQ(estimateNormals(c), 0u);
+    for (int flipFirst = 0; flipFirst < 2; ++flipFirst) {
+        // Either starting sign of the PCA normals ends up the same way.
+        if (flipFirst) {
+            for (Vec3f& n : c.normals) n = {-n[0], -n[1], -n[2]};
+        }
+        PointCloud o = c;
+        propagateOrientation(o);
+        std::size_t up = 0;
+        for (int e = 0; e < 200 * 200; ++e) up += o.normals[e][2] > 0;
+        EXPECT_GE(up, std::size_t(200 * 200 * 0.99)) << flipFirst;
+    }
+}
+
 TEST(Normals, EstimationAndPropagationDoNotDependOnThreads) {
     DemoSceneSettings s;
     s.pointCount = 50'000;

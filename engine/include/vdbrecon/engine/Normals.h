@@ -44,9 +44,10 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, cons
 /// @brief Makes the normals' signs consistent by propagation over the k-nearest-neighbour
 /// graph (Hoppe et al. 1992): a minimum spanning tree with edge cost 1 - |n_i . n_j|, so the
 /// orientation travels first across flat, well-agreeing regions; each point takes the sign
-/// that agrees with its tree neighbours. Each connected part of the graph is turned so that
-/// its highest point's normal points up (+z): closed objects end up pointing outward and
-/// scenes toward open air. Zero normals are skipped.
+/// that agrees with its tree neighbours. Each connected part of the graph is then turned so
+/// that its normals' z, weighted by 1 + the point's relative height in the part, sums
+/// positive: scenes face up on balance (toward open air), and on a closed surface the sum is
+/// its volume, so closed objects point outward. Zero normals are skipped.
 /// The tree is Kruskal's, over the graph's edges (each pair once) in order of cost (2^16
 /// buckets of sqrt(cost)) then entry, with a union-find that carries each point's sign
 /// relative to its part.
@@ -54,7 +55,7 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, cons
 /// than the neighbourhood's size (both sides of a thin wall) look like one surface to the
 /// graph, and one of them may come out inverted.
 /// Deterministic for any thread count. Memory beyond the cloud and the graph: 4 bytes per
-/// edge (about 10 per point for k = 16) plus 6 bytes per point; then 13 bytes per point.
+/// edge (about 10 per point for k = 16) plus 6 bytes per point; then 14 bytes per point.
 /// @return the number of normals flipped.
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings = {});
 /// @brief The same over neighbour lists already found for this cloud.

@@ -9,6 +9,7 @@
 #include "vdbrecon/engine/PointCloud.h"
 #include "vdbrecon/engine/PointReader.h"
 #include "vdbrecon/engine/Report.h"
+#include "vdbrecon/engine/Segment.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 
 namespace vdbrecon {
@@ -42,7 +43,17 @@ struct ReconstructSettings {
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count
     ReadOptions read;
+    /// Reconstruct each planar cluster (segmentPlanes) and the unclustered rest separately:
+    /// one grid and one mesh part per cluster (oriented method only).
+    bool segment = false;
+    SegmentSettings segmentation;  ///< for segment and segmentToFiles()
 };
+
+/// @brief Gives @p cloud oriented unit normals per settings.orientation: PCA normals first
+/// when it has none (Orientation::Keep then throws). Adds stages "normals", "propagate" and
+/// counts "normals_degenerate", "normals_flipped" to @p report as they happen.
+/// @throw InputError when the normals cannot be had (keep without normals, sensor unknown).
+void orientCloud(PointCloud& cloud, const ReconstructSettings& settings, Report& report);
 
 /// @brief Mean point spacing of a surface sample: sqrt(A / N), with the sampled area A
 /// estimated by the cells of size diagonal / 256 that hold points. Deterministic.
@@ -63,6 +74,16 @@ struct ReconstructOutputs {
 /// --orient sensor, a bad output extension); IoError when a file cannot be read or written.
 void reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
                         const ReconstructOutputs& outputs, Report& report);
+
+/// @brief Reads @p input, orients its normals (settings.orientation), segments it into planar
+/// clusters (settings.segmentation) and writes the points to @p output, a binary PLY, in file
+/// order with their normals and an int `segment` property (cluster id, -1 for none). The
+/// report gets stages "read", "orient", "segment", "write", counts "clusters",
+/// "unclustered", values "spacing", "distance", "tolerance", "angle_degrees" and a section
+/// "clusters": id, plane normal and offset, centroid, points, RMS distance (world units).
+/// @throw InputError, IoError as reconstructToFiles().
+void segmentToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                    const std::filesystem::path& output, Report& report);
 
 /// @brief Orients, splats and meshes @p cloud, which must have normals.
 /// @throw InputError as reconstructToFiles().

@@ -29,6 +29,10 @@ public:
     /// @brief Sets (or replaces) a text figure such as "input".
     void setText(const std::string& name, std::string value);
     void warn(std::string message);
+    /// @brief Sets (or replaces) a structured section, given as JSON text (an object or an
+    /// array), that toJson() puts under @p name (for example the clusters of a segmentation).
+    /// @throw std::invalid_argument when @p json does not parse.
+    void setSection(const std::string& name, std::string json);
 
     const std::vector<Stage>& stages() const { return mStages; }
     const std::vector<std::string>& warnings() const { return mWarnings; }
@@ -41,7 +45,7 @@ public:
     std::string text(const std::string& name) const;
 
     /// @brief The report as a JSON object with keys "stages", "counts", "values", "texts",
-    /// "warnings" and "peak_rss_bytes" (read when called).
+    /// "warnings", the sections in the order set, and "peak_rss_bytes" (read when called).
     std::string toJson() const;
 
 private:
@@ -50,6 +54,7 @@ private:
     std::vector<std::pair<std::string, double>> mValues;
     std::vector<std::pair<std::string, std::string>> mTexts;
     std::vector<std::string> mWarnings;
+    std::vector<std::pair<std::string, std::string>> mSections;
 };
 
 /// @brief Times a scope and adds it to a report as one stage when it ends.

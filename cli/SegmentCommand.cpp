@@ -1,0 +1,65 @@
+// vdbrecon segment IN -o LABELS.ply: planar clusters of the points.
+#include <cstdio>
+#include <iostream>
+
+#include "Commands.h"
+#include "Output.h"
+#include "vdbrecon/engine/Reconstruct.h"
+
+namespace vdbrecon::cli {
+
+namespace {
+
+struct Options {
+    std::string input, output, report, orient = "auto";
+    ReconstructSettings settings;
+    bool skipInvalid = false;
+};
+
+}  // namespace
+
+void addSegmentOptions(CLI::App* sub, SegmentSettings& s) {
+    sub->add_option("--angle", s.angleDegrees, "Normals agree within this angle, degrees")
+        ->check(CLI::Range(0.1, 89.9))
+        ->capture_default_str();
+    sub->add_option("--distance", s.distance,
+                    "Points closer than this are connected, world units (default: 3 x the point spacing)")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--tolerance", s.tolerance,
+                    "Distance to a plane that counts as on it, world units (default: the point spacing)")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--min-points", s.minPoints, "Smallest cluster, points")
+        ->check(CLI::Range(std::size_t(3), std::size_t(1) << 40))
+        ->capture_default_str();
+}
+
+Command addSegmentCommand(CLI::App& app) {
+    auto o = std::make_shared<Options>();
+    CLI::App* sub = app.add_subcommand(
+        "segment", "Planar clusters: points with similar normals, connected in space and on one plane; "
+                   "writes the points with a segment id (-1: none)");
+    sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
+    sub->add_option("-o,--output", o->output, "Output .ply point file with an int segment property")->required();
+    addSegmentOptions(sub, o->settings.segmentation);
+    addOrientOptions(sub, o->orient, o->settings);
+    sub->add_flag("--skip-invalid", o->skipInvalid, "Drop points with NaN/Inf coordinates");
+    sub->add_option("--report", o->report, "Write a JSON report (with every cluster) to this file");
+    return {sub, [o] {
+                parseOrientation(o->orient, o->settings);
+                o->settings.read.skipInvalid = o->skipInvalid;
+                Report report;
+                segmentToFiles(o->input, o->settings, o->output, report);
+                printWarnings(report);
+                writeReport(report, o->report);
+                std::printf("%lld points -> %lld planar clusters, %lld points unclustered (spacing %.4g, "
+                            "distance %.4g, tolerance %.4g)\n",
+                            static_cast<long long>(report.count("points")),
+                            static_cast<long long>(report.count("clusters")),
+                            static_cast<long long>(report.count("unclustered")), report.value("spacing"),
+                            report.value("distance"), report.value("tolerance"));
+                std::cout << "wrote " << o->output << "\n";
+                return 0;
+            }};
+}
+
+}  // namespace vdbrecon::cli
