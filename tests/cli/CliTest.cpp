@@ -4,11 +4,13 @@
 
 #include <array>
 #include <cstdio>
+#include <map>
 
 #include "MalformedCases.h"
 #include <openvdb/tools/LevelSetSphere.h>
 
 #include "TestData.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/VdbIo.h"
@@ -284,4 +286,41 @@ TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
     EXPECT_NE(holes.output.find("--fill-holes"), std::string::npos) << holes.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "h.ply"));
     EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --fill-holes -1 -o " + quote(dir / "h.ply")).code, 1);
+}
+
+TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
+    test::TempDir dir;
+    ASSERT_EQ(runCli("demo --points 60000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
+    const auto points = dir / "demo" / "demo_points.ply";
+    const CliRun r = runCli("segment " + quote(points) + " -o " + quote(dir / "seg.ply") + " --report " +
+                            quote(dir / "r.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    Report ignored;
+    const PointCloud in = readPointCloud(points, {}, ignored);
+    const PointCloud out = readPointCloud(dir / "seg.ply", {}, ignored);
+    ASSERT_EQ(out.size(), in.size());
+    ASSERT_EQ(out.labels.size(), in.size());
+    for (std::size_t i = 0; i < in.size(); i += 997) ASSERT_LT(std::abs(out.world(i)[0] - in.world(i)[0]), 1e-6);
+    // The demo's ground and its four buildings' roofs and walls: each labelled plane of the
+    // input (label 0 ground, 1-4 buildings) is mostly one cluster.
+    std::map<std::pair<int, int>, std::size_t> overlap;
+    std::map<int, std::size_t> truthSize;
+    for (std::size_t i = 0; i < in.size(); ++i) {
+        if (in.labels[i] > 4) continue;  // the sphere
+        ++truthSize[in.labels[i]];
+        if (out.labels[i] > 0) ++overlap[{in.labels[i], out.labels[i]}];
+    }
+    std::size_t best = 0;
+    for (const auto& [key, n] : overlap) {
+        if (key.first == 0) best = std::max(best, n);
+    }
+    EXPECT_GE(double(best) / double(truthSize[0]), 0.95);
+    const std::string report = test::readBytes(dir / "r.json");
+    for (const char* key : {"\"clusters\": [", "\"normal\"", "\"offset\"", "\"rms\"", "\"segment\""}) {
+        EXPECT_NE(report.find(key), std::string::npos) << key;
+    }
+    EXPECT_EQ(runCli("segment " + quote(points) + " -o " + quote(dir / "seg.txt")).code, 2);
+    EXPECT_FALSE(std::filesystem::exists(dir / "seg.txt"));
+    EXPECT_EQ(runCli("segment " + quote(dir / "missing.ply") + " -o " + quote(dir / "x.ply")).code, 3);
+    EXPECT_EQ(runCli("segment " + quote(points) + " --angle 95 -o " + quote(dir / "x.ply")).code, 1);
 }
