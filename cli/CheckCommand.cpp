@@ -57,6 +57,8 @@ Command addCheckCommand(CLI::App& app) {
                     j["reference"] = o->reference;
                     j["chamfer"] = d.chamfer;
                     j["hausdorff"] = d.hausdorff;
+                    j["mesh_to_reference"] = d.meshToReference;
+                    j["reference_to_mesh"] = d.referenceToMesh;
                     j["threshold"] = d.threshold;
                     j["precision"] = d.precision;
                     j["recall"] = d.recall;

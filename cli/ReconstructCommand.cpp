@@ -39,6 +39,10 @@ void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("--smooth", o.settings.smoothSteps, "Mean-curvature smoothing steps on the level set")
         ->check(CLI::Range(0, 100))
         ->capture_default_str();
+    sub->add_flag("--segment", o.settings.segment,
+                  "One grid and mesh part per planar cluster (see segment) plus one for the rest; "
+                  "triangles carry their cluster id");
+    addSegmentOptions(sub, o.settings.segmentation);
     sub->add_flag("--skip-invalid", o.skipInvalid, "Drop points with NaN/Inf coordinates");
     sub->add_option("--report", o.report, "Write a JSON report of the run to this file");
 }

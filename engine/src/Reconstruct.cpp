@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <unordered_set>
 
+#include "SegmentReport.h"
 #include "Threads.h"
 #include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/engine/PointCloudIo.h"
@@ -119,11 +120,62 @@ void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report
     orientNormals(cloud, effective, graph.index.empty() ? nullptr : &graph, report);
 }
 
+namespace {
+
+// The points of one segment (label == id), positions and normals only.
+PointCloud pointsOf(const PointCloud& cloud, const std::vector<std::int32_t>& labels, std::int32_t id) {
+    PointCloud part;
+    part.origin = cloud.origin;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+        if (labels[i] != id) continue;
+        part.positions.push_back(cloud.positions[i]);
+        part.normals.push_back(cloud.normals[i]);
+    }
+    return part;
+}
+
+// --segment: one grid per planar cluster (named segment_NNNN, with its plane as metadata)
+// and one for the rest (residual), each meshed on the shared lattice; the mesh's triangles
+// carry their cluster id (-1 for the residual).
+void reconstructSegments(const PointCloud& cloud, const ReconstructSettings& s, const SplatSettings& splat,
+                         Reconstruction& r, Report& report) {
+    Segmentation seg;
+    {
+        ScopedStage stage(report, "segment");
+        seg = segmentPlanes(cloud, s.segmentation);
+    }
+    recordSegmentation(seg, s.segmentation, report);
+    ScopedStage stage(report, "splat_and_extract");
+    auto addPart = [&](std::int32_t id, const PlaneCluster* plane) {
+        const PointCloud part = pointsOf(cloud, seg.labels, id);
+        if (part.empty()) return;
+        openvdb::FloatGrid::Ptr grid = splatPoints(part.positions, part.normals, part.origin, splat);
+        char name[32];
+        std::snprintf(name, sizeof name, "segment_%04d", id);
+        grid->setName(plane ? name : "residual");
+        grid->insertMeta("segment_id", openvdb::Int32Metadata(id));
+        grid->insertMeta("point_count", openvdb::Int64Metadata(static_cast<std::int64_t>(part.size())));
+        if (plane) {
+            grid->insertMeta("plane_normal", openvdb::Vec3DMetadata({plane->normal[0], plane->normal[1], plane->normal[2]}));
+            grid->insertMeta("plane_offset", openvdb::DoubleMetadata(plane->offset));
+            grid->insertMeta("plane_rms", openvdb::DoubleMetadata(plane->rms));
+        }
+        r.mesh.append(extractSurface(*grid), id);
+        r.grids.push_back(grid);
+    };
+    for (const PlaneCluster& c : seg.clusters) addPart(c.id, &c);
+    addPart(-1, nullptr);
+}
+
+}  // namespace
+
 Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, Report& report) {
     if (cloud.empty()) throw InputError("no points to reconstruct");
-    if (s.method == SplatMethod::Spheres && s.fillHolesVoxels > 0) {
-        throw InputError("--fill-holes needs the oriented method (the sphere union has no tangent planes to meet)");
+    if (s.method == SplatMethod::Spheres && (s.fillHolesVoxels > 0 || s.segment)) {
+        throw InputError(std::string(s.segment ? "--segment" : "--fill-holes") +
+                         " needs the oriented method (the sphere union has no tangent planes)");
     }
+    if (s.segment && s.smoothSteps > 0) throw InputError("--smooth does not apply per segment; drop one of them");
     Reconstruction r;
     // Every parallel pass below runs in one arena sized by --threads.
     detail::runWithThreads(s.threads, [&] {
@@ -147,6 +199,11 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         splat.radiusVoxels = s.radiusVoxels;
         splat.fillHolesVoxels = s.fillHolesVoxels;
         if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
+        report.setCount("points", static_cast<std::int64_t>(cloud.size()));
+        if (s.segment) {
+            reconstructSegments(cloud, s, splat, r, report);
+            return;
+        }
         {
             ScopedStage stage(report, "splat");
             if (s.method == SplatMethod::Oriented) {
@@ -158,8 +215,8 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
                 r.grid = splatSpheres(cloud.positions, cloud.origin, r.voxelSize, radius, s.bandVoxels);
             }
         }
+        r.grids = {r.grid};
         // The points are done with: their memory goes before the mesh's arrives.
-        report.setCount("points", static_cast<std::int64_t>(cloud.size()));
         cloud = PointCloud{};
         if (s.smoothSteps > 0) {
             ScopedStage stage(report, "smooth");
@@ -168,8 +225,14 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         ScopedStage stage(report, "extract");
         r.mesh = extractSurface(*r.grid);
     });
-    report.setCount("active_voxels", static_cast<std::int64_t>(r.grid->activeVoxelCount()));
-    report.setCount("leaf_nodes", static_cast<std::int64_t>(r.grid->tree().leafCount()));
+    std::int64_t active = 0, leaves = 0;
+    for (const auto& g : r.grids) {
+        active += static_cast<std::int64_t>(g->activeVoxelCount());
+        leaves += static_cast<std::int64_t>(g->tree().leafCount());
+    }
+    report.setCount("grids", static_cast<std::int64_t>(r.grids.size()));
+    report.setCount("active_voxels", active);
+    report.setCount("leaf_nodes", leaves);
     report.setCount("vertices", static_cast<std::int64_t>(r.mesh.vertexCount()));
     report.setCount("triangles", static_cast<std::int64_t>(r.mesh.triangleCount()));
     return r;
@@ -192,7 +255,7 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
     }
     ScopedStage stage(report, "write");
     if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
-    if (!outputs.vdb.empty()) writeVdbFile({r.grid}, outputs.vdb);
+    if (!outputs.vdb.empty()) writeVdbFile(openvdb::GridCPtrVec(r.grids.begin(), r.grids.end()), outputs.vdb);
 }
 
 }  // namespace vdbrecon

@@ -309,20 +309,21 @@ MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& referen
     const TriangleGrid gridA(a, mesh.triangles), gridB(b, reference.triangles);
     const std::vector<double> ab = directed(samples(a, mesh, samplesPerMesh), gridB);
     const std::vector<double> ba = directed(samples(b, reference, samplesPerMesh), gridA);
-    auto summarize = [&](const std::vector<double>& d, double& mean, double& within) {
+    auto summarize = [&](const std::vector<double>& d, double& mean, double& within, double& worst) {
         double sum = 0;
         std::size_t close = 0;
         for (double x : d) {
             sum += x;
             close += x <= threshold;
-            r.hausdorff = std::max(r.hausdorff, x);
+            worst = std::max(worst, x);
         }
         mean = d.empty() ? 0.0 : sum / static_cast<double>(d.size());
         within = d.empty() ? 0.0 : static_cast<double>(close) / static_cast<double>(d.size());
     };
     double meanAB = 0, meanBA = 0;
-    summarize(ab, meanAB, r.precision);
-    summarize(ba, meanBA, r.recall);
+    summarize(ab, meanAB, r.precision, r.meshToReference);
+    summarize(ba, meanBA, r.recall, r.referenceToMesh);
+    r.hausdorff = std::max(r.meshToReference, r.referenceToMesh);
     r.chamfer = 0.5 * (meanAB + meanBA);
     r.fScore = r.precision + r.recall > 0 ? 2 * r.precision * r.recall / (r.precision + r.recall) : 0.0;
     return r;

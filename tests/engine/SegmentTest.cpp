@@ -8,7 +8,9 @@
 #include <numbers>
 #include <random>
 
+#include "vdbrecon/engine/ReconstructVolume.h"
 #include "vdbrecon/engine/Segment.h"
+#include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/volume/Error.h"
 
 namespace vdbrecon {
@@ -16,8 +18,8 @@ namespace {
 
 constexpr int kSphere = -2, kOutlier = -3;
 
-// Ground, boxes (4 walls and a roof each), a sphere on the ground, uniform outliers; exact
-// normals plus noise along them. truth[i]: the plane (0 ground, then 5 per box), kSphere or
+// Ground, boxes (4 walls and a roof each), and as clutter a sphere on the ground and uniform
+// outliers; exact normals plus noise along them. truth[i]: the plane (0 ground, then 5 per box), kSphere or
 // kOutlier.
 struct Scene {
     PointCloud cloud;
@@ -25,7 +27,7 @@ struct Scene {
     int planes = 0;
 };
 
-Scene makeScene(double spacing, double noise, std::uint64_t seed) {
+Scene makeScene(double spacing, double noise, std::uint64_t seed, bool clutter = true) {
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     std::normal_distribution<double> g(0.0, noise);
@@ -73,13 +75,13 @@ Scene makeScene(double spacing, double noise, std::uint64_t seed) {
     }
     // A sphere of radius 2 resting on the ground.
     const double r = 2.0, cx = 32, cy = 8;
-    const auto spherePoints = static_cast<std::size_t>(4 * std::numbers::pi * r * r * density);
+    const auto spherePoints = clutter ? static_cast<std::size_t>(4 * std::numbers::pi * r * r * density) : 0;
     for (std::size_t i = 0; i < spherePoints; ++i) {
         const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng), q = std::sqrt(1 - z * z);
         add(cx + r * q * std::cos(a), cy + r * q * std::sin(a), r + r * z, q * std::cos(a), q * std::sin(a), z, kSphere);
     }
     // Outliers: 0.5 % of the points, anywhere in the scene's box, random normals.
-    const std::size_t outliers = s.cloud.size() / 200;
+    const std::size_t outliers = clutter ? s.cloud.size() / 200 : 0;
     for (std::size_t i = 0; i < outliers; ++i) {
         const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng), q = std::sqrt(1 - z * z);
         add(40 * u(rng), 40 * u(rng), 14 * u(rng), q * std::cos(a), q * std::sin(a), z, kOutlier);
@@ -146,6 +148,50 @@ TEST(Segment, EveryPlaneOfTheSceneIsOneClusterAndTheRestStaysUnclustered) {
     EXPECT_LE(ground.rms, 0.01);
     // Ids are by size: the ground, the largest plane, is cluster 1.
     EXPECT_EQ(clusterOfPlane[0], 1);
+}
+
+TEST(Segment, PerClusterMeshesMeetWhereTheirPlanesDo) {
+    // Walls meet roofs and the ground: the union of the per-cluster meshes must cover the
+    // single-grid mesh of the same points. Each cluster's sheet runs on past its data's edge
+    // by up to the band, so the sheets cross where their planes meet; what remains is the
+    // single grid's own rounding of convex box corners, where it blends two or three planes
+    // (measured: at most 1.4 voxels, 99.99 % of the samples within one voxel). The clutter
+    // is left out: a sphere resting on the ground makes a fillet with it in the single grid,
+    // up to the band away from both.
+    const Scene scene = makeScene(0.15, 0.005, 24, false);
+    ReconstructSettings single;
+    single.voxelSize = 0.15;
+    Report report;
+    const Reconstruction whole = reconstructCloud(scene.cloud, single, report);
+    ReconstructSettings parts = single;
+    parts.segment = true;
+    const Reconstruction split = reconstructCloud(scene.cloud, parts, report);
+    // One grid per plane of the scene, named and carrying its plane; triangles carry their
+    // cluster id.
+    ASSERT_EQ(split.grids.size(), static_cast<std::size_t>(scene.planes));
+    EXPECT_EQ(split.grids.front()->getName(), "segment_0001");
+    EXPECT_EQ(split.grids.front()->metaValue<std::int32_t>("segment_id"), 1);
+    EXPECT_NEAR(split.grids.front()->metaValue<openvdb::Vec3d>("plane_normal")[2], 1.0, 1e-3);
+    ASSERT_EQ(split.mesh.segments.size(), split.mesh.triangleCount());
+    EXPECT_EQ(*std::min_element(split.mesh.segments.begin(), split.mesh.segments.end()), 1);
+    EXPECT_EQ(*std::max_element(split.mesh.segments.begin(), split.mesh.segments.end()), scene.planes);
+    const MeshDistance d = compareMeshes(whole.mesh, split.mesh, single.voxelSize);
+    EXPECT_GE(d.precision, 0.999);
+    EXPECT_LE(d.meshToReference, 1.5 * single.voxelSize);
+}
+
+TEST(Segment, TheResidualGetsItsOwnGrid) {
+    const Scene scene = makeScene(0.25, 0.005, 25);
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    s.segment = true;
+    Report report;
+    const Reconstruction r = reconstructCloud(scene.cloud, s, report);
+    ASSERT_EQ(r.grids.back()->getName(), "residual");
+    EXPECT_EQ(r.grids.back()->metaValue<std::int32_t>("segment_id"), -1);
+    EXPECT_EQ(r.grids.back()->metaValue<std::int64_t>("point_count"), report.count("unclustered"));
+    EXPECT_EQ(*std::min_element(r.mesh.segments.begin(), r.mesh.segments.end()), -1);
+    EXPECT_EQ(report.count("grids"), report.count("clusters") + 1);
 }
 
 TEST(Segment, LabelsDoNotDependOnThreads) {

@@ -260,9 +260,9 @@ TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {
 
     auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
     openvdb::tools::sdfToFogVolume(*fog);  // 1 inside, 0 outside, active tiles inside
-    MarchingCubesSettings half;
-    half.isovalue = 0.5;
-    const TriangleMesh f = extractSurface(*fog, half);
+    MarchingCubesSettings atHalf;
+    atHalf.isovalue = 0.5;
+    const TriangleMesh f = extractSurface(*fog, atHalf);
     const MeshCheck fc = checkMesh(f);
     EXPECT_TRUE(fc.closed() && fc.manifold() && fc.oriented());
     // A fog volume increases inward, so its normals point inward: winding still agrees.

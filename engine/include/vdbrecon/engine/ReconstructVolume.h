@@ -10,7 +10,12 @@ namespace vdbrecon {
 
 struct Reconstruction {
     openvdb::FloatGrid::Ptr grid;  ///< level set "surface", world transform at true coordinates
-    TriangleMesh mesh;
+                                   ///< (null with settings.segment)
+    /// Every grid made: {grid}, or with settings.segment one per planar cluster
+    /// ("segment_0001", ... with metadata segment_id, point_count, plane_normal, plane_offset,
+    /// plane_rms) and "residual" for the unclustered points, all on one lattice.
+    std::vector<openvdb::FloatGrid::Ptr> grids;
+    TriangleMesh mesh;  ///< with settings.segment, segments holds each triangle's cluster id (-1: residual)
     double voxelSize = 0.0;
 };
 

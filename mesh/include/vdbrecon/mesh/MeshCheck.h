@@ -37,6 +37,8 @@ MeshCheck checkMesh(const TriangleMesh& mesh);
 struct MeshDistance {
     double chamfer = 0.0;    ///< mean of the two directed mean distances
     double hausdorff = 0.0;  ///< largest distance either way
+    double meshToReference = 0.0;  ///< largest distance from the mesh's samples to the reference
+    double referenceToMesh = 0.0;  ///< largest distance from the reference's samples to the mesh
     double fScore = 0.0;     ///< harmonic mean of precision and recall within threshold
     double precision = 0.0;  ///< fraction of the mesh's samples within threshold of the reference
     double recall = 0.0;     ///< fraction of the reference's samples within threshold of the mesh
