@@ -6,6 +6,7 @@ vdbrecon_add_module(mesh SOURCES
     src/MeshCheck.cpp
     src/MeshIo.cpp
     src/MeshReaders.cpp
+    src/PlanarPolygon.cpp
     src/PlyFormat.cpp)
 target_link_libraries(vdbrecon_mesh
     PUBLIC vdbrecon::volume
