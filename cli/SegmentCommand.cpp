@@ -11,7 +11,8 @@ namespace vdbrecon::cli {
 namespace {
 
 struct Options {
-    std::string input, output, report, orient = "auto";
+    std::string input, output, polygons, report, orient = "auto";
+    double cell = 0.0;
     ReconstructSettings settings;
     bool skipInvalid = false;
 };
@@ -40,6 +41,11 @@ Command addSegmentCommand(CLI::App& app) {
                    "writes the points with a segment id (-1: none)");
     sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
     sub->add_option("-o,--output", o->output, "Output .ply point file with an int segment property")->required();
+    sub->add_option("--polygons", o->polygons,
+                    "Also write each cluster's outline polygons, triangulated, as one mesh (.ply/.obj/.stl; segment "
+                    "ids per triangle) and list the polygons in the report");
+    sub->add_option("--cell", o->cell, "Polygon raster cell, world units (default: 2 x the point spacing)")
+        ->check(CLI::NonNegativeNumber);
     addSegmentOptions(sub, o->settings.segmentation);
     addOrientOptions(sub, o->orient, o->settings);
     sub->add_flag("--skip-invalid", o->skipInvalid, "Drop points with NaN/Inf coordinates");
@@ -48,7 +54,7 @@ Command addSegmentCommand(CLI::App& app) {
                 parseOrientation(o->orient, o->settings);
                 o->settings.read.skipInvalid = o->skipInvalid;
                 Report report;
-                segmentToFiles(o->input, o->settings, o->output, report);
+                segmentToFiles(o->input, o->settings, {o->output, o->polygons, o->cell}, report);
                 printWarnings(report);
                 writeReport(report, o->report);
                 std::printf("%lld points -> %lld planar clusters, %lld points unclustered (spacing %.4g, "
@@ -57,7 +63,7 @@ Command addSegmentCommand(CLI::App& app) {
                             static_cast<long long>(report.count("clusters")),
                             static_cast<long long>(report.count("unclustered")), report.value("spacing"),
                             report.value("distance"), report.value("tolerance"));
-                std::cout << "wrote " << o->output << "\n";
+                std::cout << "wrote " << o->output << (o->polygons.empty() ? "" : " and " + o->polygons) << "\n";
                 return 0;
             }};
 }

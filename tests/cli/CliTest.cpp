@@ -292,8 +292,8 @@ TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
     test::TempDir dir;
     ASSERT_EQ(runCli("demo --points 60000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
     const auto points = dir / "demo" / "demo_points.ply";
-    const CliRun r = runCli("segment " + quote(points) + " -o " + quote(dir / "seg.ply") + " --report " +
-                            quote(dir / "r.json"));
+    const CliRun r = runCli("segment " + quote(points) + " -o " + quote(dir / "seg.ply") + " --polygons " +
+                            quote(dir / "poly.obj") + " --report " + quote(dir / "r.json"));
     ASSERT_EQ(r.code, 0) << r.output;
     Report ignored;
     const PointCloud in = readPointCloud(points, {}, ignored);
@@ -316,9 +316,15 @@ TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
     }
     EXPECT_GE(double(best) / double(truthSize[0]), 0.95);
     const std::string report = test::readBytes(dir / "r.json");
-    for (const char* key : {"\"clusters\": [", "\"normal\"", "\"offset\"", "\"rms\"", "\"segment\""}) {
+    for (const char* key : {"\"clusters\": [", "\"normal\"", "\"offset\"", "\"rms\"", "\"segment\"", "\"area\"",
+                            "\"polygons\"", "\"outer\""}) {
         EXPECT_NE(report.find(key), std::string::npos) << key;
     }
+    // The polygons: one planar part per cluster, a few triangles each, at the true coordinates.
+    const TriangleMesh poly = readMesh(dir / "poly.obj");
+    EXPECT_GE(poly.triangleCount(), 2u * 15);
+    EXPECT_LE(poly.triangleCount(), 20u * 21);
+    EXPECT_NEAR(poly.bounds().min[0], 632000.0, 1.0);
     EXPECT_EQ(runCli("segment " + quote(points) + " -o " + quote(dir / "seg.txt")).code, 2);
     EXPECT_FALSE(std::filesystem::exists(dir / "seg.txt"));
     EXPECT_EQ(runCli("segment " + quote(dir / "missing.ply") + " -o " + quote(dir / "x.ply")).code, 3);

@@ -75,15 +75,25 @@ struct ReconstructOutputs {
 void reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
                         const ReconstructOutputs& outputs, Report& report);
 
+/// Files that segmentToFiles() writes.
+struct SegmentOutputs {
+    std::filesystem::path points;    ///< .ply: the points with their cluster id
+    std::filesystem::path polygons;  ///< .ply/.obj/.stl: each cluster's planar polygons; empty: none
+    double cellSize = 0.0;           ///< polygon raster cell, world units; 0: 2 x the point spacing
+};
+
 /// @brief Reads @p input, orients its normals (settings.orientation), segments it into planar
-/// clusters (settings.segmentation) and writes the points to @p output, a binary PLY, in file
-/// order with their normals and an int `segment` property (cluster id, -1 for none). The
-/// report gets stages "read", "orient", "segment", "write", counts "clusters",
-/// "unclustered", values "spacing", "distance", "tolerance", "angle_degrees" and a section
-/// "clusters": id, plane normal and offset, centroid, points, RMS distance (world units).
+/// clusters (settings.segmentation), outlines each cluster (outlinePlanarPoints) and writes
+/// the points, a binary PLY in file order with their normals and an int `segment` property
+/// (cluster id, -1 for none), and optionally the clusters' polygons as one mesh with a segment
+/// id per triangle. The report gets stages "read", "orient", "segment", "polygons", "write",
+/// counts "clusters", "unclustered", values "spacing", "distance", "tolerance",
+/// "angle_degrees", "polygon_cell" and a section "clusters": id, plane normal and offset,
+/// centroid, points, RMS distance, polygon area (world units), and with a polygons file the
+/// rings themselves (world coordinates).
 /// @throw InputError, IoError as reconstructToFiles().
 void segmentToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
-                    const std::filesystem::path& output, Report& report);
+                    const SegmentOutputs& outputs, Report& report);
 
 /// @brief Orients, splats and meshes @p cloud, which must have normals.
 /// @throw InputError as reconstructToFiles().
