@@ -68,4 +68,48 @@ Command addSegmentCommand(CLI::App& app) {
             }};
 }
 
+Command addHullCommand(CLI::App& app) {
+    auto o = std::make_shared<Options>();
+    auto convex = std::make_shared<bool>(false), concave = std::make_shared<bool>(false);
+    CLI::App* sub = app.add_subcommand(
+        "hull", "Hulls: the 3D convex hull of the points, or the concave planar outline of each planar cluster");
+    sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
+    sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
+    // Exactly one kind: a parse error (exit 1) otherwise.
+    CLI::Option_group* kinds = sub->add_option_group("kind", "Which hull (one of them)");
+    kinds->add_flag("--convex", *convex, "The convex hull (Qhull), closed and facing outward");
+    kinds->add_flag("--concave", *concave,
+                    "Each planar cluster's outline polygons, triangulated (see segment --polygons)");
+    kinds->require_option(1);
+    sub->add_option("--cell", o->cell, "Outline raster cell, world units (default: 2 x the point spacing)")
+        ->check(CLI::NonNegativeNumber);
+    addSegmentOptions(sub, o->settings.segmentation);
+    addOrientOptions(sub, o->orient, o->settings);
+    sub->add_flag("--skip-invalid", o->skipInvalid, "Drop points with NaN/Inf coordinates");
+    sub->add_option("--report", o->report, "Write a JSON report to this file");
+    return {sub, [o, convex, concave] {
+                parseOrientation(o->orient, o->settings);
+                o->settings.read.skipInvalid = o->skipInvalid;
+                Report report;
+                hullToFiles(o->input, o->settings, *convex ? HullKind::Convex : HullKind::Concave, o->output,
+                            o->cell, report);
+                printWarnings(report);
+                writeReport(report, o->report);
+                if (*convex) {
+                    std::printf("%lld points -> convex hull of %lld vertices, %lld triangles, volume %.6g, area %.6g\n",
+                                static_cast<long long>(report.count("points")),
+                                static_cast<long long>(report.count("hull_vertices")),
+                                static_cast<long long>(report.count("triangles")), report.value("volume"),
+                                report.value("area"));
+                } else {
+                    std::printf("%lld points -> %lld planar outlines, %lld triangles\n",
+                                static_cast<long long>(report.count("points")),
+                                static_cast<long long>(report.count("clusters")),
+                                static_cast<long long>(report.count("triangles")));
+                }
+                std::cout << "wrote " << o->output << "\n";
+                return 0;
+            }};
+}
+
 }  // namespace vdbrecon::cli

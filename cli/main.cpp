@@ -25,7 +25,8 @@ int main(int argc, char** argv) {
     const Command commands[] = {addInfoCommand(app),        addConvertCommand(app),
                                 addReconstructCommand(app), addSplatCommand(app),
                                 addMeshCommand(app),        addCheckCommand(app),
-                                addSegmentCommand(app),     addDemoCommand(app)};
+                                addSegmentCommand(app),     addHullCommand(app),
+                                addDemoCommand(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -1,6 +1,7 @@
 # vdbrecon::mesh — triangle meshes, the PLY format shared with point files, mesh readers and
 # writers, the marching-cubes table and extractor, mesh checks.
 vdbrecon_add_module(mesh SOURCES
+    src/Hull.cpp
     src/MarchingCubes.cpp
     src/MarchingCubesTable.cpp
     src/MeshCheck.cpp
@@ -10,4 +11,4 @@ vdbrecon_add_module(mesh SOURCES
     src/PlyFormat.cpp)
 target_link_libraries(vdbrecon_mesh
     PUBLIC vdbrecon::volume
-    PRIVATE TBB::tbb $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE TBB::tbb Qhull::qhull_r $<BUILD_INTERFACE:vdbrecon_warnings>)

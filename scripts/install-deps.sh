@@ -9,7 +9,7 @@ packages=(
     libopenvdb-dev libopenvdb-tools libtbb-dev libblosc-dev libboost-iostreams-dev
     libopenexr-dev libimath-dev libpng-dev zlib1g-dev
     libgtest-dev libgmock-dev libbenchmark-dev
-    libcli11-dev nlohmann-json3-dev libeigen3-dev libnanoflann-dev
+    libcli11-dev nlohmann-json3-dev libeigen3-dev libnanoflann-dev libqhull-dev
     time python3
 )
 

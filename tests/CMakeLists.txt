@@ -21,7 +21,7 @@ vdbrecon_add_suite(vdbrecon_volume_tests
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp
-            mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp mesh/PlyFormatTest.cpp
+            mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp mesh/PlyFormatTest.cpp
     LIBS vdbrecon::mesh TBB::tbb)
 
 vdbrecon_add_suite(vdbrecon_engine_tests

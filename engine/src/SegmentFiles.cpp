@@ -7,6 +7,8 @@
 #include "Threads.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/Reconstruct.h"
+#include "vdbrecon/mesh/Hull.h"
+#include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/Error.h"
 
@@ -135,6 +137,52 @@ void segmentToFiles(const std::filesystem::path& input, const ReconstructSetting
     ScopedStage stage(report, "write");
     writePointCloudPly(cloud, outputs.points);
     if (!outputs.polygons.empty()) writeMesh(polygonMesh, outputs.polygons);
+}
+
+void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings, HullKind kind,
+                 const std::filesystem::path& output, double cellSize, Report& report) {
+    meshFormatFromPath(output);  // refuse before the work
+    PointCloud cloud = readPointCloud(input, settings.read, report);
+    if (cloud.empty()) throw InputError(input, "no points");
+    TriangleMesh mesh;
+    detail::runWithThreads(settings.threads, [&] {
+        try {
+            if (kind == HullKind::Convex) {
+                ScopedStage stage(report, "hull");
+                mesh = convexHull(cloud.positions, cloud.origin);
+                report.setCount("hull_vertices", static_cast<std::int64_t>(mesh.vertexCount()));
+                report.setValue("volume", enclosedVolume(mesh));
+                report.setValue("area", checkMesh(mesh).area);
+                return;
+            }
+            {
+                ScopedStage stage(report, "sort");
+                sortSpatially(cloud);
+            }
+            {
+                ScopedStage stage(report, "orient");
+                orientCloud(cloud, settings, report);
+            }
+            Segmentation seg;
+            {
+                ScopedStage stage(report, "segment");
+                seg = segmentPlanes(cloud, settings.segmentation);
+            }
+            if (seg.clusters.empty()) throw InputError("no planar cluster to outline");
+            ScopedStage stage(report, "polygons");
+            const double cell = cellSize > 0 ? cellSize : 2.0 * seg.spacing;
+            report.setValue("polygon_cell", cell);
+            const std::vector<PlanarOutline> outlines = outlineClusters(cloud, seg, cell);
+            for (std::size_t k = 0; k < outlines.size(); ++k) mesh.append(outlines[k].mesh, seg.clusters[k].id);
+            recordSegmentation(seg, settings.segmentation, report, outlines, true);
+        } catch (const InputError& e) {
+            throw InputError(input, e.what());
+        }
+    });
+    report.setCount("points", static_cast<std::int64_t>(cloud.size()));
+    report.setCount("triangles", static_cast<std::int64_t>(mesh.triangleCount()));
+    ScopedStage stage(report, "write");
+    writeMesh(mesh, output);
 }
 
 }  // namespace vdbrecon

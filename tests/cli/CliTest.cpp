@@ -330,3 +330,28 @@ TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
     EXPECT_EQ(runCli("segment " + quote(dir / "missing.ply") + " -o " + quote(dir / "x.ply")).code, 3);
     EXPECT_EQ(runCli("segment " + quote(points) + " --angle 95 -o " + quote(dir / "x.ply")).code, 1);
 }
+
+TEST(CliHull, ConvexIsClosedConcaveIsPlanarAndFlatInputIsRefused) {
+    test::TempDir dir;
+    ASSERT_EQ(runCli("demo --points 30000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
+    const auto points = dir / "demo" / "demo_points.ply";
+    const CliRun convex = runCli("hull " + quote(points) + " --convex -o " + quote(dir / "convex.ply"));
+    ASSERT_EQ(convex.code, 0) << convex.output;
+    const TriangleMesh hull = readMesh(dir / "convex.ply");
+    const MeshCheck c = checkMesh(hull);
+    EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
+    // The demo block spans 60 x 60 m on the ground; its hull sits at the true coordinates.
+    EXPECT_NEAR(hull.bounds().max[0] - hull.bounds().min[0], 60.0, 0.5);
+    EXPECT_NEAR(hull.bounds().min[0], 632000.0, 1.0);
+    ASSERT_EQ(runCli("hull " + quote(points) + " --concave -o " + quote(dir / "concave.obj")).code, 0);
+    EXPECT_GE(readMesh(dir / "concave.obj").triangleCount(), 2u * 15);
+    EXPECT_EQ(runCli("hull " + quote(points) + " -o " + quote(dir / "none.ply")).code, 1);
+    // A flat patch has no convex volume: exit 2 and no file.
+    std::string flat;
+    for (int i = 0; i < 400; ++i) flat += std::to_string(i % 20) + " " + std::to_string(i / 20) + " 0\n";
+    test::writeBytes(dir / "flat.xyz", flat);
+    const CliRun refused = runCli("hull " + quote(dir / "flat.xyz") + " --convex -o " + quote(dir / "flat.ply"));
+    EXPECT_EQ(refused.code, 2);
+    EXPECT_NE(refused.output.find("flat.xyz"), std::string::npos) << refused.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "flat.ply"));
+}

@@ -95,6 +95,21 @@ struct SegmentOutputs {
 void segmentToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
                     const SegmentOutputs& outputs, Report& report);
 
+/// Which hull hullToFiles() makes.
+enum class HullKind {
+    Convex,   ///< the 3D convex hull of the points (convexHull)
+    Concave,  ///< the planar outline of each planar cluster (segmentPlanes, outlinePlanarPoints)
+};
+
+/// @brief Reads @p input and writes its hull to @p output (.ply/.obj/.stl). Convex: counts
+/// "hull_vertices", "triangles", values "volume", "area". Concave: the segmentation's report
+/// (as segmentToFiles) and the outlines as one mesh with a segment id per triangle; a planar
+/// input is one cluster.
+/// @throw InputError for flat input to the convex hull, no planar cluster for the concave one;
+/// IoError as reconstructToFiles().
+void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings, HullKind kind,
+                 const std::filesystem::path& output, double cellSize, Report& report);
+
 /// @brief Orients, splats and meshes @p cloud, which must have normals.
 /// @throw InputError as reconstructToFiles().
 TriangleMesh reconstructMesh(PointCloud cloud, const ReconstructSettings& settings, Report& report);
