@@ -27,6 +27,13 @@ void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1; with --method spheres, the sphere radius, "
                     "default 1.5)");
     addOrientOptions(sub, o.orient, o.settings);
+    sub->add_option("--outliers", o.settings.outlierStd,
+                    "Remove statistical outliers: mean distance to the -k nearest over the cloud's mean by more "
+                    "than this many standard deviations (e.g. 2; default off)")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--downsample", o.settings.downsampleVoxel,
+                    "Keep one point per cell of this size, world units (default off)")
+        ->check(CLI::NonNegativeNumber);
     sub->add_option("--method", o.method,
                     "oriented (tangent planes of oriented points) or spheres (OpenVDB's sphere "
                     "union: no normals needed, two walls per sheet)")

@@ -1,6 +1,7 @@
 # vdbrecon::engine — point clouds and their readers, normals, reconstruction, the report, the
 # demo scene (and, as the engine grows, segmentation, tiling and the pipeline).
 vdbrecon_add_module(engine SOURCES
+    src/Cleanup.cpp
     src/DemoScene.cpp
     src/FileSummary.cpp
     src/LasPointReader.cpp

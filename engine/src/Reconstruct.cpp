@@ -9,6 +9,7 @@
 
 #include "SegmentReport.h"
 #include "Threads.h"
+#include "vdbrecon/engine/Cleanup.h"
 #include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
@@ -94,6 +95,19 @@ void orientNormals(PointCloud& cloud, const ReconstructSettings& s, const Neighb
 }
 
 }  // namespace
+
+void cleanCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
+    if (s.outlierStd <= 0 && s.downsampleVoxel <= 0) return;
+    ScopedStage stage(report, "cleanup");
+    if (s.outlierStd > 0) {
+        report.setCount("outliers_removed",
+                        static_cast<std::int64_t>(removeStatisticalOutliers(cloud, s.neighbours, s.outlierStd)));
+    }
+    if (s.downsampleVoxel > 0) {
+        report.setCount("downsampled_away", static_cast<std::int64_t>(voxelDownsample(cloud, s.downsampleVoxel)));
+    }
+    if (cloud.empty()) throw InputError("no points left after clean-up");
+}
 
 void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     Orientation how = s.orientation;
@@ -185,6 +199,7 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
             ScopedStage stage(report, "sort");
             sortSpatially(cloud);
         }
+        cleanCloud(cloud, s, report);
         if (s.method == SplatMethod::Oriented) {
             ScopedStage stage(report, "orient");
             orientCloud(cloud, s, report);

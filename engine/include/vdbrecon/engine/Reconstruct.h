@@ -37,6 +37,12 @@ struct ReconstructSettings {
     double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1 (spheres: 1.5)
     double fillHolesVoxels = 0.0;  ///< close holes up to this size, voxels (SplatSettings)
     int neighbours = 16;        ///< k for normal estimation, when the file has no normals
+    /// Clean-up, off by default: statistical outlier removal (points whose mean distance to
+    /// their `neighbours` nearest is over the cloud's mean by more than this many standard
+    /// deviations; 0: off), then voxel down-sampling to one point per cell of this size
+    /// (world units; 0: off). Both run before orientation.
+    double outlierStd = 0.0;
+    double downsampleVoxel = 0.0;
     SplatMethod method = SplatMethod::Oriented;
     int smoothSteps = 0;        ///< mean-curvature smoothing steps on the level set
     Orientation orientation = Orientation::Auto;
@@ -48,6 +54,11 @@ struct ReconstructSettings {
     bool segment = false;
     SegmentSettings segmentation;  ///< for segment and segmentToFiles()
 };
+
+/// @brief The clean-up of settings (outlierStd, downsampleVoxel) on @p cloud; adds stage
+/// "cleanup" and counts "outliers_removed", "downsampled_away" when they run.
+/// @throw InputError when every point is removed.
+void cleanCloud(PointCloud& cloud, const ReconstructSettings& settings, Report& report);
 
 /// @brief Gives @p cloud oriented unit normals per settings.orientation: PCA normals first
 /// when it has none (Orientation::Keep then throws). Adds stages "normals", "propagate" and
