@@ -13,7 +13,8 @@ namespace vdbrecon::cli {
 namespace {
 
 struct Options {
-    std::string input, output, vdb, report, orient = "auto", method = "oriented";
+    std::string input, output, vdb, report, orient = "auto", method = "oriented", compression = "blosc";
+    bool half = false, local = false;
     ReconstructSettings settings;
     bool skipInvalid = false;
 };
@@ -50,8 +51,27 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                   "One grid and mesh part per planar cluster (see segment) plus one for the rest; "
                   "triangles carry their cluster id");
     addSegmentOptions(sub, o.settings.segmentation);
+    sub->add_option("--vdb-compression", o.compression, ".vdb compression")
+        ->check(CLI::IsMember({"blosc", "zip", "none"}))
+        ->capture_default_str();
+    sub->add_flag("--half", o.half, "Store the .vdb grids as half floats (about half the size)");
+    sub->add_flag("--local", o.local,
+                  "Write the .vdb grids at the local origin, with the georeferenced offset as metadata world_offset "
+                  "(default: in the grids' transform, at the true coordinates)");
     sub->add_flag("--skip-invalid", o.skipInvalid, "Drop points with NaN/Inf coordinates");
     sub->add_option("--report", o.report, "Write a JSON report of the run to this file");
+}
+
+ReconstructOutputs outputsOf(const Options& o, const std::string& mesh, const std::string& vdb) {
+    ReconstructOutputs out;
+    out.mesh = mesh;
+    out.vdb = vdb;
+    out.vdbCompression = o.compression == "zip" ? VdbCompression::Zip
+                         : o.compression == "none" ? VdbCompression::None
+                                                   : VdbCompression::Blosc;
+    out.vdbHalf = o.half;
+    out.vdbLocal = o.local;
+    return out;
 }
 
 void printSummaryLine(const Report& report) {
@@ -117,7 +137,7 @@ Command addReconstructCommand(CLI::App& app) {
                 o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
                 Report report;
-                reconstructToFiles(o->input, o->settings, {o->output, o->vdb}, report);
+                reconstructToFiles(o->input, o->settings, outputsOf(*o, o->output, o->vdb), report);
                 printWarnings(report);
                 writeReport(report, o->report);
                 printSummaryLine(report);
@@ -139,7 +159,7 @@ Command addSplatCommand(CLI::App& app) {
                     throw InputError(o->output, "splat writes a .vdb file");
                 }
                 Report report;
-                reconstructToFiles(o->input, o->settings, {{}, o->output}, report);
+                reconstructToFiles(o->input, o->settings, outputsOf(*o, {}, o->output), report);
                 printWarnings(report);
                 writeReport(report, o->report);
                 printSummaryLine(report);

@@ -16,7 +16,7 @@ function(vdbrecon_add_suite name)
 endfunction()
 
 vdbrecon_add_suite(vdbrecon_volume_tests
-    SOURCES volume/AtomicFileTest.cpp volume/InputFileTest.cpp
+    SOURCES volume/AtomicFileTest.cpp volume/InputFileTest.cpp volume/VdbIoTest.cpp
     LIBS vdbrecon::volume)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests

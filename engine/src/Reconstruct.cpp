@@ -270,7 +270,25 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
     }
     ScopedStage stage(report, "write");
     if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
-    if (!outputs.vdb.empty()) writeVdbFile(openvdb::GridCPtrVec(r.grids.begin(), r.grids.end()), outputs.vdb);
+    if (!outputs.vdb.empty()) {
+        openvdb::GridCPtrVec grids;
+        for (const auto& g : r.grids) {
+            // Shallow copies (the trees are shared) that carry the run's metadata.
+            openvdb::GridBase::Ptr out = g->copyGrid();
+            out->insertMeta("creator", openvdb::StringMetadata("vdbrecon " VDBRECON_VERSION));
+            out->insertMeta("source_file", openvdb::StringMetadata(input.filename().string()));
+            out->insertMeta("voxel_size", openvdb::DoubleMetadata(r.voxelSize));
+            out->insertMeta("band_width_voxels", openvdb::DoubleMetadata(settings.bandVoxels));
+            if (outputs.vdbLocal) {
+                // The lattice at the local origin; the offset to true coordinates as metadata.
+                const openvdb::Vec3d offset = g->transform().indexToWorld(openvdb::Vec3d(0.0));
+                out->setTransform(openvdb::math::Transform::createLinearTransform(r.voxelSize));
+                out->insertMeta("world_offset", openvdb::Vec3DMetadata(offset));
+            }
+            grids.push_back(out);
+        }
+        writeVdbFile(grids, outputs.vdb, {outputs.vdbCompression, outputs.vdbHalf});
+    }
 }
 
 }  // namespace vdbrecon

@@ -7,6 +7,7 @@
 #include <map>
 
 #include "MalformedCases.h"
+#include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetSphere.h>
 
 #include "TestData.h"
@@ -354,4 +355,47 @@ TEST(CliHull, ConvexIsClosedConcaveIsPlanarAndFlatInputIsRefused) {
     EXPECT_EQ(refused.code, 2);
     EXPECT_NE(refused.output.find("flat.xyz"), std::string::npos) << refused.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "flat.ply"));
+}
+
+TEST(CliVdb, GridsCarryMetadataSitAtTrueCoordinatesAndOpenInOpenVdbTools) {
+    test::TempDir dir;
+    ASSERT_EQ(runCli("demo --points 40000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
+    const auto points = quote(dir / "demo" / "demo_points.ply");
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.25 -o " + quote(dir / "m.ply") + " --vdb " +
+                     quote(dir / "geo.vdb")).code, 0);
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.25 -o " + quote(dir / "m.ply") + " --vdb " +
+                     quote(dir / "local.vdb") + " --local --half --vdb-compression zip").code, 0);
+    auto geo = openvdb::gridPtrCast<openvdb::FloatGrid>(readVdbFile(dir / "geo.vdb").at(0));
+    auto local = openvdb::gridPtrCast<openvdb::FloatGrid>(readVdbFile(dir / "local.vdb").at(0));
+    ASSERT_TRUE(geo && local);
+    EXPECT_EQ(geo->getGridClass(), openvdb::GRID_LEVEL_SET);
+    EXPECT_EQ(geo->metaValue<std::string>("creator").rfind("vdbrecon ", 0), 0u);
+    EXPECT_EQ(geo->metaValue<std::string>("source_file"), "demo_points.ply");
+    EXPECT_EQ(geo->metaValue<double>("voxel_size"), 0.25);
+    EXPECT_EQ(geo->metaValue<double>("band_width_voxels"), 3.0);
+    // The demo's ground is the plane z = 120 at x, y in 632000 + [0, 60]: the georeferenced
+    // grid's zero crossing is there in world coordinates.
+    const openvdb::Vec3d ground(632007.0, 4908052.0, 120.0);
+    const openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> at(*geo);
+    EXPECT_LT(std::abs(at.wsSample(ground)), 0.3 * 0.25);
+    // --local: the same lattice at the origin, the offset as metadata; both agree within 1 mm.
+    const openvdb::Vec3d offset = local->metaValue<openvdb::Vec3d>("world_offset");
+    for (const openvdb::Coord c : {openvdb::Coord(0), openvdb::Coord(100, -40, 7), openvdb::Coord(-200, 300, -5)}) {
+        const openvdb::Vec3d a = geo->indexToWorld(c), b = local->indexToWorld(c) + offset;
+        EXPECT_LT((a - b).length(), 1e-3) << c;
+    }
+    EXPECT_TRUE(local->saveFloatAsHalf());
+    const CliRun info = runCli("info " + quote(dir / "geo.vdb"));
+    ASSERT_EQ(info.code, 0) << info.output;
+    for (const char* key : {"surface (level set, float)", "creator:", "source_file:", "leaf nodes"}) {
+        EXPECT_NE(info.output.find(key), std::string::npos) << key << "\n" << info.output;
+    }
+    // OpenVDB's own lister, where installed (Debian's libopenvdb-tools).
+    if (std::system("command -v vdb_print > /dev/null 2>&1") == 0) {
+        const std::string cmd = "vdb_print -l " + quote(dir / "geo.vdb") + " > " + quote(dir / "print.txt") + " 2>&1";
+        ASSERT_EQ(std::system(cmd.c_str()), 0);
+        const std::string listed = test::readBytes(dir / "print.txt");
+        EXPECT_NE(listed.find("Name: surface"), std::string::npos) << listed;
+        EXPECT_NE(listed.find("class: level set"), std::string::npos) << listed;
+    }
 }

@@ -11,6 +11,7 @@
 #include "vdbrecon/engine/Report.h"
 #include "vdbrecon/engine/Segment.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
+#include "vdbrecon/volume/VdbOptions.h"
 
 namespace vdbrecon {
 
@@ -74,11 +75,18 @@ double estimateSpacing(const PointCloud& cloud);
 /// Files that reconstructToFiles() writes; an empty path is not written.
 struct ReconstructOutputs {
     std::filesystem::path mesh;  ///< .ply, .obj or .stl
-    std::filesystem::path vdb;   ///< the level set, grid "surface"
+    std::filesystem::path vdb;   ///< the level set, grid "surface" (or the segments' grids)
+    /// .vdb storage: compression (Blosc by default) and half floats.
+    VdbCompression vdbCompression = VdbCompression::Blosc;
+    bool vdbHalf = false;
+    /// Write the grids at the local origin, with the georeferenced offset as metadata
+    /// "world_offset", instead of carrying it in the world transform.
+    bool vdbLocal = false;
 };
 
 /// @brief Reads @p input, orients, splats and meshes it, and writes @p outputs (each file
-/// atomically). Adds stages "read", "orient", "splat", "extract", "write", the counts
+/// atomically). Grids get metadata "creator", "source_file", "voxel_size",
+/// "band_width_voxels" (and "world_offset" with vdbLocal). Adds stages "read", "orient", "splat", "extract", "write", the counts
 /// "points", "active_voxels", "leaf_nodes", "vertices", "triangles" and the values
 /// "voxel_size", "band_voxels" to @p report.
 /// @throw InputError for unreadable or unusable input (no points, no normals, no sensor for
