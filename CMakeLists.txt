@@ -31,6 +31,8 @@ find_package(TBB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nanoflann REQUIRED)
 find_package(Qhull 8 REQUIRED)
+find_package(PNG REQUIRED)
+find_package(OpenEXR 3 REQUIRED)
 # Debian ships OpenVDB's find module (not a config package) in its own folder.
 find_path(VDBRECON_OPENVDB_MODULE_DIR FindOpenVDB.cmake
     PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB

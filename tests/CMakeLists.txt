@@ -22,7 +22,8 @@ vdbrecon_add_suite(vdbrecon_volume_tests
 vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp
             mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp mesh/PlyFormatTest.cpp
-    LIBS vdbrecon::mesh TBB::tbb)
+            mesh/RenderTest.cpp
+    LIBS vdbrecon::mesh TBB::tbb PNG::PNG OpenEXR::OpenEXR)
 
 vdbrecon_add_suite(vdbrecon_engine_tests
     SOURCES engine/DemoSceneTest.cpp engine/GeoreferenceTest.cpp engine/MalformedInputTest.cpp

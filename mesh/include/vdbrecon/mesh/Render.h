@@ -1,0 +1,62 @@
+#pragma once
+/// @file Render.h
+/// @brief Preview pictures: meshes rasterized and level sets ray-cast (OpenVDB's level-set
+/// ray intersector) through the same perspective camera and shading, so that both views of
+/// one surface agree; written as PNG (8-bit RGBA) or EXR (half RGBA plus float depth Z).
+
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include <openvdb/openvdb.h>
+
+#include "vdbrecon/mesh/TriangleMesh.h"
+
+namespace vdbrecon {
+
+/// A pinhole camera in world coordinates (double: georeferenced scenes sit near 1e6).
+struct Camera {
+    Vec3d eye{0, 0, 5}, target{0, 0, 0}, up{0, 1, 0};
+    double fovYDegrees = 40.0;  ///< vertical field of view
+    int width = 800, height = 600;
+};
+
+enum class View { Iso, Top, Front, Side };
+enum class ColorMode {
+    Normal,   ///< the surface normal as a colour
+    Segment,  ///< a distinct colour per segment id (mesh segments, or grid index)
+    Height,   ///< blue (low) to red (high) over the bounds' z range
+};
+
+/// @brief A camera that frames @p bounds from @p view (iso: from the south-east, above;
+/// top: straight down with north up; front: from the south; side: from the east) at the
+/// given size, the whole box in view.
+Camera fitCamera(const BBoxd& bounds, View view, int width, int height);
+
+/// An image: RGBA in [0, 1] (alpha 0 where nothing is hit), and per pixel the distance
+/// from the camera to the surface (infinity where nothing is hit). Row 0 is the top.
+struct Image {
+    int width = 0, height = 0;
+    std::vector<float> rgba;
+    std::vector<float> depth;
+    std::size_t covered() const;  ///< pixels with a surface
+};
+
+/// @brief Rasterizes @p mesh (z-buffered, vertex normals interpolated where present, else
+/// face normals), shaded with a key light from over the camera's left shoulder plus
+/// ambient. Pixel centres are sampled; parallel over triangles' rows, deterministic.
+Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color, const BBoxd& colorBounds);
+
+/// @brief Ray-casts the zero crossings of level-set grids (each grid's index is its segment
+/// id for ColorMode::Segment, or its "segment_id" metadata when it has one): one ray per
+/// pixel centre, nearest hit over the grids. Parallel over rows.
+/// @throw InputError for a grid that is not a uniform-voxel level set.
+Image renderLevelSets(const std::vector<openvdb::FloatGrid::ConstPtr>& grids, const Camera& camera,
+                      ColorMode color, const BBoxd& colorBounds);
+
+/// @brief Writes @p image as 8-bit RGBA PNG or half RGBA + float Z OpenEXR, chosen by the
+/// extension (.png, .exr), atomically.
+/// @throw InputError for another extension; IoError when writing fails.
+void writeImage(const Image& image, const std::filesystem::path& path);
+
+}  // namespace vdbrecon
