@@ -8,6 +8,7 @@ add_executable(vdbrecon
     MeshCommand.cpp
     Output.cpp
     ReconstructCommand.cpp
+    RenderCommand.cpp
     SegmentCommand.cpp)
 target_compile_definitions(vdbrecon PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbrecon PRIVATE vdbrecon::engine CLI11::CLI11 nlohmann_json::nlohmann_json vdbrecon_warnings)

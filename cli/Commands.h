@@ -24,6 +24,7 @@ Command addReconstructCommand(CLI::App& app);
 Command addSplatCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
 Command addHullCommand(CLI::App& app);
+Command addRenderCommand(CLI::App& app);
 
 // Option groups shared by several subcommands.
 /// --orient (into @p orient, parsed later by parseOrientation), -k, --threads.

@@ -20,6 +20,7 @@ Command addDemoCommand(CLI::App& app) {
         std::uint64_t seed = DemoSceneSettings{}.seed;
         double noise = DemoSceneSettings{}.noise;
         int threads = 0;
+        bool noPreview = false;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
@@ -37,6 +38,7 @@ Command addDemoCommand(CLI::App& app) {
     sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
+    sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png");
     return {sub, [o] {
                 const std::filesystem::path dir = o->outDir;
                 std::error_code ec;
@@ -63,7 +65,11 @@ Command addDemoCommand(CLI::App& app) {
                 const std::filesystem::path vdb = dir / "demo_surface.vdb";
                 ReconstructSettings reconstruct;
                 reconstruct.threads = o->threads;
-                reconstructToFiles(points, reconstruct, {mesh, vdb}, report);
+                ReconstructOutputs outputs;
+                outputs.mesh = mesh;
+                outputs.vdb = vdb;
+                if (!o->noPreview) outputs.preview = dir / "preview.png";
+                reconstructToFiles(points, reconstruct, outputs, report);
                 const std::filesystem::path reportPath = dir / "demo_report.json";
                 writeReport(report, reportPath);
                 printWarnings(report);
@@ -75,6 +81,7 @@ Command addDemoCommand(CLI::App& app) {
                             static_cast<long long>(report.count("triangles")));
                 std::cout << "\noutputs:\n  points: " << points.string() << "\n  mesh:   " << mesh.string()
                           << "\n  volume: " << vdb.string() << "\n  report: " << reportPath.string() << "\n";
+                if (!o->noPreview) std::cout << "  preview: " << outputs.preview.string() << "\n";
                 return 0;
             }};
 }

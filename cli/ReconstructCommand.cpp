@@ -14,7 +14,7 @@ namespace {
 
 struct Options {
     std::string input, output, vdb, report, orient = "auto", method = "oriented", compression = "blosc";
-    bool half = false, local = false;
+    bool half = false, local = false, noPreview = false;
     ReconstructSettings settings;
     bool skipInvalid = false;
 };
@@ -132,16 +132,20 @@ Command addReconstructCommand(CLI::App& app) {
     addCommonOptions(sub, *o);
     sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
+    sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png next to the mesh");
     return {sub, [o] {
                 parseOrientation(o->orient, o->settings);
                 o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
                 Report report;
-                reconstructToFiles(o->input, o->settings, outputsOf(*o, o->output, o->vdb), report);
+                ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
+                if (!o->noPreview) outputs.preview = std::filesystem::path(o->output).parent_path() / "preview.png";
+                reconstructToFiles(o->input, o->settings, outputs, report);
                 printWarnings(report);
                 writeReport(report, o->report);
                 printSummaryLine(report);
-                std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : " and " + o->vdb) << "\n";
+                std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : ", " + o->vdb)
+                          << (o->noPreview ? "" : ", preview.png beside it") << "\n";
                 return 0;
             }};
 }

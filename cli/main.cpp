@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
                                 addReconstructCommand(app), addSplatCommand(app),
                                 addMeshCommand(app),        addCheckCommand(app),
                                 addSegmentCommand(app),     addHullCommand(app),
-                                addDemoCommand(app)};
+                                addRenderCommand(app),      addDemoCommand(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

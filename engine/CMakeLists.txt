@@ -10,6 +10,7 @@ vdbrecon_add_module(engine SOURCES
     src/PlyPointReader.cpp
     src/PointCloud.cpp
     src/PointCloudIo.cpp
+    src/Preview.cpp
     src/PointReader.cpp
     src/Reconstruct.cpp
     src/Report.cpp

@@ -11,6 +11,7 @@
 #include "Threads.h"
 #include "vdbrecon/engine/Cleanup.h"
 #include "vdbrecon/engine/Normals.h"
+#include "vdbrecon/engine/Preview.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/mesh/MeshIo.h"
@@ -260,6 +261,10 @@ TriangleMesh reconstructMesh(PointCloud cloud, const ReconstructSettings& settin
 void reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
                         const ReconstructOutputs& outputs, Report& report) {
     if (!outputs.mesh.empty()) meshFormatFromPath(outputs.mesh);  // refuse before the work
+    const std::string previewExt = outputs.preview.extension().string();
+    if (!outputs.preview.empty() && previewExt != ".png" && previewExt != ".exr") {
+        throw InputError(outputs.preview, "pictures are written as .png or .exr");
+    }
     PointCloud cloud = readPointCloud(input, settings.read, report);
     if (cloud.empty()) throw InputError(input, "no points to reconstruct");
     Reconstruction r;
@@ -270,6 +275,7 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
     }
     ScopedStage stage(report, "write");
     if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
+    if (!outputs.preview.empty() && r.mesh.triangleCount() > 0) writePreview(r.mesh, outputs.preview);
     if (!outputs.vdb.empty()) {
         openvdb::GridCPtrVec grids;
         for (const auto& g : r.grids) {

@@ -9,6 +9,7 @@
 #include "MalformedCases.h"
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetSphere.h>
+#include <openvdb/tools/LevelSetUtil.h>
 
 #include "TestData.h"
 #include "vdbrecon/engine/PointCloudIo.h"
@@ -398,4 +399,38 @@ TEST(CliVdb, GridsCarryMetadataSitAtTrueCoordinatesAndOpenInOpenVdbTools) {
         EXPECT_NE(listed.find("Name: surface"), std::string::npos) << listed;
         EXPECT_NE(listed.find("class: level set"), std::string::npos) << listed;
     }
+}
+
+TEST(CliRender, PicturesOfMeshesLevelSetsAndFogAndPreviewsBesideMeshes) {
+    test::TempDir dir;
+    const CliRun demo = runCli("demo --points 30000 -o " + quote(dir / "demo"));
+    ASSERT_EQ(demo.code, 0) << demo.output;
+    EXPECT_TRUE(std::filesystem::exists(dir / "demo" / "preview.png"));
+    ASSERT_EQ(runCli("render " + quote(dir / "demo" / "demo_surface.vdb") + " -o " + quote(dir / "ls.exr") +
+                     " --size 320x240 --view top").code, 0);
+    ASSERT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " -o " + quote(dir / "m.png") +
+                     " --color height").code, 0);
+    EXPECT_GT(std::filesystem::file_size(dir / "m.png"), 1000u);
+    EXPECT_GT(std::filesystem::file_size(dir / "ls.exr"), 1000u);
+    // A fog volume (1 inside, 0 outside) made by OpenVDB's own tools, at isovalue 0.5.
+    initializeOpenVdb();
+    auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.05f, 3.0f);
+    openvdb::tools::sdfToFogVolume(*fog);
+    writeVdbFile({fog}, dir / "fog.vdb");
+    const CliRun f = runCli("render " + quote(dir / "fog.vdb") + " --isovalue 0.5 -o " + quote(dir / "fog.png"));
+    ASSERT_EQ(f.code, 0) << f.output;
+    EXPECT_EQ(f.output.find(" 0 of them"), std::string::npos) << f.output;
+    // reconstruct writes preview.png beside the mesh, unless told not to.
+    const auto points = quote(dir / "demo" / "demo_points.ply");
+    std::filesystem::create_directories(dir / "a");
+    std::filesystem::create_directories(dir / "b");
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.3 -o " + quote(dir / "a" / "m.ply")).code, 0);
+    EXPECT_TRUE(std::filesystem::exists(dir / "a" / "preview.png"));
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.3 --no-preview -o " + quote(dir / "b" / "m.ply")).code, 0);
+    EXPECT_FALSE(std::filesystem::exists(dir / "b" / "preview.png"));
+    // Bad requests: exit 2 and no file.
+    EXPECT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " -o " + quote(dir / "x.jpg")).code, 2);
+    EXPECT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " --size 0x5 -o " + quote(dir / "x.png")).code, 2);
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
+    EXPECT_EQ(runCli("render " + quote(dir / "missing.vdb") + " -o " + quote(dir / "x.png")).code, 3);
 }

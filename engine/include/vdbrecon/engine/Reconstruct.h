@@ -82,6 +82,7 @@ struct ReconstructOutputs {
     /// Write the grids at the local origin, with the georeferenced offset as metadata
     /// "world_offset", instead of carrying it in the world transform.
     bool vdbLocal = false;
+    std::filesystem::path preview;  ///< .png/.exr picture of the mesh (writePreview); empty: none
 };
 
 /// @brief Reads @p input, orients, splats and meshes it, and writes @p outputs (each file

@@ -10,6 +10,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include "vdbrecon/mesh/RenderOptions.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 
 namespace vdbrecon {
@@ -21,12 +22,6 @@ struct Camera {
     int width = 800, height = 600;
 };
 
-enum class View { Iso, Top, Front, Side };
-enum class ColorMode {
-    Normal,   ///< the surface normal as a colour
-    Segment,  ///< a distinct colour per segment id (mesh segments, or grid index)
-    Height,   ///< blue (low) to red (high) over the bounds' z range
-};
 
 /// @brief A camera that frames @p bounds from @p view (iso: from the south-east, above;
 /// top: straight down with north up; front: from the south; side: from the east) at the

@@ -1,0 +1,95 @@
+#include "vdbrecon/engine/Preview.h"
+
+#include "Threads.h"
+#include "vdbrecon/engine/VolumeMeshing.h"
+#include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/mesh/Render.h"
+#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/volume/VdbIo.h"
+
+namespace vdbrecon {
+
+namespace {
+
+void checkPictureName(const std::filesystem::path& output) {
+    const std::string ext = output.extension().string();
+    if (ext != ".png" && ext != ".exr") throw InputError(output, "pictures are written as .png or .exr");
+}
+
+ColorMode colorFor(const TriangleMesh& mesh, const std::optional<ColorMode>& chosen) {
+    if (chosen) return *chosen;
+    return mesh.segments.empty() ? ColorMode::Normal : ColorMode::Segment;
+}
+
+}  // namespace
+
+void writePreview(const TriangleMesh& mesh, const std::filesystem::path& output) {
+    checkPictureName(output);
+    const BBoxd box = mesh.bounds();
+    const Image img = renderMesh(mesh, fitCamera(box, View::Iso, 800, 600), colorFor(mesh, std::nullopt), box);
+    writeImage(img, output);
+}
+
+void renderToFile(const std::filesystem::path& input, const RenderSettings& s, const std::filesystem::path& output,
+                  Report& report) {
+    checkPictureName(output);
+    if (s.width <= 0 || s.height <= 0) throw InputError("render: the size must be positive");
+    Image img;
+    detail::runWithThreads(s.threads, [&] {
+        if (input.extension() == ".vdb") {
+            std::vector<openvdb::FloatGrid::ConstPtr> levelSets;
+            bool allLevelSets = s.isovalue == 0.0;
+            {
+                ScopedStage stage(report, "read");
+                for (const auto& g : readVdbFile(input)) {
+                    auto f = openvdb::gridConstPtrCast<openvdb::FloatGrid>(g);
+                    if (f && f->getGridClass() == openvdb::GRID_LEVEL_SET && f->hasUniformVoxels()) {
+                        levelSets.push_back(f);
+                    } else if (f || openvdb::gridConstPtrCast<openvdb::DoubleGrid>(g)) {
+                        allLevelSets = false;
+                    }
+                }
+            }
+            if (allLevelSets && !levelSets.empty()) {
+                BBoxd box;
+                for (const auto& g : levelSets) {
+                    const openvdb::CoordBBox ib = g->evalActiveVoxelBoundingBox();
+                    if (ib.empty()) continue;
+                    const openvdb::BBoxd wb = g->transform().indexToWorld(ib);
+                    box.expand({wb.min()[0], wb.min()[1], wb.min()[2]});
+                    box.expand({wb.max()[0], wb.max()[1], wb.max()[2]});
+                }
+                if (box.empty()) throw InputError(input, "the level sets are empty: nothing to render");
+                ScopedStage stage(report, "render");
+                img = renderLevelSets(levelSets, fitCamera(box, s.view, s.width, s.height),
+                                      s.color.value_or(levelSets.size() > 1 ? ColorMode::Segment : ColorMode::Normal),
+                                      box);
+                return;
+            }
+            VolumeMeshSettings ms;
+            ms.allGrids = true;
+            ms.isovalue = s.isovalue;
+            ms.threads = s.threads;
+            const TriangleMesh mesh = meshVolumeFile(input, ms, report);
+            if (mesh.triangleCount() == 0) throw InputError(input, "no surface at this isovalue: nothing to render");
+            ScopedStage stage(report, "render");
+            const BBoxd box = mesh.bounds();
+            img = renderMesh(mesh, fitCamera(box, s.view, s.width, s.height), colorFor(mesh, s.color), box);
+            return;
+        }
+        TriangleMesh mesh;
+        {
+            ScopedStage stage(report, "read");
+            mesh = readMesh(input);
+        }
+        if (mesh.triangleCount() == 0) throw InputError(input, "the mesh has no triangles: nothing to render");
+        ScopedStage stage(report, "render");
+        const BBoxd box = mesh.bounds();
+        img = renderMesh(mesh, fitCamera(box, s.view, s.width, s.height), colorFor(mesh, s.color), box);
+    });
+    report.setCount("covered_pixels", static_cast<std::int64_t>(img.covered()));
+    ScopedStage stage(report, "write");
+    writeImage(img, output);
+}
+
+}  // namespace vdbrecon
