@@ -21,6 +21,7 @@ Command addDemoCommand(CLI::App& app) {
         double noise = DemoSceneSettings{}.noise;
         int threads = 0;
         bool noPreview = false;
+        std::uint64_t city = 0;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
@@ -39,7 +40,32 @@ Command addDemoCommand(CLI::App& app) {
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png");
+    sub->add_option("--city", o->city,
+                    "Instead: stream a synthetic city of this many points (demo blocks on a grid, one in "
+                    "memory at a time) to the .ply file given by -o, and stop")
+        ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
     return {sub, [o] {
+                if (o->city > 0) {
+                    if (std::filesystem::path(o->outDir).extension() != ".ply") {
+                        throw InputError(o->outDir, "--city writes a .ply file: give -o CITY.ply");
+                    }
+                    DemoCitySettings city;
+                    city.pointCount = o->city;
+                    city.seed = o->seed;
+                    city.noise = o->noise;
+                    std::uint64_t reported = 0;
+                    const std::uint64_t blocks = writeDemoCity(o->outDir, city, [&](std::uint64_t done, std::uint64_t all) {
+                        // About ten progress lines for a long run.
+                        if (done == all || done * 10 / all > reported) {
+                            reported = done * 10 / all;
+                            std::fprintf(stderr, "city: %llu of %llu blocks\n", static_cast<unsigned long long>(done),
+                                         static_cast<unsigned long long>(all));
+                        }
+                    });
+                    std::printf("wrote %s: %llu points in %llu blocks of 60 m\n", o->outDir.c_str(),
+                                static_cast<unsigned long long>(o->city), static_cast<unsigned long long>(blocks));
+                    return 0;
+                }
                 const std::filesystem::path dir = o->outDir;
                 std::error_code ec;
                 std::filesystem::create_directories(dir, ec);

@@ -6,6 +6,10 @@
 #include <numbers>
 #include <vector>
 
+#include "vdbrecon/volume/AtomicFile.h"
+#include "vdbrecon/volume/BinaryIo.h"
+#include "vdbrecon/volume/Error.h"
+
 namespace vdbrecon {
 
 namespace {
@@ -137,6 +141,46 @@ PointCloud generateDemoScene(const DemoSceneSettings& settings) {
         cloud.labels.push_back(label);
     }
     return cloud;
+}
+
+std::uint64_t writeDemoCity(const std::filesystem::path& path, const DemoCitySettings& s,
+                            const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
+    if (s.pointCount == 0 || s.pointsPerBlock == 0) throw InputError(path, "a city needs points and blocks");
+    const std::uint64_t blocks = (s.pointCount + s.pointsPerBlock - 1) / s.pointsPerBlock;
+    const auto side = static_cast<std::uint64_t>(std::ceil(std::sqrt(static_cast<double>(blocks))));
+    constexpr double kBlock = 60.0;  // the demo block's extent
+    AtomicFile file(path);
+    std::ostream& out = file.stream();
+    out << "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION " demo city\nelement vertex "
+        << s.pointCount
+        << "\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty float ny\n"
+           "property float nz\nproperty int segment\nend_header\n";
+    for (std::uint64_t b = 0; b < blocks; ++b) {
+        DemoSceneSettings block;
+        block.pointCount = s.pointCount / blocks + (b < s.pointCount % blocks ? 1 : 0);
+        block.seed = s.seed * 1000003 + b;
+        block.noise = s.noise;
+        block.origin = {0, 0, 0};
+        const PointCloud cloud = generateDemoScene(block);
+        const double x0 = s.origin[0] + static_cast<double>(b % side) * kBlock;
+        const double y0 = s.origin[1] + static_cast<double>(b / side) * kBlock;
+        const bool mirror = ((b % side) + (b / side)) % 2 == 1;
+        for (std::size_t i = 0; i < cloud.size(); ++i) {
+            const Vec3f& p = cloud.positions[i];
+            const Vec3f& n = cloud.normals[i];
+            const double x = mirror ? kBlock - p[0] : p[0], y = mirror ? kBlock - p[1] : p[1];
+            writeLittle(out, x0 + x);
+            writeLittle(out, y0 + y);
+            writeLittle(out, s.origin[2] + p[2]);
+            writeLittle(out, mirror ? -n[0] : n[0]);
+            writeLittle(out, mirror ? -n[1] : n[1]);
+            writeLittle(out, n[2]);
+            writeLittle(out, cloud.labels[i]);
+        }
+        if (progress) progress(b + 1, blocks);
+    }
+    file.commit();
+    return blocks;
 }
 
 }  // namespace vdbrecon

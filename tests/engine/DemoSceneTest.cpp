@@ -3,6 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+
+#include "TestData.h"
+#include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/volume/Error.h"
 
 using namespace vdbrecon;
 
@@ -45,3 +50,40 @@ TEST(DemoScene, PointsLieOnTheirLabelledSurfacesWithUnitNormals) {
     EXPECT_NEAR(sphere / 20000.0, 201.06 / 7425.06, 0.004);
     EXPECT_NEAR(ground / 20000.0, 2780.0 / 7425.06, 0.012);
 }
+
+namespace vdbrecon {
+namespace {
+
+TEST(DemoCity, StreamsBlocksOnAGridWithExactlyThePointsAsked) {
+    test::TempDir dir;
+    DemoCitySettings s;
+    s.pointCount = 90'001;
+    s.pointsPerBlock = 20'000;  // 5 blocks on a 3 x 3 grid
+    EXPECT_EQ(writeDemoCity(dir / "a.ply", s), 5u);
+    std::uint64_t calls = 0;
+    writeDemoCity(dir / "b.ply", s, [&](std::uint64_t done, std::uint64_t all) {
+        EXPECT_EQ(done, ++calls);
+        EXPECT_EQ(all, 5u);
+    });
+    EXPECT_EQ(calls, 5u);
+    EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "b.ply"));  // deterministic
+    Report report;
+    const PointCloud c = readPointCloud(dir / "a.ply", {}, report);
+    ASSERT_EQ(c.size(), 90'001u);
+    const BBoxd box = c.bounds();
+    EXPECT_NEAR(box.min[0], 632000.0, 0.1);
+    EXPECT_NEAR(box.max[0], 632180.0, 0.1);  // three blocks along x
+    EXPECT_NEAR(box.max[1], 4908120.0, 0.1);  // two rows
+    // Ground points face up in every block, mirrored ones included.
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        if (c.labels[i] == 0) {
+            ASSERT_GT(c.normals[i][2], 0.99f) << i;
+        }
+    }
+    s.pointsPerBlock = 0;
+    EXPECT_THROW(writeDemoCity(dir / "c.ply", s), InputError);
+    EXPECT_FALSE(std::filesystem::exists(dir / "c.ply"));
+}
+
+}  // namespace
+}  // namespace vdbrecon
