@@ -10,6 +10,7 @@
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetSphere.h>
 #include <openvdb/tools/LevelSetUtil.h>
+#include <openvdb/tools/SignedFloodFill.h>
 
 #include "TestData.h"
 #include "vdbrecon/engine/PointCloudIo.h"
@@ -420,6 +421,18 @@ TEST(CliRender, PicturesOfMeshesLevelSetsAndFogAndPreviewsBesideMeshes) {
     const CliRun f = runCli("render " + quote(dir / "fog.vdb") + " --isovalue 0.5 -o " + quote(dir / "fog.png"));
     ASSERT_EQ(f.code, 0) << f.output;
     EXPECT_EQ(f.output.find(" 0 of them"), std::string::npos) << f.output;
+    // A double-precision level set, the float sphere's values copied over: meshed, then drawn.
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.05f, 3.0f);
+    auto dbl = openvdb::DoubleGrid::create(sphere->background());
+    dbl->setTransform(sphere->transform().copy());
+    dbl->setGridClass(openvdb::GRID_LEVEL_SET);
+    auto acc = dbl->getAccessor();
+    for (auto it = sphere->cbeginValueOn(); it; ++it) acc.setValue(it.getCoord(), *it);
+    openvdb::tools::signedFloodFill(dbl->tree());
+    writeVdbFile({dbl}, dir / "double.vdb");
+    const CliRun d = runCli("render " + quote(dir / "double.vdb") + " -o " + quote(dir / "double.png"));
+    ASSERT_EQ(d.code, 0) << d.output;
+    EXPECT_EQ(d.output.find(" 0 of them"), std::string::npos) << d.output;
     // reconstruct writes preview.png beside the mesh, unless told not to.
     const auto points = quote(dir / "demo" / "demo_points.ply");
     std::filesystem::create_directories(dir / "a");
