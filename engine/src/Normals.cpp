@@ -2,7 +2,6 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
 #include <Eigen/Eigenvalues>
@@ -11,6 +10,7 @@
 #include <nanoflann.hpp>
 #include <vector>
 
+#include "Threads.h"
 #include "vdbrecon/volume/Error.h"
 
 namespace vdbrecon {
@@ -31,16 +31,6 @@ struct CloudAdaptor {
 using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, CloudAdaptor>,
                                                    CloudAdaptor, 3, std::uint32_t>;
 
-template <typename Body>
-void forRange(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
-    const tbb::blocked_range<std::size_t> all(0, n, grain);
-    if (threaded) {
-        tbb::parallel_for(all, body);
-    } else {
-        body(all);
-    }
-}
-
 }  // namespace
 
 NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded) {
@@ -57,7 +47,7 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
     // Queries go in the tree's leaf order (its index permutation), so that consecutive queries
     // walk the same nodes and points: on a file in random order, measured 2x faster than
     // the file's order.
-    forRange(threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
         std::vector<float> dist(g.k);
         for (std::size_t t = r.begin(); t != r.end(); ++t) {
             const std::size_t i = tree.vAcc[t];
@@ -81,7 +71,7 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, cons
     if (n == 0) return 0;
     const std::size_t k = graph.k;
     std::vector<std::uint8_t> degenerate(n, 0);
-    forRange(settings.threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(settings.threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             // Distinct neighbours: a short list is padded with the point itself.
             const std::uint32_t* row = &graph.index[i * k];
@@ -208,7 +198,7 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
     const std::size_t chunk = (n + kChunks - 1) / kChunks;
     std::vector<std::uint32_t> offsets(kChunks * kCostBuckets, 0);
     auto perChunk = [&](const auto& body) {
-        forRange(settings.threaded, kChunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(settings.threaded, kChunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
                 std::uint32_t* at = &offsets[c * kCostBuckets];
                 for (std::size_t i = c * chunk; i < std::min(n, (c + 1) * chunk); ++i) {

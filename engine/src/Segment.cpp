@@ -11,6 +11,7 @@
 #include <numbers>
 #include <numeric>
 
+#include "Threads.h"
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/volume/Error.h"
 
@@ -19,16 +20,6 @@ namespace vdbrecon {
 namespace {
 
 constexpr std::int32_t kFree = -1;
-
-template <typename Body>
-void forRange(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
-    const tbb::blocked_range<std::size_t> all(0, n, grain);
-    if (threaded) {
-        tbb::parallel_for(all, body);
-    } else {
-        body(all);
-    }
-}
 
 double dot(const Vec3f& a, const Eigen::Vector3d& b) { return a[0] * b.x() + a[1] * b.y() + a[2] * b.z(); }
 
@@ -181,7 +172,7 @@ public:
     std::size_t round() {
         const std::vector<std::vector<std::uint32_t>> groups = normalGroups();
         std::vector<std::vector<Cluster>> found(groups.size());
-        forRange(mS.threaded, groups.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(mS.threaded, groups.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t g = r.begin(); g != r.end(); ++g) found[g] = planesOf(groups[g]);
         });
         std::size_t added = 0;
@@ -212,7 +203,7 @@ public:
         Segmentation out;
         out.labels.assign(mLabels.size(), kFree);
         out.clusters.resize(order.size());
-        forRange(mS.threaded, order.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(mS.threaded, order.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t k = r.begin(); k != r.end(); ++k) {
                 const Cluster& c = mClusters[order[k]];
                 const Plane p = fitPlane(mCloud, c.points);
@@ -247,7 +238,7 @@ private:
         const int bins = mMap.size();
         std::vector<std::uint32_t> start(static_cast<std::size_t>(bins) + 1, 0);
         std::vector<int> binOf(n, -1);
-        forRange(mS.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(mS.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t i = r.begin(); i != r.end(); ++i) {
                 if (isFree(i)) binOf[i] = mMap.bin(mCloud.normals[i]);
             }
@@ -403,7 +394,7 @@ private:
         }
         cellClusters.erase(std::unique(cellClusters.begin(), cellClusters.end()), cellClusters.end());
         std::vector<std::int32_t> joins(mLabels.size(), kFree);
-        forRange(mS.threaded, mLabels.size(), 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(mS.threaded, mLabels.size(), 4096, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t i = r.begin(); i != r.end(); ++i) {
                 if (!isFree(i)) continue;
                 const Vec3f& p = mCloud.positions[i];

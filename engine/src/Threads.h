@@ -1,8 +1,11 @@
 #pragma once
 // Private: the one place that decides how many threads the engine's parallel passes use.
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <cstddef>
 #include <functional>
 
 namespace vdbrecon::detail {
@@ -12,6 +15,18 @@ namespace vdbrecon::detail {
 inline void runWithThreads(int threads, const std::function<void()>& work) {
     tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
     arena.execute(work);
+}
+
+/// Runs @p body over [0, n) in chunks of at least @p grain, in parallel in the caller's
+/// arena, or in one serial call when @p threaded is false (the library's "threaded" settings).
+template <typename Body>
+void forRange(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
+    const tbb::blocked_range<std::size_t> all(0, n, grain);
+    if (threaded) {
+        tbb::parallel_for(all, body);
+    } else {
+        body(all);
+    }
 }
 
 }  // namespace vdbrecon::detail
