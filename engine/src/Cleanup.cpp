@@ -29,12 +29,7 @@ void compact(std::vector<T>& values, const std::vector<std::uint8_t>& keep) {
 
 std::size_t keepOnly(PointCloud& cloud, const std::vector<std::uint8_t>& keep) {
     const std::size_t before = cloud.size();
-    compact(cloud.positions, keep);
-    compact(cloud.normals, keep);
-    compact(cloud.colors, keep);
-    compact(cloud.intensities, keep);
-    compact(cloud.classifications, keep);
-    compact(cloud.labels, keep);
+    cloud.forEachArray([&](auto& values) { compact(values, keep); });
     return before - cloud.size();
 }
 

@@ -108,12 +108,7 @@ std::vector<std::uint32_t> sortSpatially(PointCloud& cloud) {
     tbb::parallel_sort(keyed.begin(), keyed.end());
     for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].second;
     keyed = {};
-    permute(cloud.positions, order);
-    permute(cloud.normals, order);
-    permute(cloud.colors, order);
-    permute(cloud.intensities, order);
-    permute(cloud.classifications, order);
-    permute(cloud.labels, order);
+    cloud.forEachArray([&](auto& values) { permute(values, order); });
     return order;
 }
 

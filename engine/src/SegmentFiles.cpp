@@ -126,12 +126,7 @@ void segmentToFiles(const std::filesystem::path& input, const ReconstructSetting
             throw InputError(input, e.what());
         }
         // Back to the file's order.
-        unpermute(cloud.positions, order);
-        unpermute(cloud.normals, order);
-        unpermute(cloud.colors, order);
-        unpermute(cloud.intensities, order);
-        unpermute(cloud.classifications, order);
-        unpermute(cloud.labels, order);
+        cloud.forEachArray([&](auto& values) { unpermute(values, order); });
     });
     report.setCount("points", static_cast<std::int64_t>(cloud.size()));
     ScopedStage stage(report, "write");

@@ -60,6 +60,19 @@ struct PointCloud {
 
     /// @brief Bytes per point that this cloud's attributes occupy.
     std::size_t bytesPerPoint() const;
+
+    /// @brief Calls @p f on every per-point array: positions, then each attribute (empty
+    /// ones too). Whatever reorders or filters points goes through this, so that no attribute
+    /// is left behind.
+    template <typename F>
+    void forEachArray(F&& f) {
+        f(positions);
+        f(normals);
+        f(colors);
+        f(intensities);
+        f(classifications);
+        f(labels);
+    }
 };
 
 /// @brief Reorders the points (every attribute with them) along a Morton curve over their
