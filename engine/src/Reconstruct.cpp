@@ -137,12 +137,13 @@ void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report
 
 namespace {
 
-// The points of one segment (label == id), positions and normals only.
-PointCloud pointsOf(const PointCloud& cloud, const std::vector<std::int32_t>& labels, std::int32_t id) {
+// The points given by index, positions and normals only.
+PointCloud pointsOf(const PointCloud& cloud, const std::vector<std::uint32_t>& points) {
     PointCloud part;
     part.origin = cloud.origin;
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-        if (labels[i] != id) continue;
+    part.positions.reserve(points.size());
+    part.normals.reserve(points.size());
+    for (const std::uint32_t i : points) {
         part.positions.push_back(cloud.positions[i]);
         part.normals.push_back(cloud.normals[i]);
     }
@@ -161,8 +162,9 @@ void reconstructSegments(const PointCloud& cloud, const ReconstructSettings& s, 
     }
     recordSegmentation(seg, s.segmentation, report);
     ScopedStage stage(report, "splat_and_extract");
-    auto addPart = [&](std::int32_t id, const PlaneCluster* plane) {
-        const PointCloud part = pointsOf(cloud, seg.labels, id);
+    const std::vector<std::vector<std::uint32_t>> members = pointsByCluster(seg);
+    auto addPart = [&](std::int32_t id, const PlaneCluster* plane, const std::vector<std::uint32_t>& points) {
+        const PointCloud part = pointsOf(cloud, points);
         if (part.empty()) return;
         openvdb::FloatGrid::Ptr grid = splatPoints(part.positions, part.normals, part.origin, splat);
         char name[32];
@@ -178,8 +180,8 @@ void reconstructSegments(const PointCloud& cloud, const ReconstructSettings& s, 
         r.mesh.append(extractSurface(*grid), id);
         r.grids.push_back(grid);
     };
-    for (const PlaneCluster& c : seg.clusters) addPart(c.id, &c);
-    addPart(-1, nullptr);
+    for (std::size_t k = 0; k < seg.clusters.size(); ++k) addPart(seg.clusters[k].id, &seg.clusters[k], members[k]);
+    addPart(-1, nullptr, members.back());
 }
 
 }  // namespace

@@ -459,4 +459,13 @@ Segmentation segmentPlanes(const PointCloud& cloud, const SegmentSettings& s) {
     return segmenter.finish(spacing, distance, rounds);
 }
 
+std::vector<std::vector<std::uint32_t>> pointsByCluster(const Segmentation& seg) {
+    std::vector<std::vector<std::uint32_t>> out(seg.clusters.size() + 1);
+    for (std::uint32_t i = 0; i < seg.labels.size(); ++i) {
+        const std::int32_t id = seg.labels[i];
+        out[id > 0 ? static_cast<std::size_t>(id - 1) : seg.clusters.size()].push_back(i);
+    }
+    return out;
+}
+
 }  // namespace vdbrecon

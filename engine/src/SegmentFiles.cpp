@@ -62,10 +62,7 @@ std::string clustersJson(const Segmentation& seg, const std::vector<PlanarOutlin
 }  // namespace
 
 std::vector<PlanarOutline> outlineClusters(const PointCloud& cloud, const Segmentation& seg, double cellSize) {
-    std::vector<std::vector<std::uint32_t>> members(seg.clusters.size());
-    for (std::uint32_t i = 0; i < seg.labels.size(); ++i) {
-        if (seg.labels[i] > 0) members[static_cast<std::size_t>(seg.labels[i] - 1)].push_back(i);
-    }
+    const std::vector<std::vector<std::uint32_t>> members = pointsByCluster(seg);
     OutlineSettings settings;
     settings.cellSize = cellSize;
     std::vector<PlanarOutline> out(seg.clusters.size());

@@ -63,4 +63,8 @@ struct Segmentation {
 /// @throw InputError when the normals are missing or the settings are out of range.
 Segmentation segmentPlanes(const PointCloud& cloud, const SegmentSettings& settings = {});
 
+/// @brief The points of each cluster, in cloud order, from one pass over the labels:
+/// result[k] holds those of cluster id k + 1, and result[clusters.size()] the unclustered.
+std::vector<std::vector<std::uint32_t>> pointsByCluster(const Segmentation& seg);
+
 }  // namespace vdbrecon
