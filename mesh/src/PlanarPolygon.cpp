@@ -231,22 +231,30 @@ std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<
         const int x1 = std::min(r.width - 1, static_cast<int>((std::max(a[0], b[0]) - g0[0]) / cell) + 2);
         const int y0 = std::max(0, static_cast<int>((std::min(a[1], b[1]) - g0[1]) / cell) - 2);
         const int y1 = std::min(r.height - 1, static_cast<int>((std::max(a[1], b[1]) - g0[1]) / cell) + 2);
-        for (int y = y0; y <= y1; ++y) {
-            for (int x = x0; x <= x1; ++x) {
-                const std::size_t k = static_cast<std::size_t>(y) * r.width + x;
-                for (std::uint32_t e = cp.start[k]; e < cp.start[k + 1]; ++e) {
-                    const Point2& p = uv[cp.ids[e]];
-                    const double along = (p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1];
-                    const double out = (p[0] - a[0]) * m[0] + (p[1] - a[1]) * m[1];
-                    if (along < margin || along > len - margin || out < -2 * cell || out > cell) continue;
-                    const auto slice = std::min(slices - 1, static_cast<std::size_t>((along - margin) / sliceLength));
-                    if (out > top[slice]) {
-                        top[slice] = out;
-                        at[slice] = along;
+        // Visits the points in the cells around the edge, away from its corners, with their
+        // position along it and their distance out of the occupied side.
+        auto alongEdge = [&](const auto& visit) {
+            for (int y = y0; y <= y1; ++y) {
+                for (int x = x0; x <= x1; ++x) {
+                    const std::size_t k = static_cast<std::size_t>(y) * r.width + x;
+                    for (std::uint32_t e = cp.start[k]; e < cp.start[k + 1]; ++e) {
+                        const Point2& p = uv[cp.ids[e]];
+                        const double along = (p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1];
+                        if (along >= margin && along <= len - margin) {
+                            visit(along, (p[0] - a[0]) * m[0] + (p[1] - a[1]) * m[1]);
+                        }
                     }
                 }
             }
-        }
+        };
+        alongEdge([&](double along, double out) {
+            if (out < -2 * cell || out > cell) return;
+            const auto slice = std::min(slices - 1, static_cast<std::size_t>((along - margin) / sliceLength));
+            if (out > top[slice]) {
+                top[slice] = out;
+                at[slice] = along;
+            }
+        });
         // out = alpha + beta * along through the slices' tops.
         double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
         for (std::size_t k = 0; k < slices; ++k) {
@@ -270,17 +278,10 @@ std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<
         // inside the fitted line.
         if (sw > 0) {
             std::size_t inside = 0;
-            for (int y = y0; y <= y1; ++y) {
-                for (int x = x0; x <= x1; ++x) {
-                    const std::size_t k = static_cast<std::size_t>(y) * r.width + x;
-                    for (std::uint32_t e = cp.start[k]; e < cp.start[k + 1]; ++e) {
-                        const Point2& p = uv[cp.ids[e]];
-                        const double along = (p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1];
-                        const double out = (p[0] - a[0]) * m[0] + (p[1] - a[1]) * m[1] - (alpha + beta * along);
-                        inside += along >= margin && along <= len - margin && out <= 0 && out > -2 * cell;
-                    }
-                }
-            }
+            alongEdge([&](double along, double out) {
+                const double below = out - (alpha + beta * along);
+                inside += below <= 0 && below > -2 * cell;
+            });
             if (inside > 0) alpha += std::min(cell, 2 * cell * static_cast<double>(slices) / static_cast<double>(inside));
         }
         // The fitted line through a + alpha m with direction t + beta m.
