@@ -277,7 +277,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             const Row far = zero + INFINITY;
             std::fill(std::begin(sums.w), std::end(sums.w), zero);
             std::fill(std::begin(sums.wd), std::end(sums.wd), zero);
-            std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
+            if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
             accumulateLeaf(sums, trackNearest, leaf, near.data(), count, points.data(), reach, invR2);
             const openvdb::Coord o(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim);
             auto out = std::make_unique<Leaf>(o, background, false);
