@@ -1,7 +1,7 @@
 #include "vdbrecon/engine/Preview.h"
 
 #include "Threads.h"
-#include "vdbrecon/engine/VolumeMeshing.h"
+#include "VolumeGrids.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/mesh/Render.h"
 #include "vdbrecon/volume/Error.h"
@@ -39,9 +39,11 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
         if (input.extension() == ".vdb") {
             std::vector<openvdb::FloatGrid::ConstPtr> levelSets;
             bool allLevelSets = s.isovalue == 0.0;
+            openvdb::GridPtrVec grids;
             {
                 ScopedStage stage(report, "read");
-                for (const auto& g : readVdbFile(input)) {
+                grids = readVdbFile(input);
+                for (const auto& g : grids) {
                     auto f = openvdb::gridConstPtrCast<openvdb::FloatGrid>(g);
                     if (f && f->getGridClass() == openvdb::GRID_LEVEL_SET && f->hasUniformVoxels()) {
                         levelSets.push_back(f);
@@ -70,7 +72,7 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
             ms.allGrids = true;
             ms.isovalue = s.isovalue;
             ms.threads = s.threads;
-            const TriangleMesh mesh = meshVolumeFile(input, ms, report);
+            const TriangleMesh mesh = meshVolumeGrids(grids, input, ms, report);
             if (mesh.triangleCount() == 0) throw InputError(input, "no surface at this isovalue: nothing to render");
             ScopedStage stage(report, "render");
             const BBoxd box = mesh.bounds();

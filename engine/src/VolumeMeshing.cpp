@@ -1,6 +1,7 @@
 #include "vdbrecon/engine/VolumeMeshing.h"
 
 #include "Threads.h"
+#include "VolumeGrids.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/volume/Error.h"
 #include "vdbrecon/volume/VdbIo.h"
@@ -31,6 +32,11 @@ TriangleMesh meshVolumeFile(const std::filesystem::path& path, const VolumeMeshS
         ScopedStage stage(report, "read_vdb");
         grids = readVdbFile(path);
     }
+    return meshVolumeGrids(grids, path, settings, report);
+}
+
+TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesystem::path& path,
+                             const VolumeMeshSettings& settings, Report& report) {
     openvdb::GridPtrVec scalar;
     for (const auto& g : grids) {
         if (isScalar(*g)) scalar.push_back(g);
