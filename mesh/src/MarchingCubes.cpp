@@ -103,8 +103,11 @@ public:
     using ValueT = typename GridT::ValueType;
     static_assert(LeafT::DIM == kLeafDim, "vdbrecon expects 8^3 leaf nodes");
 
-    Extractor(const GridT& grid, const MarchingCubesSettings& settings)
-        : mGrid(grid), mIso(static_cast<ValueT>(settings.isovalue)), mThreaded(settings.threaded) {
+    /// @p box: the cubes to mesh (leaf aligned), or empty for all of them.
+    Extractor(const GridT& grid, const MarchingCubesSettings& settings,
+              std::optional<openvdb::CoordBBox> box = std::nullopt)
+        : mGrid(grid), mIso(static_cast<ValueT>(settings.isovalue)), mThreaded(settings.threaded),
+          mOriginChoice(settings.origin), mBox(box) {
         // Snapshot the work list in tree order; every pass indexes it.
         for (auto it = grid.tree().cbeginLeaf(); it; ++it) mLeaves.push_back(it.getLeaf());
         mByOrigin.reserve(mLeaves.size());
@@ -140,7 +143,7 @@ public:
             throw ResourceError("mesh would have more than 2^32 vertices; tile the volume");
         }
         const openvdb::Vec3d first = mGrid.transform().indexToWorld(mLeaves.front()->origin());
-        mesh.origin = chooseOrigin({first.x(), first.y(), first.z()});
+        mesh.origin = mOriginChoice ? *mOriginChoice : chooseOrigin({first.x(), first.y(), first.z()});
         mOrigin = openvdb::Vec3d(mesh.origin[0], mesh.origin[1], mesh.origin[2]);
         mesh.positions.resize(vertices);
         mesh.normals.resize(vertices);
@@ -151,7 +154,42 @@ public:
         return mesh;
     }
 
+    /// The vertices on the box's boundary planes (after run(), with a box), in vertex order:
+    /// those whose edge has its lower end on a boundary plane across another axis.
+    std::vector<BorderVertex> borderVertices() const {
+        std::vector<BorderVertex> border;
+        if (!mBox) return border;
+        const openvdb::Coord lo = mBox->min(), hi = mBox->max().offsetBy(1);
+        for (std::size_t i = 0; i < mLeaves.size(); ++i) {
+            const LeafEdges& e = mEdges[i];
+            if (e.vertexCount == 0) continue;
+            const openvdb::Coord o = mLeaves[i]->origin();
+            bool touches = false;
+            for (int a = 0; a < 3; ++a) {
+                touches |= (lo[a] >= o[a] && lo[a] < o[a] + kLeafDim) || (hi[a] >= o[a] && hi[a] < o[a] + kLeafDim);
+            }
+            if (!touches) continue;
+            for (int w = 0; w < kEdgeWords; ++w) {
+                for (std::uint64_t m = e.used[w]; m; m &= m - 1) {
+                    const int bit = (w << 6) | std::countr_zero(m);
+                    const int axis = bit >> 9;
+                    const std::array<std::int32_t, 3> g = {o.x() + ((bit >> 6) & 7), o.y() + ((bit >> 3) & 7),
+                                                           o.z() + (bit & 7)};
+                    bool onPlane = false;
+                    for (int b = 0; b < 3; ++b) onPlane |= b != axis && (g[b] == lo[b] || g[b] == hi[b]);
+                    if (!onPlane) continue;
+                    border.push_back({static_cast<std::uint32_t>(mVertexStart[i] + e.rank(bit)), g,
+                                      static_cast<std::uint8_t>(axis)});
+                }
+            }
+        }
+        return border;
+    }
+
 private:
+    // Whether the cubes of the leaf at @p o are to be meshed.
+    bool meshesLeaf(const openvdb::Coord& o) const { return !mBox || mBox->isInside(o); }
+
     // Per-task scratch, never shared.
     struct Scratch {
         Columns columns;
@@ -258,18 +296,33 @@ private:
     }
 
     void count(std::size_t i, Scratch& s) {
-        Columns& c = s.columns;
-        buildColumns(i, c);
         LeafEdges& out = mEdges[i];
         out.used.fill(0);
+        out.vertexCount = out.triangleCount = 0;
+        out.before.fill(0);
+        const openvdb::Coord o = mLeaves[i]->origin();
+        // With a box, the cubes here (local -1 .. 7) belong to this leaf or to its -x, -y, -z
+        // neighbours; a leaf none of whose cube leaves is in the box has nothing to do.
+        if (mBox) {
+            for (int a = 0; a < 3; ++a) {
+                if (o[a] < mBox->min()[a] || o[a] - kLeafDim > mBox->max()[a]) return;
+            }
+        }
+        const bool ownCubes = meshesLeaf(o);
+        Columns& c = s.columns;
+        buildColumns(i, c);
         const auto& table = mc::cubeCases();
         std::uint32_t triangles = 0;
         for (int x = -1; x < kLeafDim; ++x) {
             for (int y = -1; y < kLeafDim; ++y) {
                 for (unsigned cut = c.cutCubes(x, y); cut; cut &= cut - 1) {
                     const int z = std::countr_zero(cut) - 1;
+                    if (mBox && !meshesLeaf(o.offsetBy(x < 0 ? -kLeafDim : 0, y < 0 ? -kLeafDim : 0,
+                                                       z < 0 ? -kLeafDim : 0))) {
+                        continue;
+                    }
                     const mc::CubeCase& cc = table[c.cubeCase(x, y, z)];
-                    if (x >= 0 && y >= 0 && z >= 0) triangles += cc.triangleCount;
+                    if (x >= 0 && y >= 0 && z >= 0 && ownCubes) triangles += cc.triangleCount;
                     for (unsigned m = cc.edgeMask; m; m &= m - 1) {
                         const int e = std::countr_zero(m);
                         const int c0 = mc::kEdgeCorners[e][0];
@@ -342,6 +395,7 @@ private:
         const LeafEdges& own = mEdges[i];
         const LeafBits& bits = mBits[i];
         const openvdb::Coord o = mLeaves[i]->origin();
+        if (own.vertexCount == 0 && own.triangleCount == 0) return;
         const auto& table = mc::cubeCases();
         buildColumns(i, s.columns);
         if (own.vertexCount > 0) {
@@ -389,6 +443,7 @@ private:
         }
         const Columns& c = s.columns;
         std::uint64_t t = mTriangleStart[i];
+        if (own.triangleCount == 0) return;
         for (int x = 0; x < kLeafDim; ++x) {
             for (int y = 0; y < kLeafDim; ++y) {
                 // Owned cubes only: z >= 0, i.e. bits 1 .. 8.
@@ -418,6 +473,8 @@ private:
     const GridT& mGrid;
     ValueT mIso;
     bool mThreaded;
+    std::optional<Vec3d> mOriginChoice;
+    std::optional<openvdb::CoordBBox> mBox;
     std::vector<const LeafT*> mLeaves;
     std::vector<std::pair<openvdb::Coord, std::int32_t>> mByOrigin;  ///< sorted for lookups
     // Per-leaf state, sized once and written in full by the passes (first touch in parallel).
@@ -459,6 +516,24 @@ TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesS
 
 TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubesSettings& settings) {
     return extract(grid, settings);
+}
+
+BoxMesh extractSurfaceInBox(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& cubes,
+                            const MarchingCubesSettings& settings) {
+    for (int a = 0; a < 3; ++a) {
+        if ((cubes.min()[a] & (kLeafDim - 1)) != 0 || ((cubes.max()[a] + 1) & (kLeafDim - 1)) != 0 ||
+            cubes.max()[a] < cubes.min()[a]) {
+            throw InputError("marching cubes: the box of cubes must be leaf aligned (multiples of 8)");
+        }
+    }
+    if (grid.getGridClass() != openvdb::GRID_LEVEL_SET || grid.tree().hasActiveTiles()) {
+        throw InputError("marching cubes in a box needs a level set without active tiles");
+    }
+    Extractor<openvdb::FloatGrid> extractor(grid, settings, cubes);
+    BoxMesh out;
+    out.mesh = extractor.run();
+    out.border = extractor.borderVertices();
+    return out;
 }
 
 }  // namespace vdbrecon

@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
 
@@ -17,6 +18,7 @@
 #include "TestData.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/volume/Error.h"
 
 using namespace vdbrecon;
 
@@ -290,4 +292,88 @@ TEST(MarchingCubes, GeoreferencedTransformKeepsMillimetres) {
         worst = std::max(worst, std::abs(r - 10.0));
     }
     EXPECT_LT(worst, 0.5 * 0.02);  // within 0.02 voxel of the true sphere, in metres
+}
+
+namespace {
+
+// Joins box meshes by their border vertices' edges (an independent stitcher: a map from edge
+// to the first vertex made for it).
+TriangleMesh stitch(const std::vector<BoxMesh>& parts) {
+    TriangleMesh out;
+    std::map<std::pair<std::array<std::int32_t, 3>, int>, std::uint32_t> byEdge;
+    for (const BoxMesh& part : parts) {
+        if (part.mesh.vertexCount() == 0) continue;
+        if (out.vertexCount() == 0) out.origin = part.mesh.origin;
+        std::vector<std::uint32_t> index(part.mesh.vertexCount(), UINT32_MAX);
+        for (const BorderVertex& b : part.border) {
+            const auto [it, fresh] = byEdge.try_emplace({b.lower, b.axis}, static_cast<std::uint32_t>(out.vertexCount()));
+            if (fresh) {
+                out.positions.push_back(part.mesh.positions[b.vertex]);
+                out.normals.push_back(part.mesh.normals[b.vertex]);
+            }
+            index[b.vertex] = it->second;
+        }
+        for (std::size_t v = 0; v < index.size(); ++v) {
+            if (index[v] != UINT32_MAX) continue;
+            index[v] = static_cast<std::uint32_t>(out.vertexCount());
+            out.positions.push_back(part.mesh.positions[v]);
+            out.normals.push_back(part.mesh.normals[v]);
+        }
+        for (const auto& t : part.mesh.triangles) out.triangles.push_back({index[t[0]], index[t[1]], index[t[2]]});
+    }
+    return out;
+}
+
+std::vector<std::array<float, 6>> sortedVertices(const TriangleMesh& m) {
+    std::vector<std::array<float, 6>> v;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        v.push_back({m.positions[i][0], m.positions[i][1], m.positions[i][2], m.normals[i][0], m.normals[i][1],
+                     m.normals[i][2]});
+    }
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+}  // namespace
+
+TEST(MarchingCubes, BoxesThatPartitionTheGridStitchIntoTheWholeMesh) {
+    // A torus cut by boxes of 16 voxels (2 leaves) on every axis, and a 24-voxel partition
+    // offset from the origin, so seams cross the tube in every direction.
+    const auto grid = test::torusLevelSet(1.0, 0.4, openvdb::Vec3d(0.05, -0.03, 0.02), 0.05);
+    MarchingCubesSettings settings;
+    settings.origin = Vec3d{0.0, 0.0, 0.0};
+    const TriangleMesh whole = extractSurface(*grid, settings);
+    for (const int side : {16, 24}) {
+        const openvdb::CoordBBox bounds = grid->evalActiveVoxelBoundingBox();
+        std::vector<BoxMesh> parts;
+        std::size_t triangles = 0;
+        auto down = [side](int v) { return static_cast<int>(std::floor(double(v) / side)) * side; };
+        for (int x = down(bounds.min().x() - 8); x <= bounds.max().x(); x += side)
+            for (int y = down(bounds.min().y() - 8); y <= bounds.max().y(); y += side)
+                for (int z = down(bounds.min().z() - 8); z <= bounds.max().z(); z += side) {
+                    const openvdb::CoordBBox box(openvdb::Coord(x, y, z), openvdb::Coord(x + side - 1, y + side - 1, z + side - 1));
+                    parts.push_back(extractSurfaceInBox(*grid, box, settings));
+                    triangles += parts.back().mesh.triangleCount();
+                    for (const BorderVertex& b : parts.back().border) {
+                        ASSERT_LT(b.vertex, parts.back().mesh.vertexCount());
+                    }
+                }
+        EXPECT_EQ(triangles, whole.triangleCount()) << side;
+        const TriangleMesh stitched = stitch(parts);
+        // The same vertices, bit for bit (positions and normals), after sorting.
+        EXPECT_EQ(sortedVertices(stitched), sortedVertices(whole)) << side;
+        const MeshCheck c = checkMesh(stitched);
+        expectClosedManifoldOriented(c, "boxes of " + std::to_string(side));
+        EXPECT_EQ(c.eulerCharacteristic, 0) << side;
+        EXPECT_EQ(c.components, 1u) << side;
+    }
+}
+
+TEST(MarchingCubes, BoxesMustBeLeafAlignedOnALevelSet) {
+    const auto grid = test::torusLevelSet(1.0, 0.4, openvdb::Vec3d(0.0), 0.05);
+    EXPECT_THROW(extractSurfaceInBox(*grid, openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(9))), InputError);
+    EXPECT_THROW(extractSurfaceInBox(*grid, openvdb::CoordBBox(openvdb::Coord(4), openvdb::Coord(11))), InputError);
+    auto fog = grid->deepCopy();
+    fog->setGridClass(openvdb::GRID_FOG_VOLUME);
+    EXPECT_THROW(extractSurfaceInBox(*fog, openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(7))), InputError);
 }

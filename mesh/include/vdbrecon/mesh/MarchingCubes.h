@@ -16,6 +16,11 @@
 /// inactive), interpolated to the crossing, mapped to world space and normalized; they point
 /// toward increasing values (outward for a level set), and triangle winding agrees.
 
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
 #include "vdbrecon/mesh/TriangleMesh.h"
 #include "vdbrecon/volume/VdbIo.h"
 
@@ -27,6 +32,10 @@ struct MarchingCubesSettings {
     /// Run in parallel in the calling thread's task arena (the caller sizes it); false runs
     /// the same passes serially.
     bool threaded = true;
+    /// World point the mesh's vertices are stored relative to (TriangleMesh::origin). Empty:
+    /// chooseOrigin() of the first leaf. Meshes that are to be joined vertex for vertex give
+    /// them all the same origin, so equal vertices have equal floats.
+    std::optional<Vec3d> origin;
 };
 
 /// @brief Extracts the isosurface of @p grid at settings.isovalue. Works on level sets and
@@ -38,5 +47,32 @@ struct MarchingCubesSettings {
 /// @throw ResourceError when the mesh would exceed 2^32 vertices.
 TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesSettings& settings = {});
 TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubesSettings& settings = {});
+
+/// A vertex of a box's mesh that lies on the box's boundary: the mesh of the adjacent box
+/// (extracted from the same values) has the same vertex, with the same edge.
+struct BorderVertex {
+    std::uint32_t vertex = 0;               ///< index in the box's mesh
+    std::array<std::int32_t, 3> lower{};    ///< index-space lower end of the vertex's cube edge
+    std::uint8_t axis = 0;                  ///< the edge's direction: 0 x, 1 y, 2 z
+};
+
+/// The part of a surface that a box of cubes makes, with the vertices it shares with its
+/// neighbours.
+struct BoxMesh {
+    TriangleMesh mesh;
+    std::vector<BorderVertex> border;  ///< in vertex order
+};
+
+/// @brief Marching cubes on the cubes of a level set whose minimum corners lie in @p cubes
+/// (index space, inclusive; leaf aligned: min and max + 1 multiples of 8). Boxes that
+/// partition the index space give meshes that join without cracks or repeated triangles:
+/// every triangle comes from exactly one box, and a vertex on an edge that boxes share is
+/// made by each of them identically (same values, same settings.origin) and listed in
+/// border with its edge. The grid must hold the values of the box's leaves and of one leaf
+/// around them; leaves beyond are ignored.
+/// @throw InputError when @p cubes is not leaf aligned or the grid is not a level set
+/// without active tiles; ResourceError as extractSurface().
+BoxMesh extractSurfaceInBox(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& cubes,
+                            const MarchingCubesSettings& settings = {});
 
 }  // namespace vdbrecon
