@@ -4,6 +4,8 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <optional>
 #include <string>
 
 #include "vdbrecon/mesh/MeshIo.h"
@@ -76,36 +78,104 @@ std::string segmentGroupName(std::int32_t segment) {
     return buf;
 }
 
-void writePly(const TriangleMesh& mesh, std::ostream& out) {
-    const bool useDouble = !isZeroOrigin(mesh.origin);
-    const bool hasNormals = !mesh.normals.empty();
-    const bool hasSegments = !mesh.segments.empty();
+// PLY's header: coordinates in double when the mesh has an origin (world coordinates exact).
+void writePlyHeader(std::ostream& out, std::uint64_t vertices, std::uint64_t triangles, bool useDouble,
+                    bool hasNormals, bool hasSegments) {
     std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
-                         "\nelement vertex " + std::to_string(mesh.vertexCount()) + "\n";
+                         "\nelement vertex " + std::to_string(vertices) + "\n";
     const char* coord = useDouble ? "double" : "float";
     for (const char* axis : {"x", "y", "z"}) header += std::string("property ") + coord + " " + axis + "\n";
     if (hasNormals) header += "property float nx\nproperty float ny\nproperty float nz\n";
-    header += "element face " + std::to_string(mesh.triangleCount()) +
-              "\nproperty list uchar int vertex_indices\n";
+    header += "element face " + std::to_string(triangles) + "\nproperty list uchar int vertex_indices\n";
     if (hasSegments) header += "property int segment\n";
     header += "end_header\n";
     out << header;
-    for (std::size_t i = 0; i < mesh.vertexCount(); ++i) {
-        if (useDouble) {
-            const Vec3d w = mesh.world(i);
-            for (double c : w) writeLittle(out, c);
-        } else {
-            for (float c : mesh.positions[i]) writeLittle(out, c);
-        }
-        if (hasNormals) {
-            for (float c : mesh.normals[i]) writeLittle(out, c);
-        }
+}
+
+void writePlyVertex(std::ostream& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
+    if (useDouble) {
+        for (double c : mesh.world(i)) writeLittle(out, c);
+    } else {
+        for (float c : mesh.positions[i]) writeLittle(out, c);
     }
+    if (!mesh.normals.empty()) {
+        for (float c : mesh.normals[i]) writeLittle(out, c);
+    }
+}
+
+template <typename Index>
+void writePlyFace(std::ostream& out, const std::array<Index, 3>& t) {
+    writeLittle<std::uint8_t>(out, 3);
+    for (Index v : t) writeLittle(out, static_cast<std::int32_t>(v));
+}
+
+void writePly(const TriangleMesh& mesh, std::ostream& out) {
+    const bool useDouble = !isZeroOrigin(mesh.origin);
+    const bool hasSegments = !mesh.segments.empty();
+    writePlyHeader(out, mesh.vertexCount(), mesh.triangleCount(), useDouble, !mesh.normals.empty(), hasSegments);
+    for (std::size_t i = 0; i < mesh.vertexCount(); ++i) writePlyVertex(out, mesh, i, useDouble);
     for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
-        writeLittle<std::uint8_t>(out, 3);
-        for (std::uint32_t v : mesh.triangles[t]) writeLittle(out, static_cast<std::int32_t>(v));
+        writePlyFace(out, mesh.triangles[t]);
         if (hasSegments) writeLittle(out, mesh.segments[t]);
     }
+}
+
+void writeStlHeader(std::ostream& out, std::uint64_t triangles) {
+    char header[80] = {};
+    std::snprintf(header, sizeof(header), "vdbrecon " VDBRECON_VERSION " binary STL");
+    out.write(header, sizeof(header));
+    if (triangles > 0xffffffffu) throw InputError("mesh too large for STL (2^32 triangles)");
+    writeLittle(out, static_cast<std::uint32_t>(triangles));
+}
+
+void writeStlTriangle(std::ostream& out, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+    const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    Vec3d n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (double& x : n) x = len > 0 ? x / len : 0.0;
+    for (double x : n) writeLittle(out, static_cast<float>(x));
+    for (const Vec3d* p : {&a, &b, &c}) {
+        for (double x : *p) writeLittle(out, static_cast<float>(x));
+    }
+    writeLittle<std::uint16_t>(out, 0);
+}
+
+void appendObjVertex(std::string& text, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
+    text += "v";
+    for (int a = 0; a < 3; ++a) {
+        text += ' ';
+        if (useDouble) {
+            appendNumber(text, mesh.world(i)[a]);
+        } else {
+            appendNumber(text, mesh.positions[i][a]);
+        }
+    }
+    text += '\n';
+}
+
+void appendObjNormal(std::string& text, const Vec3f& n) {
+    text += "vn";
+    for (float c : n) {
+        text += ' ';
+        appendNumber(text, c);
+    }
+    text += '\n';
+}
+
+// One face; indices are 0-based here, 1-based in the file.
+template <typename Index>
+void appendObjFace(std::string& text, const std::array<Index, 3>& t, bool hasNormals) {
+    text += 'f';
+    for (Index v : t) {
+        text += ' ';
+        appendNumber(text, v + 1);
+        if (hasNormals) {
+            text += "//";
+            appendNumber(text, v + 1);
+        }
+    }
+    text += '\n';
 }
 
 void writeObj(const TriangleMesh& mesh, std::ostream& out) {
@@ -119,26 +189,12 @@ void writeObj(const TriangleMesh& mesh, std::ostream& out) {
     };
     text += "# vdbrecon " VDBRECON_VERSION "\n";
     for (std::size_t i = 0; i < mesh.vertexCount(); ++i) {
-        text += "v";
-        for (int a = 0; a < 3; ++a) {
-            text += ' ';
-            if (useDouble) {
-                appendNumber(text, mesh.world(i)[a]);
-            } else {
-                appendNumber(text, mesh.positions[i][a]);
-            }
-        }
-        text += '\n';
+        appendObjVertex(text, mesh, i, useDouble);
         if (text.size() > (1 << 16)) flush();
     }
     if (hasNormals) {
         for (const Vec3f& n : mesh.normals) {
-            text += "vn";
-            for (float c : n) {
-                text += ' ';
-                appendNumber(text, c);
-            }
-            text += '\n';
+            appendObjNormal(text, n);
             if (text.size() > (1 << 16)) flush();
         }
     }
@@ -147,40 +203,15 @@ void writeObj(const TriangleMesh& mesh, std::ostream& out) {
         if (hasSegments && (t == 0 || mesh.segments[t] != mesh.segments[t - 1])) {
             text += "g " + segmentGroupName(mesh.segments[t]) + "\n";
         }
-        text += 'f';
-        for (std::uint32_t v : mesh.triangles[t]) {
-            text += ' ';
-            appendNumber(text, v + 1);
-            if (hasNormals) {
-                text += "//";
-                appendNumber(text, v + 1);
-            }
-        }
-        text += '\n';
+        appendObjFace(text, mesh.triangles[t], hasNormals);
         if (text.size() > (1 << 16)) flush();
     }
     flush();
 }
 
 void writeStl(const TriangleMesh& mesh, std::ostream& out) {
-    char header[80] = {};
-    std::snprintf(header, sizeof(header), "vdbrecon " VDBRECON_VERSION " binary STL");
-    out.write(header, sizeof(header));
-    if (mesh.triangleCount() > 0xffffffffu) throw InputError("mesh too large for STL (2^32 triangles)");
-    writeLittle(out, static_cast<std::uint32_t>(mesh.triangleCount()));
-    for (const auto& tri : mesh.triangles) {
-        const Vec3d a = mesh.world(tri[0]), b = mesh.world(tri[1]), c = mesh.world(tri[2]);
-        const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-        const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        Vec3d n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
-        const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-        for (double& x : n) x = len > 0 ? x / len : 0.0;
-        for (double x : n) writeLittle(out, static_cast<float>(x));
-        for (const Vec3d* p : {&a, &b, &c}) {
-            for (double x : *p) writeLittle(out, static_cast<float>(x));
-        }
-        writeLittle<std::uint16_t>(out, 0);
-    }
+    writeStlHeader(out, mesh.triangleCount());
+    for (const auto& tri : mesh.triangles) writeStlTriangle(out, mesh.world(tri[0]), mesh.world(tri[1]), mesh.world(tri[2]));
 }
 
 }  // namespace
@@ -195,6 +226,118 @@ void writeMesh(const TriangleMesh& mesh, const std::filesystem::path& path) {
         case MeshFormat::Stl: writeStl(mesh, file.stream()); break;
     }
     file.commit();
+}
+
+struct MeshStreamWriter::Impl {
+    Impl(std::filesystem::path target, const Vec3d& frame, bool withNormals)
+        : format(meshFormatFromPath(target)), origin(frame), normals(withNormals), useDouble(!isZeroOrigin(frame)),
+          file(target) {
+        if (format == MeshFormat::Ply) {
+            // PLY states its counts before the data: vertices and faces go to side files,
+            // joined behind the header by commit().
+            vertexFile.emplace(target.string() + ".vertices");
+            faceFile.emplace(target.string() + ".faces");
+        } else if (format == MeshFormat::Stl) {
+            writeStlHeader(file.stream(), 0);  // the count is patched by commit()
+        } else {
+            text += "# vdbrecon " VDBRECON_VERSION "\n";
+        }
+    }
+
+    void flushText(bool force) {
+        if (text.size() > (1 << 16) || (force && !text.empty())) {
+            file.stream().write(text.data(), static_cast<std::streamsize>(text.size()));
+            text.clear();
+        }
+    }
+
+    MeshFormat format;
+    Vec3d origin;
+    bool normals;
+    bool useDouble;
+    AtomicFile file;
+    std::optional<AtomicFile> vertexFile, faceFile;  ///< PLY only; never committed
+    std::string text;                                ///< OBJ output not yet written
+    std::uint64_t vertices = 0, triangles = 0;
+    bool committed = false;
+};
+
+MeshStreamWriter::MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals)
+    : mImpl(std::make_unique<Impl>(path, origin, normals)) {}
+
+MeshStreamWriter::~MeshStreamWriter() = default;
+
+std::uint64_t MeshStreamWriter::vertexCount() const { return mImpl->vertices; }
+std::uint64_t MeshStreamWriter::triangleCount() const { return mImpl->triangles; }
+
+void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uint64_t> index) {
+    Impl& m = *mImpl;
+    const std::filesystem::path& path = m.file.target();
+    if (m.committed) throw InputError(path, "mesh stream: append after commit");
+    if (index.size() != part.vertexCount() || !part.consistent()) {
+        throw InputError(path, "mesh stream: a part's index map must have one entry per vertex");
+    }
+    if (part.vertexCount() > 0 && part.origin != m.origin) {
+        throw InputError(path, "mesh stream: every part must be in the stream's frame");
+    }
+    if (m.normals && part.normals.size() != part.vertexCount()) {
+        throw InputError(path, "mesh stream: the parts must have normals");
+    }
+    for (std::size_t v = 0; v < index.size(); ++v) {
+        if (index[v] > m.vertices) throw InputError(path, "mesh stream: vertices must be numbered in order");
+        if (index[v] < m.vertices) continue;
+        switch (m.format) {
+            case MeshFormat::Ply: writePlyVertex(m.vertexFile->stream(), part, v, m.useDouble); break;
+            case MeshFormat::Obj:
+                appendObjVertex(m.text, part, v, m.useDouble);
+                if (m.normals) appendObjNormal(m.text, part.normals[v]);
+                m.flushText(false);
+                break;
+            case MeshFormat::Stl: break;
+        }
+        ++m.vertices;
+    }
+    if (m.format == MeshFormat::Ply && m.vertices > 0x7fffffffu) {
+        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); use .obj or --split-tiles");
+    }
+    for (const auto& t : part.triangles) {
+        const std::array<std::uint64_t, 3> g = {index[t[0]], index[t[1]], index[t[2]]};
+        switch (m.format) {
+            case MeshFormat::Ply: writePlyFace(m.faceFile->stream(), g); break;
+            case MeshFormat::Obj:
+                appendObjFace(m.text, g, m.normals);
+                m.flushText(false);
+                break;
+            case MeshFormat::Stl:
+                writeStlTriangle(m.file.stream(), part.world(t[0]), part.world(t[1]), part.world(t[2]));
+                break;
+        }
+        ++m.triangles;
+    }
+}
+
+void MeshStreamWriter::commit() {
+    Impl& m = *mImpl;
+    std::ostream& out = m.file.stream();
+    if (m.format == MeshFormat::Ply) {
+        writePlyHeader(out, m.vertices, m.triangles, m.useDouble, m.normals, false);
+        for (AtomicFile* side : {&*m.vertexFile, &*m.faceFile}) {
+            side->stream().flush();
+            if (!side->stream()) throw IoError(m.file.target(), "write failed (disk full or device error)");
+            std::ifstream in(side->tempPath(), std::ios::binary);
+            out << in.rdbuf();
+        }
+    } else if (m.format == MeshFormat::Stl) {
+        out.seekp(80);
+        if (m.triangles > 0xffffffffu) throw InputError(m.file.target(), "mesh too large for STL (2^32 triangles)");
+        writeLittle(out, static_cast<std::uint32_t>(m.triangles));
+    } else {
+        m.flushText(true);
+    }
+    m.file.commit();
+    m.committed = true;
+    m.vertexFile.reset();
+    m.faceFile.reset();
 }
 
 }  // namespace vdbrecon

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <iterator>
 
 #include "TestData.h"
 #include "vdbrecon/volume/Error.h"
@@ -123,4 +125,89 @@ TEST(MeshIo, WritingIntoAMissingFolderIsAnIoError) {
     test::TempDir dir;
     EXPECT_THROW(writeMesh(test::randomMesh(10, 5, 1, false, false), dir / "nope" / "m.ply"),
                  IoError);
+}
+
+namespace {
+
+std::string fileBytes(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+}  // namespace
+
+class MeshStream : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(MeshStream, PartsSharingVerticesGiveTheWholeMesh) {
+    // A georeferenced mesh written in two parts: the second refers to vertices the first
+    // wrote, and brings the rest.
+    test::TempDir dir;
+    TriangleMesh whole = test::randomMesh(500, 900, 7, true, false);
+    whole.origin = {632000.0, 4908000.0, 100.0};
+    TriangleMesh first, second;
+    first.origin = second.origin = whole.origin;
+    constexpr std::uint32_t kSplit = 300;
+    first.positions.assign(whole.positions.begin(), whole.positions.begin() + kSplit);
+    first.normals.assign(whole.normals.begin(), whole.normals.begin() + kSplit);
+    second.positions = whole.positions;
+    second.normals = whole.normals;
+    TriangleMesh expected = whole;
+    expected.triangles.clear();
+    for (const auto& t : whole.triangles) {
+        if (t[0] < kSplit && t[1] < kSplit && t[2] < kSplit) {
+            first.triangles.push_back(t);
+            expected.triangles.push_back(t);
+        }
+    }
+    for (const auto& t : whole.triangles) {
+        if (!(t[0] < kSplit && t[1] < kSplit && t[2] < kSplit)) {
+            second.triangles.push_back(t);
+            expected.triangles.push_back(t);
+        }
+    }
+    ASSERT_GT(first.triangleCount(), 0u);
+    std::vector<std::uint64_t> firstIndex(kSplit), secondIndex(whole.vertexCount());
+    for (std::uint32_t v = 0; v < whole.vertexCount(); ++v) {
+        if (v < kSplit) firstIndex[v] = v;
+        secondIndex[v] = v;
+    }
+    const auto path = dir / (std::string("s.") + GetParam());
+    {
+        MeshStreamWriter writer(path, whole.origin, true);
+        writer.append(first, firstIndex);
+        writer.append(second, secondIndex);
+        EXPECT_EQ(writer.vertexCount(), whole.vertexCount());
+        EXPECT_EQ(writer.triangleCount(), whole.triangleCount());
+        EXPECT_FALSE(std::filesystem::exists(path)) << "the file appears only on commit";
+        writer.commit();
+    }
+    const auto reference = dir / (std::string("r.") + GetParam());
+    writeMesh(expected, reference);
+    if (std::string(GetParam()) == "obj") {
+        expectSameMesh(readMesh(path), readMesh(reference), 0.0);
+    } else {
+        EXPECT_EQ(fileBytes(path), fileBytes(reference));
+    }
+    EXPECT_EQ(dir.list(), (std::vector<std::string>{reference.filename().string(), path.filename().string()}));
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, MeshStream, ::testing::Values("ply", "obj", "stl"));
+
+TEST(MeshStream, BrokenNumberingThrowsAndAnUncommittedStreamLeavesNothing) {
+    test::TempDir dir;
+    const TriangleMesh part = test::randomMesh(10, 12, 8, true, false);
+    {
+        MeshStreamWriter writer(dir / "m.ply", part.origin, true);
+        std::vector<std::uint64_t> skips(part.vertexCount());
+        for (std::size_t v = 0; v < skips.size(); ++v) skips[v] = 2 * v;
+        EXPECT_THROW(writer.append(part, skips), InputError);
+        EXPECT_THROW(writer.append(part, std::vector<std::uint64_t>(3, 0)), InputError);
+        TriangleMesh elsewhere = part;
+        elsewhere.origin = {1.0, 0.0, 0.0};
+        std::vector<std::uint64_t> ok(part.vertexCount());
+        for (std::size_t v = 0; v < ok.size(); ++v) ok[v] = v;
+        EXPECT_THROW(writer.append(elsewhere, ok), InputError);
+    }
+    EXPECT_TRUE(dir.list().empty());
+    EXPECT_THROW(MeshStreamWriter(dir / "m.xyz", part.origin, true), InputError);
 }

@@ -7,7 +7,10 @@
 /// double vertices whenever the mesh has a non-zero origin); STL can only hold float32 world
 /// coordinates, which is ~0.5 m at 5e6: use PLY or OBJ for georeferenced output.
 
+#include <cstdint>
 #include <filesystem>
+#include <memory>
+#include <span>
 
 #include "vdbrecon/mesh/TriangleMesh.h"
 
@@ -35,5 +38,39 @@ void writeMesh(const TriangleMesh& mesh, const std::filesystem::path& path);
 /// @throw InputError for malformed content (naming the line or byte offset).
 /// @throw IoError when the file cannot be opened.
 TriangleMesh readMesh(const std::filesystem::path& path);
+
+/// @brief Writes one mesh part by part, for meshes too large to hold: memory does not grow
+/// with the mesh. Formats as writeMesh() (without segments; OBJ puts each `vn` after its
+/// `v`). The file appears only on commit(); PLY keeps two side files beside it until then.
+/// Destroying the writer before commit() leaves no file.
+class MeshStreamWriter {
+public:
+    /// @param origin the world point every part's vertices are relative to
+    /// @param normals whether vertices carry normals (then every part must have them)
+    /// @throw InputError for an unknown extension; IoError when the folder is not writable.
+    MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals);
+    ~MeshStreamWriter();
+    MeshStreamWriter(const MeshStreamWriter&) = delete;
+    MeshStreamWriter& operator=(const MeshStreamWriter&) = delete;
+
+    /// @brief Appends @p part, whose origin must be the stream's. @p index gives each of its
+    /// vertices a number in the whole mesh: vertexCount() (then vertexCount() + 1, ...) for a
+    /// vertex written now, a smaller one for a vertex an earlier part wrote. Its triangles
+    /// are written with those numbers.
+    /// @throw InputError when the part or the numbering breaks these rules; ResourceError
+    /// past a format's limits (2^31 vertices in PLY, 2^32 triangles in STL).
+    void append(const TriangleMesh& part, std::span<const std::uint64_t> index);
+
+    std::uint64_t vertexCount() const;
+    std::uint64_t triangleCount() const;
+
+    /// @brief Completes the file and renames it into place.
+    /// @throw IoError when a write failed.
+    void commit();
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+};
 
 }  // namespace vdbrecon
