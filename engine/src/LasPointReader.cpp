@@ -182,7 +182,13 @@ std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
     if (info.attributes.colors) {
         info.properties.insert(info.properties.end(), {"red", "green", "blue"});
     }
-    if (hd.min[0] <= hd.max[0] && std::isfinite(hd.min[0])) info.originHint = hd.min;
+    if (hd.min[0] <= hd.max[0] && std::isfinite(hd.min[0])) {
+        info.originHint = hd.min;
+        BBoxd box;
+        box.expand(hd.min);
+        box.expand(hd.max);
+        info.declaredBounds = box;
+    }
     auto text = [&](std::size_t at, std::size_t n) {
         std::string s(reinterpret_cast<const char*>(h + at), n);
         s.erase(s.find_last_not_of(std::string("\0 ", 2)) + 1);

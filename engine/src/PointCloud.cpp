@@ -82,31 +82,43 @@ void permute(std::vector<T>& values, const std::vector<std::uint32_t>& order) {
 }  // namespace
 
 std::vector<std::uint32_t> sortSpatially(PointCloud& cloud) {
-    const std::size_t n = cloud.size();
-    if (n > 0xffffffffu) throw InputError("more than 2^32 points in one cloud; tile the input");
-    std::vector<std::uint32_t> order(n);
-    if (n == 0) return order;
-    float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    Vec3f lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
     for (const Vec3f& p : cloud.positions) {
         for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], p[a]);
             hi[a] = std::max(hi[a], p[a]);
         }
     }
+    return sortSpatially(cloud, lo, hi, {});
+}
+
+std::vector<std::uint32_t> sortSpatially(PointCloud& cloud, const Vec3f& lo, const Vec3f& hi,
+                                         std::span<const std::uint64_t> rank) {
+    const std::size_t n = cloud.size();
+    if (n > 0xffffffffu) throw InputError("more than 2^32 points in one cloud; tile the input");
+    if (!rank.empty() && rank.size() != n) throw InputError("sortSpatially: one rank per point is required");
+    std::vector<std::uint32_t> order(n);
+    if (n == 0) return order;
     const double extent = std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2], 1e-30});
     const double scale = double((1u << 21) - 1) / extent;
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
+    struct Keyed {
+        std::uint64_t key, rank;
+        std::uint32_t index;
+        bool operator<(const Keyed& o) const { return key != o.key ? key < o.key : rank < o.rank; }
+    };
+    std::vector<Keyed> keyed(n);
     tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
         const Vec3f& p = cloud.positions[i];
         std::uint64_t key = 0;
         for (int a = 0; a < 3; ++a) {
             key |= spreadBits(static_cast<std::uint64_t>((double(p[a]) - lo[a]) * scale)) << a;
         }
-        keyed[i] = {key, static_cast<std::uint32_t>(i)};
+        keyed[i] = {key, rank.empty() ? i : rank[i], static_cast<std::uint32_t>(i)};
     });
-    // (key, index) is a total order: the result does not depend on the thread count.
+    // (key, rank) is a total order (ranks are distinct): the result does not depend on the
+    // thread count.
     tbb::parallel_sort(keyed.begin(), keyed.end());
-    for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].second;
+    for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].index;
     keyed = {};
     cloud.forEachArray([&](auto& values) { permute(values, order); });
     return order;

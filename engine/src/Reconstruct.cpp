@@ -5,9 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <unordered_set>
 
 #include "SegmentReport.h"
+#include "VolumeGrids.h"
+#include "Spacing.h"
 #include "Threads.h"
 #include "vdbrecon/engine/Cleanup.h"
 #include "vdbrecon/engine/Normals.h"
@@ -31,19 +32,9 @@ double estimateSpacing(const PointCloud& cloud) {
             hi[a] = std::max(hi[a], p[a]);
         }
     }
-    const double diag = std::hypot(double(hi[0] - lo[0]), double(hi[1] - lo[1]), double(hi[2] - lo[2]));
-    if (diag <= 0) return 0.0;
-    const double cell = diag / 256.0;
-    std::unordered_set<std::uint64_t> occupied;
-    for (const Vec3f& p : cloud.positions) {
-        std::uint64_t key = 0;
-        for (int a = 0; a < 3; ++a) {
-            key = (key << 21) | static_cast<std::uint64_t>(std::floor((p[a] - lo[a]) / cell));
-        }
-        occupied.insert(key);
-    }
-    const double area = static_cast<double>(occupied.size()) * cell * cell;
-    return std::sqrt(area / static_cast<double>(cloud.size()));
+    detail::SpacingEstimator estimator(lo, hi);
+    for (const Vec3f& p : cloud.positions) estimator.add(p);
+    return estimator.spacing();
 }
 
 namespace {
@@ -234,6 +225,9 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
             }
         }
         r.grids = {r.grid};
+        // The mesh in the cloud's frame, as tiles of the same cloud make it (Tiles.h).
+        MarchingCubesSettings meshSettings;
+        meshSettings.origin = cloud.origin;
         // The points are done with: their memory goes before the mesh's arrives.
         cloud = PointCloud{};
         if (s.smoothSteps > 0) {
@@ -241,7 +235,7 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
             smoothLevelSet(*r.grid, s.smoothSteps);
         }
         ScopedStage stage(report, "extract");
-        r.mesh = extractSurface(*r.grid);
+        r.mesh = extractSurface(*r.grid, meshSettings);
     });
     std::int64_t active = 0, leaves = 0;
     for (const auto& g : r.grids) {
@@ -278,25 +272,29 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
     ScopedStage stage(report, "write");
     if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
     if (!outputs.preview.empty() && r.mesh.triangleCount() > 0) writePreview(r.mesh, outputs.preview);
-    if (!outputs.vdb.empty()) {
-        openvdb::GridCPtrVec grids;
-        for (const auto& g : r.grids) {
-            // Shallow copies (the trees are shared) that carry the run's metadata.
-            openvdb::GridBase::Ptr out = g->copyGrid();
-            out->insertMeta("creator", openvdb::StringMetadata("vdbrecon " VDBRECON_VERSION));
-            out->insertMeta("source_file", openvdb::StringMetadata(input.filename().string()));
-            out->insertMeta("voxel_size", openvdb::DoubleMetadata(r.voxelSize));
-            out->insertMeta("band_width_voxels", openvdb::DoubleMetadata(settings.bandVoxels));
-            if (outputs.vdbLocal) {
-                // The lattice at the local origin; the offset to true coordinates as metadata.
-                const openvdb::Vec3d offset = g->transform().indexToWorld(openvdb::Vec3d(0.0));
-                out->setTransform(openvdb::math::Transform::createLinearTransform(r.voxelSize));
-                out->insertMeta("world_offset", openvdb::Vec3DMetadata(offset));
-            }
-            grids.push_back(out);
+    if (!outputs.vdb.empty()) writeReconstructionVdb(r.grids, input, r.voxelSize, settings, outputs, outputs.vdb);
+}
+
+void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& input,
+                            double voxelSize, const ReconstructSettings& settings, const ReconstructOutputs& outputs,
+                            const std::filesystem::path& path) {
+    openvdb::GridCPtrVec out;
+    for (const auto& g : grids) {
+        // Shallow copies (the trees are shared) that carry the run's metadata.
+        openvdb::GridBase::Ptr copy = g->copyGrid();
+        copy->insertMeta("creator", openvdb::StringMetadata("vdbrecon " VDBRECON_VERSION));
+        copy->insertMeta("source_file", openvdb::StringMetadata(input.filename().string()));
+        copy->insertMeta("voxel_size", openvdb::DoubleMetadata(voxelSize));
+        copy->insertMeta("band_width_voxels", openvdb::DoubleMetadata(settings.bandVoxels));
+        if (outputs.vdbLocal) {
+            // The lattice at the local origin; the offset to true coordinates as metadata.
+            const openvdb::Vec3d offset = g->transform().indexToWorld(openvdb::Vec3d(0.0));
+            copy->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+            copy->insertMeta("world_offset", openvdb::Vec3DMetadata(offset));
         }
-        writeVdbFile(grids, outputs.vdb, {outputs.vdbCompression, outputs.vdbHalf});
+        out.push_back(copy);
     }
+    writeVdbFile(out, path, {outputs.vdbCompression, outputs.vdbHalf});
 }
 
 }  // namespace vdbrecon

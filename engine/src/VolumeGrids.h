@@ -1,10 +1,12 @@
 #pragma once
-// Private: meshing grids already read, for callers that have looked at them first (render).
+// Private: meshing grids already read, for callers that have looked at them first (render),
+// and writing a reconstruction's grids (untiled and tiled runs).
 
 #include <filesystem>
 
 #include <openvdb/openvdb.h>
 
+#include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/engine/VolumeMeshing.h"
 
 namespace vdbrecon {
@@ -13,5 +15,12 @@ namespace vdbrecon {
 /// without the "read_vdb" stage.
 TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesystem::path& source,
                              const VolumeMeshSettings& settings, Report& report);
+
+/// Writes @p grids to @p path with the run's metadata ("creator", "source_file",
+/// "voxel_size", "band_width_voxels"; "world_offset" with outputs.vdbLocal) and storage
+/// (outputs.vdbCompression, vdbHalf).
+void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& input,
+                            double voxelSize, const ReconstructSettings& settings, const ReconstructOutputs& outputs,
+                            const std::filesystem::path& path);
 
 }  // namespace vdbrecon

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "vdbrecon/volume/Types.h"
@@ -81,5 +82,12 @@ struct PointCloud {
 /// 2x to 4x faster on a 10 M point file in random order). Deterministic; parallel.
 /// @return the permutation applied: new point i was old point order[i].
 std::vector<std::uint32_t> sortSpatially(PointCloud& cloud);
+
+/// @brief The same along the curve over the local box [@p lo, @p hi] (which must hold every
+/// point), ties broken by @p rank (distinct, one per point; empty: the current order). A
+/// tile sorted over the whole input's box, ranked by file order, puts its points in the order
+/// the whole sorted input has them.
+std::vector<std::uint32_t> sortSpatially(PointCloud& cloud, const Vec3f& lo, const Vec3f& hi,
+                                         std::span<const std::uint64_t> rank);
 
 }  // namespace vdbrecon

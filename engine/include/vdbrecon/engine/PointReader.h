@@ -48,6 +48,7 @@ struct PointFileInfo {
     std::vector<std::string> properties;      ///< per-point fields in file order
     std::optional<Vec3d> sensorOrigin;        ///< e.g. a PCD VIEWPOINT's translation
     std::optional<Vec3d> originHint;          ///< a good local origin (LAS minimum, PLY offset)
+    std::optional<BBoxd> declaredBounds;      ///< world bounds the header states (LAS)
     std::vector<std::pair<std::string, std::string>> facts;  ///< header facts for `info`
 };
 
