@@ -41,6 +41,15 @@ find_path(VDBRECON_OPENVDB_MODULE_DIR FindOpenVDB.cmake
 list(APPEND CMAKE_MODULE_PATH "${VDBRECON_OPENVDB_MODULE_DIR}")
 find_package(OpenVDB 10 REQUIRED)
 
+# Tiles across processes and nodes (mpirun -np N vdbrecon reconstruct ... --tile-size S).
+option(VDBRECON_MPI "Build MPI support for tiled runs when MPI is found" ON)
+if(VDBRECON_MPI)
+    find_package(MPI COMPONENTS CXX)
+    if(NOT MPI_CXX_FOUND)
+        message(STATUS "vdbrecon: MPI not found; tiled runs use one process")
+    endif()
+endif()
+
 # x86-64-v2 (every x86-64 CPU since 2009) gives the POPCNT instruction that marching cubes
 # counts vertices with; without it std::popcount is a library call (measured: 3 % of the
 # extraction time).

@@ -10,6 +10,12 @@
 
 namespace vdbrecon::cli {
 
+/// Exit code of a tiled run that stopped at --max-tiles (0 .. 6: see main.cpp).
+constexpr int kExitStopped = 7;
+
+/// This process's MPI rank (0 without MPI): only rank 0 prints and writes.
+int processRank();
+
 struct Command {
     CLI::App* app;             ///< the subcommand's option table
     std::function<int()> run;  ///< runs it; returns the exit code

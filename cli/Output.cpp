@@ -1,5 +1,8 @@
 #include "Output.h"
 
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -131,6 +134,45 @@ void writeReport(const Report& report, const std::filesystem::path& path) {
     AtomicFile file(path);
     file.stream() << report.toJson() << "\n";
     file.commit();
+}
+
+std::function<void(const TileProgress&)> tileProgressPrinter() {
+    const bool terminal = ::isatty(STDERR_FILENO) == 1;
+    auto last = std::make_shared<std::chrono::steady_clock::time_point>();
+    auto lastStage = std::make_shared<std::string>();
+    return [terminal, last, lastStage](const TileProgress& p) {
+        const auto now = std::chrono::steady_clock::now();
+        const bool finished = p.total > 0 && p.done >= p.total;
+        const bool newStage = p.stage != *lastStage;
+        if (newStage && terminal && !lastStage->empty()) std::fputc('\n', stderr);
+        *lastStage = p.stage;
+        const double rate = p.seconds > 0 ? static_cast<double>(p.points) / p.seconds : 0.0;
+        const double fraction = p.total > 0 ? std::min(1.0, static_cast<double>(p.done) / static_cast<double>(p.total)) : 0.0;
+        const double eta = fraction > 0 ? p.seconds * (1.0 - fraction) / fraction : 0.0;
+        char figures[160];
+        if (p.stage == "bucket") {
+            std::snprintf(figures, sizeof figures, "%.1f M points read, %.2f M points/s", static_cast<double>(p.done) / 1e6,
+                          rate / 1e6);
+        } else {
+            std::snprintf(figures, sizeof figures, "%llu/%llu tiles, %.2f M points/s, %.0f s left",
+                          static_cast<unsigned long long>(p.done), static_cast<unsigned long long>(p.total), rate / 1e6,
+                          eta);
+        }
+        if (terminal) {
+            constexpr int kWidth = 30;
+            const int filled = static_cast<int>(fraction * kWidth);
+            std::string bar(static_cast<std::size_t>(filled), '#');
+            bar.resize(kWidth, '.');
+            std::fprintf(stderr, "\r%-6s [%s] %s   ", p.stage.c_str(), bar.c_str(), figures);
+            if (finished) std::fputc('\n', stderr);
+            std::fflush(stderr);
+            if (finished) lastStage->clear();
+            return;
+        }
+        if (!newStage && !finished && now - *last < std::chrono::seconds(10)) return;
+        *last = now;
+        std::fprintf(stderr, "%s: %s (%.0f s)\n", p.stage.c_str(), figures, p.seconds);
+    };
 }
 
 }  // namespace vdbrecon::cli

@@ -2,11 +2,13 @@
 // Terminal rendering shared by the subcommands.
 
 #include <filesystem>
+#include <functional>
 #include <iosfwd>
 #include <string>
 
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/Report.h"
+#include "vdbrecon/engine/Tiles.h"
 
 namespace vdbrecon::cli {
 
@@ -18,5 +20,9 @@ std::string summaryJson(const FileSummary& summary);
 void printWarnings(const Report& report);
 /// Writes the report's JSON to @p path (atomically) when @p path is not empty.
 void writeReport(const Report& report, const std::filesystem::path& path);
+
+/// Progress of a tiled run on stderr: a bar redrawn in place on a terminal (tiles done of
+/// all, points/s, time left), otherwise a plain line every ten seconds and at each stage's end.
+std::function<void(const TileProgress&)> tileProgressPrinter();
 
 }  // namespace vdbrecon::cli

@@ -6,6 +6,7 @@
 #include "Commands.h"
 #include "Output.h"
 #include "vdbrecon/engine/Reconstruct.h"
+#include "vdbrecon/engine/Tiles.h"
 #include "vdbrecon/volume/Error.h"
 
 namespace vdbrecon::cli {
@@ -17,6 +18,8 @@ struct Options {
     bool half = false, local = false, noPreview = false;
     ReconstructSettings settings;
     bool skipInvalid = false;
+    TileSettings tiles;
+    std::string memoryLimit, workDir;
 };
 
 void addCommonOptions(CLI::App* sub, Options& o) {
@@ -133,12 +136,51 @@ Command addReconstructCommand(CLI::App& app) {
     sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png next to the mesh");
+    CLI::App* tiling = sub->add_option_group("Tiles", "Inputs larger than memory; see the README");
+    tiling->add_option("--tile-size", o->tiles.tileSize,
+                       "Process in tiles of this side, world units (default: tiles only when the input needs more "
+                       "than --memory-limit)")
+        ->check(CLI::PositiveNumber);
+    tiling->add_option("--memory-limit", o->memoryLimit,
+                       "Memory the run may use, e.g. 4G (default: half of this machine's); larger inputs are tiled");
+    tiling->add_option("--work-dir", o->workDir,
+                       "Folder for the tiles' files (default: OUTPUT.tiles; with MPI, on storage every rank sees)");
+    tiling->add_flag("--resume", o->tiles.resume, "Continue an interrupted tiled run, skipping finished tiles");
+    tiling->add_flag("--split-tiles", o->tiles.splitTiles,
+                     "One mesh (and .vdb) per tile in STEM_tiles/ with manifest.json, instead of one merged mesh");
+    tiling->add_option("--max-tiles", o->tiles.maxTiles,
+                       "Stop after making this many tiles (exit code 7); --resume continues");
     return {sub, [o] {
                 parseOrientation(o->orient, o->settings);
                 o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
+                if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
+                o->tiles.workDir = o->workDir;
+                const bool quiet = processRank() != 0;
                 Report report;
                 ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
+                const double tileSize = chooseTileSize(o->input, o->settings, o->tiles, report);
+                if (tileSize > 0) {
+                    if (!quiet) o->tiles.progress = tileProgressPrinter();
+                    const bool complete =
+                        reconstructTiledToFiles(o->input, o->settings, tileSize, o->tiles, outputs, report);
+                    if (quiet) return 0;
+                    printWarnings(report);
+                    writeReport(report, o->report);
+                    if (!complete) {
+                        std::cout << "stopped after " << report.count("tiles_done") << " of " << report.count("tiles")
+                                  << " tiles; run again with --resume to finish\n";
+                        return kExitStopped;
+                    }
+                    printSummaryLine(report);
+                    std::cout << report.count("tiles") << " tiles of " << tileSize << "; wrote "
+                              << (o->tiles.splitTiles ? report.text("tiles_folder") : o->output)
+                              << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
+                    return 0;
+                }
+                if (o->tiles.resume || o->tiles.splitTiles || o->tiles.maxTiles > 0) {
+                    throw InputError(o->input, "--resume, --split-tiles and --max-tiles need a tiled run (--tile-size)");
+                }
                 if (!o->noPreview) outputs.preview = std::filesystem::path(o->output).parent_path() / "preview.png";
                 reconstructToFiles(o->input, o->settings, outputs, report);
                 printWarnings(report);

@@ -17,8 +17,14 @@ vdbrecon_add_module(engine SOURCES
     src/Segment.cpp
     src/SegmentFiles.cpp
     src/TextPointReader.cpp
+    src/TileMpi.cpp
+    src/Tiles.cpp
     src/VolumeMeshing.cpp)
 target_link_libraries(vdbrecon_engine
     PUBLIC vdbrecon::mesh
     PRIVATE nlohmann_json::nlohmann_json TBB::tbb Eigen3::Eigen nanoflann::nanoflann
             $<BUILD_INTERFACE:vdbrecon_warnings>)
+if(MPI_CXX_FOUND)
+    target_link_libraries(vdbrecon_engine PRIVATE MPI::MPI_CXX)
+    target_compile_definitions(vdbrecon_engine PRIVATE VDBRECON_HAVE_MPI=1)
+endif()

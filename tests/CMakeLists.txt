@@ -28,8 +28,8 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
 vdbrecon_add_suite(vdbrecon_engine_tests
     SOURCES engine/DemoSceneTest.cpp engine/GeoreferenceTest.cpp engine/MalformedInputTest.cpp
             engine/PointCloudTest.cpp engine/PointReaderTest.cpp engine/ReconstructTest.cpp
-            engine/SegmentTest.cpp
-    LIBS vdbrecon::engine TBB::tbb)
+            engine/SegmentTest.cpp engine/TilesTest.cpp
+    LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json)
 target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 
 vdbrecon_add_suite(vdbrecon_cli_tests

@@ -1,0 +1,104 @@
+#pragma once
+/// @file Tiles.h
+/// @brief Reconstruction of inputs larger than memory: the points are bucketed into tiles
+/// on disk, each tile is reconstructed on its own, and the tiles' meshes are stitched.
+///
+/// Method. Pass 1 streams the input once and appends each point (file rank, local float
+/// position, normal) to the file of the tile of side S holding it. Pass 2 reconstructs each
+/// tile from its own points and those of its neighbours' files within a halo: normals,
+/// orientation, splat, and marching cubes on the tile's own cubes only
+/// (extractSurfaceInBox). Every tile uses the whole input's local frame, voxel lattice and
+/// Morton order, and holds every point whose splat reaches the values its cubes read, so
+/// those values are bit for bit the untiled run's: vertices that tiles share are equal, and
+/// the stitched mesh (vertices joined by cube edge) has no crack and no repeated triangle.
+/// With normals from the file, a sensor or `--orient up`, the result is the untiled mesh
+/// (the same triangles and vertices, in another order). Estimated normals are the same where
+/// a point's neighbours lie within the halo; propagated signs are decided per tile (a part
+/// that crosses tiles faces the same way in each where the tiles' votes agree, as they do
+/// for terrain and the buildings on it).
+///
+/// The work folder holds the plan, the tile files and each finished tile's mesh (written
+/// atomically), so an interrupted run continues with resume. Processes share it: with MPI
+/// (built with VDBRECON_MPI), rank 0 plans and merges and the others take tiles one at a
+/// time; the output is the single-process output.
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+#include "vdbrecon/engine/Reconstruct.h"
+
+namespace vdbrecon {
+
+/// Where a tiled run stands, for progress displays.
+struct TileProgress {
+    std::string stage;                 ///< "scan", "bucket", "tiles", "merge"
+    std::uint64_t done = 0, total = 0;  ///< bucket: points read and declared (0: unknown);
+                                       ///< tiles, merge: tiles done and in all
+    std::uint64_t points = 0;          ///< points processed so far in this stage
+    double seconds = 0.0;              ///< since the stage began
+};
+
+struct TileSettings {
+    /// Tile side, world units (tiles are cubes of the local frame). 0: none unless the input
+    /// would need more than memoryLimit, then chosen so each tile needs about half of it.
+    double tileSize = 0.0;
+    /// Bytes the run may use; 0: half of the machine's physical memory.
+    std::uint64_t memoryLimit = 0;
+    /// Work folder; empty: "<mesh output>.tiles" (with MPI, on a file system every rank sees).
+    std::filesystem::path workDir;
+    /// Continue an interrupted run from its work folder: pass 1 and finished tiles are kept
+    /// when the input and the settings are unchanged (otherwise the run starts over).
+    bool resume = false;
+    /// Write one mesh per tile into "<stem>_tiles/" beside the mesh output, with
+    /// "manifest.json" (tile boxes, counts, files), instead of one merged mesh.
+    bool splitTiles = false;
+    /// Stop after this many tiles have been made in this run (0: no limit); the work folder
+    /// is kept for resume. For batch systems with time limits.
+    std::uint64_t maxTiles = 0;
+    /// Called now and then (after every tile at least); may be empty.
+    std::function<void(const TileProgress&)> progress;
+};
+
+/// @brief Parses a byte count such as "4G", "512M", "1.5T", "1000000" (K, M, G, T: powers of
+/// 1024).
+/// @throw InputError for anything else.
+std::uint64_t parseByteSize(const std::string& text);
+
+/// @brief Bytes of physical memory (0 where unknown).
+std::uint64_t physicalMemoryBytes();
+
+/// @brief The tile side a reconstruction of @p input needs: tiles.tileSize when set; else 0
+/// when the input's points (the header's count, or an estimate from the file size) fit
+/// tiles.memoryLimit at the measured cost per point, else a side for tiles of half the limit
+/// (from the header's bounds, or a scan of the file). Adds stage "scan" when it scans.
+double chooseTileSize(const std::filesystem::path& input, const ReconstructSettings& settings,
+                      const TileSettings& tiles, Report& report);
+
+/// @brief reconstructToFiles() in tiles of side @p tileSize (> 0). Outputs: the merged mesh
+/// (written as the tiles are joined; memory independent of its size), or with splitTiles
+/// the tile meshes and manifest; the .vdb (outputs.vdb) holds one merged grid "surface"
+/// (which needs memory for the whole grid), or with splitTiles one file per tile beside the
+/// meshes; the preview is not made (the mesh is not held). Settings that need the whole
+/// cloud at once (segment, smooth, outliers, downsample, the spheres method) are refused.
+/// Report: stages "bucket", "spacing", "tiles", "merge"; counts "tiles", "tiles_done" and
+/// those of reconstructToFiles(); a section "tiles" with each tile's index, box, points
+/// (own and with halo), vertices, triangles, active voxels, seconds and peak RSS.
+/// @return false when it stopped at tiles.maxTiles before the end (the output is not written).
+/// @throw InputError, IoError as reconstructToFiles(); InputError when the halo the settings
+/// need is wider than the tile.
+bool reconstructTiledToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                             double tileSize, const TileSettings& tiles, const ReconstructOutputs& outputs,
+                             Report& report);
+
+/// @brief Whether this process was started by an MPI launcher with more than one rank and
+/// the build has MPI (VDBRECON_MPI). Then reconstructTiledToFiles() runs on every rank,
+/// tiles spread over them; call mpiInit() first.
+bool mpiEnabled();
+/// @brief Starts MPI when the process was launched by mpirun (no-op otherwise, or without
+/// MPI in the build); mpiFinalize() ends it. Returns this process's rank (0 without MPI).
+int mpiInit(int* argc, char*** argv);
+void mpiFinalize();
+
+}  // namespace vdbrecon

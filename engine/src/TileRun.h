@@ -1,0 +1,85 @@
+#pragma once
+// Private: one tiled reconstruction (Tiles.h) as steps that a single process or MPI ranks
+// call: plan (pass 1, rank 0), load the plan (other ranks), make tiles, merge (rank 0).
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vdbrecon/engine/Tiles.h"
+
+namespace vdbrecon::detail {
+
+using TileIndex = std::array<std::int32_t, 3>;
+
+struct PlannedTile {
+    TileIndex index{};
+    std::uint64_t points = 0;  ///< its own points (without the halo)
+};
+
+/// What pass 1 found and every tile needs; saved as plan.json in the work folder.
+struct TilePlan {
+    std::string fingerprint;  ///< input file and settings; a resume needs the same
+    Vec3d origin{};           ///< the whole input's local frame
+    Vec3f lo{}, hi{};         ///< bounds of the local positions (the Morton order's box)
+    std::optional<Vec3d> sensor;
+    bool normals = false;     ///< whether the records carry the file's normals
+    double tileSize = 0.0, voxelSize = 0.0;
+    std::uint64_t points = 0, skippedInvalid = 0, skippedNoReturn = 0;
+    std::string format;
+    std::vector<PlannedTile> tiles;  ///< sorted by index
+};
+
+class TileRun {
+public:
+    TileRun(std::filesystem::path input, const ReconstructSettings& settings, double tileSize,
+            const TileSettings& tiles, const ReconstructOutputs& outputs, Report& report);
+
+    /// Pass 1 (or, with resume and an unchanged plan, reading it back). Rank 0 only.
+    void plan();
+    /// Reads the plan rank 0 wrote.
+    void loadPlan();
+    std::size_t tileCount() const { return mPlan.tiles.size(); }
+    bool tileDone(std::size_t t) const;
+    /// Makes tile @p t and writes its result atomically into the work folder.
+    void makeTile(std::size_t t);
+    /// Joins the tile results into the outputs and removes the work folder. Rank 0 only.
+    void merge();
+
+    const TileSettings& tileSettings() const { return mTiles; }
+    Report& report() { return mReport; }
+    std::uint64_t tilePoints(std::size_t t) const { return mPlan.tiles[t].points; }
+    /// Starts the clock of a progress stage.
+    void startStage() { mStageStart = std::chrono::steady_clock::now(); }
+    void progress(const std::string& stage, std::uint64_t done, std::uint64_t total, std::uint64_t points) const;
+
+private:
+    std::filesystem::path pointsFile(const TileIndex& t) const;
+    std::filesystem::path resultFile(const TileIndex& t) const;
+    std::filesystem::path gridFile(const TileIndex& t) const;
+    void bucket();
+    void measureSpacing();
+    void savePlan() const;
+    bool readPlan(TilePlan& plan) const;
+    void checkHalo() const;
+
+    std::filesystem::path mInput;
+    ReconstructSettings mSettings;
+    double mTileSize;
+    TileSettings mTiles;
+    ReconstructOutputs mOutputs;
+    Report& mReport;
+    std::filesystem::path mWork;
+    TilePlan mPlan;
+    std::chrono::steady_clock::time_point mStageStart = std::chrono::steady_clock::now();
+};
+
+/// With MPI: plans on rank 0, spreads the tiles over the ranks, merges on rank 0.
+/// @return false when the run stopped at maxTiles.
+bool runTilesMpi(TileRun& run);
+
+}  // namespace vdbrecon::detail
