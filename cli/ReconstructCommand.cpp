@@ -178,6 +178,8 @@ Command addReconstructCommand(CLI::App& app) {
                               << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
                     return 0;
                 }
+                // Untiled work is one process's: the other ranks have nothing to do.
+                if (quiet) return 0;
                 if (o->tiles.resume || o->tiles.splitTiles || o->tiles.maxTiles > 0) {
                     throw InputError(o->input, "--resume, --split-tiles and --max-tiles need a tiled run (--tile-size)");
                 }

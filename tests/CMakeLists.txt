@@ -56,3 +56,14 @@ add_executable(vdbrecon_mc_bench bench/McBench.cpp)
 target_link_libraries(vdbrecon_mc_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
 add_executable(vdbrecon_splat_bench bench/SplatBench.cpp)
 target_link_libraries(vdbrecon_splat_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
+
+# Tiles over MPI ranks give the single-process files.
+if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+    add_test(NAME mpi_two_ranks_match_one_process
+        COMMAND ${CMAKE_COMMAND}
+            -DVDBRECON=$<TARGET_FILE:vdbrecon>
+            -DMPIEXEC=${MPIEXEC_EXECUTABLE}
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/mpi
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/mpi/RunMpi.cmake)
+    set_tests_properties(mpi_two_ranks_match_one_process PROPERTIES LABELS "mpi" TIMEOUT 300)
+endif()

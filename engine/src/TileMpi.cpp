@@ -99,12 +99,12 @@ bool attempt(const F& f, long long& category, std::string& what) {
 bool runTilesMpi(TileRun& run) {
     long long category = 0;
     std::string what;
-    // Rank 0 plans; the others learn whether it worked.
-    long long planned = gRank == 0 ? attempt([&] { run.plan(); }, category, what) : 0;
-    MPI_Bcast(&planned, 1, MPI_LONG_LONG, 0, MPI_COMM_WORLD);
-    if (!planned) {
+    // Rank 0 plans; the others learn whether it worked (0) or how it failed.
+    if (gRank == 0 && attempt([&] { run.plan(); }, category, what)) category = 0;
+    MPI_Bcast(&category, 1, MPI_LONG_LONG, 0, MPI_COMM_WORLD);
+    if (category != 0) {
         if (gRank == 0) rethrow(category, what);
-        throw Error("rank 0 could not plan the tiles");
+        rethrow(category, "rank 0 could not plan the tiles (its message says why)");
     }
     if (gRank != 0) {
         run.loadPlan();

@@ -350,16 +350,31 @@ void TileRun::plan() {
         mReport.warn("--resume: no matching plan in " + mWork.string() + "; starting over");
     }
     clearWorkFolder(mWork, false);
-    std::error_code ec;
-    std::filesystem::create_directories(mWork, ec);
-    if (ec) throw IoError(mWork, "cannot create the tile work folder: " + ec.message());
     mPlan = TilePlan{};
     mPlan.fingerprint = fingerprint;
     mPlan.tileSize = mTileSize;
-    bucket();
-    measureSpacing();
-    checkHalo();
-    savePlan();
+    if (mSettings.voxelSize > 0) {
+        // Known now: refuse before pass 1 (with the file's normals, the smaller halo).
+        mPlan.voxelSize = mSettings.voxelSize;
+        mPlan.normals = openPointReader(mInput, mSettings.read)->info().attributes.normals;
+        checkHalo();
+    }
+    std::error_code ec;
+    std::filesystem::create_directories(mWork, ec);
+    if (ec) throw IoError(mWork, "cannot create the tile work folder: " + ec.message());
+    try {
+        bucket();
+        measureSpacing();
+        checkHalo();
+        savePlan();
+    } catch (...) {
+        // Nothing to resume from a plan that failed.
+        try {
+            clearWorkFolder(mWork, true);
+        } catch (const Error&) {
+        }
+        throw;
+    }
 }
 
 void TileRun::checkHalo() const {

@@ -4,6 +4,8 @@
 
 #include <array>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <map>
 
 #include "MalformedCases.h"
@@ -446,4 +448,47 @@ TEST(CliRender, PicturesOfMeshesLevelSetsAndFogAndPreviewsBesideMeshes) {
     EXPECT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " --size 0x5 -o " + quote(dir / "x.png")).code, 2);
     EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
     EXPECT_EQ(runCli("render " + quote(dir / "missing.vdb") + " -o " + quote(dir / "x.png")).code, 3);
+}
+
+TEST(CliTiles, StoppedRunsExitSevenAndResumeToTheUninterruptedMesh) {
+    test::TempDir dir;
+    ASSERT_EQ(runCli("demo --city 60000 --no-preview -o " + quote(dir / "city.ply")).code, 0);
+    const std::string in = quote(dir / "city.ply");
+    const CliRun whole = runCli("reconstruct " + in + " -o " + quote(dir / "whole.ply") + " --tile-size 20 --voxel 0.25");
+    ASSERT_EQ(whole.code, 0) << whole.output;
+    EXPECT_NE(whole.output.find("tiles of 20"), std::string::npos) << whole.output;
+    EXPECT_NE(whole.output.find("tiles: "), std::string::npos) << "progress lines on a pipe: " << whole.output;
+
+    const std::string part = "reconstruct " + in + " -o " + quote(dir / "part.ply") + " --tile-size 20 --voxel 0.25";
+    const CliRun stopped = runCli(part + " --max-tiles 2");
+    EXPECT_EQ(stopped.code, 7) << stopped.output;
+    EXPECT_NE(stopped.output.find("--resume"), std::string::npos) << stopped.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "part.ply"));
+    const CliRun resumed = runCli(part + " --resume");
+    ASSERT_EQ(resumed.code, 0) << resumed.output;
+    std::ifstream a(dir / "whole.ply", std::ios::binary), b(dir / "part.ply", std::ios::binary);
+    const std::string wa((std::istreambuf_iterator<char>(a)), {}), wb((std::istreambuf_iterator<char>(b)), {});
+    EXPECT_EQ(wa, wb);
+    EXPECT_FALSE(std::filesystem::exists(dir / "part.ply.tiles"));
+}
+
+TEST(CliTiles, AMemoryLimitTilesLargeInputsAndBadTileOptionsAreRefused) {
+    test::TempDir dir;
+    ASSERT_EQ(runCli("demo --city 60000 --no-preview -o " + quote(dir / "city.ply")).code, 0);
+    const std::string in = quote(dir / "city.ply");
+    const CliRun limited = runCli("reconstruct " + in + " -o " + quote(dir / "m.ply") + " --memory-limit 4M --voxel 0.25");
+    EXPECT_EQ(limited.code, 0) << limited.output;
+    EXPECT_NE(limited.output.find("tiles of"), std::string::npos) << limited.output;
+    const CliRun roomy = runCli("reconstruct " + in + " -o " + quote(dir / "r.ply") + " --memory-limit 4G --no-preview");
+    EXPECT_EQ(roomy.code, 0) << roomy.output;
+    EXPECT_EQ(roomy.output.find("tiles of"), std::string::npos) << roomy.output;
+    EXPECT_EQ(runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --memory-limit lots").code, 2);
+    const CliRun split = runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --split-tiles --no-preview");
+    EXPECT_EQ(split.code, 2) << split.output;
+    const CliRun small = runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --tile-size 1 --voxel 0.25");
+    EXPECT_EQ(small.code, 2) << small.output;
+    EXPECT_NE(small.output.find("halo"), std::string::npos) << small.output;
+    EXPECT_EQ(runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --tile-size 20 --segment").code, 2);
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.ply"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.ply.tiles"));
 }
