@@ -159,11 +159,11 @@ Command addReconstructCommand(CLI::App& app) {
                 const bool quiet = processRank() != 0;
                 Report report;
                 ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
-                const double tileSize = chooseTileSize(o->input, o->settings, o->tiles, report);
-                if (tileSize > 0) {
+                const TileGrid grid = chooseTileGrid(o->input, o->settings, o->tiles, report);
+                if (grid.size > 0) {
                     if (!quiet) o->tiles.progress = tileProgressPrinter();
                     const bool complete =
-                        reconstructTiledToFiles(o->input, o->settings, tileSize, o->tiles, outputs, report);
+                        reconstructTiledToFiles(o->input, o->settings, grid, o->tiles, outputs, report);
                     if (quiet) return 0;
                     printWarnings(report);
                     writeReport(report, o->report);
@@ -173,7 +173,7 @@ Command addReconstructCommand(CLI::App& app) {
                         return kExitStopped;
                     }
                     printSummaryLine(report);
-                    std::cout << report.count("tiles") << " tiles of " << tileSize << "; wrote "
+                    std::cout << report.count("tiles") << " tiles of " << grid.size << "; wrote "
                               << (o->tiles.splitTiles ? report.text("tiles_folder") : o->output)
                               << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
                     return 0;

@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests). Usage:
-#   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS]
+#   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS] | city [POINTS...]
+#   city: `vdbrecon reconstruct --memory-limit 4G` on streamed synthetic cities (`vdbrecon demo
+#         --city N`, default 10 M and 100 M points; normals in the file): wall time, peak RSS
+#         (which must stay under the limit), points/s, the tiles chosen, and the time ratio of
+#         each size to the first (10x the points should cost at most 11x the time).
 #   e2e:  `vdbrecon reconstruct` against `vdb_tool -read -points2ls -ls2mesh -write` (OpenVDB's
 #         command-line tool, sphere union r=2 w=3) on the generated city block of POINTS
 #         points (default 10,000,000) with normals in the file, same voxel size (vdbrecon's
@@ -94,8 +98,39 @@ for s in r["stages"]:
 print(f"normal estimation: {r['values']['normals_points_per_second'] / 1e6:.2f} M points/s")
 PY
         ;;
+    city)
+        shift
+        [ $# -gt 0 ] || set -- 10000000 100000000
+        limit=4G
+        for points in "$@"; do
+            input="$work/city_stream_$points.ply"
+            [ -f "$input" ] || "$exe" demo --city "$points" --no-preview -o "$input" > /dev/null 2>&1
+            /usr/bin/time -f '%e %M' -o "$work/time.txt" "$exe" reconstruct "$input" -o "$work/city_mesh_$points.ply" \
+                --memory-limit "$limit" --report "$work/city_report_$points.json" > /dev/null 2>&1
+            echo "$points $(cat "$work/time.txt") $work/city_report_$points.json"
+            rm -f "$work/city_mesh_$points.ply"
+        done > "$work/city_runs.txt"
+        python3 - "$work/city_runs.txt" "$limit" <<'PY'
+import json, sys
+limit = float(sys.argv[2].rstrip("G")) * 2**30
+first = None
+for line in open(sys.argv[1]):
+    points, sec, kb, report = line.split()
+    points, sec, rss = int(points), float(sec), int(kb) * 1024
+    r = json.load(open(report))
+    tiles = r["counts"].get("tiles", 0)
+    stages = ", ".join(f"{s['name']} {s['seconds']:.1f}" for s in r["stages"])
+    first = first or (points, sec)
+    ratio = (sec / first[1]) / (points / first[0])
+    print(f"{points / 1e6:6.0f} M points: {sec:7.1f} s, peak RSS {rss / 2**30:5.2f} GiB "
+          f"({'under' if rss < limit else 'OVER'} {sys.argv[2]}), {points / sec / 1e6:5.2f} M points/s, "
+          f"{tiles or 'no'} tiles, {r['counts']['triangles'] / 1e6:.1f} M triangles; "
+          f"time per point {ratio:.2f}x the first size's")
+    print(f"    stages: {stages}")
+PY
+        ;;
     *)
-        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS]" >&2
+        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS] | city [POINTS...]" >&2
         exit 1
         ;;
 esac

@@ -21,7 +21,8 @@ int gRank = 0, gSize = 1;
 
 // Launchers set these in every rank they start (Open MPI, MPICH/Hydra, PMIx).
 bool launchedByMpi() {
-    return std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE") || std::getenv("PMIX_RANK");
+    return std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE") ||
+           std::getenv("PMIX_RANK");
 }
 
 }  // namespace
@@ -49,7 +50,9 @@ void mpiFinalize() {
 #endif
 }
 
-bool mpiEnabled() { return gStarted && gSize > 1; }
+bool mpiEnabled() {
+    return gStarted && gSize > 1;
+}
 
 namespace detail {
 
@@ -66,10 +69,14 @@ enum Category : long long { kInput = 2, kIo = 3, kResource = 4, kOther = 5 };
 
 [[noreturn]] void rethrow(long long category, const std::string& what) {
     switch (category) {
-        case kInput: throw InputError(what);
-        case kIo: throw IoError(what);
-        case kResource: throw ResourceError(what);
-        default: throw Error(what);
+        case kInput:
+            throw InputError(what);
+        case kIo:
+            throw IoError(what);
+        case kResource:
+            throw ResourceError(what);
+        default:
+            throw Error(what);
     }
 }
 
@@ -117,7 +124,8 @@ bool runTilesMpi(TileRun& run) {
             if (!attempt([&] { run.makeTile(static_cast<std::size_t>(tile)); }, category, what)) {
                 const long long failed[2] = {kFailed, category};
                 MPI_Send(failed, 2, MPI_LONG_LONG, 0, kTagRequest, MPI_COMM_WORLD);
-                MPI_Send(what.data(), static_cast<int>(what.size()), MPI_CHAR, 0, kTagError, MPI_COMM_WORLD);
+                MPI_Send(what.data(), static_cast<int>(what.size()), MPI_CHAR, 0, kTagError,
+                         MPI_COMM_WORLD);
                 MPI_Recv(&tile, 1, MPI_LONG_LONG, 0, kTagTile, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
                 rethrow(category, what);
             }
@@ -140,34 +148,36 @@ bool runTilesMpi(TileRun& run) {
     bool failed = false;
     Report& report = run.report();
     {
-    ScopedStage stage(report, "tiles");
-    run.startStage();
-    while (working > 0) {
-        long long message[2];
-        MPI_Status status;
-        MPI_Recv(message, 2, MPI_LONG_LONG, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &status);
-        if (message[0] == kFailed) {
-            int length = 0;
-            MPI_Status es;
-            MPI_Probe(status.MPI_SOURCE, kTagError, MPI_COMM_WORLD, &es);
-            MPI_Get_count(&es, MPI_CHAR, &length);
-            std::string text(static_cast<std::size_t>(length), '\0');
-            MPI_Recv(text.data(), length, MPI_CHAR, status.MPI_SOURCE, kTagError, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-            if (!failed) {
-                category = message[1];
-                what = "rank " + std::to_string(status.MPI_SOURCE) + ": " + text;
+        ScopedStage stage(report, "tiles");
+        run.startStage();
+        while (working > 0) {
+            long long message[2];
+            MPI_Status status;
+            MPI_Recv(message, 2, MPI_LONG_LONG, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD,
+                     &status);
+            if (message[0] == kFailed) {
+                int length = 0;
+                MPI_Status es;
+                MPI_Probe(status.MPI_SOURCE, kTagError, MPI_COMM_WORLD, &es);
+                MPI_Get_count(&es, MPI_CHAR, &length);
+                std::string text(static_cast<std::size_t>(length), '\0');
+                MPI_Recv(text.data(), length, MPI_CHAR, status.MPI_SOURCE, kTagError,
+                         MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+                if (!failed) {
+                    category = message[1];
+                    what = "rank " + std::to_string(status.MPI_SOURCE) + ": " + text;
+                }
+                failed = true;
+            } else if (message[1] >= 0) {
+                ++done;
+                points += run.tilePoints(static_cast<std::size_t>(message[1]));
+                run.progress("tiles", done, run.tileCount(), points);
             }
-            failed = true;
-        } else if (message[1] >= 0) {
-            ++done;
-            points += run.tilePoints(static_cast<std::size_t>(message[1]));
-            run.progress("tiles", done, run.tileCount(), points);
+            long long tile = -1;
+            if (!failed && next < todo.size()) tile = static_cast<long long>(todo[next++]);
+            MPI_Send(&tile, 1, MPI_LONG_LONG, status.MPI_SOURCE, kTagTile, MPI_COMM_WORLD);
+            if (tile < 0) --working;
         }
-        long long tile = -1;
-        if (!failed && next < todo.size()) tile = static_cast<long long>(todo[next++]);
-        MPI_Send(&tile, 1, MPI_LONG_LONG, status.MPI_SOURCE, kTagTile, MPI_COMM_WORLD);
-        if (tile < 0) --working;
-    }
     }
     report.setCount("tiles", static_cast<std::int64_t>(run.tileCount()));
     report.setCount("tiles_done", static_cast<std::int64_t>(done));
@@ -180,7 +190,9 @@ bool runTilesMpi(TileRun& run) {
 
 #else
 
-bool runTilesMpi(TileRun&) { throw Error("this vdbrecon was built without MPI"); }
+bool runTilesMpi(TileRun&) {
+    throw Error("this vdbrecon was built without MPI");
+}
 
 #endif
 

@@ -14,7 +14,8 @@
 
 namespace vdbrecon::detail {
 
-using TileIndex = std::array<std::int32_t, 3>;
+/// A tile: a square column over x, y (all of z).
+using TileIndex = std::array<std::int32_t, 2>;
 
 struct PlannedTile {
     TileIndex index{};
@@ -27,8 +28,9 @@ struct TilePlan {
     Vec3d origin{};           ///< the whole input's local frame
     Vec3f lo{}, hi{};         ///< bounds of the local positions (the Morton order's box)
     std::optional<Vec3d> sensor;
-    bool normals = false;     ///< whether the records carry the file's normals
+    bool normals = false;  ///< whether the records carry the file's normals
     double tileSize = 0.0, voxelSize = 0.0;
+    std::array<double, 2> corner{};  ///< local x, y of tile (0, 0)'s lower corner
     std::uint64_t points = 0, skippedInvalid = 0, skippedNoReturn = 0;
     std::string format;
     std::vector<PlannedTile> tiles;  ///< sorted by index
@@ -36,7 +38,7 @@ struct TilePlan {
 
 class TileRun {
 public:
-    TileRun(std::filesystem::path input, const ReconstructSettings& settings, double tileSize,
+    TileRun(std::filesystem::path input, const ReconstructSettings& settings, const TileGrid& grid,
             const TileSettings& tiles, const ReconstructOutputs& outputs, Report& report);
 
     /// Pass 1 (or, with resume and an unchanged plan, reading it back). Rank 0 only.
@@ -55,7 +57,8 @@ public:
     std::uint64_t tilePoints(std::size_t t) const { return mPlan.tiles[t].points; }
     /// Starts the clock of a progress stage.
     void startStage() { mStageStart = std::chrono::steady_clock::now(); }
-    void progress(const std::string& stage, std::uint64_t done, std::uint64_t total, std::uint64_t points) const;
+    void progress(const std::string& stage, std::uint64_t done, std::uint64_t total,
+                  std::uint64_t points) const;
 
 private:
     std::filesystem::path pointsFile(const TileIndex& t) const;
@@ -69,7 +72,7 @@ private:
 
     std::filesystem::path mInput;
     ReconstructSettings mSettings;
-    double mTileSize;
+    TileGrid mGrid;
     TileSettings mTiles;
     ReconstructOutputs mOutputs;
     Report& mReport;

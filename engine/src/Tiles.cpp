@@ -12,8 +12,8 @@
 #include <map>
 #include <unordered_map>
 
-#include <nlohmann/json.hpp>
 #include <openvdb/tools/SignedFloodFill.h>
+#include <nlohmann/json.hpp>
 
 #include "Spacing.h"
 #include "Threads.h"
@@ -45,7 +45,7 @@ double secondsSince(std::chrono::steady_clock::time_point t) {
 }
 
 std::string tileName(const detail::TileIndex& t) {
-    return std::to_string(t[0]) + "_" + std::to_string(t[1]) + "_" + std::to_string(t[2]);
+    return std::to_string(t[0]) + "_" + std::to_string(t[1]);
 }
 
 // The farthest a point's splat reaches, in voxels (the wide splat's when filling holes).
@@ -69,28 +69,34 @@ double pointMargin(const ReconstructSettings& s, double voxel, bool fileNormals)
     return voxel * (8.0 * (1 + reachLeaves) + neighbours + 1.0);
 }
 
-// Index-space start of the leaf-aligned cubes of tile t along one axis: tiles of side S
-// rounded down to whole leaves, so neighbouring tiles share each boundary exactly.
-std::int64_t tileEdge(std::int64_t t, double tileSize, double voxel) {
-    return 8 * static_cast<std::int64_t>(std::floor(static_cast<double>(t) * tileSize / (8.0 * voxel)));
+// Index-space start of the leaf-aligned cubes of tile t along x or y: the tile's lower
+// edge rounded down to whole leaves, so neighbouring tiles share each boundary exactly.
+std::int64_t tileEdge(std::int64_t t, double corner, double tileSize, double voxel) {
+    return 8 * static_cast<std::int64_t>(
+                   std::floor((corner + static_cast<double>(t) * tileSize) / (8.0 * voxel)));
 }
 
-openvdb::CoordBBox cubeBox(const detail::TileIndex& t, double tileSize, double voxel) {
-    std::int64_t lo[3], hi[3];
-    for (int a = 0; a < 3; ++a) {
-        lo[a] = tileEdge(t[a], tileSize, voxel);
-        hi[a] = tileEdge(t[a] + 1, tileSize, voxel) - 1;
-        if (lo[a] < -(std::int64_t{1} << 30) || hi[a] > (std::int64_t{1} << 30)) {
+// The cubes tile t meshes: its column's leaves, over every z.
+openvdb::CoordBBox cubeBox(const detail::TilePlan& plan, const detail::TileIndex& t) {
+    constexpr std::int64_t kLimit = std::int64_t{1} << 30;
+    std::int64_t lo[2], hi[2];
+    for (int a = 0; a < 2; ++a) {
+        lo[a] = tileEdge(t[a], plan.corner[a], plan.tileSize, plan.voxelSize);
+        hi[a] = tileEdge(t[a] + 1, plan.corner[a], plan.tileSize, plan.voxelSize) - 1;
+        if (lo[a] < -kLimit || hi[a] >= kLimit)
             throw InputError("the input spans more than 2^30 voxels; use a larger --voxel");
-        }
     }
-    return {openvdb::Coord(static_cast<int>(lo[0]), static_cast<int>(lo[1]), static_cast<int>(lo[2])),
-            openvdb::Coord(static_cast<int>(hi[0]), static_cast<int>(hi[1]), static_cast<int>(hi[2]))};
+    return {
+        openvdb::Coord(static_cast<int>(lo[0]), static_cast<int>(lo[1]), static_cast<int>(-kLimit)),
+        openvdb::Coord(static_cast<int>(hi[0]), static_cast<int>(hi[1]),
+                       static_cast<int>(kLimit - 1))};
 }
 
 // One point of a tile file: its rank in the input, its local position and (when the input has
 // them) its normal.
-std::size_t recordBytes(bool normals) { return 8 + 12 + (normals ? 12 : 0); }
+std::size_t recordBytes(bool normals) {
+    return 8 + 12 + (normals ? 12 : 0);
+}
 
 void writeRaw(std::vector<char>& out, const void* data, std::size_t n) {
     const char* p = static_cast<const char*>(data);
@@ -133,8 +139,9 @@ void writeResult(const TileResult& r, const std::filesystem::path& path) {
     std::ostream& out = file.stream();
     out.write(kResultMagic, sizeof kResultMagic);
     writeValue(out, r.mesh.origin);
-    const std::uint64_t counts[] = {r.mesh.vertexCount(), r.mesh.triangleCount(), r.border.size(), r.ownPoints,
-                                    r.haloPoints, r.activeVoxels, r.leaves, r.peakRss};
+    const std::uint64_t counts[] = {
+        r.mesh.vertexCount(), r.mesh.triangleCount(), r.border.size(), r.ownPoints,
+        r.haloPoints,         r.activeVoxels,         r.leaves,        r.peakRss};
     writeArray(out, counts, std::size(counts));
     writeValue(out, r.seconds);
     writeArray(out, r.mesh.positions.data(), r.mesh.vertexCount());
@@ -153,7 +160,8 @@ TileResult readResult(const std::filesystem::path& path) {
     if (!in) throw IoError(path, "cannot open a tile result");
     char magic[sizeof kResultMagic];
     in.read(magic, sizeof magic);
-    if (!in || std::memcmp(magic, kResultMagic, sizeof magic) != 0) throw IoError(path, "not a tile result");
+    if (!in || std::memcmp(magic, kResultMagic, sizeof magic) != 0)
+        throw IoError(path, "not a tile result");
     TileResult r;
     readValue(in, r.mesh.origin, path);
     std::uint64_t counts[8];
@@ -209,8 +217,9 @@ bool isWorkFile(const std::string& name) {
         const std::size_t n = std::strlen(s);
         return name.size() >= n && name.compare(name.size() - n, n, s) == 0;
     };
-    return name == "plan.json" || (starts("points_") && ends(".bin")) || (starts("mesh_") && ends(".bin")) ||
-           (starts("grid_") && ends(".vdb")) || (starts(".") && name.find(".tmp-") != std::string::npos);
+    return name == "plan.json" || (starts("points_") && ends(".bin")) ||
+           (starts("mesh_") && ends(".bin")) || (starts("grid_") && ends(".vdb")) ||
+           (starts(".") && name.find(".tmp-") != std::string::npos);
 }
 
 // Empties (and with @p removeFolder removes) a work folder, refusing one that holds files
@@ -218,14 +227,17 @@ bool isWorkFile(const std::string& name) {
 void clearWorkFolder(const std::filesystem::path& dir, bool removeFolder) {
     std::error_code ec;
     if (!std::filesystem::exists(dir, ec)) return;
-    if (!std::filesystem::is_directory(dir, ec)) throw IoError(dir, "the tile work folder is not a folder");
+    if (!std::filesystem::is_directory(dir, ec))
+        throw IoError(dir, "the tile work folder is not a folder");
     for (const auto& entry : std::filesystem::directory_iterator(dir)) {
         if (!isWorkFile(entry.path().filename().string())) {
             throw IoError(dir, "the tile work folder holds files vdbrecon did not write ('" +
-                                   entry.path().filename().string() + "'); pick another with --work-dir");
+                                   entry.path().filename().string() +
+                                   "'); pick another with --work-dir");
         }
     }
-    for (const auto& entry : std::filesystem::directory_iterator(dir)) std::filesystem::remove(entry.path(), ec);
+    for (const auto& entry : std::filesystem::directory_iterator(dir))
+        std::filesystem::remove(entry.path(), ec);
     if (removeFolder) std::filesystem::remove(dir, ec);
 }
 
@@ -241,12 +253,18 @@ std::uint64_t parseByteSize(const std::string& text) {
     }
     double unit = 1.0;
     std::string rest = text.substr(used);
-    if (!rest.empty() && (rest.back() == 'B' || rest.back() == 'b') && rest.size() <= 2) rest.pop_back();
-    if (rest == "K" || rest == "k") unit = 1024.0;
-    else if (rest == "M" || rest == "m") unit = 1024.0 * 1024.0;
-    else if (rest == "G" || rest == "g") unit = 1024.0 * 1024.0 * 1024.0;
-    else if (rest == "T" || rest == "t") unit = 1024.0 * 1024.0 * 1024.0 * 1024.0;
-    else if (!rest.empty()) used = 0;
+    if (!rest.empty() && (rest.back() == 'B' || rest.back() == 'b') && rest.size() <= 2)
+        rest.pop_back();
+    if (rest == "K" || rest == "k")
+        unit = 1024.0;
+    else if (rest == "M" || rest == "m")
+        unit = 1024.0 * 1024.0;
+    else if (rest == "G" || rest == "g")
+        unit = 1024.0 * 1024.0 * 1024.0;
+    else if (rest == "T" || rest == "t")
+        unit = 1024.0 * 1024.0 * 1024.0 * 1024.0;
+    else if (!rest.empty())
+        used = 0;
     if (used == 0 || !(v > 0) || !std::isfinite(v * unit)) {
         throw InputError("expected a size such as 4G, 512M or 1000000 bytes, got '" + text + "'");
     }
@@ -255,20 +273,30 @@ std::uint64_t parseByteSize(const std::string& text) {
 
 std::uint64_t physicalMemoryBytes() {
     const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-    return pages > 0 && page > 0 ? static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page) : 0;
+    return pages > 0 && page > 0
+               ? static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page)
+               : 0;
 }
 
-double chooseTileSize(const std::filesystem::path& input, const ReconstructSettings& settings,
-                      const TileSettings& tiles, Report& report) {
-    if (tiles.tileSize > 0) return tiles.tileSize;
-    const std::uint64_t limit = tiles.memoryLimit > 0 ? tiles.memoryLimit : physicalMemoryBytes() / 2;
-    if (limit == 0) return 0.0;
+TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSettings& settings,
+                        const TileSettings& tiles, Report& report) {
     auto reader = openPointReader(input, settings.read);
     const PointFileInfo& info = reader->info();
+    TileGrid grid;
+    if (tiles.tileSize > 0) {
+        grid.size = tiles.tileSize;
+        if (info.declaredBounds)
+            grid.corner = {info.declaredBounds->min[0], info.declaredBounds->min[1]};
+        return grid;
+    }
+    const std::uint64_t limit =
+        tiles.memoryLimit > 0 ? tiles.memoryLimit : physicalMemoryBytes() / 2;
+    if (limit == 0) return grid;
     // Text files state no count: about 30 bytes per line.
-    const double points = info.declaredPoints ? static_cast<double>(*info.declaredPoints)
-                                              : static_cast<double>(std::filesystem::file_size(input)) / 30.0;
-    if (points * kBytesPerPoint <= static_cast<double>(limit)) return 0.0;
+    const double points = info.declaredPoints
+                              ? static_cast<double>(*info.declaredPoints)
+                              : static_cast<double>(std::filesystem::file_size(input)) / 30.0;
+    if (points * kBytesPerPoint <= static_cast<double>(limit)) return grid;
     // Bounds: the header's (LAS), else a scan.
     BBoxd box;
     if (info.declaredBounds) {
@@ -280,32 +308,48 @@ double chooseTileSize(const std::filesystem::path& input, const ReconstructSetti
             for (const Vec3d& p : batch.positions) box.expand(p);
         }
     }
-    // Tiles of half the limit, as squares over the plane of the scene's two largest extents
-    // (the ground, for a city).
-    const double tilesNeeded = std::ceil(points * kBytesPerPoint / (0.5 * static_cast<double>(limit)));
-    double e[3];
-    for (int a = 0; a < 3; ++a) e[a] = std::max(box.max[a] - box.min[a], 0.0);
-    std::sort(e, e + 3);
-    const double side = std::sqrt(e[1] * e[2] / tilesNeeded);
-    if (!(side > 0)) throw InputError(input, "cannot choose a tile size for a flat or empty input; pass --tile-size");
-    return side;
+    // Tiles of half the limit, as squares over x, y from the bounds' corner.
+    const double tilesNeeded =
+        std::ceil(points * kBytesPerPoint / (0.5 * static_cast<double>(limit)));
+    const double ex = box.max[0] - box.min[0], ey = box.max[1] - box.min[1];
+    grid.size = std::sqrt(ex * ey / tilesNeeded);
+    // A strip (one extent near zero): tiles along it.
+    if (!(grid.size > 0.05 * std::min(ex, ey))) grid.size = std::max(ex, ey) / tilesNeeded;
+    if (!(grid.size > 0))
+        throw InputError(
+            input, "cannot choose a tile size for an input without x, y extent; pass --tile-size");
+    grid.corner = {box.min[0], box.min[1]};
+    return grid;
 }
 
 namespace detail {
 
-TileRun::TileRun(std::filesystem::path input, const ReconstructSettings& settings, double tileSize,
-                 const TileSettings& tiles, const ReconstructOutputs& outputs, Report& report)
-    : mInput(std::move(input)), mSettings(settings), mTileSize(tileSize), mTiles(tiles), mOutputs(outputs),
+TileRun::TileRun(std::filesystem::path input, const ReconstructSettings& settings,
+                 const TileGrid& grid, const TileSettings& tiles, const ReconstructOutputs& outputs,
+                 Report& report)
+    : mInput(std::move(input)),
+      mSettings(settings),
+      mGrid(grid),
+      mTiles(tiles),
+      mOutputs(outputs),
       mReport(report) {
     const std::filesystem::path main = !outputs.mesh.empty() ? outputs.mesh : outputs.vdb;
-    mWork = !tiles.workDir.empty() ? tiles.workDir : std::filesystem::path(main.string() + ".tiles");
+    mWork =
+        !tiles.workDir.empty() ? tiles.workDir : std::filesystem::path(main.string() + ".tiles");
 }
 
-std::filesystem::path TileRun::pointsFile(const TileIndex& t) const { return mWork / ("points_" + tileName(t) + ".bin"); }
-std::filesystem::path TileRun::resultFile(const TileIndex& t) const { return mWork / ("mesh_" + tileName(t) + ".bin"); }
-std::filesystem::path TileRun::gridFile(const TileIndex& t) const { return mWork / ("grid_" + tileName(t) + ".vdb"); }
+std::filesystem::path TileRun::pointsFile(const TileIndex& t) const {
+    return mWork / ("points_" + tileName(t) + ".bin");
+}
+std::filesystem::path TileRun::resultFile(const TileIndex& t) const {
+    return mWork / ("mesh_" + tileName(t) + ".bin");
+}
+std::filesystem::path TileRun::gridFile(const TileIndex& t) const {
+    return mWork / ("grid_" + tileName(t) + ".vdb");
+}
 
-void TileRun::progress(const std::string& stage, std::uint64_t done, std::uint64_t total, std::uint64_t points) const {
+void TileRun::progress(const std::string& stage, std::uint64_t done, std::uint64_t total,
+                       std::uint64_t points) const {
     if (!mTiles.progress) return;
     TileProgress p;
     p.stage = stage;
@@ -319,26 +363,30 @@ void TileRun::progress(const std::string& stage, std::uint64_t done, std::uint64
 namespace {
 
 // The input and every setting that shapes the tiles: a resume must see the same.
-std::string fingerprintOf(const std::filesystem::path& input, const ReconstructSettings& s, double tileSize,
-                          const ReconstructOutputs& outputs) {
+std::string fingerprintOf(const std::filesystem::path& input, const ReconstructSettings& s,
+                          const TileGrid& grid, const ReconstructOutputs& outputs) {
     std::error_code ec;
     const auto size = std::filesystem::file_size(input, ec);
     const auto time = std::filesystem::last_write_time(input, ec).time_since_epoch().count();
     std::string f = std::filesystem::absolute(input).string() + "|" + std::to_string(size) + "|" +
                     std::to_string(time);
-    for (double v : {s.voxelSize, s.bandVoxels, s.radiusVoxels, s.fillHolesVoxels, tileSize}) f += "|" + describeNumber(v);
+    for (double v : {s.voxelSize, s.bandVoxels, s.radiusVoxels, s.fillHolesVoxels, grid.size})
+        f += "|" + describeNumber(v);
+    if (grid.corner)
+        f += "|" + describeNumber((*grid.corner)[0]) + "|" + describeNumber((*grid.corner)[1]);
     f += "|" + std::to_string(s.neighbours) + "|" + std::to_string(static_cast<int>(s.orientation));
     if (s.sensor) {
         for (double v : *s.sensor) f += "|" + describeNumber(v);
     }
-    f += std::string("|") + (s.read.skipInvalid ? "skip" : "strict") + (outputs.vdb.empty() ? "" : "|vdb");
+    f += std::string("|") + (s.read.skipInvalid ? "skip" : "strict") +
+         (outputs.vdb.empty() ? "" : "|vdb");
     return f;
 }
 
 }  // namespace
 
 void TileRun::plan() {
-    const std::string fingerprint = fingerprintOf(mInput, mSettings, mTileSize, mOutputs);
+    const std::string fingerprint = fingerprintOf(mInput, mSettings, mGrid, mOutputs);
     if (mTiles.resume) {
         TilePlan saved;
         if (readPlan(saved) && saved.fingerprint == fingerprint) {
@@ -352,7 +400,7 @@ void TileRun::plan() {
     clearWorkFolder(mWork, false);
     mPlan = TilePlan{};
     mPlan.fingerprint = fingerprint;
-    mPlan.tileSize = mTileSize;
+    mPlan.tileSize = mGrid.size;
     if (mSettings.voxelSize > 0) {
         // Known now: refuse before pass 1 (with the file's normals, the smaller halo).
         mPlan.voxelSize = mSettings.voxelSize;
@@ -378,11 +426,13 @@ void TileRun::plan() {
 }
 
 void TileRun::checkHalo() const {
-    const double need = pointMargin(mSettings, mPlan.voxelSize, mPlan.normals) + 8.0 * mPlan.voxelSize;
+    const double need =
+        pointMargin(mSettings, mPlan.voxelSize, mPlan.normals) + 8.0 * mPlan.voxelSize;
     if (need > mPlan.tileSize) {
         char msg[240];
         std::snprintf(msg, sizeof msg,
-                      "--tile-size %g is smaller than the halo of %g the settings need (voxel %g); use a tile of at "
+                      "--tile-size %g is smaller than the halo of %g the settings need (voxel %g); "
+                      "use a tile of at "
                       "least %g",
                       mPlan.tileSize, need, mPlan.voxelSize, 2.0 * need);
         throw InputError(mInput, msg);
@@ -415,30 +465,44 @@ void TileRun::bucket() {
     std::uint64_t rank = 0;
     bool first = true;
     Vec3f lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
-    const double invTile = 1.0 / mTileSize;
+    const double invTile = 1.0 / mPlan.tileSize;
     std::uint64_t nextProgress = 1 << 22;
+    Bucket* current = nullptr;
+    TileIndex currentIndex{};
     while (reader->read(batch, kBatchPoints) > 0) {
         if (first) {
             // The frame readPointCloud() gives the whole input.
             mPlan.origin = chooseOrigin(info.originHint.value_or(batch.positions.front()));
             mPlan.normals = !batch.normals.empty();
+            if (mGrid.corner) {
+                for (int a = 0; a < 2; ++a) mPlan.corner[a] = (*mGrid.corner)[a] - mPlan.origin[a];
+            }
             first = false;
         }
         // A bucket's buffer: 256 MiB over all of them, between 64 KiB and 4 MiB each.
-        const std::size_t cap = std::clamp<std::size_t>((std::size_t{256} << 20) / std::max<std::size_t>(1, buckets.size()),
-                                                        std::size_t{64} << 10, std::size_t{4} << 20);
+        const std::size_t cap = std::clamp<std::size_t>(
+            (std::size_t{256} << 20) / std::max<std::size_t>(1, buckets.size()),
+            std::size_t{64} << 10, std::size_t{4} << 20);
         const bool withNormals = mPlan.normals && !batch.normals.empty();
         for (std::size_t i = 0; i < batch.size(); ++i, ++rank) {
             const Vec3d& w = batch.positions[i];
-            const Vec3f p{static_cast<float>(w[0] - mPlan.origin[0]), static_cast<float>(w[1] - mPlan.origin[1]),
+            const Vec3f p{static_cast<float>(w[0] - mPlan.origin[0]),
+                          static_cast<float>(w[1] - mPlan.origin[1]),
                           static_cast<float>(w[2] - mPlan.origin[2])};
             TileIndex t;
             for (int a = 0; a < 3; ++a) {
                 lo[a] = std::min(lo[a], p[a]);
                 hi[a] = std::max(hi[a], p[a]);
-                t[a] = static_cast<std::int32_t>(std::floor(double(p[a]) * invTile));
             }
-            Bucket& b = buckets[t];
+            for (int a = 0; a < 2; ++a)
+                t[a] = static_cast<std::int32_t>(
+                    std::floor((double(p[a]) - mPlan.corner[a]) * invTile));
+            // Neighbouring points mostly share a tile: look it up only when it changes.
+            if (!current || t != currentIndex) {
+                current = &buckets[t];
+                currentIndex = t;
+            }
+            Bucket& b = *current;
             writeRaw(b.data, &rank, 8);
             writeRaw(b.data, p.data(), 12);
             if (withNormals) writeRaw(b.data, batch.normals[i].data(), 12);
@@ -487,7 +551,8 @@ void TileRun::measureSpacing() {
         }
     }
     mPlan.voxelSize = estimator.spacing();
-    if (!(mPlan.voxelSize > 0)) throw InputError(mInput, "cannot derive a voxel size (all points coincide); pass --voxel");
+    if (!(mPlan.voxelSize > 0))
+        throw InputError(mInput, "cannot derive a voxel size (all points coincide); pass --voxel");
 }
 
 void TileRun::savePlan() const {
@@ -499,13 +564,15 @@ void TileRun::savePlan() const {
     if (mPlan.sensor) j["sensor"] = *mPlan.sensor;
     j["normals"] = mPlan.normals;
     j["tile_size"] = mPlan.tileSize;
+    j["corner"] = mPlan.corner;
     j["voxel_size"] = mPlan.voxelSize;
     j["points"] = mPlan.points;
     j["skipped_invalid"] = mPlan.skippedInvalid;
     j["skipped_no_return"] = mPlan.skippedNoReturn;
     j["format"] = mPlan.format;
     nlohmann::json tiles = nlohmann::json::array();
-    for (const PlannedTile& t : mPlan.tiles) tiles.push_back({{"index", t.index}, {"points", t.points}});
+    for (const PlannedTile& t : mPlan.tiles)
+        tiles.push_back({{"index", t.index}, {"points", t.points}});
     j["tiles"] = tiles;
     AtomicFile file(mWork / "plan.json");
     file.stream() << j.dump(1) << "\n";
@@ -524,12 +591,15 @@ bool TileRun::readPlan(TilePlan& plan) const {
         if (j.contains("sensor")) plan.sensor = j.at("sensor").get<Vec3d>();
         plan.normals = j.at("normals").get<bool>();
         plan.tileSize = j.at("tile_size").get<double>();
+        plan.corner = j.at("corner").get<std::array<double, 2>>();
         plan.voxelSize = j.at("voxel_size").get<double>();
         plan.points = j.at("points").get<std::uint64_t>();
         plan.skippedInvalid = j.at("skipped_invalid").get<std::uint64_t>();
         plan.skippedNoReturn = j.at("skipped_no_return").get<std::uint64_t>();
         plan.format = j.at("format").get<std::string>();
-        for (const auto& t : j.at("tiles")) plan.tiles.push_back({t.at("index").get<TileIndex>(), t.at("points").get<std::uint64_t>()});
+        for (const auto& t : j.at("tiles"))
+            plan.tiles.push_back(
+                {t.at("index").get<TileIndex>(), t.at("points").get<std::uint64_t>()});
     } catch (const nlohmann::json::exception&) {
         return false;
     }
@@ -549,10 +619,10 @@ void TileRun::makeTile(std::size_t t) {
     const auto start = std::chrono::steady_clock::now();
     const TileIndex& index = mPlan.tiles[t].index;
     const double voxel = mPlan.voxelSize;
-    const openvdb::CoordBBox box = cubeBox(index, mPlan.tileSize, voxel);
+    const openvdb::CoordBBox box = cubeBox(mPlan, index);
     const double margin = pointMargin(mSettings, voxel, mPlan.normals);
-    double lo[3], hi[3];
-    for (int a = 0; a < 3; ++a) {
+    double lo[2], hi[2];
+    for (int a = 0; a < 2; ++a) {
         lo[a] = box.min()[a] * voxel - margin;
         hi[a] = (box.max()[a] + 1) * voxel + margin;
     }
@@ -565,38 +635,38 @@ void TileRun::makeTile(std::size_t t) {
     const std::size_t bytes = recordBytes(mPlan.normals);
     std::vector<char> buffer(bytes * kBatchPoints);
     for (int dx = -1; dx <= 1; ++dx)
-        for (int dy = -1; dy <= 1; ++dy)
-            for (int dz = -1; dz <= 1; ++dz) {
-                const TileIndex n = {index[0] + dx, index[1] + dy, index[2] + dz};
-                if (!std::binary_search(mPlan.tiles.begin(), mPlan.tiles.end(), PlannedTile{n, 0},
-                                        [](const PlannedTile& a, const PlannedTile& b) { return a.index < b.index; })) {
-                    continue;
-                }
-                const std::filesystem::path path = pointsFile(n);
-                std::ifstream in(path, std::ios::binary);
-                if (!in) throw IoError(path, "cannot read a tile file");
-                while (in) {
-                    in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
-                    const std::size_t count = static_cast<std::size_t>(in.gcount()) / bytes;
-                    for (std::size_t i = 0; i < count; ++i) {
-                        const char* r = buffer.data() + i * bytes;
-                        Vec3f p;
-                        std::memcpy(p.data(), r + 8, 12);
-                        bool inside = true;
-                        for (int a = 0; a < 3; ++a) inside &= p[a] >= lo[a] && p[a] <= hi[a];
-                        if (!inside) continue;
-                        std::uint64_t rank;
-                        std::memcpy(&rank, r, 8);
-                        ranks.push_back(rank);
-                        cloud.positions.push_back(p);
-                        if (mPlan.normals) {
-                            Vec3f nrm;
-                            std::memcpy(nrm.data(), r + 20, 12);
-                            cloud.normals.push_back(nrm);
-                        }
+        for (int dy = -1; dy <= 1; ++dy) {
+            const TileIndex n = {index[0] + dx, index[1] + dy};
+            if (!std::binary_search(
+                    mPlan.tiles.begin(), mPlan.tiles.end(), PlannedTile{n, 0},
+                    [](const PlannedTile& a, const PlannedTile& b) { return a.index < b.index; })) {
+                continue;
+            }
+            const std::filesystem::path path = pointsFile(n);
+            std::ifstream in(path, std::ios::binary);
+            if (!in) throw IoError(path, "cannot read a tile file");
+            while (in) {
+                in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+                const std::size_t count = static_cast<std::size_t>(in.gcount()) / bytes;
+                for (std::size_t i = 0; i < count; ++i) {
+                    const char* r = buffer.data() + i * bytes;
+                    Vec3f p;
+                    std::memcpy(p.data(), r + 8, 12);
+                    bool inside = true;
+                    for (int a = 0; a < 2; ++a) inside &= p[a] >= lo[a] && p[a] <= hi[a];
+                    if (!inside) continue;
+                    std::uint64_t rank;
+                    std::memcpy(&rank, r, 8);
+                    ranks.push_back(rank);
+                    cloud.positions.push_back(p);
+                    if (mPlan.normals) {
+                        Vec3f nrm;
+                        std::memcpy(nrm.data(), r + 20, 12);
+                        cloud.normals.push_back(nrm);
                     }
                 }
             }
+        }
     TileResult result;
     result.ownPoints = mPlan.tiles[t].points;
     result.haloPoints = cloud.size();
@@ -610,7 +680,8 @@ void TileRun::makeTile(std::size_t t) {
         splat.bandVoxels = mSettings.bandVoxels;
         splat.radiusVoxels = mSettings.radiusVoxels;
         splat.fillHolesVoxels = mSettings.fillHolesVoxels;
-        openvdb::FloatGrid::Ptr grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
+        openvdb::FloatGrid::Ptr grid =
+            splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
         cloud = PointCloud{};
         MarchingCubesSettings mc;
         mc.origin = mPlan.origin;
@@ -626,9 +697,11 @@ void TileRun::makeTile(std::size_t t) {
             if (!box.isInside(it->origin())) continue;
             result.activeVoxels += it->onVoxelCount();
             ++result.leaves;
-            if (!mOutputs.vdb.empty()) own->tree().addLeaf(new openvdb::FloatTree::LeafNodeType(*it));
+            if (!mOutputs.vdb.empty())
+                own->tree().addLeaf(new openvdb::FloatTree::LeafNodeType(*it));
         }
-        if (!mOutputs.vdb.empty()) writeVdbFile({own}, gridFile(index), {VdbCompression::Blosc, false});
+        if (!mOutputs.vdb.empty())
+            writeVdbFile({own}, gridFile(index), {VdbCompression::Blosc, false});
     });
     result.seconds = secondsSince(start);
     result.peakRss = peakRssBytes();
@@ -661,7 +734,7 @@ void TileRun::merge() {
         TileResult r = readResult(resultFile(ti));
         active += r.activeVoxels;
         leaves += r.leaves;
-        const openvdb::CoordBBox box = cubeBox(ti, mPlan.tileSize, mPlan.voxelSize);
+        const openvdb::CoordBBox box = cubeBox(mPlan, ti);
         nlohmann::json entry = {{"index", ti},
                                 {"points", r.ownPoints},
                                 {"points_with_halo", r.haloPoints},
@@ -670,11 +743,15 @@ void TileRun::merge() {
                                 {"active_voxels", r.activeVoxels},
                                 {"seconds", r.seconds},
                                 {"peak_rss_bytes", r.peakRss}};
+        // The column's x, y; z: the data's, widened by the band.
         Vec3d bmin, bmax;
-        for (int a = 0; a < 3; ++a) {
+        for (int a = 0; a < 2; ++a) {
             bmin[a] = mPlan.origin[a] + box.min()[a] * mPlan.voxelSize;
             bmax[a] = mPlan.origin[a] + (box.max()[a] + 1) * mPlan.voxelSize;
         }
+        const double band = (mSettings.bandVoxels + 1.0) * mPlan.voxelSize;
+        bmin[2] = mPlan.origin[2] + mPlan.lo[2] - band;
+        bmax[2] = mPlan.origin[2] + mPlan.hi[2] + band;
         entry["bounds"] = {{"min", bmin}, {"max", bmax}};
         if (split) {
             if (!mOutputs.mesh.empty()) {
@@ -691,7 +768,8 @@ void TileRun::merge() {
             std::size_t b = 0;
             for (std::size_t v = 0; v < index.size(); ++v) {
                 if (b < r.border.size() && r.border[b].vertex == v) {
-                    const auto [it, fresh] = shared.try_emplace(EdgeKey{r.border[b].lower, r.border[b].axis}, next);
+                    const auto [it, fresh] =
+                        shared.try_emplace(EdgeKey{r.border[b].lower, r.border[b].axis}, next);
                     index[v] = it->second;
                     if (fresh) ++next;
                     ++b;
@@ -707,7 +785,8 @@ void TileRun::merge() {
             if (split) {
                 const std::string name = "tile_" + tileName(ti) + ".vdb";
                 openvdb::tools::signedFloodFill(grid->tree());
-                writeReconstructionVdb({grid}, mInput, mPlan.voxelSize, mSettings, mOutputs, splitDir / name);
+                writeReconstructionVdb({grid}, mInput, mPlan.voxelSize, mSettings, mOutputs,
+                                       splitDir / name);
                 entry["vdb"] = name;
             } else if (!merged) {
                 merged = grid;
@@ -728,7 +807,8 @@ void TileRun::merge() {
     }
     if (merged) {
         openvdb::tools::signedFloodFill(merged->tree());
-        writeReconstructionVdb({merged}, mInput, mPlan.voxelSize, mSettings, mOutputs, mOutputs.vdb);
+        writeReconstructionVdb({merged}, mInput, mPlan.voxelSize, mSettings, mOutputs,
+                               mOutputs.vdb);
     }
     if (split) {
         nlohmann::json manifest = {{"creator", "vdbrecon " VDBRECON_VERSION},
@@ -763,23 +843,25 @@ void TileRun::merge() {
 
 }  // namespace detail
 
-bool reconstructTiledToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
-                             double tileSize, const TileSettings& tiles, const ReconstructOutputs& outputs,
+bool reconstructTiledToFiles(const std::filesystem::path& input,
+                             const ReconstructSettings& settings, const TileGrid& grid,
+                             const TileSettings& tiles, const ReconstructOutputs& outputs,
                              Report& report) {
-    if (!(tileSize > 0)) throw InputError("--tile-size must be > 0");
-    const char* refused = settings.segment                    ? "--segment"
-                          : settings.smoothSteps > 0          ? "--smooth"
-                          : settings.outlierStd > 0           ? "--outliers"
-                          : settings.downsampleVoxel > 0      ? "--downsample"
+    if (!(grid.size > 0)) throw InputError("--tile-size must be > 0");
+    const char* refused = settings.segment                          ? "--segment"
+                          : settings.smoothSteps > 0                ? "--smooth"
+                          : settings.outlierStd > 0                 ? "--outliers"
+                          : settings.downsampleVoxel > 0            ? "--downsample"
                           : settings.method == SplatMethod::Spheres ? "--method spheres"
                                                                     : nullptr;
     if (refused) {
-        throw InputError(input, std::string(refused) +
-                                    " needs the whole cloud at once and does not run in tiles; drop it or "
-                                    "the tiling (--tile-size, --memory-limit)");
+        throw InputError(input,
+                         std::string(refused) +
+                             " needs the whole cloud at once and does not run in tiles; drop it or "
+                             "the tiling (--tile-size, --memory-limit)");
     }
     if (!outputs.mesh.empty()) meshFormatFromPath(outputs.mesh);
-    detail::TileRun run(input, settings, tileSize, tiles, outputs, report);
+    detail::TileRun run(input, settings, grid, tiles, outputs, report);
     if (mpiEnabled()) return detail::runTilesMpi(run);
     run.plan();
     std::uint64_t made = 0, done = 0, points = 0;

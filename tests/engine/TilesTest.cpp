@@ -78,12 +78,13 @@ std::multiset<std::array<Vec3d, 3>> cornerTriangles(const TriangleMesh& m) {
     return out;
 }
 
-void expectSameSurface(const std::filesystem::path& tiledPath, const std::filesystem::path& untiledPath,
-                       double voxel) {
+void expectSameSurface(const std::filesystem::path& tiledPath,
+                       const std::filesystem::path& untiledPath, double voxel) {
     const TriangleMesh tiled = readMesh(tiledPath), untiled = readMesh(untiledPath);
     ASSERT_GT(untiled.triangleCount(), 10'000u);
     EXPECT_EQ(tiled.triangleCount(), untiled.triangleCount());
-    ASSERT_EQ(tiled.vertexCount(), untiled.vertexCount()) << "a vertex was lost or repeated at a seam";
+    ASSERT_EQ(tiled.vertexCount(), untiled.vertexCount())
+        << "a vertex was lost or repeated at a seam";
     const auto a = sortedWorldVertices(tiled), b = sortedWorldVertices(untiled);
     double worst = 0.0;
     for (std::size_t i = 0; i < a.size(); ++i) {
@@ -98,6 +99,12 @@ void expectSameSurface(const std::filesystem::path& tiledPath, const std::filesy
     EXPECT_EQ(ct.misorientedEdges, cu.misorientedEdges);
     EXPECT_EQ(ct.components, cu.components);
     EXPECT_EQ(ct.eulerCharacteristic, cu.eulerCharacteristic);
+}
+
+TileGrid gridOf(double side) {
+    TileGrid g;
+    g.size = side;
+    return g;
 }
 
 TileSettings tilesOf(double side) {
@@ -121,9 +128,10 @@ TEST(Tiles, TiledMeshAndGridAreTheUntiledOnes) {
     std::vector<TileProgress> seen;
     TileSettings t = tilesOf(20.0);
     t.progress = [&](const TileProgress& p) { seen.push_back(p); };
-    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, 20.0, t, tiled, rt));
+    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, tiled, rt));
     EXPECT_GE(rt.count("tiles"), 9);
-    EXPECT_EQ(rt.value("voxel_size"), rw.value("voxel_size")) << "the spacing is measured over all tiles";
+    EXPECT_EQ(rt.value("voxel_size"), rw.value("voxel_size"))
+        << "the spacing is measured over all tiles";
     EXPECT_EQ(rt.count("active_voxels"), rw.count("active_voxels"));
     expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
 
@@ -134,7 +142,8 @@ TEST(Tiles, TiledMeshAndGridAreTheUntiledOnes) {
     EXPECT_EQ(gt->tree().leafCount(), gw->tree().leafCount());
     const auto acc = gt->getConstAccessor();
     std::size_t differ = 0;
-    for (auto it = gw->cbeginValueOn(); it; ++it) differ += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
+    for (auto it = gw->cbeginValueOn(); it; ++it)
+        differ += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
     EXPECT_EQ(differ, 0u);
     EXPECT_EQ(gt->metaValue<double>("voxel_size"), rw.value("voxel_size"));
 
@@ -147,7 +156,8 @@ TEST(Tiles, TiledMeshAndGridAreTheUntiledOnes) {
     std::uint64_t own = 0;
     for (const auto& e : section) {
         own += e.at("points").get<std::uint64_t>();
-        EXPECT_GE(e.at("points_with_halo").get<std::uint64_t>(), e.at("points").get<std::uint64_t>());
+        EXPECT_GE(e.at("points_with_halo").get<std::uint64_t>(),
+                  e.at("points").get<std::uint64_t>());
     }
     EXPECT_EQ(own, 120'000u);
     EXPECT_FALSE(std::filesystem::exists(dir / "tiled.ply.tiles"));
@@ -163,7 +173,7 @@ TEST(Tiles, EstimatedAndPropagatedNormalsAgreeAcrossSeams) {
     tiled.mesh = dir / "tiled.ply";
     Report rw, rt;
     reconstructToFiles(bareCityFile(), s, whole, rw);
-    ASSERT_TRUE(reconstructTiledToFiles(bareCityFile(), s, 20.0, tilesOf(20.0), tiled, rt));
+    ASSERT_TRUE(reconstructTiledToFiles(bareCityFile(), s, gridOf(20.0), tilesOf(20.0), tiled, rt));
     expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
 }
 
@@ -175,17 +185,17 @@ TEST(Tiles, AnInterruptedRunResumesToTheSameFiles) {
     once.mesh = dir / "once.obj";
     twice.mesh = dir / "twice.obj";
     Report r1, r2, r3;
-    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, 20.0, tilesOf(20.0), once, r1));
+    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), tilesOf(20.0), once, r1));
 
     TileSettings t = tilesOf(20.0);
     t.maxTiles = 4;
-    EXPECT_FALSE(reconstructTiledToFiles(cityFile(), s, 20.0, t, twice, r2));
+    EXPECT_FALSE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, twice, r2));
     EXPECT_EQ(r2.count("tiles_done"), 4);
     EXPECT_FALSE(std::filesystem::exists(twice.mesh)) << "no output before the last tile";
     ASSERT_TRUE(std::filesystem::exists(dir / "twice.obj.tiles" / "plan.json"));
     t.maxTiles = 0;
     t.resume = true;
-    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, 20.0, t, twice, r3));
+    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, twice, r3));
     EXPECT_FALSE(r3.text("resumed").empty());
     EXPECT_EQ(r3.count("tiles_done"), r3.count("tiles"));
     EXPECT_EQ(fileBytes(twice.mesh), fileBytes(once.mesh));
@@ -201,11 +211,11 @@ TEST(Tiles, ResumeWithOtherSettingsStartsOver) {
     TileSettings t = tilesOf(20.0);
     t.maxTiles = 2;
     Report r1, r2;
-    EXPECT_FALSE(reconstructTiledToFiles(cityFile(), s, 20.0, t, out, r1));
+    EXPECT_FALSE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, out, r1));
     s.voxelSize = 0.3;
     t.maxTiles = 0;
     t.resume = true;
-    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, 20.0, t, out, r2));
+    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, out, r2));
     EXPECT_TRUE(r2.text("resumed").empty());
     ASSERT_FALSE(r2.warnings().empty());
     EXPECT_NE(r2.warnings().front().find("starting over"), std::string::npos);
@@ -222,9 +232,9 @@ TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
     split.vdb = dir / "city.vdb";
     TileSettings t = tilesOf(20.0);
     Report rm, rs;
-    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, 20.0, t, merged, rm));
+    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, merged, rm));
     t.splitTiles = true;
-    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, 20.0, t, split, rs));
+    ASSERT_TRUE(reconstructTiledToFiles(cityFile(), s, gridOf(20.0), t, split, rs));
     EXPECT_FALSE(std::filesystem::exists(split.mesh));
     const auto folder = dir / "city_tiles";
     std::ifstream in(folder / "manifest.json");
@@ -236,7 +246,8 @@ TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
         EXPECT_EQ(m.triangleCount(), tile.at("triangles").get<std::uint64_t>());
         triangles += m.triangleCount();
         // Every vertex lies in the tile's box (shared ones on its faces).
-        const auto lo = tile.at("bounds").at("min").get<Vec3d>(), hi = tile.at("bounds").at("max").get<Vec3d>();
+        const auto lo = tile.at("bounds").at("min").get<Vec3d>(),
+                   hi = tile.at("bounds").at("max").get<Vec3d>();
         for (std::size_t v = 0; v < m.vertexCount(); ++v) {
             for (int a = 0; a < 3; ++a) {
                 ASSERT_GE(m.world(v)[a], lo[a] - 1e-4);
@@ -257,14 +268,16 @@ TEST(Tiles, SettingsThatNeedTheWholeCloudAndTooSmallTilesAreRefused) {
     Report r;
     ReconstructSettings segment;
     segment.segment = true;
-    EXPECT_THROW(reconstructTiledToFiles(cityFile(), segment, 20.0, tilesOf(20.0), out, r), InputError);
+    EXPECT_THROW(reconstructTiledToFiles(cityFile(), segment, gridOf(20.0), tilesOf(20.0), out, r),
+                 InputError);
     ReconstructSettings smooth;
     smooth.smoothSteps = 2;
-    EXPECT_THROW(reconstructTiledToFiles(cityFile(), smooth, 20.0, tilesOf(20.0), out, r), InputError);
+    EXPECT_THROW(reconstructTiledToFiles(cityFile(), smooth, gridOf(20.0), tilesOf(20.0), out, r),
+                 InputError);
     ReconstructSettings s;
     s.voxelSize = 0.25;
     try {
-        reconstructTiledToFiles(cityFile(), s, 2.0, tilesOf(2.0), out, r);
+        reconstructTiledToFiles(cityFile(), s, gridOf(2.0), tilesOf(2.0), out, r);
         FAIL() << "a 2 m tile cannot hold a halo of 25 voxels of 0.25 m";
     } catch (const InputError& e) {
         EXPECT_NE(std::string(e.what()).find("halo"), std::string::npos) << e.what();
@@ -277,15 +290,17 @@ TEST(Tiles, TileSizeIsChosenOnlyWhenTheInputExceedsTheLimit) {
     Report r;
     TileSettings roomy;
     roomy.memoryLimit = std::uint64_t{8} << 30;
-    EXPECT_EQ(chooseTileSize(cityFile(), s, roomy, r), 0.0);
+    EXPECT_EQ(chooseTileGrid(cityFile(), s, roomy, r).size, 0.0);
     TileSettings tight;
     tight.memoryLimit = 4u << 20;  // 4 MiB for 120,000 points at 160 bytes: 10 tiles of 2 MiB
-    const double side = chooseTileSize(cityFile(), s, tight, r);
+    const TileGrid grid = chooseTileGrid(cityFile(), s, tight, r);
+    const double side = grid.size;
+    ASSERT_TRUE(grid.corner.has_value()) << "the scan found the corner";
     EXPECT_GT(side, 60.0 / std::sqrt(10.0) * 0.9);
     EXPECT_LT(side, 60.0 / std::sqrt(10.0) * 1.1);
     TileSettings given = tight;
     given.tileSize = 33.0;
-    EXPECT_EQ(chooseTileSize(cityFile(), s, given, r), 33.0);
+    EXPECT_EQ(chooseTileGrid(cityFile(), s, given, r).size, 33.0);
 }
 
 TEST(Tiles, ByteSizesParse) {
@@ -294,6 +309,7 @@ TEST(Tiles, ByteSizesParse) {
     EXPECT_EQ(parseByteSize("1.5k"), 1536u);
     EXPECT_EQ(parseByteSize("2GB"), std::uint64_t{2} << 30);
     EXPECT_EQ(parseByteSize("1000"), 1000u);
-    for (const char* bad : {"", "G", "-1G", "4X", "4 G", "0"}) EXPECT_THROW(parseByteSize(bad), InputError) << bad;
+    for (const char* bad : {"", "G", "-1G", "4X", "4 G", "0"})
+        EXPECT_THROW(parseByteSize(bad), InputError) << bad;
     EXPECT_GT(physicalMemoryBytes(), 0u);
 }

@@ -3,8 +3,9 @@
 /// @brief Reconstruction of inputs larger than memory: the points are bucketed into tiles
 /// on disk, each tile is reconstructed on its own, and the tiles' meshes are stitched.
 ///
-/// Method. Pass 1 streams the input once and appends each point (file rank, local float
-/// position, normal) to the file of the tile of side S holding it. Pass 2 reconstructs each
+/// Method. Tiles are square columns of side S over x and y (z is not cut). Pass 1 streams the
+/// input once and appends each point (file rank, local float position, normal) to the file
+/// of the tile holding it. Pass 2 reconstructs each
 /// tile from its own points and those of its neighbours' files within a halo: normals,
 /// orientation, splat, and marching cubes on the tile's own cubes only
 /// (extractSurfaceInBox). Every tile uses the whole input's local frame, voxel lattice and
@@ -22,9 +23,11 @@
 /// (built with VDBRECON_MPI), rank 0 plans and merges and the others take tiles one at a
 /// time; the output is the single-process output.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 
 #include "vdbrecon/engine/Reconstruct.h"
@@ -33,15 +36,22 @@ namespace vdbrecon {
 
 /// Where a tiled run stands, for progress displays.
 struct TileProgress {
-    std::string stage;                 ///< "scan", "bucket", "tiles", "merge"
+    std::string stage;                  ///< "scan", "bucket", "tiles", "merge"
     std::uint64_t done = 0, total = 0;  ///< bucket: points read and declared (0: unknown);
-                                       ///< tiles, merge: tiles done and in all
-    std::uint64_t points = 0;          ///< points processed so far in this stage
-    double seconds = 0.0;              ///< since the stage began
+                                        ///< tiles, merge: tiles done and in all
+    std::uint64_t points = 0;           ///< points processed so far in this stage
+    double seconds = 0.0;               ///< since the stage began
+};
+
+/// Where the tiles lie: columns of side `size` over x, y, one of them with its lower corner at
+/// world `corner` (empty: at the input's local origin).
+struct TileGrid {
+    double size = 0.0;
+    std::optional<std::array<double, 2>> corner;
 };
 
 struct TileSettings {
-    /// Tile side, world units (tiles are cubes of the local frame). 0: none unless the input
+    /// Tile side, world units. 0: none unless the input
     /// would need more than memoryLimit, then chosen so each tile needs about half of it.
     double tileSize = 0.0;
     /// Bytes the run may use; 0: half of the machine's physical memory.
@@ -69,14 +79,15 @@ std::uint64_t parseByteSize(const std::string& text);
 /// @brief Bytes of physical memory (0 where unknown).
 std::uint64_t physicalMemoryBytes();
 
-/// @brief The tile side a reconstruction of @p input needs: tiles.tileSize when set; else 0
-/// when the input's points (the header's count, or an estimate from the file size) fit
-/// tiles.memoryLimit at the measured cost per point, else a side for tiles of half the limit
-/// (from the header's bounds, or a scan of the file). Adds stage "scan" when it scans.
-double chooseTileSize(const std::filesystem::path& input, const ReconstructSettings& settings,
-                      const TileSettings& tiles, Report& report);
+/// @brief The tiles a reconstruction of @p input needs: tiles.tileSize when set; else none
+/// (size 0) when the input's points (the header's count, or an estimate from the file size)
+/// fit tiles.memoryLimit at the measured cost per point, else a side for tiles of half the
+/// limit. The grid starts at the bounds' minimum when they are known (the header's, or when
+/// it scans the file for them). Adds stage "scan" when it scans.
+TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSettings& settings,
+                        const TileSettings& tiles, Report& report);
 
-/// @brief reconstructToFiles() in tiles of side @p tileSize (> 0). Outputs: the merged mesh
+/// @brief reconstructToFiles() in the tiles of @p grid (size > 0). Outputs: the merged mesh
 /// (written as the tiles are joined; memory independent of its size), or with splitTiles
 /// the tile meshes and manifest; the .vdb (outputs.vdb) holds one merged grid "surface"
 /// (which needs memory for the whole grid), or with splitTiles one file per tile beside the
@@ -88,8 +99,9 @@ double chooseTileSize(const std::filesystem::path& input, const ReconstructSetti
 /// @return false when it stopped at tiles.maxTiles before the end (the output is not written).
 /// @throw InputError, IoError as reconstructToFiles(); InputError when the halo the settings
 /// need is wider than the tile.
-bool reconstructTiledToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
-                             double tileSize, const TileSettings& tiles, const ReconstructOutputs& outputs,
+bool reconstructTiledToFiles(const std::filesystem::path& input,
+                             const ReconstructSettings& settings, const TileGrid& grid,
+                             const TileSettings& tiles, const ReconstructOutputs& outputs,
                              Report& report);
 
 /// @brief Whether this process was started by an MPI launcher with more than one rank and
