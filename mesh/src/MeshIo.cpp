@@ -7,6 +7,7 @@
 #include <fstream>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/AtomicFile.h"
@@ -79,8 +80,8 @@ std::string segmentGroupName(std::int32_t segment) {
 }
 
 // PLY's header: coordinates in double when the mesh has an origin (world coordinates exact).
-void writePlyHeader(std::ostream& out, std::uint64_t vertices, std::uint64_t triangles, bool useDouble,
-                    bool hasNormals, bool hasSegments) {
+std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useDouble, bool hasNormals,
+                      bool hasSegments) {
     std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
                          "\nelement vertex " + std::to_string(vertices) + "\n";
     const char* coord = useDouble ? "double" : "float";
@@ -89,35 +90,37 @@ void writePlyHeader(std::ostream& out, std::uint64_t vertices, std::uint64_t tri
     header += "element face " + std::to_string(triangles) + "\nproperty list uchar int vertex_indices\n";
     if (hasSegments) header += "property int segment\n";
     header += "end_header\n";
-    out << header;
+    return header;
 }
 
-void writePlyVertex(std::ostream& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
+void writePlyVertex(LittleWriter& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
     if (useDouble) {
-        for (double c : mesh.world(i)) writeLittle(out, c);
+        for (double c : mesh.world(i)) out.put(c);
     } else {
-        for (float c : mesh.positions[i]) writeLittle(out, c);
+        for (float c : mesh.positions[i]) out.put(c);
     }
     if (!mesh.normals.empty()) {
-        for (float c : mesh.normals[i]) writeLittle(out, c);
+        for (float c : mesh.normals[i]) out.put(c);
     }
 }
 
 template <typename Index>
-void writePlyFace(std::ostream& out, const std::array<Index, 3>& t) {
-    writeLittle<std::uint8_t>(out, 3);
-    for (Index v : t) writeLittle(out, static_cast<std::int32_t>(v));
+void writePlyFace(LittleWriter& out, const std::array<Index, 3>& t) {
+    out.put(std::uint8_t{3});
+    for (Index v : t) out.put(static_cast<std::int32_t>(v));
 }
 
-void writePly(const TriangleMesh& mesh, std::ostream& out) {
+void writePly(const TriangleMesh& mesh, std::ostream& stream) {
     const bool useDouble = !isZeroOrigin(mesh.origin);
     const bool hasSegments = !mesh.segments.empty();
-    writePlyHeader(out, mesh.vertexCount(), mesh.triangleCount(), useDouble, !mesh.normals.empty(), hasSegments);
-    for (std::size_t i = 0; i < mesh.vertexCount(); ++i) writePlyVertex(out, mesh, i, useDouble);
+    stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, !mesh.normals.empty(), hasSegments);
+    auto out = std::make_unique<LittleWriter>(stream);
+    for (std::size_t i = 0; i < mesh.vertexCount(); ++i) writePlyVertex(*out, mesh, i, useDouble);
     for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
-        writePlyFace(out, mesh.triangles[t]);
-        if (hasSegments) writeLittle(out, mesh.segments[t]);
+        writePlyFace(*out, mesh.triangles[t]);
+        if (hasSegments) out->put(mesh.segments[t]);
     }
+    out->flush();
 }
 
 void writeStlHeader(std::ostream& out, std::uint64_t triangles) {
@@ -128,17 +131,17 @@ void writeStlHeader(std::ostream& out, std::uint64_t triangles) {
     writeLittle(out, static_cast<std::uint32_t>(triangles));
 }
 
-void writeStlTriangle(std::ostream& out, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+void writeStlTriangle(LittleWriter& out, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
     const Vec3d u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
     const Vec3d v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
     Vec3d n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
     const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     for (double& x : n) x = len > 0 ? x / len : 0.0;
-    for (double x : n) writeLittle(out, static_cast<float>(x));
+    for (double x : n) out.put(static_cast<float>(x));
     for (const Vec3d* p : {&a, &b, &c}) {
-        for (double x : *p) writeLittle(out, static_cast<float>(x));
+        for (double x : *p) out.put(static_cast<float>(x));
     }
-    writeLittle<std::uint16_t>(out, 0);
+    out.put(std::uint16_t{0});
 }
 
 void appendObjVertex(std::string& text, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
@@ -209,9 +212,11 @@ void writeObj(const TriangleMesh& mesh, std::ostream& out) {
     flush();
 }
 
-void writeStl(const TriangleMesh& mesh, std::ostream& out) {
-    writeStlHeader(out, mesh.triangleCount());
-    for (const auto& tri : mesh.triangles) writeStlTriangle(out, mesh.world(tri[0]), mesh.world(tri[1]), mesh.world(tri[2]));
+void writeStl(const TriangleMesh& mesh, std::ostream& stream) {
+    writeStlHeader(stream, mesh.triangleCount());
+    auto out = std::make_unique<LittleWriter>(stream);
+    for (const auto& tri : mesh.triangles) writeStlTriangle(*out, mesh.world(tri[0]), mesh.world(tri[1]), mesh.world(tri[2]));
+    out->flush();
 }
 
 }  // namespace
@@ -233,16 +238,22 @@ struct MeshStreamWriter::Impl {
         : format(meshFormatFromPath(target)), origin(frame), normals(withNormals), useDouble(!isZeroOrigin(frame)),
           file(target) {
         if (format == MeshFormat::Ply) {
-            // PLY states its counts before the data: vertices and faces go to side files,
-            // joined behind the header by commit().
-            vertexFile.emplace(target.string() + ".vertices");
+            // PLY states its counts before the data: vertices follow room for the longest
+            // header, faces go to a side file that commit() appends; the header, padded to
+            // the room with a comment, is written last.
+            headerRoom = plyHeader(UINT64_MAX, UINT64_MAX, useDouble, normals, false).size() + kPadLine.size();
+            file.stream() << std::string(headerRoom, ' ');
             faceFile.emplace(target.string() + ".faces");
+            faces = std::make_unique<LittleWriter>(faceFile->stream());
         } else if (format == MeshFormat::Stl) {
             writeStlHeader(file.stream(), 0);  // the count is patched by commit()
         } else {
             text += "# vdbrecon " VDBRECON_VERSION "\n";
         }
+        if (format != MeshFormat::Obj) main = std::make_unique<LittleWriter>(file.stream());
     }
+
+    static constexpr std::string_view kPadLine = "comment \n";
 
     void flushText(bool force) {
         if (text.size() > (1 << 16) || (force && !text.empty())) {
@@ -256,8 +267,10 @@ struct MeshStreamWriter::Impl {
     bool normals;
     bool useDouble;
     AtomicFile file;
-    std::optional<AtomicFile> vertexFile, faceFile;  ///< PLY only; never committed
-    std::string text;                                ///< OBJ output not yet written
+    std::optional<AtomicFile> faceFile;  ///< PLY only; never committed
+    std::unique_ptr<LittleWriter> main, faces;
+    std::size_t headerRoom = 0;          ///< PLY: bytes kept for the header
+    std::string text;                    ///< OBJ output not yet written
     std::uint64_t vertices = 0, triangles = 0;
     bool committed = false;
 };
@@ -287,7 +300,7 @@ void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uin
         if (index[v] > m.vertices) throw InputError(path, "mesh stream: vertices must be numbered in order");
         if (index[v] < m.vertices) continue;
         switch (m.format) {
-            case MeshFormat::Ply: writePlyVertex(m.vertexFile->stream(), part, v, m.useDouble); break;
+            case MeshFormat::Ply: writePlyVertex(*m.main, part, v, m.useDouble); break;
             case MeshFormat::Obj:
                 appendObjVertex(m.text, part, v, m.useDouble);
                 if (m.normals) appendObjNormal(m.text, part.normals[v]);
@@ -303,13 +316,13 @@ void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uin
     for (const auto& t : part.triangles) {
         const std::array<std::uint64_t, 3> g = {index[t[0]], index[t[1]], index[t[2]]};
         switch (m.format) {
-            case MeshFormat::Ply: writePlyFace(m.faceFile->stream(), g); break;
+            case MeshFormat::Ply: writePlyFace(*m.faces, g); break;
             case MeshFormat::Obj:
                 appendObjFace(m.text, g, m.normals);
                 m.flushText(false);
                 break;
             case MeshFormat::Stl:
-                writeStlTriangle(m.file.stream(), part.world(t[0]), part.world(t[1]), part.world(t[2]));
+                writeStlTriangle(*m.main, part.world(t[0]), part.world(t[1]), part.world(t[2]));
                 break;
         }
         ++m.triangles;
@@ -319,14 +332,21 @@ void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uin
 void MeshStreamWriter::commit() {
     Impl& m = *mImpl;
     std::ostream& out = m.file.stream();
+    if (m.main) m.main->flush();
     if (m.format == MeshFormat::Ply) {
-        writePlyHeader(out, m.vertices, m.triangles, m.useDouble, m.normals, false);
-        for (AtomicFile* side : {&*m.vertexFile, &*m.faceFile}) {
-            side->stream().flush();
-            if (!side->stream()) throw IoError(m.file.target(), "write failed (disk full or device error)");
-            std::ifstream in(side->tempPath(), std::ios::binary);
+        m.faces->flush();
+        m.faceFile->stream().flush();
+        if (!m.faceFile->stream()) throw IoError(m.file.target(), "write failed (disk full or device error)");
+        {
+            std::ifstream in(m.faceFile->tempPath(), std::ios::binary);
             out << in.rdbuf();
         }
+        std::string header = plyHeader(m.vertices, m.triangles, m.useDouble, m.normals, false);
+        const std::size_t pad = m.headerRoom - header.size();  // >= kPadLine.size()
+        header.insert(header.size() - std::string_view("end_header\n").size(),
+                      "comment" + std::string(pad - 8, ' ') + "\n");
+        out.seekp(0);
+        out << header;
     } else if (m.format == MeshFormat::Stl) {
         out.seekp(80);
         if (m.triangles > 0xffffffffu) throw InputError(m.file.target(), "mesh too large for STL (2^32 triangles)");
@@ -336,7 +356,7 @@ void MeshStreamWriter::commit() {
     }
     m.file.commit();
     m.committed = true;
-    m.vertexFile.reset();
+    m.faces.reset();
     m.faceFile.reset();
 }
 

@@ -183,10 +183,12 @@ TEST_P(MeshStream, PartsSharingVerticesGiveTheWholeMesh) {
     }
     const auto reference = dir / (std::string("r.") + GetParam());
     writeMesh(expected, reference);
-    if (std::string(GetParam()) == "obj") {
-        expectSameMesh(readMesh(path), readMesh(reference), 0.0);
-    } else {
+    if (std::string(GetParam()) == "stl") {
         EXPECT_EQ(fileBytes(path), fileBytes(reference));
+    } else {
+        // PLY pads its header with a comment; OBJ puts each normal after its vertex.
+        expectSameMesh(readMesh(path), readMesh(reference), 0.0);
+        EXPECT_EQ(fileBytes(path).size() > fileBytes(reference).size(), std::string(GetParam()) == "ply");
     }
     EXPECT_EQ(dir.list(), (std::vector<std::string>{reference.filename().string(), path.filename().string()}));
 }

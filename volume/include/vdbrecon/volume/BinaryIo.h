@@ -55,4 +55,32 @@ void writeLittle(std::ostream& out, T value) {
     out.write(reinterpret_cast<const char*>(bytes), sizeof(T));
 }
 
+/// @brief Little-endian values gathered into a buffer that goes to a stream 256 KiB at a time:
+/// writers of large binary files make one stream call per block instead of one per value.
+/// flush() before using the stream otherwise (the destructor does not write).
+class LittleWriter {
+public:
+    explicit LittleWriter(std::ostream& out) : mOut(out) {}
+    LittleWriter(const LittleWriter&) = delete;
+    LittleWriter& operator=(const LittleWriter&) = delete;
+
+    template <typename T>
+    void put(T value) {
+        if (mUsed + sizeof(T) > kBytes) flush();
+        storeEndian(mBuffer + mUsed, value, false);
+        mUsed += sizeof(T);
+    }
+
+    void flush() {
+        mOut.write(reinterpret_cast<const char*>(mBuffer), static_cast<std::streamsize>(mUsed));
+        mUsed = 0;
+    }
+
+private:
+    static constexpr std::size_t kBytes = 1 << 18;
+    std::ostream& mOut;
+    std::size_t mUsed = 0;
+    unsigned char mBuffer[kBytes];
+};
+
 }  // namespace vdbrecon
