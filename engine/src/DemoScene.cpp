@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
+#include <memory>
 #include <numbers>
 #include <vector>
 
@@ -151,10 +153,15 @@ std::uint64_t writeDemoCity(const std::filesystem::path& path, const DemoCitySet
     constexpr double kBlock = 60.0;  // the demo block's extent
     AtomicFile file(path);
     std::ostream& out = file.stream();
-    out << "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION " demo city\nelement vertex "
-        << s.pointCount
+    // The bounds comment is written when the points are: room for it is kept here.
+    const std::string boundsRoom(6 * 25, ' ');
+    out << "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION " demo city\ncomment bounds ";
+    const auto boundsAt = out.tellp();
+    out << boundsRoom << "\nelement vertex " << s.pointCount
         << "\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty float ny\n"
            "property float nz\nproperty int segment\nend_header\n";
+    BBoxd bounds;
+    auto values = std::make_unique<LittleWriter>(out);
     for (std::uint64_t b = 0; b < blocks; ++b) {
         DemoSceneSettings block;
         block.pointCount = s.pointCount / blocks + (b < s.pointCount % blocks ? 1 : 0);
@@ -169,16 +176,22 @@ std::uint64_t writeDemoCity(const std::filesystem::path& path, const DemoCitySet
             const Vec3f& p = cloud.positions[i];
             const Vec3f& n = cloud.normals[i];
             const double x = mirror ? kBlock - p[0] : p[0], y = mirror ? kBlock - p[1] : p[1];
-            writeLittle(out, x0 + x);
-            writeLittle(out, y0 + y);
-            writeLittle(out, s.origin[2] + p[2]);
-            writeLittle(out, mirror ? -n[0] : n[0]);
-            writeLittle(out, mirror ? -n[1] : n[1]);
-            writeLittle(out, n[2]);
-            writeLittle(out, cloud.labels[i]);
+            const Vec3d w{x0 + x, y0 + y, s.origin[2] + p[2]};
+            bounds.expand(w);
+            for (double c : w) values->put(c);
+            values->put(mirror ? -n[0] : n[0]);
+            values->put(mirror ? -n[1] : n[1]);
+            values->put(n[2]);
+            values->put(cloud.labels[i]);
         }
         if (progress) progress(b + 1, blocks);
     }
+    char text[6 * 25 + 1];
+    std::snprintf(text, sizeof text, "%.17g %.17g %.17g %.17g %.17g %.17g", bounds.min[0], bounds.min[1], bounds.min[2],
+                  bounds.max[0], bounds.max[1], bounds.max[2]);
+    values->flush();
+    out.seekp(boundsAt);
+    out << text;
     file.commit();
     return blocks;
 }

@@ -186,6 +186,21 @@ std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
             }
         }
     }
+    // vdbrecon's own files state their bounds (world coordinates) as "comment bounds X0 Y0 Z0
+    // X1 Y1 Z1", as a LAS header does: tiled runs then need no scan for them.
+    for (const std::string& c : header.comments) {
+        if (c.rfind("bounds ", 0) != 0) continue;
+        std::istringstream in(c.substr(7));
+        Vec3d lo, hi;
+        if (in >> lo[0] >> lo[1] >> lo[2] >> hi[0] >> hi[1] >> hi[2] && lo[0] <= hi[0] && lo[1] <= hi[1] &&
+            lo[2] <= hi[2]) {
+            BBoxd box;
+            box.expand(lo);
+            box.expand(hi);
+            info.declaredBounds = box;
+            info.facts.emplace_back("bounds", c.substr(7, c.find_last_not_of(' ') - 6));
+        }
+    }
     for (const auto& e : header.elements) {
         info.facts.emplace_back("element " + e.name, std::to_string(e.count));
     }

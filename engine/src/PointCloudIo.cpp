@@ -64,8 +64,16 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
 void writePointCloudPly(const PointCloud& cloud, const std::filesystem::path& path) {
     if (!cloud.consistent()) throw InputError(path, "refusing to write an inconsistent cloud");
     const bool useDouble = !isZeroOrigin(cloud.origin);
-    std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
-                         "\nelement vertex " + std::to_string(cloud.size()) + "\n";
+    std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION "\n";
+    if (!cloud.empty()) {
+        // The bounds, as the PLY reader takes them back (declaredBounds).
+        const BBoxd box = cloud.bounds();
+        char text[200];
+        std::snprintf(text, sizeof text, "comment bounds %.17g %.17g %.17g %.17g %.17g %.17g\n", box.min[0],
+                      box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
+        header += text;
+    }
+    header += "element vertex " + std::to_string(cloud.size()) + "\n";
     const std::string coord = useDouble ? "double" : "float";
     header += "property " + coord + " x\nproperty " + coord + " y\nproperty " + coord + " z\n";
     const bool n = !cloud.normals.empty(), c = !cloud.colors.empty();

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <map>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <openvdb/tools/SignedFloodFill.h>
 #include <nlohmann/json.hpp>
@@ -153,6 +154,24 @@ void writeResult(const TileResult& r, const std::filesystem::path& path) {
         writeValue(out, b.axis);
     }
     file.commit();
+}
+
+// The vertex count and border vertices of a tile result, without its mesh.
+std::pair<std::uint64_t, std::vector<BorderVertex>> readBorder(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open a tile result");
+    std::uint64_t counts[8];
+    in.seekg(sizeof kResultMagic + sizeof(Vec3d));
+    readArray(in, counts, 8, path);
+    in.seekg(static_cast<std::streamoff>(sizeof kResultMagic + sizeof(Vec3d) + sizeof counts + sizeof(double) +
+                                         counts[0] * 2 * sizeof(Vec3f) + counts[1] * 3 * sizeof(std::uint32_t)));
+    std::vector<BorderVertex> border(counts[2]);
+    for (BorderVertex& b : border) {
+        readValue(in, b.vertex, path);
+        readValue(in, b.lower, path);
+        readValue(in, b.axis, path);
+    }
+    return {counts[0], std::move(border)};
 }
 
 TileResult readResult(const std::filesystem::path& path) {
@@ -722,7 +741,16 @@ void TileRun::merge() {
         std::filesystem::create_directories(splitDir, ec);
         if (ec) throw IoError(splitDir, "cannot create the tiles' folder: " + ec.message());
     } else if (!mOutputs.mesh.empty()) {
-        writer.emplace(mOutputs.mesh, mPlan.origin, true);
+        // The merged mesh's vertex count, from the tiles' borders alone: the PLY writer then
+        // puts every face in place.
+        std::uint64_t vertices = 0;
+        std::unordered_set<EdgeKey, EdgeKeyHash> seen;
+        for (const PlannedTile& t : mPlan.tiles) {
+            auto [count, border] = readBorder(resultFile(t.index));
+            vertices += count;
+            for (const BorderVertex& b : border) vertices -= !seen.insert(EdgeKey{b.lower, b.axis}).second;
+        }
+        writer.emplace(mOutputs.mesh, mPlan.origin, true, vertices);
     }
     openvdb::FloatGrid::Ptr merged;
     std::unordered_map<EdgeKey, std::uint64_t, EdgeKeyHash> shared;

@@ -234,17 +234,25 @@ void writeMesh(const TriangleMesh& mesh, const std::filesystem::path& path) {
 }
 
 struct MeshStreamWriter::Impl {
-    Impl(std::filesystem::path target, const Vec3d& frame, bool withNormals)
+    Impl(std::filesystem::path target, const Vec3d& frame, bool withNormals, std::optional<std::uint64_t> count)
         : format(meshFormatFromPath(target)), origin(frame), normals(withNormals), useDouble(!isZeroOrigin(frame)),
-          file(target) {
+          expectedVertices(count), file(target) {
         if (format == MeshFormat::Ply) {
             // PLY states its counts before the data: vertices follow room for the longest
-            // header, faces go to a side file that commit() appends; the header, padded to
-            // the room with a comment, is written last.
+            // header, and the header, padded to the room with a comment, is written last.
+            // Faces go behind the vertices' place when their number is known, else to a
+            // side file that commit() appends.
             headerRoom = plyHeader(UINT64_MAX, UINT64_MAX, useDouble, normals, false).size() + kPadLine.size();
             file.stream() << std::string(headerRoom, ' ');
-            faceFile.emplace(target.string() + ".faces");
-            faces = std::make_unique<LittleWriter>(faceFile->stream());
+            if (expectedVertices) {
+                const std::uint64_t vertexBytes = (useDouble ? 24 : 12) + (normals ? 12 : 0);
+                faceStream.open(file.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
+                faceStream.seekp(static_cast<std::streamoff>(headerRoom + *expectedVertices * vertexBytes));
+                faces = std::make_unique<LittleWriter>(faceStream);
+            } else {
+                faceFile.emplace(target.string() + ".faces");
+                faces = std::make_unique<LittleWriter>(faceFile->stream());
+            }
         } else if (format == MeshFormat::Stl) {
             writeStlHeader(file.stream(), 0);  // the count is patched by commit()
         } else {
@@ -266,8 +274,10 @@ struct MeshStreamWriter::Impl {
     Vec3d origin;
     bool normals;
     bool useDouble;
+    std::optional<std::uint64_t> expectedVertices;
     AtomicFile file;
-    std::optional<AtomicFile> faceFile;  ///< PLY only; never committed
+    std::ofstream faceStream;            ///< PLY with expectedVertices: onto the same file
+    std::optional<AtomicFile> faceFile;  ///< PLY otherwise; never committed
     std::unique_ptr<LittleWriter> main, faces;
     std::size_t headerRoom = 0;          ///< PLY: bytes kept for the header
     std::string text;                    ///< OBJ output not yet written
@@ -275,8 +285,9 @@ struct MeshStreamWriter::Impl {
     bool committed = false;
 };
 
-MeshStreamWriter::MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals)
-    : mImpl(std::make_unique<Impl>(path, origin, normals)) {}
+MeshStreamWriter::MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals,
+                                   std::optional<std::uint64_t> vertexCount)
+    : mImpl(std::make_unique<Impl>(path, origin, normals, vertexCount)) {}
 
 MeshStreamWriter::~MeshStreamWriter() = default;
 
@@ -333,13 +344,20 @@ void MeshStreamWriter::commit() {
     Impl& m = *mImpl;
     std::ostream& out = m.file.stream();
     if (m.main) m.main->flush();
+    if (m.expectedVertices && *m.expectedVertices != m.vertices) {
+        throw InputError(m.file.target(), "mesh stream: " + std::to_string(m.vertices) + " vertices written, " +
+                                              std::to_string(*m.expectedVertices) + " announced");
+    }
     if (m.format == MeshFormat::Ply) {
         m.faces->flush();
-        m.faceFile->stream().flush();
-        if (!m.faceFile->stream()) throw IoError(m.file.target(), "write failed (disk full or device error)");
-        {
+        if (m.faceFile) {
+            m.faceFile->stream().flush();
+            if (!m.faceFile->stream()) throw IoError(m.file.target(), "write failed (disk full or device error)");
             std::ifstream in(m.faceFile->tempPath(), std::ios::binary);
             out << in.rdbuf();
+        } else {
+            m.faceStream.close();
+            if (m.faceStream.fail()) throw IoError(m.file.target(), "write failed (disk full or device error)");
         }
         std::string header = plyHeader(m.vertices, m.triangles, m.useDouble, m.normals, false);
         const std::size_t pad = m.headerRoom - header.size();  // >= kPadLine.size()

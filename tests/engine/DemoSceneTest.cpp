@@ -74,6 +74,16 @@ TEST(DemoCity, StreamsBlocksOnAGridWithExactlyThePointsAsked) {
     EXPECT_NEAR(box.min[0], 632000.0, 0.1);
     EXPECT_NEAR(box.max[0], 632180.0, 0.1);  // three blocks along x
     EXPECT_NEAR(box.max[1], 4908120.0, 0.1);  // two rows
+    // The header states the points' exact world bounds (so tiled runs need not scan).
+    auto reader = openPointReader(dir / "a.ply");
+    ASSERT_TRUE(reader->info().declaredBounds.has_value());
+    BBoxd exact;
+    PointBatch batch;
+    while (reader->read(batch, 4096) > 0) {
+        for (const Vec3d& p : batch.positions) exact.expand(p);
+    }
+    EXPECT_EQ(reader->info().declaredBounds->min, exact.min);
+    EXPECT_EQ(reader->info().declaredBounds->max, exact.max);
     // Ground points face up in every block, mirrored ones included.
     for (std::size_t i = 0; i < c.size(); ++i) {
         if (c.labels[i] == 0) {

@@ -172,15 +172,20 @@ TEST_P(MeshStream, PartsSharingVerticesGiveTheWholeMesh) {
         secondIndex[v] = v;
     }
     const auto path = dir / (std::string("s.") + GetParam());
-    {
-        MeshStreamWriter writer(path, whole.origin, true);
+    // The same file whether the vertex count is announced or not.
+    const auto announced = dir / (std::string("a.") + GetParam());
+    for (const auto& [target, count] : {std::pair{path, std::optional<std::uint64_t>{}},
+                                        std::pair{announced, std::optional<std::uint64_t>{whole.vertexCount()}}}) {
+        MeshStreamWriter writer(target, whole.origin, true, count);
         writer.append(first, firstIndex);
         writer.append(second, secondIndex);
         EXPECT_EQ(writer.vertexCount(), whole.vertexCount());
         EXPECT_EQ(writer.triangleCount(), whole.triangleCount());
-        EXPECT_FALSE(std::filesystem::exists(path)) << "the file appears only on commit";
+        EXPECT_FALSE(std::filesystem::exists(target)) << "the file appears only on commit";
         writer.commit();
     }
+    EXPECT_EQ(fileBytes(announced), fileBytes(path));
+    std::filesystem::remove(announced);
     const auto reference = dir / (std::string("r.") + GetParam());
     writeMesh(expected, reference);
     if (std::string(GetParam()) == "stl") {
@@ -212,4 +217,12 @@ TEST(MeshStream, BrokenNumberingThrowsAndAnUncommittedStreamLeavesNothing) {
     }
     EXPECT_TRUE(dir.list().empty());
     EXPECT_THROW(MeshStreamWriter(dir / "m.xyz", part.origin, true), InputError);
+    {
+        MeshStreamWriter wrongCount(dir / "n.ply", part.origin, true, part.vertexCount() + 1);
+        std::vector<std::uint64_t> ok(part.vertexCount());
+        for (std::size_t v = 0; v < ok.size(); ++v) ok[v] = v;
+        wrongCount.append(part, ok);
+        EXPECT_THROW(wrongCount.commit(), InputError);
+    }
+    EXPECT_TRUE(dir.list().empty());
 }

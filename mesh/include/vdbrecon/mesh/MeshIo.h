@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <span>
 
 #include "vdbrecon/mesh/TriangleMesh.h"
@@ -47,8 +48,11 @@ class MeshStreamWriter {
 public:
     /// @param origin the world point every part's vertices are relative to
     /// @param normals whether vertices carry normals (then every part must have them)
+    /// @param vertexCount the mesh's vertices, when known in advance: PLY then writes its faces
+    /// in place as well, instead of copying them from a side file at commit()
     /// @throw InputError for an unknown extension; IoError when the folder is not writable.
-    MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals);
+    MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals,
+                     std::optional<std::uint64_t> vertexCount = std::nullopt);
     ~MeshStreamWriter();
     MeshStreamWriter(const MeshStreamWriter&) = delete;
     MeshStreamWriter& operator=(const MeshStreamWriter&) = delete;
@@ -65,7 +69,8 @@ public:
     std::uint64_t triangleCount() const;
 
     /// @brief Completes the file and renames it into place.
-    /// @throw IoError when a write failed.
+    /// @throw IoError when a write failed; InputError when vertexCount was announced and
+    /// another number of vertices came.
     void commit();
 
 private:
