@@ -541,6 +541,16 @@ void TileRun::bucket() {
     mPlan.lo = lo;
     mPlan.hi = hi;
     mPlan.points = rank;
+    const double extent = std::max({std::abs(double(lo[0])), std::abs(double(lo[1])), std::abs(double(lo[2])),
+                                    std::abs(double(hi[0])), std::abs(double(hi[1])), std::abs(double(hi[2]))});
+    if (extent >= kFloatSafeMagnitude) {
+        char msg[200];
+        std::snprintf(msg, sizeof msg,
+                      "points reach %.0f units from the local origin; beyond %.0f float offsets lose millimetre "
+                      "precision (tiles share the input's frame)",
+                      extent, kFloatSafeMagnitude);
+        mReport.warn(msg);
+    }
     mPlan.skippedInvalid = reader->skippedInvalid();
     mPlan.skippedNoReturn = reader->skippedNoReturn();
     progress("bucket", rank, declared, rank);
