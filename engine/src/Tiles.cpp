@@ -126,6 +126,19 @@ void readArray(std::istream& in, T* data, std::size_t n, const std::filesystem::
     if (!in) throw IoError(path, "truncated tile result");
 }
 
+// Calls @p f with each record of a tile file.
+template <typename F>
+void forEachRecord(const std::filesystem::path& path, std::size_t bytes, const F& f) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot read a tile file");
+    std::vector<char> buffer(bytes * kBatchPoints);
+    while (in) {
+        in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+        const std::size_t n = static_cast<std::size_t>(in.gcount()) / bytes;
+        for (std::size_t i = 0; i < n; ++i) f(buffer.data() + i * bytes);
+    }
+}
+
 // What a finished tile leaves in the work folder: its mesh (in the input's frame), the
 // vertices it shares with other tiles, and its figures for the report.
 struct TileResult {
@@ -563,21 +576,12 @@ void TileRun::measureSpacing() {
     }
     ScopedStage stage(mReport, "spacing");
     SpacingEstimator estimator(mPlan.lo, mPlan.hi);
-    const std::size_t bytes = recordBytes(mPlan.normals);
-    std::vector<char> buffer(bytes * kBatchPoints);
     for (const PlannedTile& t : mPlan.tiles) {
-        const std::filesystem::path path = pointsFile(t.index);
-        std::ifstream in(path, std::ios::binary);
-        if (!in) throw IoError(path, "cannot read a tile file");
-        while (in) {
-            in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
-            const std::size_t n = static_cast<std::size_t>(in.gcount()) / bytes;
-            for (std::size_t i = 0; i < n; ++i) {
-                Vec3f p;
-                std::memcpy(p.data(), buffer.data() + i * bytes + 8, 12);
-                estimator.add(p);
-            }
-        }
+        forEachRecord(pointsFile(t.index), recordBytes(mPlan.normals), [&](const char* r) {
+            Vec3f p;
+            std::memcpy(p.data(), r + 8, 12);
+            estimator.add(p);
+        });
     }
     mPlan.voxelSize = estimator.spacing();
     if (!(mPlan.voxelSize > 0))
@@ -661,8 +665,6 @@ void TileRun::makeTile(std::size_t t) {
     cloud.origin = mPlan.origin;
     cloud.sensorOrigin = mPlan.sensor;
     std::vector<std::uint64_t> ranks;
-    const std::size_t bytes = recordBytes(mPlan.normals);
-    std::vector<char> buffer(bytes * kBatchPoints);
     for (int dx = -1; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy) {
             const TileIndex n = {index[0] + dx, index[1] + dy};
@@ -671,30 +673,22 @@ void TileRun::makeTile(std::size_t t) {
                     [](const PlannedTile& a, const PlannedTile& b) { return a.index < b.index; })) {
                 continue;
             }
-            const std::filesystem::path path = pointsFile(n);
-            std::ifstream in(path, std::ios::binary);
-            if (!in) throw IoError(path, "cannot read a tile file");
-            while (in) {
-                in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
-                const std::size_t count = static_cast<std::size_t>(in.gcount()) / bytes;
-                for (std::size_t i = 0; i < count; ++i) {
-                    const char* r = buffer.data() + i * bytes;
-                    Vec3f p;
-                    std::memcpy(p.data(), r + 8, 12);
-                    bool inside = true;
-                    for (int a = 0; a < 2; ++a) inside &= p[a] >= lo[a] && p[a] <= hi[a];
-                    if (!inside) continue;
-                    std::uint64_t rank;
-                    std::memcpy(&rank, r, 8);
-                    ranks.push_back(rank);
-                    cloud.positions.push_back(p);
-                    if (mPlan.normals) {
-                        Vec3f nrm;
-                        std::memcpy(nrm.data(), r + 20, 12);
-                        cloud.normals.push_back(nrm);
-                    }
+            forEachRecord(pointsFile(n), recordBytes(mPlan.normals), [&](const char* r) {
+                Vec3f p;
+                std::memcpy(p.data(), r + 8, 12);
+                bool inside = true;
+                for (int a = 0; a < 2; ++a) inside &= p[a] >= lo[a] && p[a] <= hi[a];
+                if (!inside) return;
+                std::uint64_t rank;
+                std::memcpy(&rank, r, 8);
+                ranks.push_back(rank);
+                cloud.positions.push_back(p);
+                if (mPlan.normals) {
+                    Vec3f nrm;
+                    std::memcpy(nrm.data(), r + 20, 12);
+                    cloud.normals.push_back(nrm);
                 }
-            }
+            });
         }
     TileResult result;
     result.ownPoints = mPlan.tiles[t].points;
