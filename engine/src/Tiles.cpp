@@ -146,6 +146,7 @@ struct TileResult {
     std::vector<BorderVertex> border;
     std::uint64_t ownPoints = 0, haloPoints = 0, activeVoxels = 0, leaves = 0, peakRss = 0;
     double seconds = 0.0;
+    std::vector<std::string> warnings;  ///< the tile's report's
 };
 
 void writeResult(const TileResult& r, const std::filesystem::path& path) {
@@ -166,6 +167,11 @@ void writeResult(const TileResult& r, const std::filesystem::path& path) {
         writeValue(out, b.lower);
         writeValue(out, b.axis);
     }
+    writeValue(out, static_cast<std::uint64_t>(r.warnings.size()));
+    for (const std::string& w : r.warnings) {
+        writeValue(out, static_cast<std::uint64_t>(w.size()));
+        out.write(w.data(), static_cast<std::streamsize>(w.size()));
+    }
     file.commit();
 }
 
@@ -176,8 +182,9 @@ std::pair<std::uint64_t, std::vector<BorderVertex>> readBorder(const std::filesy
     std::uint64_t counts[8];
     in.seekg(sizeof kResultMagic + sizeof(Vec3d));
     readArray(in, counts, 8, path);
-    in.seekg(static_cast<std::streamoff>(sizeof kResultMagic + sizeof(Vec3d) + sizeof counts + sizeof(double) +
-                                         counts[0] * 2 * sizeof(Vec3f) + counts[1] * 3 * sizeof(std::uint32_t)));
+    in.seekg(static_cast<std::streamoff>(sizeof kResultMagic + sizeof(Vec3d) + sizeof counts +
+                                         sizeof(double) + counts[0] * 2 * sizeof(Vec3f) +
+                                         counts[1] * 3 * sizeof(std::uint32_t)));
     std::vector<BorderVertex> border(counts[2]);
     for (BorderVertex& b : border) {
         readValue(in, b.vertex, path);
@@ -215,6 +222,15 @@ TileResult readResult(const std::filesystem::path& path) {
         readValue(in, b.vertex, path);
         readValue(in, b.lower, path);
         readValue(in, b.axis, path);
+    }
+    std::uint64_t warnings = 0;
+    readValue(in, warnings, path);
+    for (std::uint64_t w = 0; w < warnings; ++w) {
+        std::uint64_t length = 0;
+        readValue(in, length, path);
+        std::string text(length, '\0');
+        readArray(in, text.data(), length, path);
+        r.warnings.push_back(std::move(text));
     }
     return r;
 }
@@ -554,12 +570,14 @@ void TileRun::bucket() {
     mPlan.lo = lo;
     mPlan.hi = hi;
     mPlan.points = rank;
-    const double extent = std::max({std::abs(double(lo[0])), std::abs(double(lo[1])), std::abs(double(lo[2])),
-                                    std::abs(double(hi[0])), std::abs(double(hi[1])), std::abs(double(hi[2]))});
+    const double extent =
+        std::max({std::abs(double(lo[0])), std::abs(double(lo[1])), std::abs(double(lo[2])),
+                  std::abs(double(hi[0])), std::abs(double(hi[1])), std::abs(double(hi[2]))});
     if (extent >= kFloatSafeMagnitude) {
         char msg[200];
         std::snprintf(msg, sizeof msg,
-                      "points reach %.0f units from the local origin; beyond %.0f float offsets lose millimetre "
+                      "points reach %.0f units from the local origin; beyond %.0f float offsets "
+                      "lose millimetre "
                       "precision (tiles share the input's frame)",
                       extent, kFloatSafeMagnitude);
         mReport.warn(msg);
@@ -726,6 +744,7 @@ void TileRun::makeTile(std::size_t t) {
         if (!mOutputs.vdb.empty())
             writeVdbFile({own}, gridFile(index), {VdbCompression::Blosc, false});
     });
+    result.warnings = tileReport.warnings();
     result.seconds = secondsSince(start);
     result.peakRss = peakRssBytes();
     writeResult(result, resultFile(index));
@@ -752,7 +771,8 @@ void TileRun::merge() {
         for (const PlannedTile& t : mPlan.tiles) {
             auto [count, border] = readBorder(resultFile(t.index));
             vertices += count;
-            for (const BorderVertex& b : border) vertices -= !seen.insert(EdgeKey{b.lower, b.axis}).second;
+            for (const BorderVertex& b : border)
+                vertices -= !seen.insert(EdgeKey{b.lower, b.axis}).second;
         }
         writer.emplace(mOutputs.mesh, mPlan.origin, true, vertices);
     }
@@ -766,6 +786,7 @@ void TileRun::merge() {
         TileResult r = readResult(resultFile(ti));
         active += r.activeVoxels;
         leaves += r.leaves;
+        for (const std::string& w : r.warnings) mReport.warn("tile " + tileName(ti) + ": " + w);
         const openvdb::CoordBBox box = cubeBox(mPlan, ti);
         nlohmann::json entry = {{"index", ti},
                                 {"points", r.ownPoints},

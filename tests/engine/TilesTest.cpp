@@ -202,6 +202,38 @@ TEST(Tiles, AnInterruptedRunResumesToTheSameFiles) {
     EXPECT_FALSE(std::filesystem::exists(dir / "twice.obj.tiles"));
 }
 
+TEST(Tiles, OutputDoesNotDependOnThreads) {
+    test::TempDir dir;
+    ReconstructSettings one, two;
+    one.threads = 1;
+    two.threads = 2;
+    ReconstructOutputs a, b;
+    a.mesh = dir / "one.ply";
+    b.mesh = dir / "two.ply";
+    Report ra, rb;
+    ASSERT_TRUE(reconstructTiledToFiles(bareCityFile(), one, gridOf(20.0), tilesOf(20.0), a, ra));
+    ASSERT_TRUE(reconstructTiledToFiles(bareCityFile(), two, gridOf(20.0), tilesOf(20.0), b, rb));
+    EXPECT_EQ(fileBytes(a.mesh), fileBytes(b.mesh));
+}
+
+TEST(Tiles, TheTilesWarningsReachTheReport) {
+    test::TempDir dir;
+    Report read;
+    PointCloud c = readPointCloud(cityFile(), {}, read);
+    for (std::size_t i = 0; i < c.size(); i += 1000) c.normals[i] = {0.0f, 0.0f, 0.0f};
+    writePointCloudPly(c, dir / "zeros.ply");
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs out;
+    out.mesh = dir / "m.ply";
+    Report r;
+    ASSERT_TRUE(reconstructTiledToFiles(dir / "zeros.ply", s, gridOf(20.0), tilesOf(20.0), out, r));
+    ASSERT_FALSE(r.warnings().empty());
+    EXPECT_EQ(r.warnings().front().rfind("tile ", 0), 0u) << r.warnings().front();
+    EXPECT_NE(r.warnings().front().find("zero or invalid normal"), std::string::npos)
+        << r.warnings().front();
+}
+
 TEST(Tiles, ResumeWithOtherSettingsStartsOver) {
     test::TempDir dir;
     ReconstructSettings s;
