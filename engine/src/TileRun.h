@@ -19,7 +19,9 @@ using TileIndex = std::array<std::int32_t, 2>;
 
 struct PlannedTile {
     TileIndex index{};
-    std::uint64_t points = 0;  ///< its own points (without the halo)
+    std::uint64_t points = 0;  ///< its own points (without the halo); 0 for a tile planned
+                               ///< only because its neighbours' band reaches into it
+    std::array<float, 2> lo{}, hi{};  ///< x, y bounds of its own points (local)
 };
 
 /// What pass 1 found and every tile needs; saved as plan.json in the work folder.
@@ -69,6 +71,7 @@ private:
     void savePlan() const;
     bool readPlan(TilePlan& plan) const;
     void checkHalo() const;
+    void addReachedTiles();
 
     std::filesystem::path mInput;
     ReconstructSettings mSettings;

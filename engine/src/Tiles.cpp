@@ -462,6 +462,7 @@ void TileRun::plan() {
         bucket();
         measureSpacing();
         checkHalo();
+        addReachedTiles();
         savePlan();
     } catch (...) {
         // Nothing to resume from a plan that failed.
@@ -498,6 +499,7 @@ void TileRun::bucket() {
     struct Bucket {
         std::vector<char> data;
         std::uint64_t points = 0;
+        std::array<float, 2> lo{INFINITY, INFINITY}, hi{-INFINITY, -INFINITY};
     };
     std::map<TileIndex, Bucket> buckets;
     auto flush = [&](const TileIndex& t, Bucket& b) {
@@ -555,6 +557,10 @@ void TileRun::bucket() {
             writeRaw(b.data, p.data(), 12);
             if (withNormals) writeRaw(b.data, batch.normals[i].data(), 12);
             ++b.points;
+            for (int a = 0; a < 2; ++a) {
+                b.lo[a] = std::min(b.lo[a], p[a]);
+                b.hi[a] = std::max(b.hi[a], p[a]);
+            }
             if (b.data.size() >= cap) flush(t, b);
         }
         if (rank >= nextProgress) {
@@ -565,7 +571,7 @@ void TileRun::bucket() {
     if (rank == 0) throw InputError(mInput, "no points to reconstruct");
     for (auto& [t, b] : buckets) {
         flush(t, b);
-        mPlan.tiles.push_back({t, b.points});
+        mPlan.tiles.push_back({t, b.points, b.lo, b.hi});
     }
     mPlan.lo = lo;
     mPlan.hi = hi;
@@ -606,6 +612,43 @@ void TileRun::measureSpacing() {
         throw InputError(mInput, "cannot derive a voxel size (all points coincide); pass --voxel");
 }
 
+void TileRun::addReachedTiles() {
+    // A cube's corners are all active only within the band (widened when filling holes) of a
+    // point, so a column without points has surface to mesh when a neighbour's points come
+    // that close to its cubes (which start at the leaf below its edge).
+    const double reach =
+        (mSettings.bandVoxels + 0.5 * mSettings.fillHolesVoxels + 1.0) * mPlan.voxelSize;
+    std::vector<PlannedTile> reached;
+    for (const PlannedTile& t : mPlan.tiles) {
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy) {
+                const TileIndex n = {t.index[0] + dx, t.index[1] + dy};
+                const int d[2] = {dx, dy};
+                bool close = true;
+                for (int a = 0; a < 2; ++a) {
+                    if (d[a] > 0) {
+                        const double start =
+                            tileEdge(n[a], mPlan.corner[a], mPlan.tileSize, mPlan.voxelSize);
+                        close &= t.hi[a] + reach >= start * mPlan.voxelSize;
+                    } else if (d[a] < 0) {
+                        const double end =
+                            tileEdge(t.index[a], mPlan.corner[a], mPlan.tileSize, mPlan.voxelSize);
+                        close &= t.lo[a] - reach < end * mPlan.voxelSize;
+                    }
+                }
+                if (close) reached.push_back({n, 0, {}, {}});
+            }
+    }
+    const auto byIndex = [](const PlannedTile& a, const PlannedTile& b) {
+        return a.index < b.index;
+    };
+    std::sort(reached.begin(), reached.end(), byIndex);
+    for (const PlannedTile& r : reached) {
+        const auto at = std::lower_bound(mPlan.tiles.begin(), mPlan.tiles.end(), r, byIndex);
+        if (at == mPlan.tiles.end() || at->index != r.index) mPlan.tiles.insert(at, r);
+    }
+}
+
 void TileRun::savePlan() const {
     nlohmann::json j;
     j["fingerprint"] = mPlan.fingerprint;
@@ -623,7 +666,7 @@ void TileRun::savePlan() const {
     j["format"] = mPlan.format;
     nlohmann::json tiles = nlohmann::json::array();
     for (const PlannedTile& t : mPlan.tiles)
-        tiles.push_back({{"index", t.index}, {"points", t.points}});
+        tiles.push_back({{"index", t.index}, {"points", t.points}, {"lo", t.lo}, {"hi", t.hi}});
     j["tiles"] = tiles;
     AtomicFile file(mWork / "plan.json");
     file.stream() << j.dump(1) << "\n";
@@ -650,7 +693,8 @@ bool TileRun::readPlan(TilePlan& plan) const {
         plan.format = j.at("format").get<std::string>();
         for (const auto& t : j.at("tiles"))
             plan.tiles.push_back(
-                {t.at("index").get<TileIndex>(), t.at("points").get<std::uint64_t>()});
+                {t.at("index").get<TileIndex>(), t.at("points").get<std::uint64_t>(),
+                 t.at("lo").get<std::array<float, 2>>(), t.at("hi").get<std::array<float, 2>>()});
     } catch (const nlohmann::json::exception&) {
         return false;
     }
@@ -686,11 +730,10 @@ void TileRun::makeTile(std::size_t t) {
     for (int dx = -1; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy) {
             const TileIndex n = {index[0] + dx, index[1] + dy};
-            if (!std::binary_search(
-                    mPlan.tiles.begin(), mPlan.tiles.end(), PlannedTile{n, 0},
-                    [](const PlannedTile& a, const PlannedTile& b) { return a.index < b.index; })) {
-                continue;
-            }
+            const auto at = std::lower_bound(
+                mPlan.tiles.begin(), mPlan.tiles.end(), PlannedTile{n, 0, {}, {}},
+                [](const PlannedTile& a, const PlannedTile& b) { return a.index < b.index; });
+            if (at == mPlan.tiles.end() || at->index != n || at->points == 0) continue;
             forEachRecord(pointsFile(n), recordBytes(mPlan.normals), [&](const char* r) {
                 Vec3f p;
                 std::memcpy(p.data(), r + 8, 12);

@@ -234,6 +234,44 @@ TEST(Tiles, TheTilesWarningsReachTheReport) {
         << r.warnings().front();
 }
 
+TEST(Tiles, ColumnsWithoutPointsAreMeshedWhereTheBandReachesThem) {
+    // A box whose faces x = 0 and y = 0 lie exactly on tile edges: the cubes just outside
+    // them belong to tiles that hold no point.
+    test::TempDir dir;
+    PointCloud box;
+    constexpr double kSide = 4.0, kStep = 0.1;
+    const int n = static_cast<int>(kSide / kStep);
+    for (int axis = 0; axis < 3; ++axis)
+        for (int side = 0; side < 2; ++side)
+            for (int i = 0; i <= n; ++i)
+                for (int j = 0; j <= n; ++j) {
+                    Vec3f p, normal{0, 0, 0};
+                    p[axis] = static_cast<float>(side * kSide);
+                    p[(axis + 1) % 3] = static_cast<float>(i * kStep);
+                    p[(axis + 2) % 3] = static_cast<float>(j * kStep);
+                    normal[axis] = side ? 1.0f : -1.0f;
+                    box.positions.push_back(p);
+                    box.normals.push_back(normal);
+                }
+    writePointCloudPly(box, dir / "box.ply");
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs whole, tiled;
+    whole.mesh = dir / "whole.ply";
+    tiled.mesh = dir / "tiled.ply";
+    Report rw, rt;
+    reconstructToFiles(dir / "box.ply", s, whole, rw);
+    TileGrid grid = gridOf(8.0);
+    grid.corner = std::array<double, 2>{0.0, 0.0};
+    ASSERT_TRUE(reconstructTiledToFiles(dir / "box.ply", s, grid, tilesOf(8.0), tiled, rt));
+    EXPECT_EQ(rt.count("tiles"), 4) << "the box's tile and the three its band reaches";
+    const TriangleMesh a = readMesh(tiled.mesh), b = readMesh(whole.mesh);
+    EXPECT_TRUE(checkMesh(b).closed());
+    EXPECT_TRUE(checkMesh(a).closed());
+    EXPECT_EQ(a.triangleCount(), b.triangleCount());
+    EXPECT_EQ(cornerTriangles(a), cornerTriangles(b));
+}
+
 TEST(Tiles, ResumeWithOtherSettingsStartsOver) {
     test::TempDir dir;
     ReconstructSettings s;
