@@ -334,7 +334,7 @@ TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSet
     if (tiles.tileSize > 0) {
         grid.size = tiles.tileSize;
         if (info.declaredBounds)
-            grid.corner = {info.declaredBounds->min[0], info.declaredBounds->min[1]};
+            grid.corner = {info.declaredBounds->min[0] - grid.size / 16, info.declaredBounds->min[1] - grid.size / 16};
         return grid;
     }
     const std::uint64_t limit =
@@ -366,7 +366,9 @@ TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSet
     if (!(grid.size > 0))
         throw InputError(
             input, "cannot choose a tile size for an input without x, y extent; pass --tile-size");
-    grid.corner = {box.min[0], box.min[1]};
+    // A sixteenth of a tile below the bounds, so that the data's edge and the band around it
+    // stay inside the first tiles rather than on a seam.
+    grid.corner = {box.min[0] - grid.size / 16, box.min[1] - grid.size / 16};
     return grid;
 }
 

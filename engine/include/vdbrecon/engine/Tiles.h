@@ -82,8 +82,8 @@ std::uint64_t physicalMemoryBytes();
 /// @brief The tiles a reconstruction of @p input needs: tiles.tileSize when set; else none
 /// (size 0) when the input's points (the header's count, or an estimate from the file size)
 /// fit tiles.memoryLimit at the measured cost per point, else a side for tiles of half the
-/// limit. The grid starts at the bounds' minimum when they are known (the header's, or when
-/// it scans the file for them). Adds stage "scan" when it scans.
+/// limit. The grid starts a sixteenth of a tile below the bounds' minimum when they are known
+/// (the header's, or when it scans the file for them). Adds stage "scan" when it scans.
 TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSettings& settings,
                         const TileSettings& tiles, Report& report);
 
