@@ -153,10 +153,13 @@ std::function<void(const TileProgress&)> tileProgressPrinter() {
         if (p.stage == "bucket") {
             std::snprintf(figures, sizeof figures, "%.1f M points read, %.2f M points/s", static_cast<double>(p.done) / 1e6,
                           rate / 1e6);
-        } else {
+        } else if (p.points > 0) {
             std::snprintf(figures, sizeof figures, "%llu/%llu tiles, %.2f M points/s, %.0f s left",
                           static_cast<unsigned long long>(p.done), static_cast<unsigned long long>(p.total), rate / 1e6,
                           eta);
+        } else {
+            std::snprintf(figures, sizeof figures, "%llu/%llu tiles, %.0f s left", static_cast<unsigned long long>(p.done),
+                          static_cast<unsigned long long>(p.total), eta);
         }
         if (terminal) {
             constexpr int kWidth = 30;
