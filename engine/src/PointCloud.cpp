@@ -14,11 +14,7 @@ namespace vdbrecon {
 
 void PointCloud::append(const PointBatch& batch) {
     positions.reserve(positions.size() + batch.size());
-    for (const Vec3d& w : batch.positions) {
-        positions.push_back({static_cast<float>(w[0] - origin[0]),
-                             static_cast<float>(w[1] - origin[1]),
-                             static_cast<float>(w[2] - origin[2])});
-    }
+    for (const Vec3d& w : batch.positions) positions.push_back(toLocal(w, origin));
     normals.insert(normals.end(), batch.normals.begin(), batch.normals.end());
     colors.insert(colors.end(), batch.colors.begin(), batch.colors.end());
     intensities.insert(intensities.end(), batch.intensities.begin(), batch.intensities.end());

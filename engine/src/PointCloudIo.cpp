@@ -32,7 +32,7 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
     bool first = true;
     while (reader->read(batch, kBatchPoints) > 0) {
         if (first) {
-            cloud.origin = chooseOrigin(info.originHint.value_or(batch.positions.front()));
+            cloud.origin = cloudOrigin(info, batch.positions.front());
             first = false;
         }
         cloud.append(batch);
@@ -49,16 +49,22 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
         report.warn(std::to_string(reader->skippedInvalid()) +
                     " points with non-finite coordinates were dropped");
     }
-    const double extent = cloud.maxLocalMagnitude();
-    if (extent >= kFloatSafeMagnitude) {
-        char msg[200];
-        std::snprintf(msg, sizeof(msg),
-                      "points reach %.0f units from the local origin; beyond %.0f float offsets "
-                      "lose millimetre precision (tile the input)",
-                      extent, kFloatSafeMagnitude);
-        report.warn(msg);
-    }
+    warnBeyondFloatRange(report, cloud.maxLocalMagnitude());
     return cloud;
+}
+
+Vec3d cloudOrigin(const PointFileInfo& info, const Vec3d& first) {
+    return chooseOrigin(info.originHint.value_or(first));
+}
+
+void warnBeyondFloatRange(Report& report, double extent) {
+    if (extent < kFloatSafeMagnitude) return;
+    char msg[240];
+    std::snprintf(msg, sizeof(msg),
+                  "points reach %.0f units from the local origin; beyond %.0f float offsets lose millimetre "
+                  "precision (tiles share that frame; give the file an origin, e.g. a PLY comment offset_xyz)",
+                  extent, kFloatSafeMagnitude);
+    report.warn(msg);
 }
 
 void writePointCloudPly(const PointCloud& cloud, const std::filesystem::path& path) {

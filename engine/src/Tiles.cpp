@@ -20,12 +20,12 @@
 #include "Threads.h"
 #include "TileRun.h"
 #include "VolumeGrids.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/PointReader.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/AtomicFile.h"
 #include "vdbrecon/volume/Error.h"
-#include "vdbrecon/volume/LocalFrame.h"
 #include "vdbrecon/volume/Splat.h"
 #include "vdbrecon/volume/VdbIo.h"
 
@@ -175,6 +175,17 @@ void writeResult(const TileResult& r, const std::filesystem::path& path) {
     file.commit();
 }
 
+std::vector<BorderVertex> readBorderVertices(std::istream& in, std::uint64_t n,
+                                             const std::filesystem::path& path) {
+    std::vector<BorderVertex> border(n);
+    for (BorderVertex& b : border) {
+        readValue(in, b.vertex, path);
+        readValue(in, b.lower, path);
+        readValue(in, b.axis, path);
+    }
+    return border;
+}
+
 // The vertex count and border vertices of a tile result, without its mesh.
 std::pair<std::uint64_t, std::vector<BorderVertex>> readBorder(const std::filesystem::path& path) {
     std::ifstream in(path, std::ios::binary);
@@ -185,13 +196,7 @@ std::pair<std::uint64_t, std::vector<BorderVertex>> readBorder(const std::filesy
     in.seekg(static_cast<std::streamoff>(sizeof kResultMagic + sizeof(Vec3d) + sizeof counts +
                                          sizeof(double) + counts[0] * 2 * sizeof(Vec3f) +
                                          counts[1] * 3 * sizeof(std::uint32_t)));
-    std::vector<BorderVertex> border(counts[2]);
-    for (BorderVertex& b : border) {
-        readValue(in, b.vertex, path);
-        readValue(in, b.lower, path);
-        readValue(in, b.axis, path);
-    }
-    return {counts[0], std::move(border)};
+    return {counts[0], readBorderVertices(in, counts[2], path)};
 }
 
 TileResult readResult(const std::filesystem::path& path) {
@@ -217,12 +222,7 @@ TileResult readResult(const std::filesystem::path& path) {
     readArray(in, r.mesh.positions.data(), counts[0], path);
     readArray(in, r.mesh.normals.data(), counts[0], path);
     readArray(in, r.mesh.triangles.data(), counts[1], path);
-    r.border.resize(counts[2]);
-    for (BorderVertex& b : r.border) {
-        readValue(in, b.vertex, path);
-        readValue(in, b.lower, path);
-        readValue(in, b.axis, path);
-    }
+    r.border = readBorderVertices(in, counts[2], path);
     std::uint64_t warnings = 0;
     readValue(in, warnings, path);
     for (std::uint64_t w = 0; w < warnings; ++w) {
@@ -334,7 +334,8 @@ TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSet
     if (tiles.tileSize > 0) {
         grid.size = tiles.tileSize;
         if (info.declaredBounds)
-            grid.corner = {info.declaredBounds->min[0] - grid.size / 16, info.declaredBounds->min[1] - grid.size / 16};
+            grid.corner = {info.declaredBounds->min[0] - grid.size / 16,
+                           info.declaredBounds->min[1] - grid.size / 16};
         return grid;
     }
     const std::uint64_t limit =
@@ -524,7 +525,7 @@ void TileRun::bucket() {
     while (reader->read(batch, kBatchPoints) > 0) {
         if (first) {
             // The frame readPointCloud() gives the whole input.
-            mPlan.origin = chooseOrigin(info.originHint.value_or(batch.positions.front()));
+            mPlan.origin = cloudOrigin(info, batch.positions.front());
             mPlan.normals = !batch.normals.empty();
             if (mGrid.corner) {
                 for (int a = 0; a < 2; ++a) mPlan.corner[a] = (*mGrid.corner)[a] - mPlan.origin[a];
@@ -538,9 +539,7 @@ void TileRun::bucket() {
         const bool withNormals = mPlan.normals && !batch.normals.empty();
         for (std::size_t i = 0; i < batch.size(); ++i, ++rank) {
             const Vec3d& w = batch.positions[i];
-            const Vec3f p{static_cast<float>(w[0] - mPlan.origin[0]),
-                          static_cast<float>(w[1] - mPlan.origin[1]),
-                          static_cast<float>(w[2] - mPlan.origin[2])};
+            const Vec3f p = toLocal(w, mPlan.origin);
             TileIndex t;
             for (int a = 0; a < 3; ++a) {
                 lo[a] = std::min(lo[a], p[a]);
@@ -578,18 +577,9 @@ void TileRun::bucket() {
     mPlan.lo = lo;
     mPlan.hi = hi;
     mPlan.points = rank;
-    const double extent =
-        std::max({std::abs(double(lo[0])), std::abs(double(lo[1])), std::abs(double(lo[2])),
-                  std::abs(double(hi[0])), std::abs(double(hi[1])), std::abs(double(hi[2]))});
-    if (extent >= kFloatSafeMagnitude) {
-        char msg[200];
-        std::snprintf(msg, sizeof msg,
-                      "points reach %.0f units from the local origin; beyond %.0f float offsets "
-                      "lose millimetre "
-                      "precision (tiles share the input's frame)",
-                      extent, kFloatSafeMagnitude);
-        mReport.warn(msg);
-    }
+    warnBeyondFloatRange(mReport, std::max({std::abs(double(lo[0])), std::abs(double(lo[1])),
+                                            std::abs(double(lo[2])), std::abs(double(hi[0])),
+                                            std::abs(double(hi[1])), std::abs(double(hi[2]))}));
     mPlan.skippedInvalid = reader->skippedInvalid();
     mPlan.skippedNoReturn = reader->skippedNoReturn();
     progress("bucket", rank, declared, rank);

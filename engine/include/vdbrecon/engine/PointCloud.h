@@ -14,6 +14,12 @@ namespace vdbrecon {
 
 struct PointBatch;
 
+/// @brief The float offset of world point @p w from @p origin, as every cloud stores it.
+inline Vec3f toLocal(const Vec3d& w, const Vec3d& origin) {
+    return {static_cast<float>(w[0] - origin[0]), static_cast<float>(w[1] - origin[1]),
+            static_cast<float>(w[2] - origin[2])};
+}
+
 /// @brief Points stored as float offsets from a double origin, structure-of-arrays.
 ///
 /// World position of point i is origin + positions[i]. Float offsets keep 1 mm while the

@@ -21,6 +21,15 @@ namespace vdbrecon {
 PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& options,
                           Report& report);
 
+/// @brief The local origin of the cloud read from a file with header @p info whose first
+/// point is @p first: the header's hint, else the first point, by chooseOrigin(). Whatever
+/// reads a file's points (whole or in tiles) takes its frame from here.
+Vec3d cloudOrigin(const PointFileInfo& info, const Vec3d& first);
+
+/// @brief Warns on @p report when points reach @p extent units (largest |offset|) from their
+/// local origin, beyond which float offsets lose millimetre precision.
+void warnBeyondFloatRange(Report& report, double extent);
+
 /// @brief Writes @p cloud as a binary little-endian PLY: `x y z` (float when the origin is
 /// zero, else double world coordinates, exact either way), then `nx ny nz` (float),
 /// `red green blue` (uchar), `intensity` (ushort), `classification` (uchar) and
