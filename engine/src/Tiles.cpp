@@ -33,8 +33,9 @@ namespace vdbrecon {
 
 namespace {
 
-// Peak memory per point of an untiled reconstruction, measured: 130 bytes at 10 M points with
-// estimated normals (the report's per-stage peak RSS); with some room for denser scenes.
+// Peak memory per point of an untiled reconstruction, measured at 10 M points: 150 bytes with
+// the file's normals (bench.sh city, 1.40 GiB), 145 with estimated ones (bench.sh e2e); with
+// some room for denser scenes.
 constexpr double kBytesPerPoint = 160.0;
 // Points per batch read from the input or a tile file.
 constexpr std::size_t kBatchPoints = 1 << 16;
