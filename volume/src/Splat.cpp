@@ -23,9 +23,13 @@ namespace {
 
 using Leaf = openvdb::FloatTree::LeafNodeType;
 constexpr int kLeafDim = 8;
+// Points are bucketed by cells of kCellDim^3 voxels, a leaf's eighth: a leaf then visits only
+// the cells within reach of it, not whole neighbour leaves, most of whose points would miss it.
+constexpr int kCellDim = 4;
+constexpr int kCellShift = 2;
 
-// Leaf coordinates (index >> 3) packed into one key, 21 bits per axis offset to be
-// non-negative: sorting by key orders leaves by x, then y, then z.
+// Leaf or cell coordinates (index >> 3 or >> 2) packed into one key, 21 bits per axis offset
+// to be non-negative: sorting by key orders them by x, then y, then z.
 constexpr std::int64_t kKeyBias = 1 << 20;
 std::uint64_t leafKey(int lx, int ly, int lz) {
     return (static_cast<std::uint64_t>(lx + kKeyBias) << 42) | (static_cast<std::uint64_t>(ly + kKeyBias) << 21) |
@@ -41,15 +45,15 @@ struct Entry {
     bool operator<(const Entry& o) const { return key != o.key ? key < o.key : point < o.point; }
 };
 
-// The points whose own leaf (the leaf holding floor(p / h)) is `key`: points[begin, end), with
-// their bounds in index units relative to that leaf's origin.
+// The points whose own cell (the cell holding floor(p / h)) is `key`: points[begin, end), with
+// their bounds in index units relative to that cell's origin.
 struct Bucket {
     std::uint64_t key;
     std::uint32_t begin, end;
     float lo[3], hi[3];
 };
 
-// A point in bucket order, in index units relative to its own leaf's origin (so in [0, 8)),
+// A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
 // with its unit normal: the kernel reads these sequentially.
 struct LocalPoint {
     float q[3];
@@ -136,7 +140,7 @@ inline void addPoint(LeafSums& sums, const float q[3], const float n[3], float r
 #define VDBRECON_SPLAT_CLONES
 #endif
 
-// Sums into `sums` the points of `count` buckets (the neighbours of the leaf at `leaf`, in a
+// Sums into `sums` the points of `count` buckets (the cells around the leaf at `leaf`, in a
 // fixed order), skipping buckets whose reach misses the leaf.
 VDBRECON_SPLAT_CLONES
 void accumulateLeaf(LeafSums& sums, bool trackNearest, const int leaf[3], const Bucket* const* near, int count,
@@ -146,7 +150,7 @@ void accumulateLeaf(LeafSums& sums, bool trackNearest, const int leaf[3], const 
         float shift[3];
         bool misses = false;
         for (int a = 0; a < 3; ++a) {
-            shift[a] = static_cast<float>((keyAxis(b.key, 42 - 21 * a) - leaf[a]) * kLeafDim);
+            shift[a] = static_cast<float>(keyAxis(b.key, 42 - 21 * a) * kCellDim - leaf[a] * kLeafDim);
             misses |= b.lo[a] + shift[a] - reach > kLeafDim - 1 || b.hi[a] + shift[a] + reach < 0;
         }
         if (misses) continue;
@@ -172,8 +176,6 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const float reach = static_cast<float>(std::max(R, W));  // farthest voxel a point can influence
     // With R <= W a voxel has weight exactly when a point lies within R, so within the band.
     const bool trackNearest = R > W;
-    // A point reaches voxels of leaves up to `halo` leaves beyond its own.
-    const int halo = static_cast<int>(std::ceil(reach / kLeafDim));
     const float invR2 = static_cast<float>(1.0 / (R * R));
     const float background = static_cast<float>(W * h);
 
@@ -186,15 +188,15 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const std::size_t n = positions.size();
     if (n == 0) return grid;
     const double invH = 1.0 / h;
-    auto leafOf = [&](float p) { return static_cast<int>(std::floor(p * invH)) >> 3; };
+    auto cellOf = [&](float p) { return static_cast<int>(std::floor(p * invH)) >> kCellShift; };
 
-    // Step 1: bucket the points by their own leaf (a sort by (leaf, point)), then copy them in
-    // bucket order, relative to their leaf, for sequential reads in step 3.
+    // Step 1: bucket the points by their own cell (a sort by (cell, point)), then copy them in
+    // bucket order, relative to their cell, for sequential reads in step 3.
     std::vector<Entry> entries(n);
     run(s.threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             const Vec3f& p = positions[i];
-            entries[i] = {leafKey(leafOf(p[0]), leafOf(p[1]), leafOf(p[2])), static_cast<std::uint32_t>(i)};
+            entries[i] = {leafKey(cellOf(p[0]), cellOf(p[1]), cellOf(p[2])), static_cast<std::uint32_t>(i)};
         }
     });
     sortEntries(s.threaded, entries.begin(), entries.end());
@@ -211,14 +213,14 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
             Bucket& b = buckets[bi];
-            const int leaf[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
+            const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
             std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
             std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
             for (std::uint32_t e = b.begin; e < b.end; ++e) {
                 const std::uint32_t i = entries[e].point;
                 LocalPoint& p = points[e];
                 for (int a = 0; a < 3; ++a) {
-                    p.q[a] = static_cast<float>(positions[i][a] * invH - leaf[a] * kLeafDim);
+                    p.q[a] = static_cast<float>(positions[i][a] * invH - cell[a] * kCellDim);
                     p.n[a] = normals[i][a];
                     b.lo[a] = std::min(b.lo[a], p.q[a]);
                     b.hi[a] = std::max(b.hi[a], p.q[a]);
@@ -227,8 +229,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             // Step 2: the leaves this bucket's points reach.
             std::uint32_t c = 1;
             for (int a = 0; a < 3; ++a) {
-                reachBox[bi][2 * a] = (leaf[a] * kLeafDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
-                reachBox[bi][2 * a + 1] = (leaf[a] * kLeafDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
+                reachBox[bi][2 * a] = (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
+                reachBox[bi][2 * a + 1] = (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
                 c *= static_cast<std::uint32_t>(reachBox[bi][2 * a + 1] - reachBox[bi][2 * a] + 1);
             }
             reachCount[bi + 1] = c;
@@ -248,32 +250,36 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     });
     sortEntries(s.threaded, leafKeys.begin(), leafKeys.end());
     leafKeys.erase(std::unique(leafKeys.begin(), leafKeys.end()), leafKeys.end());
-    const auto findBucket = [&](std::uint64_t key) -> const Bucket* {
-        const auto it = std::lower_bound(buckets.begin(), buckets.end(), key,
-                                         [](const Bucket& b, std::uint64_t k) { return b.key < k; });
-        return it != buckets.end() && it->key == key ? &*it : nullptr;
-    };
+    // The cells whose voxels lie within `reach` of a leaf: cell coordinates from
+    // (8 l - reach) / 4 to (8 l + 7 + reach) / 4 along each axis, rounded down.
+    const int reachVoxels = static_cast<int>(std::ceil(reach));
+    const int cellsPerAxis = ((kLeafDim - 1 + 2 * reachVoxels) >> kCellShift) + 2;
 
-    // Step 3: each leaf on its own, from the buckets of the leaves within `halo` in a fixed
-    // order (and each bucket in point order), so every sum is made in the same order for any
-    // number of threads.
+    // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and
+    // each cell in point order), so every sum is made in the same order for any number of
+    // threads.
     const Row zero = {}, one = zero + 1.0f, W2 = zero + static_cast<float>(W * W), Wf = zero + static_cast<float>(W);
     const float hf = static_cast<float>(h);
-    const int side = 2 * halo + 1;
     std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
     run(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
         LeafSums sums;
-        std::vector<const Bucket*> near(static_cast<std::size_t>(side * side * side));
+        std::vector<const Bucket*> near(static_cast<std::size_t>(cellsPerAxis * cellsPerAxis * cellsPerAxis));
         for (std::size_t g = r.begin(); g != r.end(); ++g) {
             const int leaf[3] = {keyAxis(leafKeys[g], 42), keyAxis(leafKeys[g], 21), keyAxis(leafKeys[g], 0)};
+            int lo[3], hi[3];
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = (leaf[a] * kLeafDim - reachVoxels) >> kCellShift;
+                hi[a] = (leaf[a] * kLeafDim + kLeafDim - 1 + reachVoxels) >> kCellShift;
+            }
             int count = 0;
-            for (int dx = -halo; dx <= halo; ++dx)
-                for (int dy = -halo; dy <= halo; ++dy)
-                    for (int dz = -halo; dz <= halo; ++dz) {
-                        if (const Bucket* b = findBucket(leafKey(leaf[0] + dx, leaf[1] + dy, leaf[2] + dz))) {
-                            near[static_cast<std::size_t>(count++)] = b;
-                        }
-                    }
+            // Keys with one (x, y) and z in [lo, hi] are contiguous in the sorted buckets.
+            for (int x = lo[0]; x <= hi[0]; ++x)
+                for (int y = lo[1]; y <= hi[1]; ++y) {
+                    const std::uint64_t last = leafKey(x, y, hi[2]);
+                    auto it = std::lower_bound(buckets.begin(), buckets.end(), leafKey(x, y, lo[2]),
+                                               [](const Bucket& b, std::uint64_t k) { return b.key < k; });
+                    for (; it != buckets.end() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
+                }
             const Row far = zero + INFINITY;
             std::fill(std::begin(sums.w), std::end(sums.w), zero);
             std::fill(std::begin(sums.wd), std::end(sums.wd), zero);
@@ -302,6 +308,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             if (any) built[g] = std::move(out);
         }
     });
+
 
     // Step 4: leaves join the tree in key order; then inactive voxels get their sign.
     openvdb::FloatTree& tree = grid->tree();
