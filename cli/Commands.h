@@ -16,6 +16,10 @@ constexpr int kExitStopped = 7;
 /// This process's MPI rank (0 without MPI): only rank 0 prints and writes.
 int processRank();
 
+/// How this process's heap gets its memory: "huge (glibc.malloc.hugetlb=N)" after main()
+/// restarted it with transparent huge pages, else "default". Reports carry it as "heap".
+std::string heapPages();
+
 struct Command {
     CLI::App* app;             ///< the subcommand's option table
     std::function<int()> run;  ///< runs it; returns the exit code

@@ -7,6 +7,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "Commands.h"
 #include "vdbrecon/volume/AtomicFile.h"
 
 namespace vdbrecon::cli {
@@ -131,8 +132,10 @@ void printWarnings(const Report& report) {
 
 void writeReport(const Report& report, const std::filesystem::path& path) {
     if (path.empty()) return;
+    Report withHeap = report;
+    withHeap.setText("heap", heapPages());
     AtomicFile file(path);
-    file.stream() << report.toJson() << "\n";
+    file.stream() << withHeap.toJson() << "\n";
     file.commit();
 }
 

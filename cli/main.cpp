@@ -3,8 +3,14 @@
 // Exit codes (also in the README): 0 success, 1 usage error, 2 bad input, 3 I/O error,
 // 4 resource limit (memory), 5 internal error, 6 `check` found the mesh open or non-manifold,
 // 7 a tiled run stopped at --max-tiles (finish it with --resume).
+#include <cstdlib>
 #include <iostream>
 #include <new>
+#include <string>
+
+#if defined(__linux__) && defined(__GLIBC__)
+#include <unistd.h>
+#endif
 
 #include "Commands.h"
 #include "vdbrecon/engine/Tiles.h"
@@ -18,6 +24,27 @@ constexpr int kExitResource = 4;
 constexpr int kExitInternal = 5;
 int gRank = 0;
 
+// Large clouds spent a third of their time in page faults: a heap of 4 KiB pages faults once
+// per page on first touch. glibc backs malloc with transparent huge pages when its tunable
+// glibc.malloc.hugetlb asks for it, and reads tunables only at start-up, so the process starts
+// itself once more with the tunable set (an exec: same process id, arguments and
+// environment). VDBRECON_HUGE_PAGES=0, or any glibc.malloc.hugetlb already in GLIBC_TUNABLES,
+// leaves the process as it started.
+void restartWithHugePages(char** argv) {
+#if defined(__linux__) && defined(__GLIBC__)
+    const char* optOut = std::getenv("VDBRECON_HUGE_PAGES");
+    if (optOut && std::string(optOut) == "0") return;
+    const char* tunables = std::getenv("GLIBC_TUNABLES");
+    std::string value = tunables ? tunables : "";
+    if (value.find("glibc.malloc.hugetlb") != std::string::npos) return;
+    value += value.empty() ? "glibc.malloc.hugetlb=1" : ":glibc.malloc.hugetlb=1";
+    if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
+    execv("/proc/self/exe", argv);  // returns only when it failed: run on as started
+#else
+    (void)argv;
+#endif
+}
+
 // MPI, when a launcher started this process, lives as long as main().
 struct MpiSession {
     MpiSession(int* argc, char*** argv) { gRank = vdbrecon::mpiInit(argc, argv); }
@@ -27,7 +54,17 @@ struct MpiSession {
 
 int vdbrecon::cli::processRank() { return gRank; }
 
+std::string vdbrecon::cli::heapPages() {
+    const char* tunables = std::getenv("GLIBC_TUNABLES");
+    const std::string value = tunables ? tunables : "";
+    const auto at = value.find("glibc.malloc.hugetlb=");
+    if (at == std::string::npos) return "default";
+    const char mode = at + 21 < value.size() ? value[at + 21] : '0';
+    return mode == '0' ? "default" : std::string("huge (glibc.malloc.hugetlb=") + mode + ")";
+}
+
 int main(int argc, char** argv) {
+    restartWithHugePages(argv);
     const MpiSession mpi(&argc, &argv);
     CLI::App app{"vdbrecon " VDBRECON_VERSION
                  ": point clouds to surfaces through sparse OpenVDB volumes"};

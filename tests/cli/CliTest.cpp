@@ -29,8 +29,9 @@ struct CliRun {
     std::string output;  // stdout and stderr together
 };
 
-CliRun runCli(const std::string& args) {
-    const std::string cmd = std::string(VDBRECON_EXE) + " " + args + " 2>&1";
+// Runs vdbrecon with `args`; `env` (NAME=VALUE ...) goes before it on the shell's line.
+CliRun runCli(const std::string& args, const std::string& env = "") {
+    const std::string cmd = env + " " + std::string(VDBRECON_EXE) + " " + args + " 2>&1";
     FILE* pipe = popen(cmd.c_str(), "r");
     if (!pipe) return {-1, "popen failed"};
     std::string out;
@@ -267,6 +268,25 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
     EXPECT_EQ(runCli("mesh " + quote(dir / "m.vdb") + " -o " + quote(dir / "again.ply")).code, 0);
     EXPECT_EQ(runCli("splat " + quote(points) + " --voxel 0.25 -o " + quote(dir / "s.vdb")).code, 0);
     EXPECT_EQ(test::readBytes(dir / "s.vdb").substr(0, 8), test::readBytes(dir / "m.vdb").substr(0, 8));
+}
+
+TEST(Cli, TheProcessRestartsOnceWithHugePagesUnlessToldNotTo) {
+    test::TempDir dir;
+    test::writeText(dir / "p.xyz", test::randomPoints(2000, 3));
+    const CliRun plain = runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "a.ply"));
+    ASSERT_EQ(plain.code, 0) << plain.output;
+    const std::string reconstruct = "reconstruct " + quote(dir / "a.ply") + " --no-preview -o " +
+                                    quote(dir / "m.ply") + " --report " + quote(dir / "r.json");
+    ASSERT_EQ(runCli(reconstruct).code, 0);
+    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"huge (glibc.malloc.hugetlb=1)\""), std::string::npos)
+        << test::readBytes(dir / "r.json");
+    const std::string mesh = test::readBytes(dir / "m.ply");
+    ASSERT_EQ(runCli(reconstruct, "VDBRECON_HUGE_PAGES=0").code, 0);
+    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"default\""), std::string::npos);
+    EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);  // the heap changes no result
+    // A tunable the user set is kept as it is.
+    ASSERT_EQ(runCli(reconstruct, "GLIBC_TUNABLES=glibc.malloc.hugetlb=0").code, 0);
+    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"default\""), std::string::npos);
 }
 
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
