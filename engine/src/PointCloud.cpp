@@ -75,6 +75,27 @@ void permute(std::vector<T>& values, const std::vector<std::uint32_t>& order) {
     values = std::move(out);
 }
 
+// Sort records: a Morton key, then the tie-break, then the point's index. Both orders are
+// total (indices and ranks are distinct), so the result does not depend on the thread count.
+struct ByIndex {
+    std::uint64_t key;
+    std::uint32_t index;
+    bool operator<(const ByIndex& o) const { return key != o.key ? key < o.key : index < o.index; }
+};
+struct ByRank {
+    std::uint64_t key, rank;
+    std::uint32_t index;
+    bool operator<(const ByRank& o) const { return key != o.key ? key < o.key : rank < o.rank; }
+};
+
+template <typename Record, typename Make>
+void sortedOrder(std::size_t n, std::vector<std::uint32_t>& order, const Make& make) {
+    std::vector<Record> records(n);
+    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) { records[i] = make(i); });
+    tbb::parallel_sort(records.begin(), records.end());
+    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) { order[i] = records[i].index; });
+}
+
 }  // namespace
 
 std::vector<std::uint32_t> sortSpatially(PointCloud& cloud) {
@@ -97,25 +118,20 @@ std::vector<std::uint32_t> sortSpatially(PointCloud& cloud, const Vec3f& lo, con
     if (n == 0) return order;
     const double extent = std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2], 1e-30});
     const double scale = double((1u << 21) - 1) / extent;
-    struct Keyed {
-        std::uint64_t key, rank;
-        std::uint32_t index;
-        bool operator<(const Keyed& o) const { return key != o.key ? key < o.key : rank < o.rank; }
-    };
-    std::vector<Keyed> keyed(n);
-    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
+    auto mortonKey = [&](std::size_t i) {
         const Vec3f& p = cloud.positions[i];
         std::uint64_t key = 0;
         for (int a = 0; a < 3; ++a) {
             key |= spreadBits(static_cast<std::uint64_t>((double(p[a]) - lo[a]) * scale)) << a;
         }
-        keyed[i] = {key, rank.empty() ? i : rank[i], static_cast<std::uint32_t>(i)};
-    });
-    // (key, rank) is a total order (ranks are distinct): the result does not depend on the
-    // thread count.
-    tbb::parallel_sort(keyed.begin(), keyed.end());
-    for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].index;
-    keyed = {};
+        return key;
+    };
+    if (rank.empty()) {
+        // Ties by index: 16-byte records sort faster than the 24 bytes that ranks need.
+        sortedOrder<ByIndex>(n, order, [&](std::size_t i) { return ByIndex{mortonKey(i), static_cast<std::uint32_t>(i)}; });
+    } else {
+        sortedOrder<ByRank>(n, order, [&](std::size_t i) { return ByRank{mortonKey(i), rank[i], static_cast<std::uint32_t>(i)}; });
+    }
     cloud.forEachArray([&](auto& values) { permute(values, order); });
     return order;
 }
