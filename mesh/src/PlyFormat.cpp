@@ -199,13 +199,14 @@ PlyRecordReader::PlyRecordReader(InputFile& file, const PlyHeader& header, std::
       mElement(header.elements.at(element)),
       mEncoding(header.encoding),
       mRemaining(mElement.count),
-      mFixedBytes(mElement.fixedRecordBytes()) {
+      mFixedBytes(mElement.fixedRecordBytes()),
+      mWhat("PLY element '" + mElement.name + "'") {
     mRecord.resize(mFixedBytes);
 }
 
 double PlyRecordReader::readBinary(PlyType type) {
     unsigned char bytes[8];
-    mFile.readExact(bytes, plySize(type), "PLY element '" + mElement.name + "'");
+    mFile.readExact(bytes, plySize(type), mWhat);
     return decodePly(bytes, type, mEncoding == PlyEncoding::BinaryBigEndian);
 }
 
@@ -220,7 +221,7 @@ void PlyRecordReader::next(std::span<double> values, std::vector<std::vector<dou
     const auto& props = mElement.properties;
     if (mFixedBytes > 0) {
         // Fast path for list-free records: one copy out of the file window, then decode.
-        mFile.readExact(mRecord.data(), mFixedBytes, "PLY element '" + mElement.name + "'");
+        mFile.readExact(mRecord.data(), mFixedBytes, mWhat);
         std::size_t at = 0;
         for (std::size_t p = 0; p < props.size(); ++p) {
             values[p] = decodePly(mRecord.data() + at, props[p].type, big);

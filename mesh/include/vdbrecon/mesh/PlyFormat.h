@@ -87,6 +87,7 @@ private:
     std::size_t mFixedBytes;
     std::vector<unsigned char> mRecord;
     std::string mLine;
+    std::string mWhat;  ///< "PLY element 'NAME'", for errors; built once, not per record
 };
 
 /// @brief Decodes one binary value of @p type at @p bytes.
