@@ -64,6 +64,8 @@ public:
 
 private:
     std::filesystem::path pointsFile(const TileIndex& t) const;
+    /// A tile's points that lie within a neighbour's point window: all that neighbours read.
+    std::filesystem::path borderFile(const TileIndex& t) const;
     std::filesystem::path resultFile(const TileIndex& t) const;
     std::filesystem::path gridFile(const TileIndex& t) const;
     void bucket();
@@ -72,6 +74,10 @@ private:
     bool readPlan(TilePlan& plan) const;
     void checkHalo() const;
     void addReachedTiles();
+    /// The x, y window of the points tile @p index reads: its cubes widened by the halo.
+    void pointWindow(const TileIndex& index, double lo[2], double hi[2]) const;
+    /// After the plan is known: every tile's border file, from its points file, in parallel.
+    void writeBorders();
 
     std::filesystem::path mInput;
     ReconstructSettings mSettings;

@@ -13,6 +13,8 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include <tbb/parallel_for.h>
+
 #include <openvdb/tools/SignedFloodFill.h>
 #include <nlohmann/json.hpp>
 
@@ -125,6 +127,15 @@ template <typename T>
 void readArray(std::istream& in, T* data, std::size_t n, const std::filesystem::path& path) {
     in.read(reinterpret_cast<char*>(data), static_cast<std::streamsize>(n * sizeof(T)));
     if (!in) throw IoError(path, "truncated tile result");
+}
+
+// Writes (mode "wb") or appends ("ab") @p data to a tile file.
+void writeBytes(const std::filesystem::path& path, const std::vector<char>& data,
+                const char* mode) {
+    std::FILE* f = std::fopen(path.c_str(), mode);
+    const bool ok = f && std::fwrite(data.data(), 1, data.size(), f) == data.size();
+    if (f && std::fclose(f) != 0) throw IoError(path, "write failed (disk full?)");
+    if (!ok) throw IoError(path, "cannot write a tile file (disk full?)");
 }
 
 // Calls @p f with each record of a tile file.
@@ -267,7 +278,8 @@ bool isWorkFile(const std::string& name) {
         return name.size() >= n && name.compare(name.size() - n, n, s) == 0;
     };
     return name == "plan.json" || (starts("points_") && ends(".bin")) ||
-           (starts("mesh_") && ends(".bin")) || (starts("grid_") && ends(".vdb")) ||
+           (starts("border_") && ends(".bin")) || (starts("mesh_") && ends(".bin")) ||
+           (starts("grid_") && ends(".vdb")) ||
            (starts(".") && name.find(".tmp-") != std::string::npos);
 }
 
@@ -393,6 +405,9 @@ TileRun::TileRun(std::filesystem::path input, const ReconstructSettings& setting
 std::filesystem::path TileRun::pointsFile(const TileIndex& t) const {
     return mWork / ("points_" + tileName(t) + ".bin");
 }
+std::filesystem::path TileRun::borderFile(const TileIndex& t) const {
+    return mWork / ("border_" + tileName(t) + ".bin");
+}
 std::filesystem::path TileRun::resultFile(const TileIndex& t) const {
     return mWork / ("mesh_" + tileName(t) + ".bin");
 }
@@ -415,13 +430,18 @@ void TileRun::progress(const std::string& stage, std::uint64_t done, std::uint64
 namespace {
 
 // The input and every setting that shapes the tiles: a resume must see the same.
+// The work folder's layout (points, border, mesh and grid files), named in the plan's
+// fingerprint.
+constexpr const char* kWorkLayout = "layout 2";
+
 std::string fingerprintOf(const std::filesystem::path& input, const ReconstructSettings& s,
                           const TileGrid& grid, const ReconstructOutputs& outputs) {
     std::error_code ec;
     const auto size = std::filesystem::file_size(input, ec);
     const auto time = std::filesystem::last_write_time(input, ec).time_since_epoch().count();
-    std::string f = std::filesystem::absolute(input).string() + "|" + std::to_string(size) + "|" +
-                    std::to_string(time);
+    // The layout of the work folder comes first: a folder of another layout is not resumed.
+    std::string f = std::string(kWorkLayout) + "|" + std::filesystem::absolute(input).string() +
+                    "|" + std::to_string(size) + "|" + std::to_string(time);
     for (double v : {s.voxelSize, s.bandVoxels, s.radiusVoxels, s.fillHolesVoxels, grid.size})
         f += "|" + describeNumber(v);
     if (grid.corner)
@@ -467,6 +487,7 @@ void TileRun::plan() {
         measureSpacing();
         checkHalo();
         addReachedTiles();
+        writeBorders();
         savePlan();
     } catch (...) {
         // Nothing to resume from a plan that failed.
@@ -508,11 +529,7 @@ void TileRun::bucket() {
     std::map<TileIndex, Bucket> buckets;
     auto flush = [&](const TileIndex& t, Bucket& b) {
         if (b.data.empty()) return;
-        const std::filesystem::path path = pointsFile(t);
-        std::FILE* f = std::fopen(path.c_str(), "ab");
-        const bool ok = f && std::fwrite(b.data.data(), 1, b.data.size(), f) == b.data.size();
-        if (f && std::fclose(f) != 0) throw IoError(path, "write failed (disk full?)");
-        if (!ok) throw IoError(path, "cannot write a tile file (disk full?)");
+        writeBytes(pointsFile(t), b.data, "ab");
         b.data.clear();
     };
     PointBatch batch;
@@ -703,19 +720,58 @@ bool TileRun::tileDone(std::size_t t) const {
     return std::filesystem::exists(resultFile(mPlan.tiles[t].index), ec);
 }
 
+void TileRun::pointWindow(const TileIndex& index, double lo[2], double hi[2]) const {
+    const double voxel = mPlan.voxelSize;
+    const openvdb::CoordBBox box = cubeBox(mPlan, index);
+    const double margin = pointMargin(mSettings, voxel, mPlan.normals);
+    for (int a = 0; a < 2; ++a) {
+        lo[a] = box.min()[a] * voxel - margin;
+        hi[a] = (box.max()[a] + 1) * voxel + margin;
+    }
+}
+
+void TileRun::writeBorders() {
+    ScopedStage stage(mReport, "borders");
+    const std::size_t bytes = recordBytes(mPlan.normals);
+    auto writeBorder = [&](const PlannedTile& tile) {
+        if (tile.points == 0) return;
+        double lo[8][2], hi[8][2];
+        int count = 0;
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy) {
+                if (dx == 0 && dy == 0) continue;
+                pointWindow({tile.index[0] + dx, tile.index[1] + dy}, lo[count], hi[count]);
+                ++count;
+            }
+        std::vector<char> out;
+        forEachRecord(pointsFile(tile.index), bytes, [&](const char* r) {
+            Vec3f p;
+            std::memcpy(p.data(), r + 8, 12);
+            for (int k = 0; k < count; ++k) {
+                if (p[0] >= lo[k][0] && p[0] <= hi[k][0] && p[1] >= lo[k][1] && p[1] <= hi[k][1]) {
+                    writeRaw(out, r, bytes);
+                    return;
+                }
+            }
+        });
+        writeBytes(borderFile(tile.index), out, "wb");
+    };
+    detail::runWithThreads(mSettings.threads, [&] {
+        tbb::parallel_for(std::size_t(0), mPlan.tiles.size(),
+                          [&](std::size_t t) { writeBorder(mPlan.tiles[t]); });
+    });
+}
+
 void TileRun::makeTile(std::size_t t) {
     const auto start = std::chrono::steady_clock::now();
     const TileIndex& index = mPlan.tiles[t].index;
     const double voxel = mPlan.voxelSize;
     const openvdb::CoordBBox box = cubeBox(mPlan, index);
-    const double margin = pointMargin(mSettings, voxel, mPlan.normals);
     double lo[2], hi[2];
-    for (int a = 0; a < 2; ++a) {
-        lo[a] = box.min()[a] * voxel - margin;
-        hi[a] = (box.max()[a] + 1) * voxel + margin;
-    }
+    pointWindow(index, lo, hi);
     // The tile's points: its own and its neighbours' within the margin, in the order the
-    // whole sorted input has them.
+    // whole sorted input has them. A neighbour's points within the margin are all in its
+    // border file (writeBorders), in its file's order, so only those are read.
     PointCloud cloud;
     cloud.origin = mPlan.origin;
     cloud.sensorOrigin = mPlan.sensor;
@@ -727,7 +783,9 @@ void TileRun::makeTile(std::size_t t) {
                 mPlan.tiles.begin(), mPlan.tiles.end(), PlannedTile{n, 0, {}, {}},
                 [](const PlannedTile& a, const PlannedTile& b) { return a.index < b.index; });
             if (at == mPlan.tiles.end() || at->index != n || at->points == 0) continue;
-            forEachRecord(pointsFile(n), recordBytes(mPlan.normals), [&](const char* r) {
+            const bool own = dx == 0 && dy == 0;
+            const std::filesystem::path file = own ? pointsFile(n) : borderFile(n);
+            forEachRecord(file, recordBytes(mPlan.normals), [&](const char* r) {
                 Vec3f p;
                 std::memcpy(p.data(), r + 8, 12);
                 bool inside = true;
