@@ -24,6 +24,14 @@ struct PlannedTile {
     std::array<float, 2> lo{}, hi{};  ///< x, y bounds of its own points (local)
 };
 
+/// The x, y window of the points a tile reads: its cubes widened by the halo (local units).
+struct PointWindow {
+    double lo[2], hi[2];
+    bool contains(const Vec3f& p) const {
+        return p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1];
+    }
+};
+
 /// What pass 1 found and every tile needs; saved as plan.json in the work folder.
 struct TilePlan {
     std::string fingerprint;  ///< input file and settings; a resume needs the same
@@ -74,8 +82,8 @@ private:
     bool readPlan(TilePlan& plan) const;
     void checkHalo() const;
     void addReachedTiles();
-    /// The x, y window of the points tile @p index reads: its cubes widened by the halo.
-    void pointWindow(const TileIndex& index, double lo[2], double hi[2]) const;
+    /// The window of the points tile @p index reads.
+    PointWindow pointWindow(const TileIndex& index) const;
     /// After the plan is known: every tile's border file, from its points file, in parallel.
     void writeBorders();
 

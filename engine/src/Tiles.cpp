@@ -720,14 +720,16 @@ bool TileRun::tileDone(std::size_t t) const {
     return std::filesystem::exists(resultFile(mPlan.tiles[t].index), ec);
 }
 
-void TileRun::pointWindow(const TileIndex& index, double lo[2], double hi[2]) const {
+PointWindow TileRun::pointWindow(const TileIndex& index) const {
     const double voxel = mPlan.voxelSize;
     const openvdb::CoordBBox box = cubeBox(mPlan, index);
     const double margin = pointMargin(mSettings, voxel, mPlan.normals);
+    PointWindow w;
     for (int a = 0; a < 2; ++a) {
-        lo[a] = box.min()[a] * voxel - margin;
-        hi[a] = (box.max()[a] + 1) * voxel + margin;
+        w.lo[a] = box.min()[a] * voxel - margin;
+        w.hi[a] = (box.max()[a] + 1) * voxel + margin;
     }
+    return w;
 }
 
 void TileRun::writeBorders() {
@@ -735,24 +737,20 @@ void TileRun::writeBorders() {
     const std::size_t bytes = recordBytes(mPlan.normals);
     auto writeBorder = [&](const PlannedTile& tile) {
         if (tile.points == 0) return;
-        double lo[8][2], hi[8][2];
-        int count = 0;
+        // The neighbours' windows, tested exactly as makeTile() tests them.
+        std::vector<PointWindow> windows;
         for (int dx = -1; dx <= 1; ++dx)
             for (int dy = -1; dy <= 1; ++dy) {
-                if (dx == 0 && dy == 0) continue;
-                pointWindow({tile.index[0] + dx, tile.index[1] + dy}, lo[count], hi[count]);
-                ++count;
+                if (dx != 0 || dy != 0)
+                    windows.push_back(pointWindow({tile.index[0] + dx, tile.index[1] + dy}));
             }
         std::vector<char> out;
         forEachRecord(pointsFile(tile.index), bytes, [&](const char* r) {
             Vec3f p;
             std::memcpy(p.data(), r + 8, 12);
-            for (int k = 0; k < count; ++k) {
-                if (p[0] >= lo[k][0] && p[0] <= hi[k][0] && p[1] >= lo[k][1] && p[1] <= hi[k][1]) {
-                    writeRaw(out, r, bytes);
-                    return;
-                }
-            }
+            if (std::any_of(windows.begin(), windows.end(),
+                            [&](const PointWindow& w) { return w.contains(p); }))
+                writeRaw(out, r, bytes);
         });
         writeBytes(borderFile(tile.index), out, "wb");
     };
@@ -767,8 +765,7 @@ void TileRun::makeTile(std::size_t t) {
     const TileIndex& index = mPlan.tiles[t].index;
     const double voxel = mPlan.voxelSize;
     const openvdb::CoordBBox box = cubeBox(mPlan, index);
-    double lo[2], hi[2];
-    pointWindow(index, lo, hi);
+    const PointWindow window = pointWindow(index);
     // The tile's points: its own and its neighbours' within the margin, in the order the
     // whole sorted input has them. A neighbour's points within the margin are all in its
     // border file (writeBorders), in its file's order, so only those are read.
@@ -788,9 +785,7 @@ void TileRun::makeTile(std::size_t t) {
             forEachRecord(file, recordBytes(mPlan.normals), [&](const char* r) {
                 Vec3f p;
                 std::memcpy(p.data(), r + 8, 12);
-                bool inside = true;
-                for (int a = 0; a < 2; ++a) inside &= p[a] >= lo[a] && p[a] <= hi[a];
-                if (!inside) return;
+                if (!window.contains(p)) return;
                 std::uint64_t rank;
                 std::memcpy(&rank, r, 8);
                 ranks.push_back(rank);
