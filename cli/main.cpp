@@ -7,6 +7,7 @@
 #include <iostream>
 #include <new>
 #include <string>
+#include <string_view>
 
 #if defined(__linux__) && defined(__GLIBC__)
 #include <unistd.h>
@@ -24,6 +25,15 @@ constexpr int kExitResource = 4;
 constexpr int kExitInternal = 5;
 int gRank = 0;
 
+// The glibc tunable that backs malloc with transparent huge pages, with its "=".
+constexpr std::string_view kHugeTlb = "glibc.malloc.hugetlb=";
+
+// GLIBC_TUNABLES, or "" when unset.
+std::string tunables() {
+    const char* value = std::getenv("GLIBC_TUNABLES");
+    return value ? value : "";
+}
+
 // Large clouds spent a third of their time in page faults: a heap of 4 KiB pages faults once
 // per page on first touch. glibc backs malloc with transparent huge pages when its tunable
 // glibc.malloc.hugetlb asks for it, and reads tunables only at start-up, so the process starts
@@ -34,10 +44,9 @@ void restartWithHugePages(char** argv) {
 #if defined(__linux__) && defined(__GLIBC__)
     const char* optOut = std::getenv("VDBRECON_HUGE_PAGES");
     if (optOut && std::string(optOut) == "0") return;
-    const char* tunables = std::getenv("GLIBC_TUNABLES");
-    std::string value = tunables ? tunables : "";
-    if (value.find("glibc.malloc.hugetlb") != std::string::npos) return;
-    value += value.empty() ? "glibc.malloc.hugetlb=1" : ":glibc.malloc.hugetlb=1";
+    std::string value = tunables();
+    if (value.find(kHugeTlb) != std::string::npos) return;
+    value += (value.empty() ? "" : ":") + std::string(kHugeTlb) + "1";
     if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
     execv("/proc/self/exe", argv);  // returns only when it failed: run on as started
 #else
@@ -55,12 +64,12 @@ struct MpiSession {
 int vdbrecon::cli::processRank() { return gRank; }
 
 std::string vdbrecon::cli::heapPages() {
-    const char* tunables = std::getenv("GLIBC_TUNABLES");
-    const std::string value = tunables ? tunables : "";
-    const auto at = value.find("glibc.malloc.hugetlb=");
+    const std::string value = tunables();
+    const auto at = value.find(kHugeTlb);
     if (at == std::string::npos) return "default";
-    const char mode = at + 21 < value.size() ? value[at + 21] : '0';
-    return mode == '0' ? "default" : std::string("huge (glibc.malloc.hugetlb=") + mode + ")";
+    const std::size_t modeAt = at + kHugeTlb.size();
+    const char mode = modeAt < value.size() ? value[modeAt] : '0';
+    return mode == '0' ? "default" : "huge (" + std::string(kHugeTlb) + mode + ")";
 }
 
 int main(int argc, char** argv) {
