@@ -31,7 +31,7 @@ constexpr int kCellShift = 2;
 // Leaf or cell coordinates (index >> 3 or >> 2) packed into one key, 21 bits per axis offset
 // to be non-negative: sorting by key orders them by x, then y, then z.
 constexpr std::int64_t kKeyBias = 1 << 20;
-std::uint64_t leafKey(int lx, int ly, int lz) {
+std::uint64_t gridKey(int lx, int ly, int lz) {
     return (static_cast<std::uint64_t>(lx + kKeyBias) << 42) | (static_cast<std::uint64_t>(ly + kKeyBias) << 21) |
            static_cast<std::uint64_t>(lz + kKeyBias);
 }
@@ -196,7 +196,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     run(s.threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             const Vec3f& p = positions[i];
-            entries[i] = {leafKey(cellOf(p[0]), cellOf(p[1]), cellOf(p[2])), static_cast<std::uint32_t>(i)};
+            entries[i] = {gridKey(cellOf(p[0]), cellOf(p[1]), cellOf(p[2])), static_cast<std::uint32_t>(i)};
         }
     });
     sortEntries(s.threaded, entries.begin(), entries.end());
@@ -245,7 +245,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             std::uint32_t k = reachCount[b];
             for (int x = box[0]; x <= box[1]; ++x)
                 for (int y = box[2]; y <= box[3]; ++y)
-                    for (int z = box[4]; z <= box[5]; ++z) leafKeys[k++] = leafKey(x, y, z);
+                    for (int z = box[4]; z <= box[5]; ++z) leafKeys[k++] = gridKey(x, y, z);
         }
     });
     sortEntries(s.threaded, leafKeys.begin(), leafKeys.end());
@@ -275,8 +275,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             // Keys with one (x, y) and z in [lo, hi] are contiguous in the sorted buckets.
             for (int x = lo[0]; x <= hi[0]; ++x)
                 for (int y = lo[1]; y <= hi[1]; ++y) {
-                    const std::uint64_t last = leafKey(x, y, hi[2]);
-                    auto it = std::lower_bound(buckets.begin(), buckets.end(), leafKey(x, y, lo[2]),
+                    const std::uint64_t last = gridKey(x, y, hi[2]);
+                    auto it = std::lower_bound(buckets.begin(), buckets.end(), gridKey(x, y, lo[2]),
                                                [](const Bucket& b, std::uint64_t k) { return b.key < k; });
                     for (; it != buckets.end() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
                 }
