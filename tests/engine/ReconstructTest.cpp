@@ -41,6 +41,40 @@ PointCloud spherePoints(std::size_t n, double r, double noise, std::uint64_t see
     return c;
 }
 
+// Samples on the six faces of an axis-aligned cube [lo, lo + side]^3, exact outward normals,
+// Gaussian noise of the given deviation along them.
+PointCloud cubePoints(std::size_t perFace, double lo, double side, double noise, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::normal_distribution<double> g(0.0, noise);
+    PointCloud c;
+    for (int face = 0; face < 6; ++face) {
+        const int axis = face / 2;
+        for (std::size_t i = 0; i < perFace; ++i) {
+            Vec3f p, n{0, 0, 0};
+            p[axis] = float(lo + (face % 2) * side + (face % 2 ? 1 : -1) * g(rng));
+            p[(axis + 1) % 3] = float(lo + side * u(rng));
+            p[(axis + 2) % 3] = float(lo + side * u(rng));
+            n[axis] = face % 2 ? 1.0f : -1.0f;
+            c.positions.push_back(p);
+            c.normals.push_back(n);
+        }
+    }
+    return c;
+}
+
+// Distance from p to the surface of the axis-aligned box [lo, hi]^3.
+double boxDistance(const Vec3d& p, double lo, double hi) {
+    const double c = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
+    double outside = 0, inside = -1e300;
+    for (int a = 0; a < 3; ++a) {
+        const double q = std::abs(p[a] - c) - half;
+        outside += std::pow(std::max(q, 0.0), 2);
+        inside = std::max(inside, q);
+    }
+    return std::abs(std::sqrt(outside) + std::min(inside, 0.0));
+}
+
 struct SphereError {
     double mean = 0, worst = 0;
 };
@@ -184,6 +218,31 @@ TEST(Reconstruct, HalfSphereIsOneSheetEndingAtItsRim) {
     }
 }
 
+TEST(Reconstruct, CubeEdgesAndCornersStaySharpFromOutsideAndInside) {
+    // Averaging the tangent planes of two faces would round a convex edge outward, and the
+    // room's concave one inward: 0.88 voxel at the corners without the splat's normal groups,
+    // 0.05 with them (noise 0.25 voxel).
+    const double h = 0.01;
+    for (const bool room : {false, true}) {
+        SCOPED_TRACE(room ? "room" : "cube");
+        PointCloud c = cubePoints(16'000, -0.2, 0.4, 0.0025, 7);
+        if (room) {
+            for (Vec3f& n : c.normals) n = {-n[0], -n[1], -n[2]};
+        }
+        Report report;
+        const TriangleMesh m = reconstructMesh(c, voxel(h), report);
+        const MeshCheck check = checkMesh(m);
+        EXPECT_TRUE(check.closed() && check.manifold() && check.oriented());
+        EXPECT_EQ(check.components, 1u);
+        double worst = 0;
+        for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+            const Vec3d w = m.world(i);
+            worst = std::max(worst, boxDistance(w, -0.2, 0.2));
+        }
+        EXPECT_LE(worst, 0.2 * h);
+    }
+}
+
 TEST(Reconstruct, TorusIsOneClosedSurfaceOfGenusOne) {
     const double major = 1.0, minor = 0.35, h = 0.01;
     const PointCloud c = torusPoints(200'000, major, minor, 14);
@@ -253,46 +312,259 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
 
 // The default support (R = W + 1, where activity needs the nearest point) and R = W (where a
 // weight alone tells it).
+namespace {
+
+// The splat's formula (Splat.h), evaluated directly in double precision: per leaf, the normal
+// groups of the points within reach of it; per voxel, sums over every point.
+class SplatOracle {
+public:
+    SplatOracle(const PointCloud& c, double h, double R, double W) : mCloud(c), mH(h), mR(R), mW(W) {}
+
+    struct Value {
+        bool active = false, sure = false;  // sure: not within rounding of the band's rim
+        double d = 0;
+    };
+    Value at(const openvdb::Coord& ijk) {
+        const openvdb::Coord leaf(ijk.x() >> 3, ijk.y() >> 3, ijk.z() >> 3);
+        auto it = mGroups.find(leaf);
+        if (it == mGroups.end()) it = mGroups.emplace(leaf, groupsOf(leaf)).first;
+        const Groups& g = it->second;
+        const double x[3] = {ijk.x() * mH, ijk.y() * mH, ijk.z() * mH};
+        std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0);
+        double nearest = 1e300;
+        for (std::size_t i = 0; i < mCloud.size(); ++i) {
+            const Vec3f& p = mCloud.positions[i];
+            const double d[3] = {x[0] - p[0], x[1] - p[1], x[2] - p[2]};
+            const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            nearest = std::min(nearest, r2);
+            if (r2 >= mR * mR) continue;
+            const double w = std::pow(1 - r2 / (mR * mR), 2);
+            const int k = g.ofPoint.at(i);
+            sw[k] += w;
+            swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] + mCloud.normals[i][2] * d[2]);
+        }
+        const double limit = std::min(mR, mW);
+        Value v;
+        v.active = nearest <= limit * limit;
+        v.sure = std::abs(std::sqrt(nearest) - limit) > 1e-6;
+        if (!v.active) return v;
+        const double wmax = *std::max_element(sw.begin(), sw.end());
+        std::vector<double> D(g.count), S(g.count), M(g.count);
+        for (int a = 0; a < g.count; ++a) {
+            D[a] = sw[a] > 0 ? swd[a] / sw[a] : 0;
+            S[a] = std::min(1.0, 2 * sw[a] / wmax);
+        }
+        double U = -1e300;
+        for (int a = 0; a < g.count; ++a) {
+            if (sw[a] == 0) continue;
+            M[a] = D[a];
+            for (int b = 0; b < g.count; ++b) {
+                if (b != a && sw[b] > 0 && g.convex[a][b]) M[a] = std::max(M[a], D[a] + S[b] * (D[b] - D[a]));
+            }
+            U = std::max(U, M[a]);
+        }
+        mCreaseVoxels += std::count_if(sw.begin(), sw.end(), [](double w) { return w > 0; }) > 1;
+        v.d = U;
+        for (int a = 0; a < g.count; ++a) {
+            if (sw[a] > 0) v.d = std::min(v.d, M[a] + (1 - S[a]) * (U - M[a]));
+        }
+        v.d = std::clamp(v.d, -mW, mW);
+        return v;
+    }
+
+    // How many active voxels had more than one group present.
+    std::size_t creaseVoxels() const { return mCreaseVoxels; }
+
+private:
+    struct Groups {
+        int count = 1;
+        std::map<std::size_t, int> ofPoint;
+        std::vector<std::vector<bool>> convex;
+    };
+
+    static int bin(const Vec3f& n) {
+        int axis = 0;
+        for (int a = 1; a < 3; ++a) {
+            if (std::abs(n[a]) > std::abs(n[axis])) axis = a;
+        }
+        auto third = [&](int k) { return std::clamp(int(std::floor((n[k] / std::abs(n[axis]) + 1) * 1.5)), 0, 2); };
+        return (2 * axis + (n[axis] < 0)) * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3);
+    }
+
+    static Groups oneGroup(const std::map<int, std::vector<std::size_t>>& bins) {
+        Groups g;
+        for (const auto& [b, points] : bins) {
+            for (std::size_t i : points) g.ofPoint[i] = 0;
+        }
+        return g;
+    }
+
+    Groups groupsOf(const openvdb::Coord& leaf) const {
+        const double reach = std::max(mR, mW) / mH;
+        std::map<int, std::vector<std::size_t>> bins;
+        for (std::size_t i = 0; i < mCloud.size(); ++i) {
+            bool in = true;
+            for (int a = 0; a < 3; ++a) {
+                const double q = mCloud.positions[i][a] / mH - 8 * leaf[a];
+                in &= q >= -reach && q <= 7 + reach;
+            }
+            if (in) bins[bin(mCloud.normals[i])].push_back(i);
+        }
+        auto meanNormal = [&](const std::vector<std::size_t>& points) {
+            Vec3d m{0, 0, 0};
+            for (std::size_t i : points) {
+                for (int a = 0; a < 3; ++a) m[a] += mCloud.normals[i][a];
+            }
+            const double len = std::hypot(m[0], m[1], m[2]);
+            return Vec3d{m[0] / len, m[1] / len, m[2] / len};
+        };
+        auto dot = [](const Vec3d& a, const Vec3d& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+        // Large bins, then their groups: connected components under "within 30 degrees".
+        std::vector<int> large;
+        std::map<int, Vec3d> mean;
+        for (const auto& [b, points] : bins) {
+            mean[b] = meanNormal(points);
+            if (points.size() >= 8) large.push_back(b);
+        }
+        std::map<int, int> groupOfBin;
+        int groups = 0;
+        for (int b : large) {
+            if (groupOfBin.count(b)) continue;
+            std::vector<int> stack{b};
+            groupOfBin[b] = groups;
+            while (!stack.empty()) {
+                const int c = stack.back();
+                stack.pop_back();
+                for (int o : large) {
+                    if (!groupOfBin.count(o) && dot(mean[c], mean[o]) >= std::cos(std::numbers::pi / 6)) {
+                        groupOfBin[o] = groups;
+                        stack.push_back(o);
+                    }
+                }
+            }
+            ++groups;
+        }
+        if (groups < 2 || groups > 4) return oneGroup(bins);
+        Groups g;
+        for (const auto& [b, points] : bins) {
+            if (groupOfBin.count(b)) continue;
+            int best = large.front();
+            for (int o : large) {
+                if (dot(mean[b], mean[o]) > dot(mean[b], mean[best])) best = o;
+            }
+            groupOfBin[b] = groupOfBin[best];
+        }
+        std::vector<std::vector<std::size_t>> members(groups);
+        for (const auto& [b, points] : bins) {
+            for (std::size_t i : points) {
+                g.ofPoint[i] = groupOfBin[b];
+                members[groupOfBin[b]].push_back(i);
+            }
+        }
+        // Each group must be a plane, and no two may face more than 135 degrees apart.
+        std::vector<Vec3d> centroid(groups), normal(groups);
+        for (int k = 0; k < groups; ++k) {
+            normal[k] = meanNormal(members[k]);
+            Vec3d sum{0, 0, 0};
+            centroid[k] = {0, 0, 0};
+            for (std::size_t i : members[k]) {
+                for (int a = 0; a < 3; ++a) {
+                    centroid[k][a] += mCloud.positions[i][a] / members[k].size();
+                    sum[a] += mCloud.normals[i][a];
+                }
+            }
+            double rms = 0;
+            for (std::size_t i : members[k]) {
+                const Vec3d off{mCloud.positions[i][0] - centroid[k][0], mCloud.positions[i][1] - centroid[k][1],
+                                mCloud.positions[i][2] - centroid[k][2]};
+                rms += std::pow(dot(normal[k], off) / mH, 2) / members[k].size();
+            }
+            if (std::hypot(sum[0], sum[1], sum[2]) < std::cos(std::numbers::pi / 12) * members[k].size() ||
+                std::sqrt(rms) > 0.5) {
+                return oneGroup(bins);
+            }
+            for (int o = 0; o < k; ++o) {
+                if (dot(normal[k], normal[o]) < std::cos(0.75 * std::numbers::pi)) return oneGroup(bins);
+            }
+        }
+        // Convex: no point of either group more than 1.5 voxels in front of the other's plane.
+        std::vector<std::vector<double>> front(groups, std::vector<double>(groups, -1e300));
+        for (int k = 0; k < groups; ++k) {
+            for (std::size_t i : members[k]) {
+                for (int a = 0; a < groups; ++a) {
+                    const Vec3d off{mCloud.positions[i][0] - centroid[a][0], mCloud.positions[i][1] - centroid[a][1],
+                                    mCloud.positions[i][2] - centroid[a][2]};
+                    front[k][a] = std::max(front[k][a], dot(normal[a], off) / mH);
+                }
+            }
+        }
+        g.count = groups;
+        g.convex.assign(groups, std::vector<bool>(groups, false));
+        for (int a = 0; a < groups; ++a) {
+            for (int b = 0; b < groups; ++b) g.convex[a][b] = a != b && front[a][b] <= 1.5 && front[b][a] <= 1.5;
+        }
+        return g;
+    }
+
+    const PointCloud& mCloud;
+    double mH, mR, mW;
+    std::map<openvdb::Coord, Groups> mGroups;
+    std::size_t mCreaseVoxels = 0;
+};
+
+}  // namespace
+
 TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
-    const PointCloud c = spherePoints(300, 0.1, 0.002, 4);
+    // A box's convex corner (three faces, so leaves there see creases), a small sphere (its
+    // leaves see normals turn by more than 30 degrees between bins) and a flat patch beside
+    // them (one group).
+    std::mt19937_64 rng(6);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::normal_distribution<double> g(0.0, 0.0005);
+    PointCloud cube;
+    for (int axis = 0; axis < 3; ++axis) {
+        for (int i = 0; i < 350; ++i) {
+            Vec3f p, n{0, 0, 0};
+            p[axis] = float(-0.03 + g(rng));
+            p[(axis + 1) % 3] = float(-0.18 + 0.15 * u(rng));
+            p[(axis + 2) % 3] = float(-0.18 + 0.15 * u(rng));
+            n[axis] = 1;
+            cube.positions.push_back(p);
+            cube.normals.push_back(n);
+        }
+    }
+    const PointCloud sphere = spherePoints(300, 0.1, 0.002, 4);
+    cube.positions.insert(cube.positions.end(), sphere.positions.begin(), sphere.positions.end());
+    cube.normals.insert(cube.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    for (int i = 0; i < 400; ++i) {
+        cube.positions.push_back({float(0.02 + 0.1 * u(rng)), float(-0.14 + 0.1 * u(rng)), -0.12f});
+        cube.normals.push_back({0, 0, 1});
+    }
     const Vec3d origin{1.5, -2.0, 0.25};
     for (const double radiusVoxels : {0.0, 3.0}) {
         SCOPED_TRACE(radiusVoxels);
         SplatSettings s;
         s.voxelSize = 0.01;
         s.radiusVoxels = radiusVoxels;
-        auto grid = splatPoints(c.positions, c.normals, origin, s);
+        auto grid = splatPoints(cube.positions, cube.normals, origin, s);
         const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.0) * h;
+        SplatOracle oracle(cube, h, R, W);
         // Every voxel of the points' bounds widened by the reach: active exactly when a point
         // lies within min(R, W) (up to rounding at the rim), with the formula's value.
-        const openvdb::CoordBBox box(openvdb::Coord(-16), openvdb::Coord(16));
+        const openvdb::CoordBBox box(openvdb::Coord(-22), openvdb::Coord(16));
         auto acc = grid->getConstAccessor();
         std::size_t checked = 0;
         for (auto ijk = box.begin(); ijk; ++ijk) {
-            const double x[3] = {(*ijk).x() * h, (*ijk).y() * h, (*ijk).z() * h};
-            double sw = 0, swd = 0, nearest = 1e300;
-            for (std::size_t i = 0; i < c.size(); ++i) {
-                const double d[3] = {x[0] - c.positions[i][0], x[1] - c.positions[i][1], x[2] - c.positions[i][2]};
-                const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                nearest = std::min(nearest, r2);
-                if (r2 >= R * R) continue;
-                const double w = std::pow(1 - r2 / (R * R), 2);
-                sw += w;
-                swd += w * (c.normals[i][0] * d[0] + c.normals[i][1] * d[1] + c.normals[i][2] * d[2]);
+            const SplatOracle::Value v = oracle.at(*ijk);
+            if (v.sure) {
+                ASSERT_EQ(acc.isValueOn(*ijk), v.active) << *ijk;
             }
-            const double limit = std::min(R, W);
-            if (nearest > (limit + 1e-6) * (limit + 1e-6)) {
-                ASSERT_FALSE(acc.isValueOn(*ijk)) << *ijk;
-                continue;
-            }
-            if (nearest < (limit - 1e-6) * (limit - 1e-6)) {
-                ASSERT_TRUE(acc.isValueOn(*ijk)) << *ijk;
-            }
-            if (!acc.isValueOn(*ijk)) continue;
-            ASSERT_NEAR(acc.getValue(*ijk), std::clamp(swd / sw, -W, W), 1e-6) << *ijk;
+            if (!acc.isValueOn(*ijk) || !v.active) continue;
+            ASSERT_NEAR(acc.getValue(*ijk), v.d, 1e-6) << *ijk;
             ++checked;
         }
-        EXPECT_GT(checked, 1000u);
+        EXPECT_GT(checked, 5000u);
+        EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
         // And the world transform puts index (0, 0, 0) at the origin given.
         EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)), openvdb::Vec3d(1.5, -2.0, 0.25));
     }

@@ -46,19 +46,35 @@ struct Entry {
 };
 
 // The points whose own cell (the cell holding floor(p / h)) is `key`: points[begin, end), with
-// their bounds in index units relative to that cell's origin.
+// their bounds in index units relative to that cell's origin, and the direction bin all their
+// normals share (kMixedBins when they do not).
 struct Bucket {
     std::uint64_t key;
     std::uint32_t begin, end;
     float lo[3], hi[3];
+    std::uint32_t bin;
 };
+constexpr std::uint32_t kMixedBins = 0xffffffffu;
 
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
-// with its unit normal: the kernel reads these sequentially.
+// with its unit normal: the kernel reads these sequentially. (Its direction bin is kept in an
+// array of its own, read only for leaves at creases.)
 struct LocalPoint {
     float q[3];
     float n[3];
 };
+
+// Normal directions fall in 54 bins: the cube face the normal points through, cut 3 x 3.
+// A leaf's points are grouped by merging bins whose mean normals are close (see leafGroups).
+constexpr int kBins = 54;
+std::uint8_t directionBin(const Vec3f& n) {
+    const float a[3] = {std::abs(n[0]), std::abs(n[1]), std::abs(n[2])};
+    const int axis = a[0] >= a[1] && a[0] >= a[2] ? 0 : (a[1] >= a[2] ? 1 : 2);
+    const float major = a[axis] > 0 ? a[axis] : 1.0f;
+    auto third = [&](int k) { return std::clamp(static_cast<int>((n[k] / major + 1.0f) * 1.5f), 0, 2); };
+    const int face = 2 * axis + (n[axis] < 0);
+    return static_cast<std::uint8_t>(face * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3));
+}
 
 template <typename Body>
 void run(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
@@ -85,12 +101,19 @@ void sortEntries(bool threaded, It first, It last) {
 using Row = float __attribute__((vector_size(32)));
 using Mask = std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
 
-// Per-leaf sums, in index units, one Row per (x, y) of the leaf (offset x * 8 + y). nearest2
-// (the squared distance to the nearest point) is kept only when R > W, where a weight alone
-// does not tell that a point lies within the band.
-struct LeafSums {
+// At most this many normal groups per leaf; a leaf whose points fall in more (vegetation,
+// clutter) is summed as one group.
+constexpr int kMaxGroups = 4;
+
+// Per-leaf sums, in index units, one Row per (x, y) of the leaf (offset x * 8 + y), per normal
+// group. nearest2 (the squared distance to the nearest point of any group) is kept only when
+// R > W, where a weight alone does not tell that a point lies within the band.
+struct GroupSums {
     Row w[64];
     Row wd[64];
+};
+struct LeafSums {
+    GroupSums group[kMaxGroups];
     Row nearest2[64];
 };
 
@@ -98,7 +121,8 @@ struct LeafSums {
 // to the leaf's origin, n its unit normal. Each (x, y) row inside the point's reach is one
 // 8-wide z step without branches (the weight is zero past R).
 template <bool TrackNearest>
-inline void addPoint(LeafSums& sums, const float q[3], const float n[3], float reach, float invR2) {
+[[gnu::always_inline]] inline void addPoint(GroupSums& sums, Row* nearest2, const float q[3], const float n[3],
+                                            float reach, float invR2) {
     const int x0 = std::max(0, static_cast<int>(std::ceil(q[0] - reach)));
     const int x1 = std::min(kLeafDim - 1, static_cast<int>(std::floor(q[0] + reach)));
     const int y0 = std::max(0, static_cast<int>(std::ceil(q[1] - reach)));
@@ -126,7 +150,7 @@ inline void addPoint(LeafSums& sums, const float q[3], const float n[3], float r
             w *= w;
             sums.w[row] += w;
             sums.wd[row] += w * (base + ndz);
-            if constexpr (TrackNearest) sums.nearest2[row] = r2 < sums.nearest2[row] ? r2 : sums.nearest2[row];
+            if constexpr (TrackNearest) nearest2[row] = r2 < nearest2[row] ? r2 : nearest2[row];
         }
     }
 }
@@ -140,30 +164,275 @@ inline void addPoint(LeafSums& sums, const float q[3], const float n[3], float r
 #define VDBRECON_SPLAT_CLONES
 #endif
 
-// Sums into `sums` the points of `count` buckets (the cells around the leaf at `leaf`, in a
-// fixed order), skipping buckets whose reach misses the leaf.
-VDBRECON_SPLAT_CLONES
-void accumulateLeaf(LeafSums& sums, bool trackNearest, const int leaf[3], const Bucket* const* near, int count,
-                    const LocalPoint* points, float reach, float invR2) {
-    for (int c = 0; c < count; ++c) {
-        const Bucket& b = *near[c];
+// The shift from a bucket's cell-relative coordinates to the leaf at `leaf` (index units,
+// relative to the leaf's origin); false when no point of the bucket reaches the leaf.
+bool bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]) {
+    bool misses = false;
+    for (int a = 0; a < 3; ++a) {
+        shift[a] = static_cast<float>(keyAxis(b.key, 42 - 21 * a) * kCellDim - leaf[a] * kLeafDim);
+        misses |= b.lo[a] + shift[a] - reach > kLeafDim - 1 || b.hi[a] + shift[a] + reach < 0;
+    }
+    return !misses;
+}
+
+// Whether a point at q (relative to the leaf's origin) lies within `reach` of the leaf's
+// voxels along every axis. (addPoint adds nothing for the others; with reach >= 1 each of
+// these has a row of voxels within reach along x and y.)
+bool reachesLeaf(const float q[3], float reach) {
+    for (int a = 0; a < 3; ++a) {
+        if (q[a] - reach > kLeafDim - 1 || q[a] + reach < 0) return false;
+    }
+    return true;
+}
+
+// The normal groups of one leaf, from the points that reach it (Splat.h states the rule).
+// Bins holding fewer than kMinGroupPoints points join the group of the bin with the nearest
+// mean normal; the others merge while their mean normals lie within 30 degrees of each other
+// (transitively), so a smoothly curved surface stays one group and only creases, where the
+// normals jump, give several. convex[a][b]: a and b meet in a convex crease. Sums run over
+// the points in the leaf's fixed bucket and point order.
+struct LeafGroups {
+    int count = 1;
+    std::uint8_t ofBin[kBins] = {};
+    bool convex[kMaxGroups][kMaxGroups] = {};
+};
+constexpr std::uint32_t kMinGroupPoints = 8;
+inline float dot3(const float a[3], const float b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+constexpr float kMergeCos = 0.866025f;      // cos 30 degrees
+constexpr double kCoherentCos = 0.965926;  // cos 15 degrees
+constexpr double kPlanarRms = 0.5;          // voxels
+constexpr float kBehindSlack = 1.5f;        // voxels
+constexpr float kOppositeCos = -0.707107f;  // cos 135 degrees
+
+LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, const LocalPoint* points,
+                      const std::uint8_t* pointBins, float reach) {
+    // Most leaves see one bin only: then their buckets say so.
+    std::uint32_t only = kMixedBins;
+    bool single = true;
+    for (int c = 0; c < count && single; ++c) {
         float shift[3];
-        bool misses = false;
-        for (int a = 0; a < 3; ++a) {
-            shift[a] = static_cast<float>(keyAxis(b.key, 42 - 21 * a) * kCellDim - leaf[a] * kLeafDim);
-            misses |= b.lo[a] + shift[a] - reach > kLeafDim - 1 || b.hi[a] + shift[a] + reach < 0;
+        if (!bucketShift(*near[c], leaf, reach, shift)) continue;
+        single = near[c]->bin != kMixedBins && (only == kMixedBins || near[c]->bin == only);
+        only = near[c]->bin;
+    }
+    if (single) return LeafGroups{};
+    struct BinSums {
+        std::uint32_t points = 0;
+        float n[3] = {}, q[3] = {}, qq[6] = {};  // qq: xx, xy, xz, yy, yz, zz
+    };
+    // Calls visit(i, q) for each point i that reaches the leaf, q relative to the leaf.
+    auto forEachPoint = [&](const auto& visit) {
+        for (int c = 0; c < count; ++c) {
+            float shift[3];
+            if (!bucketShift(*near[c], leaf, reach, shift)) continue;
+            for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
+                const float q[3] = {points[i].q[0] + shift[0], points[i].q[1] + shift[1], points[i].q[2] + shift[2]};
+                if (reachesLeaf(q, reach)) visit(i, q);
+            }
         }
-        if (misses) continue;
-        for (std::uint32_t i = b.begin; i < b.end; ++i) {
-            const LocalPoint& p = points[i];
-            const float q[3] = {p.q[0] + shift[0], p.q[1] + shift[1], p.q[2] + shift[2]};
-            if (trackNearest) {
-                addPoint<true>(sums, q, p.n, reach, invR2);
-            } else {
-                addPoint<false>(sums, q, p.n, reach, invR2);
+    };
+    BinSums bins[kBins];
+    forEachPoint([&](std::uint32_t i, const float q[3]) {
+        BinSums& b = bins[pointBins[i]];
+        ++b.points;
+        for (int a = 0; a < 3; ++a) {
+            b.n[a] += points[i].n[a];
+            b.q[a] += q[a];
+        }
+        for (int a = 0, k = 0; a < 3; ++a) {
+            for (int e = a; e < 3; ++e) b.qq[k++] += q[a] * q[e];
+        }
+    });
+    LeafGroups g;
+    float mean[kBins][3];
+    int root[kBins];
+    int major = 0;
+    for (int b = 0; b < kBins; ++b) {
+        const float len = std::sqrt(dot3(bins[b].n, bins[b].n));
+        for (int a = 0; a < 3; ++a) mean[b][a] = len > 0 ? bins[b].n[a] / len : 0.0f;
+        root[b] = bins[b].points >= kMinGroupPoints && len > 0 ? b : -1;
+        major += root[b] >= 0;
+    }
+    if (major < 2) return LeafGroups{};
+    auto dot = [&](int a, int b) { return dot3(mean[a], mean[b]); };
+    auto find = [&](int b) {
+        while (root[b] != b) b = root[b];
+        return b;
+    };
+    for (int a = 0; a < kBins; ++a) {
+        if (root[a] < 0) continue;
+        for (int b = a + 1; b < kBins; ++b) {
+            if (root[b] >= 0 && dot(a, b) >= kMergeCos) {
+                const int ra = find(a), rb = find(b);
+                root[std::max(ra, rb)] = std::min(ra, rb);
             }
         }
     }
+    int groupOfRoot[kBins];
+    std::fill(std::begin(groupOfRoot), std::end(groupOfRoot), -1);
+    int groups = 0;
+    for (int b = 0; b < kBins; ++b) {
+        if (root[b] < 0) continue;
+        const int r = find(b);
+        if (groupOfRoot[r] < 0) {
+            if (groups == kMaxGroups) return LeafGroups{};
+            groupOfRoot[r] = groups++;
+        }
+        g.ofBin[b] = static_cast<std::uint8_t>(groupOfRoot[r]);
+    }
+    if (groups < 2) return LeafGroups{};
+    for (int b = 0; b < kBins; ++b) {
+        if (root[b] >= 0 || bins[b].points == 0) continue;
+        int best = -1;
+        for (int m = 0; m < kBins; ++m) {
+            if (root[m] >= 0 && (best < 0 || dot(b, m) > dot(b, best))) best = m;
+        }
+        g.ofBin[b] = g.ofBin[best];
+    }
+    // Each group's centroid, mean normal and second moments, from all its bins. A group must be
+    // a plane: the mean of its unit normals at least kCoherentCos long and the points' RMS
+    // distance to the mean plane at most kPlanarRms voxel. Else (curved or noisy surfaces,
+    // where the max or min of the groups could dig pits) the leaf is one group.
+    double n[kMaxGroups][3] = {}, c[kMaxGroups][3] = {}, cc[kMaxGroups][6] = {}, total[kMaxGroups] = {};
+    for (int b = 0; b < kBins; ++b) {
+        const int k = g.ofBin[b];
+        total[k] += bins[b].points;
+        for (int a = 0; a < 3; ++a) {
+            n[k][a] += bins[b].n[a];
+            c[k][a] += bins[b].q[a];
+        }
+        for (int a = 0; a < 6; ++a) cc[k][a] += bins[b].qq[a];
+    }
+    float unit[kMaxGroups][3], centre[kMaxGroups][3];
+    for (int k = 0; k < groups; ++k) {
+        const double len = std::sqrt(n[k][0] * n[k][0] + n[k][1] * n[k][1] + n[k][2] * n[k][2]);
+        if (len < kCoherentCos * total[k]) return LeafGroups{};
+        const double u[3] = {n[k][0] / len, n[k][1] / len, n[k][2] / len};
+        const double m[3] = {c[k][0] / total[k], c[k][1] / total[k], c[k][2] / total[k]};
+        double variance = 0;
+        for (int a = 0, e = 0; a < 3; ++a) {
+            for (int b = a; b < 3; ++b, ++e) {
+                const double cov = cc[k][e] / total[k] - m[a] * m[b];
+                variance += (a == b ? 1.0 : 2.0) * u[a] * u[b] * cov;
+            }
+        }
+        if (variance > kPlanarRms * kPlanarRms) return LeafGroups{};
+        for (int a = 0; a < 3; ++a) {
+            unit[k][a] = static_cast<float>(u[a]);
+            centre[k][a] = static_cast<float>(m[a]);
+        }
+    }
+    // Groups facing nearly opposite ways are the two sides of a thin sheet, or normals
+    // flipped by noise: the plain average handles both.
+    for (int a = 0; a < groups; ++a) {
+        for (int b = a + 1; b < groups; ++b) {
+            if (dot3(unit[a], unit[b]) < kOppositeCos) return LeafGroups{};
+        }
+    }
+    // front[k][a]: how far group k's frontmost point lies in front of group a's plane. Two
+    // groups meet in a convex crease when each lies behind the other's plane (but for
+    // kBehindSlack voxels of noise); else they meet in a concave one, or one overhangs the
+    // other, and the max of their planes would carve one with the other.
+    float front[kMaxGroups][kMaxGroups];
+    std::fill(&front[0][0], &front[0][0] + kMaxGroups * kMaxGroups, -INFINITY);
+    forEachPoint([&](std::uint32_t i, const float q[3]) {
+        const int own = g.ofBin[pointBins[i]];
+        for (int a = 0; a < groups; ++a) {
+            const float offset[3] = {q[0] - centre[a][0], q[1] - centre[a][1], q[2] - centre[a][2]};
+            front[own][a] = std::max(front[own][a], dot3(unit[a], offset));
+        }
+    });
+    for (int a = 0; a < groups; ++a) {
+        for (int b = 0; b < groups; ++b) {
+            g.convex[a][b] = a != b && front[b][a] <= kBehindSlack && front[a][b] <= kBehindSlack;
+        }
+    }
+    g.count = groups;
+    return g;
+}
+
+// On x86-64 the accumulation is also built for x86-64-v3 (AVX2, one instruction per Row) and
+// picked at run time. This file is compiled without floating-point contraction, so both
+// versions round identically and the grid does not depend on the CPU.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define VDBRECON_SPLAT_CLONES
+#endif
+
+// Sums into `sums` the points of `count` buckets (the cells around the leaf at `leaf`, in a
+// fixed order), each into its group's sums, skipping buckets whose reach misses the leaf.
+// Inlined into each of accumulateLeaf's builds, so that it is compiled for each target.
+template <bool Grouped>
+[[gnu::always_inline]] inline void accumulateGroups(LeafSums& sums, const LeafGroups& groups, bool trackNearest,
+                                                    const int leaf[3], const Bucket* const* near, int count,
+                                                    const LocalPoint* points, const std::uint8_t* pointBins,
+                                                    float reach, float invR2) {
+    for (int c = 0; c < count; ++c) {
+        const Bucket& b = *near[c];
+        float shift[3];
+        if (!bucketShift(b, leaf, reach, shift)) continue;
+        for (std::uint32_t i = b.begin; i < b.end; ++i) {
+            const LocalPoint& p = points[i];
+            const float q[3] = {p.q[0] + shift[0], p.q[1] + shift[1], p.q[2] + shift[2]};
+            GroupSums& g = sums.group[Grouped ? groups.ofBin[pointBins[i]] : 0];
+            if (trackNearest) {
+                addPoint<true>(g, sums.nearest2, q, p.n, reach, invR2);
+            } else {
+                addPoint<false>(g, sums.nearest2, q, p.n, reach, invR2);
+            }
+        }
+    }
+}
+
+VDBRECON_SPLAT_CLONES
+void accumulateLeaf(LeafSums& sums, const LeafGroups& groups, bool trackNearest, const int leaf[3],
+                    const Bucket* const* near, int count, const LocalPoint* points, const std::uint8_t* pointBins,
+                    float reach, float invR2) {
+    if (groups.count == 1) {
+        accumulateGroups<false>(sums, groups, trackNearest, leaf, near, count, points, pointBins, reach, invR2);
+    } else {
+        accumulateGroups<true>(sums, groups, trackNearest, leaf, near, count, points, pointBins, reach, invR2);
+    }
+}
+
+// The signed distance of one row of voxels from several normal groups (see Splat.h): each
+// group's own weighted average D_g, combined as the union (min) over groups a of the
+// intersection (max) of a with the groups convex to it, so that a convex crease is the max of
+// its planes and a concave one their min. A group enters by its share s_g = w_g / (w_max / 2),
+// capped at 1, so the value is continuous as groups come into reach. `present`: some weight.
+// (Rows pass by reference: the default x86-64 ABI has no 32-byte vector registers.)
+void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row, const Mask& present, Row& out) {
+    const Row zero = {}, one = zero + 1.0f;
+    Row D[kMaxGroups], S[kMaxGroups], M[kMaxGroups];
+    Mask has[kMaxGroups];
+    Row wmax = zero;
+    for (int a = 0; a < groups.count; ++a) wmax = sums.group[a].w[row] > wmax ? sums.group[a].w[row] : wmax;
+    const Row half = present ? 0.5f * wmax : one;
+    for (int a = 0; a < groups.count; ++a) {
+        const Row w = sums.group[a].w[row];
+        has[a] = w > zero;
+        D[a] = sums.group[a].wd[row] / (has[a] ? w : one);
+        const Row s = w / half;
+        S[a] = s < one ? s : one;
+    }
+    Row U = zero - INFINITY;
+    for (int a = 0; a < groups.count; ++a) {
+        Row m = D[a];
+        for (int b = 0; b < groups.count; ++b) {
+            if (b == a || !groups.convex[a][b]) continue;
+            const Row toward = D[a] + S[b] * (D[b] - D[a]);
+            m = has[b] && toward > m ? toward : m;
+        }
+        M[a] = m;
+        U = has[a] && m > U ? m : U;
+    }
+    Row best = U;
+    for (int a = 0; a < groups.count; ++a) {
+        const Row v = M[a] + (one - S[a]) * (U - M[a]);
+        best = has[a] && v < best ? v : best;
+    }
+    out = present ? best : zero;
 }
 
 // The splat proper (no hole filling); the settings are checked by splatPoints.
@@ -203,11 +472,12 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     std::vector<Bucket> buckets;
     for (std::size_t e = 0; e < n; ++e) {
         if (e == 0 || entries[e].key != entries[e - 1].key) {
-            buckets.push_back({entries[e].key, static_cast<std::uint32_t>(e), 0, {}, {}});
+            buckets.push_back({entries[e].key, static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
         }
         buckets.back().end = static_cast<std::uint32_t>(e + 1);
     }
     std::vector<LocalPoint> points(n);
+    std::vector<std::uint8_t> pointBins(n);
     std::vector<std::uint32_t> reachCount(buckets.size() + 1, 0);
     std::vector<std::array<int, 6>> reachBox(buckets.size());
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
@@ -225,6 +495,11 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                     b.lo[a] = std::min(b.lo[a], p.q[a]);
                     b.hi[a] = std::max(b.hi[a], p.q[a]);
                 }
+                pointBins[e] = directionBin(normals[i]);
+            }
+            b.bin = pointBins[b.begin];
+            for (std::uint32_t e = b.begin + 1; e < b.end; ++e) {
+                if (pointBins[e] != b.bin) b.bin = kMixedBins;
             }
             // Step 2: the leaves this bucket's points reach.
             std::uint32_t c = 1;
@@ -281,20 +556,30 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                     for (; it != buckets.end() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
                 }
             const Row far = zero + INFINITY;
-            std::fill(std::begin(sums.w), std::end(sums.w), zero);
-            std::fill(std::begin(sums.wd), std::end(sums.wd), zero);
+            const LeafGroups groups = leafGroups(leaf, near.data(), count, points.data(), pointBins.data(), reach);
+            for (int a = 0; a < groups.count; ++a) {
+                std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
+                std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
+            }
             if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
-            accumulateLeaf(sums, trackNearest, leaf, near.data(), count, points.data(), reach, invR2);
+            accumulateLeaf(sums, groups, trackNearest, leaf, near.data(), count, points.data(), pointBins.data(), reach,
+                           invR2);
             const openvdb::Coord o(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim);
             auto out = std::make_unique<Leaf>(o, background, false);
             float* values = out->buffer().data();
             openvdb::util::NodeMask<3> mask;
             std::uint64_t any = 0;
             for (int row = 0; row < 64; ++row) {
-                const Row sw = sums.w[row];
+                Row sw = sums.group[0].w[row];
+                for (int a = 1; a < groups.count; ++a) sw += sums.group[a].w[row];
                 Mask on = sw > zero;
                 if (trackNearest) on &= sums.nearest2[row] <= W2;
-                Row d = sums.wd[row] / (on ? sw : one);
+                Row d;
+                if (groups.count == 1) {
+                    d = sums.group[0].wd[row] / (on ? sw : one);
+                } else {
+                    combineGroups(sums, groups, row, on, d);
+                }
                 d = d < -Wf ? -Wf : d;
                 d = d > Wf ? Wf : d;
                 const Row v = on ? d * hf : zero + background;

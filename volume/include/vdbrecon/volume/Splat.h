@@ -11,9 +11,27 @@
 /// and no surface farther than W from the data (a sheet's boundary follows the data's edge).
 /// Inactive voxels hold +W outside and -W inside (sign flood fill).
 ///
-/// Parallel and deterministic: points are bucketed by the leaf node that holds them (a sort by
-/// leaf and point index); each leaf the points reach is computed on its own from the buckets
-/// around it, visited in a fixed order and each in point order, with single-precision sums in
+/// Creases: averaging two planes rounds a convex edge outward (by about a voxel at a box's
+/// corner) and a concave one inward. So each leaf node first groups the points within
+/// reach = max(R, W) of its voxels along every axis by normal: normals fall in 54 direction
+/// bins (the cube face a normal points through, cut 3 x 3); bins of at least 8 points merge,
+/// transitively, while their mean normals lie within 30 degrees, and smaller bins join the bin
+/// of nearest mean normal. Each group has a plane: its mean normal (normalized) through its
+/// centroid. The leaf keeps the formula above unless it has 2 to 4 groups, each a plane (the
+/// mean of its unit normals at least cos 15 degrees long, RMS distance of its points to its
+/// plane at most 0.5 voxel), no two facing more than 135 degrees apart (a thin sheet's two
+/// sides). Then group g gets its own average D_g (the formula over its points) and share
+/// s_g = min(1, 2 W_g / max_h W_h) of the weight sums W_g; groups a and b are convex when no
+/// point of either lies more than 1.5 voxels in front of the other's plane, and
+///     M_a = max(D_a, max over present b convex to a of D_a + s_b (D_b - D_a)),
+///     U = max_a M_a,   d(x) = min over present a of M_a + (1 - s_a) (U - M_a),
+/// over the groups with weight at x: a union of intersections of half-spaces, so a convex
+/// crease takes the max of its planes and a concave one the min, continuous as groups come
+/// into reach. With one group present this is the formula above.
+///
+/// Parallel and deterministic: points are bucketed by cells of 4^3 voxels (a sort by cell and
+/// point index); each leaf the points reach is computed on its own from the cells around it,
+/// visited in a fixed order and each in point order, with single-precision sums in
 /// index units; leaves join the tree in leaf order. The grid is identical for any number of
 /// threads.
 
