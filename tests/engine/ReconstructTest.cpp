@@ -387,7 +387,10 @@ private:
         for (int a = 1; a < 3; ++a) {
             if (std::abs(n[a]) > std::abs(n[axis])) axis = a;
         }
-        auto third = [&](int k) { return std::clamp(int(std::floor((n[k] / std::abs(n[axis]) + 1) * 1.5)), 0, 2); };
+        auto third = [&](int k) {
+            const double u = n[k] / std::abs(n[axis]);
+            return u < -1.0 / 3 ? 0 : (u <= 1.0 / 3 ? 1 : 2);
+        };
         return (2 * axis + (n[axis] < 0)) * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3);
     }
 

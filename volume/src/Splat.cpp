@@ -70,8 +70,8 @@ constexpr int kBins = 54;
 std::uint8_t directionBin(const Vec3f& n) {
     const float a[3] = {std::abs(n[0]), std::abs(n[1]), std::abs(n[2])};
     const int axis = a[0] >= a[1] && a[0] >= a[2] ? 0 : (a[1] >= a[2] ? 1 : 2);
-    const float major = a[axis] > 0 ? a[axis] : 1.0f;
-    auto third = [&](int k) { return std::clamp(static_cast<int>((n[k] / major + 1.0f) * 1.5f), 0, 2); };
+    // Thirds of the face: n[k] / |n[axis]| below -1/3, up to 1/3, above (no division).
+    auto third = [&](int k) { return 3 * n[k] < -a[axis] ? 0 : (3 * n[k] <= a[axis] ? 1 : 2); };
     const int face = 2 * axis + (n[axis] < 0);
     return static_cast<std::uint8_t>(face * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3));
 }
