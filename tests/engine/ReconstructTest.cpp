@@ -42,13 +42,15 @@ PointCloud spherePoints(std::size_t n, double r, double noise, std::uint64_t see
 }
 
 // Samples on the six faces of an axis-aligned cube [lo, lo + side]^3, exact outward normals,
-// Gaussian noise of the given deviation along them.
-PointCloud cubePoints(std::size_t perFace, double lo, double side, double noise, std::uint64_t seed) {
+// Gaussian noise of the given deviation along them; `corner`: only the three faces that meet
+// at (lo + side)^3.
+PointCloud cubePoints(std::size_t perFace, double lo, double side, double noise, std::uint64_t seed,
+                      bool corner = false) {
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     std::normal_distribution<double> g(0.0, noise);
     PointCloud c;
-    for (int face = 0; face < 6; ++face) {
+    for (int face = corner ? 1 : 0; face < 6; face += corner ? 2 : 1) {
         const int axis = face / 2;
         for (std::size_t i = 0; i < perFace; ++i) {
             Vec3f p, n{0, 0, 0};
@@ -521,24 +523,12 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
     // A box's convex corner (three faces, so leaves there see creases), a small sphere (its
     // leaves see normals turn by more than 30 degrees between bins) and a flat patch beside
     // them (one group).
-    std::mt19937_64 rng(6);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    std::normal_distribution<double> g(0.0, 0.0005);
-    PointCloud cube;
-    for (int axis = 0; axis < 3; ++axis) {
-        for (int i = 0; i < 350; ++i) {
-            Vec3f p, n{0, 0, 0};
-            p[axis] = float(-0.03 + g(rng));
-            p[(axis + 1) % 3] = float(-0.18 + 0.15 * u(rng));
-            p[(axis + 2) % 3] = float(-0.18 + 0.15 * u(rng));
-            n[axis] = 1;
-            cube.positions.push_back(p);
-            cube.normals.push_back(n);
-        }
-    }
+    PointCloud cube = cubePoints(350, -0.18, 0.15, 0.0005, 6, true);
     const PointCloud sphere = spherePoints(300, 0.1, 0.002, 4);
     cube.positions.insert(cube.positions.end(), sphere.positions.begin(), sphere.positions.end());
     cube.normals.insert(cube.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    std::mt19937_64 rng(6);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
     for (int i = 0; i < 400; ++i) {
         cube.positions.push_back({float(0.02 + 0.1 * u(rng)), float(-0.14 + 0.1 * u(rng)), -0.12f});
         cube.normals.push_back({0, 0, 1});

@@ -420,7 +420,7 @@ void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row, cons
     for (int a = 0; a < groups.count; ++a) {
         Row m = D[a];
         for (int b = 0; b < groups.count; ++b) {
-            if (b == a || !groups.convex[a][b]) continue;
+            if (!groups.convex[a][b]) continue;  // false for b == a
             const Row toward = D[a] + S[b] * (D[b] - D[a]);
             m = has[b] && toward > m ? toward : m;
         }
