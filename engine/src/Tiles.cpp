@@ -431,9 +431,10 @@ namespace {
 
 // The input and every setting that shapes the tiles: a resume must see the same.
 // The work folder's layout (points, border, mesh and grid files) and the splat's rule (its
-// crease groups, Splat.h), named in the plan's fingerprint: tiles made by another rule would
-// not meet the new ones without steps at the seams.
-constexpr const char* kWorkLayout = "layout 2, splat 2";
+// crease groups, Splat.h, and how its kernel rounds at the rim of each point's reach), named
+// in the plan's fingerprint: tiles made by another rule would not meet the new ones without
+// steps at the seams.
+constexpr const char* kWorkLayout = "layout 2, splat 3";
 
 std::string fingerprintOf(const std::filesystem::path& input, const ReconstructSettings& s,
                           const TileGrid& grid, const ReconstructOutputs& outputs) {

@@ -7,9 +7,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <numbers>
 #include <random>
+#include <utility>
 
 #include "TestData.h"
 #include "vdbrecon/engine/DemoScene.h"
@@ -519,10 +521,12 @@ private:
 
 }  // namespace
 
-TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
-    // A box's convex corner (three faces, so leaves there see creases), a small sphere (its
-    // leaves see normals turn by more than 30 degrees between bins) and a flat patch beside
-    // them (one group).
+namespace {
+
+// A box's convex corner (three faces, so leaves there see creases), a small sphere (its leaves
+// see normals turn by more than 30 degrees between bins) and a flat patch beside them (one
+// group), for a voxel size of 0.01.
+PointCloud oracleScene() {
     PointCloud cube = cubePoints(350, -0.18, 0.15, 0.0005, 6, true);
     const PointCloud sphere = spherePoints(300, 0.1, 0.002, 4);
     cube.positions.insert(cube.positions.end(), sphere.positions.begin(), sphere.positions.end());
@@ -533,12 +537,20 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         cube.positions.push_back({float(0.02 + 0.1 * u(rng)), float(-0.14 + 0.1 * u(rng)), -0.12f});
         cube.normals.push_back({0, 0, 1});
     }
+    return cube;
+}
+
+}  // namespace
+
+TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
+    const PointCloud cube = oracleScene();
     const Vec3d origin{1.5, -2.0, 0.25};
-    for (const double radiusVoxels : {0.0, 3.0}) {
-        SCOPED_TRACE(radiusVoxels);
+    for (const auto& [radiusVoxels, lanes] : {std::pair{0.0, 8}, {0.0, 16}, {3.0, 8}, {3.0, 16}}) {
+        SCOPED_TRACE(testing::Message() << "radius " << radiusVoxels << ", " << lanes << " lanes");
         SplatSettings s;
         s.voxelSize = 0.01;
         s.radiusVoxels = radiusVoxels;
+        s.simdLanes = lanes;
         auto grid = splatPoints(cube.positions, cube.normals, origin, s);
         const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.0) * h;
         SplatOracle oracle(cube, h, R, W);
@@ -561,6 +573,36 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         // And the world transform puts index (0, 0, 0) at the origin given.
         EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)), openvdb::Vec3d(1.5, -2.0, 0.25));
     }
+}
+
+TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
+    // Both widths run on any CPU (the 16-lane kernel has a generic build too), so this
+    // compares the two kernels' code, not only this machine's pick.
+    PointCloud c = oracleScene();
+    const PointCloud noisy = spherePoints(20'000, 0.3, 0.005, 8);
+    c.positions.insert(c.positions.end(), noisy.positions.begin(), noisy.positions.end());
+    c.normals.insert(c.normals.end(), noisy.normals.begin(), noisy.normals.end());
+    for (const double radiusVoxels : {0.0, 3.0}) {
+        SCOPED_TRACE(radiusVoxels);
+        SplatSettings s;
+        s.voxelSize = 0.01;
+        s.radiusVoxels = radiusVoxels;
+        s.simdLanes = 8;
+        const auto eight = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+        s.simdLanes = 16;
+        const auto sixteen = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+        ASSERT_GT(eight->activeVoxelCount(), 50'000u);  // measured: 95,755 for either radius
+        ASSERT_EQ(eight->activeVoxelCount(), sixteen->activeVoxelCount());
+        auto acc = sixteen->getConstAccessor();
+        for (auto it = eight->cbeginValueOn(); it; ++it) {
+            ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
+            const float a = *it, b = acc.getValue(it.getCoord());
+            ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << it.getCoord() << ": " << a << " against " << b;
+        }
+    }
+    SplatSettings odd;
+    odd.simdLanes = 4;
+    EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, odd), InputError);
 }
 
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {

@@ -117,53 +117,6 @@ struct LeafSums {
     Row nearest2[64];
 };
 
-// Adds one point's contributions to the voxels of a leaf: q is the point in index units relative
-// to the leaf's origin, n its unit normal. Each (x, y) row inside the point's reach is one
-// 8-wide z step without branches (the weight is zero past R).
-template <bool TrackNearest>
-[[gnu::always_inline]] inline void addPoint(GroupSums& sums, Row* nearest2, const float q[3], const float n[3],
-                                            float reach, float invR2) {
-    const int x0 = std::max(0, static_cast<int>(std::ceil(q[0] - reach)));
-    const int x1 = std::min(kLeafDim - 1, static_cast<int>(std::floor(q[0] + reach)));
-    const int y0 = std::max(0, static_cast<int>(std::ceil(q[1] - reach)));
-    const int y1 = std::min(kLeafDim - 1, static_cast<int>(std::floor(q[1] + reach)));
-    if (x0 > x1 || y0 > y1 || q[2] - reach > kLeafDim - 1 || q[2] + reach < 0) return;
-    const Row z = {0, 1, 2, 3, 4, 5, 6, 7};
-    const Row dz = z - q[2];
-    const Row dz2 = dz * dz;
-    const Row ndz = n[2] * dz;
-    // A row is skipped when even its voxel nearest to the point along z is out of reach.
-    const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
-    const float reach2 = reach * reach - gapZ * gapZ;
-    const Row zero = {};
-    for (int x = x0; x <= x1; ++x) {
-        const float dx = static_cast<float>(x) - q[0];
-        for (int y = y0; y <= y1; ++y) {
-            const float dy = static_cast<float>(y) - q[1];
-            const float rr = dx * dx + dy * dy;
-            if (rr > reach2) continue;
-            const float base = n[0] * dx + n[1] * dy;
-            const int row = x << 3 | y;
-            const Row r2 = rr + dz2;
-            Row w = 1.0f - r2 * invR2;
-            w = w > zero ? w : zero;
-            w *= w;
-            sums.w[row] += w;
-            sums.wd[row] += w * (base + ndz);
-            if constexpr (TrackNearest) nearest2[row] = r2 < nearest2[row] ? r2 : nearest2[row];
-        }
-    }
-}
-
-// On x86-64 the accumulation is also built for x86-64-v3 (AVX2, one instruction per Row) and
-// picked at run time. This file is compiled without floating-point contraction, so both
-// versions round identically and the grid does not depend on the CPU.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define VDBRECON_SPLAT_CLONES
-#endif
-
 // The shift from a bucket's cell-relative coordinates to the leaf at `leaf` (index units,
 // relative to the leaf's origin); false when no point of the bucket reaches the leaf.
 bool bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]) {
@@ -176,13 +129,38 @@ bool bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]
 }
 
 // Whether a point at q (relative to the leaf's origin) lies within `reach` of the leaf's
-// voxels along every axis. (addPoint adds nothing for the others; with reach >= 1 each of
-// these has a row of voxels within reach along x and y.)
+// voxels along every axis. (The others are farther than `reach` from every voxel.)
 bool reachesLeaf(const float q[3], float reach) {
     for (int a = 0; a < 3; ++a) {
         if (q[a] - reach > kLeafDim - 1 || q[a] + reach < 0) return false;
     }
     return true;
+}
+
+// The points that reach one leaf, relative to the leaf's origin, in the leaf's fixed order
+// (its cells in `near` order, each in point order), with their direction bins. Reused from
+// leaf to leaf by one thread.
+struct LeafPoints {
+    std::vector<LocalPoint> points;
+    std::vector<std::uint8_t> bins;
+    std::vector<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
+};
+
+void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, const LocalPoint* points,
+                      const std::uint8_t* pointBins, float reach, LeafPoints& out) {
+    out.points.clear();
+    out.bins.clear();
+    for (int c = 0; c < count; ++c) {
+        float shift[3];
+        if (!bucketShift(*near[c], leaf, reach, shift)) continue;
+        for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
+            const LocalPoint p = {{points[i].q[0] + shift[0], points[i].q[1] + shift[1], points[i].q[2] + shift[2]},
+                                  {points[i].n[0], points[i].n[1], points[i].n[2]}};
+            if (!reachesLeaf(p.q, reach)) continue;
+            out.points.push_back(p);
+            out.bins.push_back(pointBins[i]);
+        }
+    }
 }
 
 // The normal groups of one leaf, from the points that reach it (Splat.h states the rule).
@@ -204,8 +182,8 @@ constexpr double kPlanarRms = 0.5;          // voxels
 constexpr float kBehindSlack = 1.5f;        // voxels
 constexpr float kOppositeCos = -0.707107f;  // cos 135 degrees
 
-LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, const LocalPoint* points,
-                      const std::uint8_t* pointBins, float reach) {
+LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, const LeafPoints& reaching,
+                      float reach) {
     // Most leaves see one bin only: then their buckets say so.
     std::uint32_t only = kMixedBins;
     bool single = true;
@@ -220,29 +198,20 @@ LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, c
         std::uint32_t points = 0;
         float n[3] = {}, q[3] = {}, qq[6] = {};  // qq: xx, xy, xz, yy, yz, zz
     };
-    // Calls visit(i, q) for each point i that reaches the leaf, q relative to the leaf.
-    auto forEachPoint = [&](const auto& visit) {
-        for (int c = 0; c < count; ++c) {
-            float shift[3];
-            if (!bucketShift(*near[c], leaf, reach, shift)) continue;
-            for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
-                const float q[3] = {points[i].q[0] + shift[0], points[i].q[1] + shift[1], points[i].q[2] + shift[2]};
-                if (reachesLeaf(q, reach)) visit(i, q);
-            }
-        }
-    };
+    const std::size_t reached = reaching.points.size();
     BinSums bins[kBins];
-    forEachPoint([&](std::uint32_t i, const float q[3]) {
-        BinSums& b = bins[pointBins[i]];
+    for (std::size_t i = 0; i < reached; ++i) {
+        const LocalPoint& p = reaching.points[i];
+        BinSums& b = bins[reaching.bins[i]];
         ++b.points;
         for (int a = 0; a < 3; ++a) {
-            b.n[a] += points[i].n[a];
-            b.q[a] += q[a];
+            b.n[a] += p.n[a];
+            b.q[a] += p.q[a];
         }
         for (int a = 0, k = 0; a < 3; ++a) {
-            for (int e = a; e < 3; ++e) b.qq[k++] += q[a] * q[e];
+            for (int e = a; e < 3; ++e) b.qq[k++] += p.q[a] * p.q[e];
         }
-    });
+    }
     LeafGroups g;
     float mean[kBins][3];
     int root[kBins];
@@ -335,13 +304,14 @@ LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, c
     // other, and the max of their planes would carve one with the other.
     float front[kMaxGroups][kMaxGroups];
     std::fill(&front[0][0], &front[0][0] + kMaxGroups * kMaxGroups, -INFINITY);
-    forEachPoint([&](std::uint32_t i, const float q[3]) {
-        const int own = g.ofBin[pointBins[i]];
+    for (std::size_t i = 0; i < reached; ++i) {
+        const float* q = reaching.points[i].q;
+        const int own = g.ofBin[reaching.bins[i]];
         for (int a = 0; a < groups; ++a) {
             const float offset[3] = {q[0] - centre[a][0], q[1] - centre[a][1], q[2] - centre[a][2]};
             front[own][a] = std::max(front[own][a], dot3(unit[a], offset));
         }
-    });
+    }
     for (int a = 0; a < groups; ++a) {
         for (int b = 0; b < groups; ++b) {
             g.convex[a][b] = a != b && front[b][a] <= kBehindSlack && front[a][b] <= kBehindSlack;
@@ -351,49 +321,162 @@ LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, c
     return g;
 }
 
-// On x86-64 the accumulation is also built for x86-64-v3 (AVX2, one instruction per Row) and
-// picked at run time. This file is compiled without floating-point contraction, so both
-// versions round identically and the grid does not depend on the CPU.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define VDBRECON_SPLAT_CLONES
-#endif
+// The kernel. For each x of the leaf (a slab of 8 x 8 rows) it runs over the points that reach
+// the slab and adds each to every voxel of the slab, the slab's sums held in registers: no
+// per-row branches (which the CPU mispredicts at every sphere's rim) and no per-row loads and
+// stores. Past R the weight is exactly zero, so the voxels out of a point's reach add nothing.
+// Two widths make the same sums, lane for lane and in the same order: 16 lanes (rows (x, y)
+// and (x, y + 1) side by side, 4 vectors a slab) for CPUs with AVX-512, and 8 lanes (one row)
+// elsewhere, in two passes of 4 rows (AVX2 has only 16 vector registers). This file is
+// compiled without floating-point contraction, so every build rounds alike and the grid does
+// not depend on the CPU.
+using Row16 = float __attribute__((vector_size(64)));
 
-// Sums into `sums` the points of `count` buckets (the cells around the leaf at `leaf`, in a
-// fixed order), each into its group's sums, skipping buckets whose reach misses the leaf.
-// Inlined into each of accumulateLeaf's builds, so that it is compiled for each target.
-template <bool Grouped>
-[[gnu::always_inline]] inline void accumulateGroups(LeafSums& sums, const LeafGroups& groups, bool trackNearest,
-                                                    const int leaf[3], const Bucket* const* near, int count,
-                                                    const LocalPoint* points, const std::uint8_t* pointBins,
-                                                    float reach, float invR2) {
-    for (int c = 0; c < count; ++c) {
-        const Bucket& b = *near[c];
-        float shift[3];
-        if (!bucketShift(b, leaf, reach, shift)) continue;
-        for (std::uint32_t i = b.begin; i < b.end; ++i) {
-            const LocalPoint& p = points[i];
-            const float q[3] = {p.q[0] + shift[0], p.q[1] + shift[1], p.q[2] + shift[2]};
-            GroupSums& g = sums.group[Grouped ? groups.ofBin[pointBins[i]] : 0];
-            if (trackNearest) {
-                addPoint<true>(g, sums.nearest2, q, p.n, reach, invR2);
-            } else {
-                addPoint<false>(g, sums.nearest2, q, p.n, reach, invR2);
+// The points of normal group `group` that reach slab x: within `reach` of one of its voxels,
+// given how far the point lies outside the leaf along y and z. lists holds 8 lists of
+// capacity reaching.points.size(), one per slab; counts their lengths.
+void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach, std::uint32_t* lists,
+               int counts[kLeafDim]) {
+    const std::size_t n = reaching.points.size();
+    std::fill(counts, counts + kLeafDim, 0);
+    for (std::size_t i = 0; i < n; ++i) {
+        if (groups.count > 1 && groups.ofBin[reaching.bins[i]] != group) continue;
+        const float* q = reaching.points[i].q;
+        const float gapY = std::max({0.0f, q[1] - (kLeafDim - 1), -q[1]});
+        const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
+        const float limit = reach * reach - gapY * gapY - gapZ * gapZ;
+        for (int x = 0; x < kLeafDim; ++x) {
+            const float dx = static_cast<float>(x) - q[0];
+            lists[x * n + static_cast<std::size_t>(counts[x])] = static_cast<std::uint32_t>(i);
+            counts[x] += dx * dx <= limit;  // no branch: the test is unpredictable
+        }
+    }
+}
+
+template <bool TrackNearest>
+[[gnu::always_inline]] inline void addSlabs16(GroupSums& sums, Row* nearest2, const LocalPoint* points,
+                                              const std::uint32_t* lists, std::size_t capacity,
+                                              const int counts[kLeafDim], float invR2) {
+    const Row16 z = {0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7};
+    const Row16 pairY = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1};
+    const Row16 zero = {};
+    for (int x = 0; x < kLeafDim; ++x) {
+        Row16 w[4], wd[4], near[4];
+        for (int k = 0; k < 4; ++k) {
+            const int row = x * kLeafDim + 2 * k;
+            std::memcpy(&w[k], &sums.w[row], sizeof(Row16));
+            std::memcpy(&wd[k], &sums.wd[row], sizeof(Row16));
+            if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[row], sizeof(Row16));
+        }
+        const std::uint32_t* list = lists + static_cast<std::size_t>(x) * capacity;
+        for (int j = 0; j < counts[x]; ++j) {
+            const LocalPoint& p = points[list[j]];
+            const float dx = static_cast<float>(x) - p.q[0];
+            const float dx2 = dx * dx, ndx = p.n[0] * dx;
+            const Row16 dz = z - p.q[2];
+            const Row16 dz2 = dz * dz, ndz = p.n[2] * dz;
+            for (int k = 0; k < 4; ++k) {
+                const Row16 dy = (pairY + static_cast<float>(2 * k)) - p.q[1];
+                const Row16 r2 = (dx2 + dy * dy) + dz2;
+                Row16 t = 1.0f - r2 * invR2;
+                t = t > zero ? t : zero;
+                const Row16 weight = t * t;
+                w[k] += weight;
+                wd[k] += weight * ((ndx + p.n[1] * dy) + ndz);
+                if constexpr (TrackNearest) near[k] = r2 < near[k] ? r2 : near[k];
+            }
+        }
+        for (int k = 0; k < 4; ++k) {
+            const int row = x * kLeafDim + 2 * k;
+            std::memcpy(&sums.w[row], &w[k], sizeof(Row16));
+            std::memcpy(&sums.wd[row], &wd[k], sizeof(Row16));
+            if constexpr (TrackNearest) std::memcpy(&nearest2[row], &near[k], sizeof(Row16));
+        }
+    }
+}
+
+template <bool TrackNearest>
+[[gnu::always_inline]] inline void addSlabs8(GroupSums& sums, Row* nearest2, const LocalPoint* points,
+                                             const std::uint32_t* lists, std::size_t capacity,
+                                             const int counts[kLeafDim], float invR2) {
+    const Row z = {0, 1, 2, 3, 4, 5, 6, 7};
+    const Row zero = {};
+    for (int x = 0; x < kLeafDim; ++x) {
+        const std::uint32_t* list = lists + static_cast<std::size_t>(x) * capacity;
+        for (int half = 0; half < 2; ++half) {
+            const int first = x * kLeafDim + 4 * half;
+            Row w[4], wd[4], near[4];
+            for (int k = 0; k < 4; ++k) {
+                w[k] = sums.w[first + k];
+                wd[k] = sums.wd[first + k];
+                if constexpr (TrackNearest) near[k] = nearest2[first + k];
+            }
+            for (int j = 0; j < counts[x]; ++j) {
+                const LocalPoint& p = points[list[j]];
+                const float dx = static_cast<float>(x) - p.q[0];
+                const float dx2 = dx * dx, ndx = p.n[0] * dx;
+                const Row dz = z - p.q[2];
+                const Row dz2 = dz * dz, ndz = p.n[2] * dz;
+                for (int k = 0; k < 4; ++k) {
+                    const float dy = static_cast<float>(4 * half + k) - p.q[1];
+                    const Row r2 = (dx2 + dy * dy) + dz2;
+                    Row t = 1.0f - r2 * invR2;
+                    t = t > zero ? t : zero;
+                    const Row weight = t * t;
+                    w[k] += weight;
+                    wd[k] += weight * ((ndx + p.n[1] * dy) + ndz);
+                    if constexpr (TrackNearest) near[k] = r2 < near[k] ? r2 : near[k];
+                }
+            }
+            for (int k = 0; k < 4; ++k) {
+                sums.w[first + k] = w[k];
+                sums.wd[first + k] = wd[k];
+                if constexpr (TrackNearest) nearest2[first + k] = near[k];
             }
         }
     }
 }
 
+// On x86-64 the 8-lane kernel is also built for x86-64-v3 (AVX2) and the 16-lane one for
+// x86-64-v4 (AVX-512), each picked at run time; the kernels are inlined into these builds.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define VDBRECON_SPLAT_WIDE_CLONES __attribute__((target_clones("arch=x86-64-v4", "default")))
+#else
+#define VDBRECON_SPLAT_CLONES
+#define VDBRECON_SPLAT_WIDE_CLONES
+#endif
+
 VDBRECON_SPLAT_CLONES
-void accumulateLeaf(LeafSums& sums, const LeafGroups& groups, bool trackNearest, const int leaf[3],
-                    const Bucket* const* near, int count, const LocalPoint* points, const std::uint8_t* pointBins,
-                    float reach, float invR2) {
-    if (groups.count == 1) {
-        accumulateGroups<false>(sums, groups, trackNearest, leaf, near, count, points, pointBins, reach, invR2);
+void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLeafDim], float invR2) {
+    if (trackNearest) {
+        addSlabs8<true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
-        accumulateGroups<true>(sums, groups, trackNearest, leaf, near, count, points, pointBins, reach, invR2);
+        addSlabs8<false>(sums, nearest2, points, lists, capacity, counts, invR2);
     }
+}
+
+VDBRECON_SPLAT_WIDE_CLONES
+void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
+                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLeafDim], float invR2) {
+    if (trackNearest) {
+        addSlabs16<true>(sums, nearest2, points, lists, capacity, counts, invR2);
+    } else {
+        addSlabs16<false>(sums, nearest2, points, lists, capacity, counts, invR2);
+    }
+}
+
+// The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512 (all of
+// x86-64-v4), else 8.
+int kernelLanes(int requested) {
+    if (requested != 0) return requested;
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("x86-64-v4") ? 16 : 8;
+#else
+    return 8;
+#endif
 }
 
 // The signed distance of one row of voxels from several normal groups (see Splat.h): each
@@ -446,6 +529,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     // With R <= W a voxel has weight exactly when a point lies within R, so within the band.
     const bool trackNearest = R > W;
     const float invR2 = static_cast<float>(1.0 / (R * R));
+    const int lanes = kernelLanes(s.simdLanes);
     const float background = static_cast<float>(W * h);
 
     auto grid = openvdb::FloatGrid::create(background);
@@ -537,7 +621,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const float hf = static_cast<float>(h);
     std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
     run(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
-        LeafSums sums;
+        alignas(64) LeafSums sums;
+        LeafPoints reaching;
         std::vector<const Bucket*> near(static_cast<std::size_t>(cellsPerAxis * cellsPerAxis * cellsPerAxis));
         for (std::size_t g = r.begin(); g != r.end(); ++g) {
             const int leaf[3] = {keyAxis(leafKeys[g], 42), keyAxis(leafKeys[g], 21), keyAxis(leafKeys[g], 0)};
@@ -555,15 +640,22 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                                                [](const Bucket& b, std::uint64_t k) { return b.key < k; });
                     for (; it != buckets.end() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
                 }
+            gatherLeafPoints(leaf, near.data(), count, points.data(), pointBins.data(), reach, reaching);
+            if (reaching.points.empty()) continue;
+            const LeafGroups groups = leafGroups(leaf, near.data(), count, reaching, reach);
             const Row far = zero + INFINITY;
-            const LeafGroups groups = leafGroups(leaf, near.data(), count, points.data(), pointBins.data(), reach);
+            if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
+            const std::size_t capacity = reaching.points.size();
+            reaching.slabs.resize(kLeafDim * capacity);
             for (int a = 0; a < groups.count; ++a) {
                 std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
                 std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
+                int counts[kLeafDim];
+                slabLists(reaching, groups, a, reach, reaching.slabs.data(), counts);
+                (lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(sums.group[a], sums.nearest2, trackNearest,
+                                                                    reaching.points.data(), reaching.slabs.data(),
+                                                                    capacity, counts, invR2);
             }
-            if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
-            accumulateLeaf(sums, groups, trackNearest, leaf, near.data(), count, points.data(), pointBins.data(), reach,
-                           invR2);
             const openvdb::Coord o(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim);
             auto out = std::make_unique<Leaf>(o, background, false);
             float* values = out->buffer().data();
@@ -612,6 +704,7 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
     if (positions.size() != normals.size()) throw InputError("splat: one normal per point is required");
     if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
     if (!(s.fillHolesVoxels >= 0)) throw InputError("splat: the hole size must be >= 0 voxels");
+    if (s.simdLanes != 0 && s.simdLanes != 8 && s.simdLanes != 16) throw InputError("splat: SIMD lanes must be 0, 8 or 16");
     if (positions.size() > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
     openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
     if (s.fillHolesVoxels == 0 || positions.empty()) return fine;

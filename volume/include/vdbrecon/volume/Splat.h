@@ -57,6 +57,9 @@ struct SplatSettings {
     /// this size from the data.
     double fillHolesVoxels = 0.0;
     bool threaded = true;      ///< run in the caller's task arena; false: serially
+    /// The kernel's SIMD width: 8 or 16 floats, or 0 (the default) for 16 where the CPU has
+    /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
+    int simdLanes = 0;
 };
 
 /// @brief Splats oriented points into a level set whose world transform maps index (i, j, k)
