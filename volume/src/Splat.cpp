@@ -485,7 +485,8 @@ int kernelLanes(int requested) {
 // its planes and a concave one their min. A group enters by its share s_g = w_g / (w_max / 2),
 // capped at 1, so the value is continuous as groups come into reach. `present`: some weight.
 // (Rows pass by reference: the default x86-64 ABI has no 32-byte vector registers.)
-void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row, const Mask& present, Row& out) {
+[[gnu::always_inline]] inline void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row,
+                                                 const Mask& present, Row& out) {
     const Row zero = {}, one = zero + 1.0f;
     Row D[kMaxGroups], S[kMaxGroups], M[kMaxGroups];
     Mask has[kMaxGroups];
@@ -516,6 +517,40 @@ void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row, cons
         best = has[a] && v < best ? v : best;
     }
     out = present ? best : zero;
+}
+
+// A leaf's values (world units: voxels times h, clamped to the band W) and active mask (one
+// 64-bit word per x) from its sums; false when no voxel is active. Built for each target like
+// the kernel, since every step is a Row operation.
+VDBRECON_SPLAT_CLONES
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W, float W2, float h,
+                float background, float* values, std::uint64_t words[kLeafDim]) {
+    const Row zero = {}, one = zero + 1.0f, Wf = zero + W;
+    std::uint64_t any = 0;
+    for (int x = 0; x < kLeafDim; ++x) {
+        std::uint64_t word = 0;
+        for (int y = 0; y < kLeafDim; ++y) {
+            const int row = x * kLeafDim + y;
+            Row sw = sums.group[0].w[row];
+            for (int a = 1; a < groups.count; ++a) sw += sums.group[a].w[row];
+            Mask on = sw > zero;
+            if (trackNearest) on &= sums.nearest2[row] <= W2;
+            Row d;
+            if (groups.count == 1) {
+                d = sums.group[0].wd[row] / (on ? sw : one);
+            } else {
+                combineGroups(sums, groups, row, on, d);
+            }
+            d = d < -Wf ? -Wf : d;
+            d = d > Wf ? Wf : d;
+            const Row v = on ? d * h : zero + background;
+            std::memcpy(values + row * kLeafDim, &v, sizeof v);
+            for (int z = 0; z < kLeafDim; ++z) word |= static_cast<std::uint64_t>(on[z] & 1) << (y * kLeafDim + z);
+        }
+        words[x] = word;
+        any |= word;
+    }
+    return any != 0;
 }
 
 // The splat proper (no hole filling); the settings are checked by splatPoints.
@@ -617,8 +652,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and
     // each cell in point order), so every sum is made in the same order for any number of
     // threads.
-    const Row zero = {}, one = zero + 1.0f, W2 = zero + static_cast<float>(W * W), Wf = zero + static_cast<float>(W);
-    const float hf = static_cast<float>(h);
+    const Row zero = {};
     std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
     run(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
         alignas(64) LeafSums sums;
@@ -656,33 +690,19 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                                                                     reaching.points.data(), reaching.slabs.data(),
                                                                     capacity, counts, invR2);
             }
-            const openvdb::Coord o(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim);
-            auto out = std::make_unique<Leaf>(o, background, false);
-            float* values = out->buffer().data();
-            openvdb::util::NodeMask<3> mask;
-            std::uint64_t any = 0;
-            for (int row = 0; row < 64; ++row) {
-                Row sw = sums.group[0].w[row];
-                for (int a = 1; a < groups.count; ++a) sw += sums.group[a].w[row];
-                Mask on = sw > zero;
-                if (trackNearest) on &= sums.nearest2[row] <= W2;
-                Row d;
-                if (groups.count == 1) {
-                    d = sums.group[0].wd[row] / (on ? sw : one);
-                } else {
-                    combineGroups(sums, groups, row, on, d);
-                }
-                d = d < -Wf ? -Wf : d;
-                d = d > Wf ? Wf : d;
-                const Row v = on ? d * hf : zero + background;
-                std::memcpy(values + row * kLeafDim, &v, sizeof v);
-                std::uint64_t bits = 0;
-                for (int z = 0; z < kLeafDim; ++z) bits |= static_cast<std::uint64_t>(on[z] & 1) << z;
-                mask.getWord<std::uint64_t>(static_cast<openvdb::Index>(row >> 3)) |= bits << ((row & 7) * kLeafDim);
-                any |= bits;
+            alignas(64) float values[Leaf::SIZE];
+            std::uint64_t words[Leaf::SIZE / 64];
+            if (!finishLeaf(sums, groups, trackNearest, static_cast<float>(W), static_cast<float>(W * W),
+                            static_cast<float>(h), background, values, words)) {
+                continue;
             }
+            auto out = std::make_unique<Leaf>(openvdb::Coord(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim),
+                                              background, false);
+            std::memcpy(out->buffer().data(), values, sizeof values);
+            openvdb::util::NodeMask<3> mask;
+            for (openvdb::Index w = 0; w < Leaf::SIZE / 64; ++w) mask.getWord<std::uint64_t>(w) = words[w];
             out->setValueMask(mask);
-            if (any) built[g] = std::move(out);
+            built[g] = std::move(out);
         }
     });
 
