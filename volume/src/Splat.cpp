@@ -141,26 +141,36 @@ bool reachesLeaf(const float q[3], float reach) {
 // (its cells in `near` order, each in point order), with their direction bins. Reused from
 // leaf to leaf by one thread.
 struct LeafPoints {
-    std::vector<LocalPoint> points;
+    std::vector<LocalPoint> points;    // the first `size` hold the leaf's points
     std::vector<std::uint8_t> bins;
     std::vector<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
+    std::size_t size = 0;
 };
 
 void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, const LocalPoint* points,
                       const std::uint8_t* pointBins, float reach, LeafPoints& out) {
-    out.points.clear();
-    out.bins.clear();
+    std::size_t most = 0;
+    for (int c = 0; c < count; ++c) most += near[c]->end - near[c]->begin;
+    // Written by index; the vectors only grow, so a leaf allocates nothing.
+    if (out.points.size() < most) {
+        out.points.resize(most);
+        out.bins.resize(most);
+    }
+    std::size_t k = 0;
     for (int c = 0; c < count; ++c) {
         float shift[3];
         if (!bucketShift(*near[c], leaf, reach, shift)) continue;
         for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
-            const LocalPoint p = {{points[i].q[0] + shift[0], points[i].q[1] + shift[1], points[i].q[2] + shift[2]},
-                                  {points[i].n[0], points[i].n[1], points[i].n[2]}};
-            if (!reachesLeaf(p.q, reach)) continue;
-            out.points.push_back(p);
-            out.bins.push_back(pointBins[i]);
+            LocalPoint& p = out.points[k];
+            for (int a = 0; a < 3; ++a) {
+                p.q[a] = points[i].q[a] + shift[a];
+                p.n[a] = points[i].n[a];
+            }
+            out.bins[k] = pointBins[i];
+            k += reachesLeaf(p.q, reach);
         }
     }
+    out.size = k;
 }
 
 // The normal groups of one leaf, from the points that reach it (Splat.h states the rule).
@@ -198,7 +208,7 @@ LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, c
         std::uint32_t points = 0;
         float n[3] = {}, q[3] = {}, qq[6] = {};  // qq: xx, xy, xz, yy, yz, zz
     };
-    const std::size_t reached = reaching.points.size();
+    const std::size_t reached = reaching.size;
     BinSums bins[kBins];
     for (std::size_t i = 0; i < reached; ++i) {
         const LocalPoint& p = reaching.points[i];
@@ -334,23 +344,29 @@ using Row16 = float __attribute__((vector_size(64)));
 
 // The points of normal group `group` that reach slab x: within `reach` of one of its voxels,
 // given how far the point lies outside the leaf along y and z. lists holds 8 lists of
-// capacity reaching.points.size(), one per slab; counts their lengths.
+// capacity reaching.size, one per slab; counts their lengths.
 void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach, std::uint32_t* lists,
                int counts[kLeafDim]) {
-    const std::size_t n = reaching.points.size();
-    std::fill(counts, counts + kLeafDim, 0);
+    const std::size_t n = reaching.size;
+    // The lengths live in eight locals (registers) while the loop runs, not in memory.
+    int c0 = 0, c1 = 0, c2 = 0, c3 = 0, c4 = 0, c5 = 0, c6 = 0, c7 = 0;
     for (std::size_t i = 0; i < n; ++i) {
         if (groups.count > 1 && groups.ofBin[reaching.bins[i]] != group) continue;
         const float* q = reaching.points[i].q;
         const float gapY = std::max({0.0f, q[1] - (kLeafDim - 1), -q[1]});
         const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
         const float limit = reach * reach - gapY * gapY - gapZ * gapZ;
-        for (int x = 0; x < kLeafDim; ++x) {
+        const auto index = static_cast<std::uint32_t>(i);
+        // No branch: whether a point reaches a slab is unpredictable.
+        auto add = [&](int x, int& count) {
             const float dx = static_cast<float>(x) - q[0];
-            lists[x * n + static_cast<std::size_t>(counts[x])] = static_cast<std::uint32_t>(i);
-            counts[x] += dx * dx <= limit;  // no branch: the test is unpredictable
-        }
+            lists[static_cast<std::size_t>(x) * n + static_cast<std::size_t>(count)] = index;
+            count += dx * dx <= limit;
+        };
+        add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6), add(7, c7);
     }
+    const int lengths[kLeafDim] = {c0, c1, c2, c3, c4, c5, c6, c7};
+    std::copy(std::begin(lengths), std::end(lengths), counts);
 }
 
 template <bool TrackNearest>
@@ -675,12 +691,12 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                     for (; it != buckets.end() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
                 }
             gatherLeafPoints(leaf, near.data(), count, points.data(), pointBins.data(), reach, reaching);
-            if (reaching.points.empty()) continue;
+            if (reaching.size == 0) continue;
             const LeafGroups groups = leafGroups(leaf, near.data(), count, reaching, reach);
             const Row far = zero + INFINITY;
             if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
-            const std::size_t capacity = reaching.points.size();
-            reaching.slabs.resize(kLeafDim * capacity);
+            const std::size_t capacity = reaching.size;
+            if (reaching.slabs.size() < kLeafDim * capacity) reaching.slabs.resize(kLeafDim * capacity);
             for (int a = 0; a < groups.count; ++a) {
                 std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
                 std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
