@@ -13,7 +13,10 @@
 namespace vdbrecon {
 
 void PointCloud::append(const PointBatch& batch) {
-    positions.reserve(positions.size() + batch.size());
+    // Geometric growth: reserving the exact size for each batch would copy the array per batch.
+    if (positions.capacity() < positions.size() + batch.size()) {
+        positions.reserve(std::max(positions.size() + batch.size(), 2 * positions.capacity()));
+    }
     for (const Vec3d& w : batch.positions) positions.push_back(toLocal(w, origin));
     normals.insert(normals.end(), batch.normals.begin(), batch.normals.end());
     colors.insert(colors.end(), batch.colors.begin(), batch.colors.end());
@@ -21,6 +24,15 @@ void PointCloud::append(const PointBatch& batch) {
     classifications.insert(classifications.end(), batch.classifications.begin(),
                            batch.classifications.end());
     labels.insert(labels.end(), batch.labels.begin(), batch.labels.end());
+}
+
+void PointCloud::reserve(std::size_t n, const PointBatch& like) {
+    positions.reserve(n);
+    if (!like.normals.empty()) normals.reserve(n);
+    if (!like.colors.empty()) colors.reserve(n);
+    if (!like.intensities.empty()) intensities.reserve(n);
+    if (!like.classifications.empty()) classifications.reserve(n);
+    if (!like.labels.empty()) labels.reserve(n);
 }
 
 bool PointCloud::consistent() const {

@@ -22,17 +22,18 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
     auto reader = openPointReader(path, options);
     const PointFileInfo& info = reader->info();
     PointCloud cloud;
-    // Every format spends at least 3 bytes per point, which bounds what a (possibly lying)
-    // header can make us reserve.
-    if (info.declaredPoints) {
-        cloud.positions.reserve(std::min<std::uint64_t>(*info.declaredPoints,
-                                                        std::filesystem::file_size(path) / 3));
-    }
     PointBatch batch;
     bool first = true;
     while (reader->read(batch, kBatchPoints) > 0) {
         if (first) {
             cloud.origin = cloudOrigin(info, batch.positions.front());
+            // Every format spends at least 3 bytes per point, which bounds what a (possibly
+            // lying) header can make us reserve.
+            if (info.declaredPoints) {
+                cloud.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(
+                                  *info.declaredPoints, std::filesystem::file_size(path) / 3)),
+                              batch);
+            }
             first = false;
         }
         cloud.append(batch);

@@ -55,6 +55,10 @@ struct PointCloud {
     /// left out for its points, so a cloud must be filled from batches of one kind.
     void append(const PointBatch& batch);
 
+    /// @brief Makes room for @p n points in total, in the arrays of the attributes that
+    /// @p like carries, so that appending batches of its kind copies nothing.
+    void reserve(std::size_t n, const PointBatch& like);
+
     /// @brief Whether every attribute array is empty or sized like positions.
     bool consistent() const;
 
