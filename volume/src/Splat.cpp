@@ -55,6 +55,7 @@ struct Bucket {
     std::uint32_t bin;
 };
 constexpr std::uint32_t kMixedBins = 0xffffffffu;
+constexpr std::uint32_t kPrefetch = 16;  // points ahead, when copying points into bucket order
 
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
 // with its unit normal: the kernel reads these sequentially. (Its direction bin is kept in an
@@ -141,9 +142,9 @@ bool reachesLeaf(const float q[3], float reach) {
 // (its cells in `near` order, each in point order), with their direction bins. Reused from
 // leaf to leaf by one thread.
 struct LeafPoints {
-    std::vector<LocalPoint> points;    // the first `size` hold the leaf's points
-    std::vector<std::uint8_t> bins;
-    std::vector<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
+    Buffer<LocalPoint> points;    // the first `size` hold the leaf's points
+    Buffer<std::uint8_t> bins;
+    Buffer<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
     std::size_t size = 0;
 };
 
@@ -596,7 +597,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
 
     // Step 1: bucket the points by their own cell (a sort by (cell, point)), then copy them in
     // bucket order, relative to their cell, for sequential reads in step 3.
-    std::vector<Entry> entries(n);
+    // Buffers (no zero-filling): every element is written by the parallel passes below.
+    Buffer<Entry> entries(n);
     run(s.threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             const Vec3f& p = positions[i];
@@ -611,10 +613,10 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
         }
         buckets.back().end = static_cast<std::uint32_t>(e + 1);
     }
-    std::vector<LocalPoint> points(n);
-    std::vector<std::uint8_t> pointBins(n);
+    Buffer<LocalPoint> points(n);
+    Buffer<std::uint8_t> pointBins(n);
     std::vector<std::uint32_t> reachCount(buckets.size() + 1, 0);
-    std::vector<std::array<int, 6>> reachBox(buckets.size());
+    Buffer<std::array<int, 6>> reachBox(buckets.size());
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
             Bucket& b = buckets[bi];
@@ -623,6 +625,11 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
             for (std::uint32_t e = b.begin; e < b.end; ++e) {
                 const std::uint32_t i = entries[e].point;
+                // Unsorted input makes these reads random: fetch a few points ahead.
+                if (e + kPrefetch < b.end) {
+                    __builtin_prefetch(&positions[entries[e + kPrefetch].point]);
+                    __builtin_prefetch(&normals[entries[e + kPrefetch].point]);
+                }
                 LocalPoint& p = points[e];
                 for (int a = 0; a < 3; ++a) {
                     p.q[a] = static_cast<float>(positions[i][a] * invH - cell[a] * kCellDim);
@@ -646,9 +653,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             reachCount[bi + 1] = c;
         }
     });
-    entries = {};
+    entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
     for (std::size_t b = 0; b < buckets.size(); ++b) reachCount[b + 1] += reachCount[b];
-    std::vector<std::uint64_t> leafKeys(reachCount.back());
+    Buffer<std::uint64_t> leafKeys(reachCount.back());
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
             const auto& box = reachBox[b];
