@@ -625,8 +625,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
             for (std::uint32_t e = b.begin; e < b.end; ++e) {
                 const std::uint32_t i = entries[e].point;
-                // Unsorted input makes these reads random: fetch a few points ahead.
-                if (e + kPrefetch < b.end) {
+                // Unsorted input makes these reads random: fetch a few points ahead (across
+                // buckets, which are small).
+                if (e + kPrefetch < n) {
                     __builtin_prefetch(&positions[entries[e + kPrefetch].point]);
                     __builtin_prefetch(&normals[entries[e + kPrefetch].point]);
                 }
