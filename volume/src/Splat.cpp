@@ -337,77 +337,90 @@ LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, c
 // per-row branches (which the CPU mispredicts at every sphere's rim) and no per-row loads and
 // stores. Past R the weight is exactly zero, so the voxels out of a point's reach add nothing.
 // Two widths make the same sums, lane for lane and in the same order: 16 lanes (rows (x, y)
-// and (x, y + 1) side by side, 4 vectors a slab) for CPUs with AVX-512, and 8 lanes (one row)
-// elsewhere, in two passes of 4 rows (AVX2 has only 16 vector registers). This file is
+// and (x, y + 1) side by side) for CPUs with AVX-512, and 8 lanes (one row) elsewhere, both
+// taking a slab in halves of 4 rows (AVX2 has only 16 vector registers). This file is
 // compiled without floating-point contraction, so every build rounds alike and the grid does
 // not depend on the CPU.
 using Row16 = float __attribute__((vector_size(64)));
 
-// The points of normal group `group` that reach slab x: within `reach` of one of its voxels,
-// given how far the point lies outside the leaf along y and z. lists holds 8 lists of
-// capacity reaching.size, one per slab; counts their lengths.
+// A slab's half: 4 rows of voxels, y from 4 * half to 4 * half + 3. The kernel takes the
+// points of a slab half by half, so a point that reaches only one half (its y lies on that
+// side) costs half as much.
+constexpr int kHalves = 2;
+constexpr int kLists = kHalves * kLeafDim;  // per (half, x): list (half * 8 + x)
+
+// The points of normal group `group` that reach each slab half: within `reach` of one of its
+// voxels, given how far the point lies outside the half along y and outside the leaf along z.
+// lists holds 16 lists of capacity reaching.size; counts their lengths.
 void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach, std::uint32_t* lists,
-               int counts[kLeafDim]) {
+               int counts[kLists]) {
     const std::size_t n = reaching.size;
-    // The lengths live in eight locals (registers) while the loop runs, not in memory.
-    int c0 = 0, c1 = 0, c2 = 0, c3 = 0, c4 = 0, c5 = 0, c6 = 0, c7 = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-        if (groups.count > 1 && groups.ofBin[reaching.bins[i]] != group) continue;
-        const float* q = reaching.points[i].q;
-        const float gapY = std::max({0.0f, q[1] - (kLeafDim - 1), -q[1]});
-        const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
-        const float limit = reach * reach - gapY * gapY - gapZ * gapZ;
-        const auto index = static_cast<std::uint32_t>(i);
-        // No branch: whether a point reaches a slab is unpredictable.
-        auto add = [&](int x, int& count) {
-            const float dx = static_cast<float>(x) - q[0];
-            lists[static_cast<std::size_t>(x) * n + static_cast<std::size_t>(count)] = index;
-            count += dx * dx <= limit;
-        };
-        add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6), add(7, c7);
+    for (int half = 0; half < kHalves; ++half) {
+        const float lowY = static_cast<float>(4 * half), highY = lowY + 3;
+        std::uint32_t* own = lists + static_cast<std::size_t>(half * kLeafDim) * n;
+        // The lengths live in eight locals (registers) while the loop runs, not in memory.
+        int c0 = 0, c1 = 0, c2 = 0, c3 = 0, c4 = 0, c5 = 0, c6 = 0, c7 = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            if (groups.count > 1 && groups.ofBin[reaching.bins[i]] != group) continue;
+            const float* q = reaching.points[i].q;
+            const float gapY = std::max({0.0f, q[1] - highY, lowY - q[1]});
+            const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
+            const float limit = reach * reach - gapY * gapY - gapZ * gapZ;
+            const auto index = static_cast<std::uint32_t>(i);
+            // No branch: whether a point reaches a slab is unpredictable.
+            auto add = [&](int x, int& count) {
+                const float dx = static_cast<float>(x) - q[0];
+                own[static_cast<std::size_t>(x) * n + static_cast<std::size_t>(count)] = index;
+                count += dx * dx <= limit;
+            };
+            add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6), add(7, c7);
+        }
+        const int lengths[kLeafDim] = {c0, c1, c2, c3, c4, c5, c6, c7};
+        std::copy(std::begin(lengths), std::end(lengths), counts + half * kLeafDim);
     }
-    const int lengths[kLeafDim] = {c0, c1, c2, c3, c4, c5, c6, c7};
-    std::copy(std::begin(lengths), std::end(lengths), counts);
 }
 
 template <bool TrackNearest>
 [[gnu::always_inline]] inline void addSlabs16(GroupSums& sums, Row* nearest2, const LocalPoint* points,
                                               const std::uint32_t* lists, std::size_t capacity,
-                                              const int counts[kLeafDim], float invR2) {
+                                              const int counts[kLists], float invR2) {
     const Row16 z = {0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7};
     const Row16 pairY = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1};
     const Row16 zero = {};
-    for (int x = 0; x < kLeafDim; ++x) {
-        Row16 w[4], wd[4], near[4];
-        for (int k = 0; k < 4; ++k) {
-            const int row = x * kLeafDim + 2 * k;
-            std::memcpy(&w[k], &sums.w[row], sizeof(Row16));
-            std::memcpy(&wd[k], &sums.wd[row], sizeof(Row16));
-            if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[row], sizeof(Row16));
-        }
-        const std::uint32_t* list = lists + static_cast<std::size_t>(x) * capacity;
-        for (int j = 0; j < counts[x]; ++j) {
-            const LocalPoint& p = points[list[j]];
-            const float dx = static_cast<float>(x) - p.q[0];
-            const float dx2 = dx * dx, ndx = p.n[0] * dx;
-            const Row16 dz = z - p.q[2];
-            const Row16 dz2 = dz * dz, ndz = p.n[2] * dz;
-            for (int k = 0; k < 4; ++k) {
-                const Row16 dy = (pairY + static_cast<float>(2 * k)) - p.q[1];
-                const Row16 r2 = (dx2 + dy * dy) + dz2;
-                Row16 t = 1.0f - r2 * invR2;
-                t = t > zero ? t : zero;
-                const Row16 weight = t * t;
-                w[k] += weight;
-                wd[k] += weight * ((ndx + p.n[1] * dy) + ndz);
-                if constexpr (TrackNearest) near[k] = r2 < near[k] ? r2 : near[k];
+    for (int half = 0; half < kHalves; ++half) {
+        for (int x = 0; x < kLeafDim; ++x) {
+            Row16 w[2], wd[2], near[2];  // rows 4 half + (0, 1) and 4 half + (2, 3)
+            for (int k = 0; k < 2; ++k) {
+                const int row = x * kLeafDim + 4 * half + 2 * k;
+                std::memcpy(&w[k], &sums.w[row], sizeof(Row16));
+                std::memcpy(&wd[k], &sums.wd[row], sizeof(Row16));
+                if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[row], sizeof(Row16));
             }
-        }
-        for (int k = 0; k < 4; ++k) {
-            const int row = x * kLeafDim + 2 * k;
-            std::memcpy(&sums.w[row], &w[k], sizeof(Row16));
-            std::memcpy(&sums.wd[row], &wd[k], sizeof(Row16));
-            if constexpr (TrackNearest) std::memcpy(&nearest2[row], &near[k], sizeof(Row16));
+            const int l = half * kLeafDim + x;
+            const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
+            for (int j = 0; j < counts[l]; ++j) {
+                const LocalPoint& p = points[list[j]];
+                const float dx = static_cast<float>(x) - p.q[0];
+                const float dx2 = dx * dx, ndx = p.n[0] * dx;
+                const Row16 dz = z - p.q[2];
+                const Row16 dz2 = dz * dz, ndz = p.n[2] * dz;
+                for (int k = 0; k < 2; ++k) {
+                    const Row16 dy = (pairY + static_cast<float>(4 * half + 2 * k)) - p.q[1];
+                    const Row16 r2 = (dx2 + dy * dy) + dz2;
+                    Row16 t = 1.0f - r2 * invR2;
+                    t = t > zero ? t : zero;
+                    const Row16 weight = t * t;
+                    w[k] += weight;
+                    wd[k] += weight * ((ndx + p.n[1] * dy) + ndz);
+                    if constexpr (TrackNearest) near[k] = r2 < near[k] ? r2 : near[k];
+                }
+            }
+            for (int k = 0; k < 2; ++k) {
+                const int row = x * kLeafDim + 4 * half + 2 * k;
+                std::memcpy(&sums.w[row], &w[k], sizeof(Row16));
+                std::memcpy(&sums.wd[row], &wd[k], sizeof(Row16));
+                if constexpr (TrackNearest) std::memcpy(&nearest2[row], &near[k], sizeof(Row16));
+            }
         }
     }
 }
@@ -415,12 +428,11 @@ template <bool TrackNearest>
 template <bool TrackNearest>
 [[gnu::always_inline]] inline void addSlabs8(GroupSums& sums, Row* nearest2, const LocalPoint* points,
                                              const std::uint32_t* lists, std::size_t capacity,
-                                             const int counts[kLeafDim], float invR2) {
+                                             const int counts[kLists], float invR2) {
     const Row z = {0, 1, 2, 3, 4, 5, 6, 7};
     const Row zero = {};
-    for (int x = 0; x < kLeafDim; ++x) {
-        const std::uint32_t* list = lists + static_cast<std::size_t>(x) * capacity;
-        for (int half = 0; half < 2; ++half) {
+    for (int half = 0; half < kHalves; ++half) {
+        for (int x = 0; x < kLeafDim; ++x) {
             const int first = x * kLeafDim + 4 * half;
             Row w[4], wd[4], near[4];
             for (int k = 0; k < 4; ++k) {
@@ -428,7 +440,9 @@ template <bool TrackNearest>
                 wd[k] = sums.wd[first + k];
                 if constexpr (TrackNearest) near[k] = nearest2[first + k];
             }
-            for (int j = 0; j < counts[x]; ++j) {
+            const int l = half * kLeafDim + x;
+            const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
+            for (int j = 0; j < counts[l]; ++j) {
                 const LocalPoint& p = points[list[j]];
                 const float dx = static_cast<float>(x) - p.q[0];
                 const float dx2 = dx * dx, ndx = p.n[0] * dx;
@@ -466,7 +480,7 @@ template <bool TrackNearest>
 
 VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLeafDim], float invR2) {
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
     if (trackNearest) {
         addSlabs8<true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
@@ -476,7 +490,7 @@ void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const L
 
 VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLeafDim], float invR2) {
+                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
     if (trackNearest) {
         addSlabs16<true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
@@ -704,11 +718,11 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             const Row far = zero + INFINITY;
             if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
             const std::size_t capacity = reaching.size;
-            if (reaching.slabs.size() < kLeafDim * capacity) reaching.slabs.resize(kLeafDim * capacity);
+            if (reaching.slabs.size() < kLists * capacity) reaching.slabs.resize(kLists * capacity);
             for (int a = 0; a < groups.count; ++a) {
                 std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
                 std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
-                int counts[kLeafDim];
+                int counts[kLists];
                 slabLists(reaching, groups, a, reach, reaching.slabs.data(), counts);
                 (lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(sums.group[a], sums.nearest2, trackNearest,
                                                                     reaching.points.data(), reaching.slabs.data(),
