@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <climits>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -95,6 +97,95 @@ void sortEntries(bool threaded, It first, It last) {
     } else {
         std::sort(first, last);
     }
+}
+
+// Sorts entries whose points are in increasing order by key, keeping equal keys in point
+// order: the (key, point) order a comparison sort gives, by a parallel least-significant-digit
+// radix sort on the cell coordinates relative to their minimum (a few passes of at most 11
+// bits instead of n log n comparisons). A stable sort has one result, so it does not depend on
+// the threads.
+void radixSortEntries(bool threaded, Buffer<Entry>& entries) {
+    const std::size_t n = entries.size();
+    constexpr std::size_t kChunk = std::size_t(1) << 16;
+    const std::size_t chunks = (n + kChunk - 1) / kChunk;
+    auto chunkOf = [&](std::size_t c) { return std::pair(c * kChunk, std::min(n, (c + 1) * kChunk)); };
+    std::vector<std::array<int, 6>> chunkBounds(chunks);
+    run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t c = r.begin(); c != r.end(); ++c) {
+            std::array<int, 6> b = {INT_MAX, INT_MAX, INT_MAX, INT_MIN, INT_MIN, INT_MIN};
+            const auto [first, last] = chunkOf(c);
+            for (std::size_t i = first; i < last; ++i) {
+                for (int a = 0; a < 3; ++a) {
+                    const int v = keyAxis(entries[i].key, 42 - 21 * a);
+                    b[a] = std::min(b[a], v);
+                    b[3 + a] = std::max(b[3 + a], v);
+                }
+            }
+            chunkBounds[c] = b;
+        }
+    });
+    int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, bits[3];
+    for (int a = 0; a < 3; ++a) {
+        int hi = INT_MIN;
+        for (const auto& b : chunkBounds) {
+            lo[a] = std::min(lo[a], b[a]);
+            hi = std::max(hi, b[3 + a]);
+        }
+        bits[a] = std::bit_width(static_cast<unsigned>(hi - lo[a]));
+    }
+    const int shiftY = bits[2], shiftX = bits[1] + bits[2], total = bits[0] + shiftX;
+    if (total == 0) return;  // one cell: already in point order
+    // Keys relative to the minimum, packed tight: x, then y, then z, as in gridKey.
+    run(threaded, n, kChunk, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            const std::uint64_t k = entries[i].key;
+            entries[i].key = static_cast<std::uint64_t>(keyAxis(k, 42) - lo[0]) << shiftX |
+                             static_cast<std::uint64_t>(keyAxis(k, 21) - lo[1]) << shiftY |
+                             static_cast<std::uint64_t>(keyAxis(k, 0) - lo[2]);
+        }
+    });
+    // An even number of passes leaves the result in `entries`.
+    const int passes = 2 * ((total + 21) / 22), digit = (total + passes - 1) / passes;
+    const std::size_t radix = std::size_t(1) << digit;
+    Buffer<Entry> scratch(n);
+    Entry* from = entries.data();
+    Entry* to = scratch.data();
+    std::vector<std::uint32_t> offsets(chunks * radix);
+    for (int pass = 0; pass < passes; ++pass) {
+        const int shift = pass * digit;
+        auto digitOf = [&](const Entry& e) { return static_cast<std::size_t>(e.key >> shift) & (radix - 1); };
+        std::fill(offsets.begin(), offsets.end(), 0u);
+        run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t c = r.begin(); c != r.end(); ++c) {
+                const auto [first, last] = chunkOf(c);
+                for (std::size_t i = first; i < last; ++i) ++offsets[c * radix + digitOf(from[i])];
+            }
+        });
+        std::uint32_t sum = 0;
+        for (std::size_t d = 0; d < radix; ++d) {
+            for (std::size_t c = 0; c < chunks; ++c) {
+                const std::uint32_t count = offsets[c * radix + d];
+                offsets[c * radix + d] = sum;
+                sum += count;
+            }
+        }
+        run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t c = r.begin(); c != r.end(); ++c) {
+                const auto [first, last] = chunkOf(c);
+                for (std::size_t i = first; i < last; ++i) to[offsets[c * radix + digitOf(from[i])]++] = from[i];
+            }
+        });
+        std::swap(from, to);
+    }
+    run(threaded, n, kChunk, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            const std::uint64_t k = entries[i].key;
+            const auto mask = [](int b) { return (std::uint64_t(1) << b) - 1; };
+            entries[i].key = gridKey(static_cast<int>(k >> shiftX) + lo[0],
+                                     static_cast<int>((k >> shiftY) & mask(bits[1])) + lo[1],
+                                     static_cast<int>(k & mask(bits[2])) + lo[2]);
+        }
+    });
 }
 
 // Eight floats, one leaf row along z, as a GCC/Clang vector: the compilers turn the row
@@ -619,7 +710,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             entries[i] = {gridKey(cellOf(p[0]), cellOf(p[1]), cellOf(p[2])), static_cast<std::uint32_t>(i)};
         }
     });
-    sortEntries(s.threaded, entries.begin(), entries.end());
+    radixSortEntries(s.threaded, entries);
     std::vector<Bucket> buckets;
     for (std::size_t e = 0; e < n; ++e) {
         if (e == 0 || entries[e].key != entries[e - 1].key) {
