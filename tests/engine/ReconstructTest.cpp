@@ -605,6 +605,35 @@ TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
     EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, odd), InputError);
 }
 
+TEST(Splat, AFarClusterLeavesTheOthersVoxelsBitForBit) {
+    // The points are bucketed by a radix sort on their cells relative to the lowest: a second
+    // sphere thousands of voxels away (negative and positive offsets, 32 key bits) must not
+    // change the first one's voxels, which see the same points in the same order.
+    const PointCloud near = spherePoints(20'000, 0.3, 0.002, 9);
+    PointCloud both = near;
+    for (std::size_t i = 0; i < near.size(); ++i) {
+        const Vec3f& p = near.positions[i];
+        both.positions.push_back({p[0] + 40.0f, p[1] - 30.0f, p[2] + 20.0f});
+        both.normals.push_back(near.normals[i]);
+    }
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    const auto alone = splatPoints(near.positions, near.normals, {0, 0, 0}, s);
+    const auto together = splatPoints(both.positions, both.normals, {0, 0, 0}, s);
+    ASSERT_GT(alone->activeVoxelCount(), 10'000u);
+    // The same voxels are active around the first sphere (the copy differs by float rounding).
+    const openvdb::CoordBBox box = alone->evalActiveVoxelBoundingBox();
+    std::size_t inBox = 0;
+    for (auto it = together->cbeginValueOn(); it; ++it) inBox += box.isInside(it.getCoord());
+    EXPECT_EQ(inBox, alone->activeVoxelCount());
+    auto acc = together->getConstAccessor();
+    for (auto it = alone->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
+        const float a = *it, b = acc.getValue(it.getCoord());
+        ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << it.getCoord();
+    }
+}
+
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
     const PointCloud c = spherePoints(60'000, 1.0, 0.003, 5);
     test::TempDir dir;
