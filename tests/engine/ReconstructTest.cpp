@@ -10,6 +10,7 @@
 #include <cstring>
 #include <map>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <utility>
 
@@ -631,6 +632,40 @@ TEST(Splat, AFarClusterLeavesTheOthersVoxelsBitForBit) {
         ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
         const float a = *it, b = acc.getValue(it.getCoord());
         ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << it.getCoord();
+    }
+}
+
+TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
+    // Each cell's points are summed in the order of their values, not of the input, so files
+    // that list the same points differently give the same grid (and the untiled run need not
+    // sort its points to meet the tiles, which see them in another order). Duplicates included.
+    PointCloud c = oracleScene();
+    const PointCloud sphere = spherePoints(20'000, 0.3, 0.005, 10);
+    c.positions.insert(c.positions.end(), sphere.positions.begin(), sphere.positions.end());
+    c.normals.insert(c.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    for (std::size_t i = 0; i < 500; ++i) {
+        c.positions.push_back(c.positions[i * 7]);
+        c.normals.push_back(c.normals[i * 7]);
+    }
+    std::vector<std::size_t> order(c.size());
+    std::iota(order.begin(), order.end(), std::size_t(0));
+    std::shuffle(order.begin(), order.end(), std::mt19937_64(11));
+    PointCloud shuffled;
+    for (const std::size_t i : order) {
+        shuffled.positions.push_back(c.positions[i]);
+        shuffled.normals.push_back(c.normals[i]);
+    }
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    const auto a = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+    const auto b = splatPoints(shuffled.positions, shuffled.normals, {0, 0, 0}, s);
+    ASSERT_GT(a->activeVoxelCount(), 50'000u);
+    ASSERT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
+    auto acc = b->getConstAccessor();
+    for (auto it = a->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
+        const float x = *it, y = acc.getValue(it.getCoord());
+        ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << it.getCoord();
     }
 }
 

@@ -700,8 +700,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const double invH = 1.0 / h;
     auto cellOf = [&](float p) { return static_cast<int>(std::floor(p * invH)) >> kCellShift; };
 
-    // Step 1: bucket the points by their own cell (a sort by (cell, point)), then copy them in
-    // bucket order, relative to their cell, for sequential reads in step 3.
+    // Step 1: bucket the points by their own cell (a sort by (cell, point)), order each bucket
+    // by its points' values, then copy them in bucket order, relative to their cell, for
+    // sequential reads in step 3.
     // Buffers (no zero-filling): every element is written by the parallel passes below.
     Buffer<Entry> entries(n);
     run(s.threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
@@ -722,17 +723,34 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     Buffer<std::uint8_t> pointBins(n);
     std::vector<std::uint32_t> reachCount(buckets.size() + 1, 0);
     Buffer<std::array<int, 6>> reachBox(buckets.size());
+    // A bucket's points in the order of the bits of their coordinates and normals (the index
+    // decides only between exact duplicates, whose terms are equal): every sum is then made in
+    // an order that does not depend on the order of the input, so neither does the grid.
+    auto valueBits = [&](std::uint32_t i) {
+        std::array<std::uint32_t, 6> bits;
+        for (int a = 0; a < 3; ++a) {
+            bits[a] = std::bit_cast<std::uint32_t>(positions[i][a]);
+            bits[3 + a] = std::bit_cast<std::uint32_t>(normals[i][a]);
+        }
+        return bits;
+    };
+    auto byValue = [&](const Entry& a, const Entry& b) {
+        const auto x = valueBits(a.point), y = valueBits(b.point);
+        return x != y ? x < y : a.point < b.point;
+    };
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        const std::uint32_t rangeEnd = buckets[r.end() - 1].end;
         for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
             Bucket& b = buckets[bi];
+            std::sort(entries.begin() + b.begin, entries.begin() + b.end, byValue);
             const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
             std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
             std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
             for (std::uint32_t e = b.begin; e < b.end; ++e) {
                 const std::uint32_t i = entries[e].point;
-                // Unsorted input makes these reads random: fetch a few points ahead (across
-                // buckets, which are small).
-                if (e + kPrefetch < n) {
+                // Unsorted input makes these reads random: fetch a few points ahead, across the
+                // (small) buckets of this range only, which no other thread reorders.
+                if (e + kPrefetch < rangeEnd) {
                     __builtin_prefetch(&positions[entries[e + kPrefetch].point]);
                     __builtin_prefetch(&normals[entries[e + kPrefetch].point]);
                 }
