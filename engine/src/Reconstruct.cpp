@@ -187,9 +187,14 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
     Reconstruction r;
     // Every parallel pass below runs in one arena sized by --threads.
     detail::runWithThreads(s.threads, [&] {
-        {
-            // Every stage below runs faster on points in spatial order; the surface is the
-            // same in any order (up to float rounding in the sums).
+        // The stages that visit neighbours (clean-up, normal estimation, propagation,
+        // segmentation) run faster on points in spatial order, and break their ties in it. The
+        // splat sorts for itself, and its grid does not depend on the order: with normals to
+        // keep or flip one by one, nothing else needs the sort.
+        const bool neighbours = s.method != SplatMethod::Oriented || s.segment || s.outlierStd > 0 ||
+                                s.downsampleVoxel > 0 || cloud.normals.size() != cloud.size() ||
+                                s.orientation == Orientation::Propagate;
+        if (neighbours) {
             ScopedStage stage(report, "sort");
             sortSpatially(cloud);
         }
