@@ -29,11 +29,12 @@
 /// crease takes the max of its planes and a concave one the min, continuous as groups come
 /// into reach. With one group present this is the formula above.
 ///
-/// Parallel and deterministic: points are bucketed by cells of 4^3 voxels (a sort by cell and
-/// point index); each leaf the points reach is computed on its own from the cells around it,
-/// visited in a fixed order and each in point order, with single-precision sums in
-/// index units; leaves join the tree in leaf order. The grid is identical for any number of
-/// threads.
+/// Parallel and deterministic: points are bucketed by cells of 4^3 voxels (a radix sort by
+/// cell), each cell's points ordered by their values (the bits of coordinates, then normal);
+/// each leaf the points reach is computed on its own from the cells around it, visited in a
+/// fixed order, with single-precision sums in index units; leaves join the tree in leaf order.
+/// The grid is identical for any number of threads, any SIMD width (SplatSettings::simdLanes)
+/// and any order of the points.
 
 #include <cstdint>
 #include <span>
