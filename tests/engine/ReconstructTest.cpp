@@ -541,6 +541,16 @@ PointCloud oracleScene() {
     return cube;
 }
 
+// Every active voxel of `a` is active in `b` with the same bits.
+void expectSameVoxels(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b) {
+    auto acc = b.getConstAccessor();
+    for (auto it = a.cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
+        const float x = *it, y = acc.getValue(it.getCoord());
+        ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << it.getCoord() << ": " << x << " against " << y;
+    }
+}
+
 }  // namespace
 
 TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
@@ -594,12 +604,7 @@ TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
         const auto sixteen = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
         ASSERT_GT(eight->activeVoxelCount(), 50'000u);  // measured: 95,755 for either radius
         ASSERT_EQ(eight->activeVoxelCount(), sixteen->activeVoxelCount());
-        auto acc = sixteen->getConstAccessor();
-        for (auto it = eight->cbeginValueOn(); it; ++it) {
-            ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
-            const float a = *it, b = acc.getValue(it.getCoord());
-            ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << it.getCoord() << ": " << a << " against " << b;
-        }
+        expectSameVoxels(*eight, *sixteen);
     }
     SplatSettings odd;
     odd.simdLanes = 4;
@@ -627,12 +632,7 @@ TEST(Splat, AFarClusterLeavesTheOthersVoxelsBitForBit) {
     std::size_t inBox = 0;
     for (auto it = together->cbeginValueOn(); it; ++it) inBox += box.isInside(it.getCoord());
     EXPECT_EQ(inBox, alone->activeVoxelCount());
-    auto acc = together->getConstAccessor();
-    for (auto it = alone->cbeginValueOn(); it; ++it) {
-        ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
-        const float a = *it, b = acc.getValue(it.getCoord());
-        ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << it.getCoord();
-    }
+    expectSameVoxels(*alone, *together);
 }
 
 TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
@@ -661,12 +661,7 @@ TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
     const auto b = splatPoints(shuffled.positions, shuffled.normals, {0, 0, 0}, s);
     ASSERT_GT(a->activeVoxelCount(), 50'000u);
     ASSERT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
-    auto acc = b->getConstAccessor();
-    for (auto it = a->cbeginValueOn(); it; ++it) {
-        ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
-        const float x = *it, y = acc.getValue(it.getCoord());
-        ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << it.getCoord();
-    }
+    expectSameVoxels(*a, *b);
 }
 
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {

@@ -471,13 +471,28 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
     }
 }
 
+// One point's terms for one vector of voxels: w += weight, wd += weight * distance to the
+// point's plane, near = min(near, r^2). dy is the rows' y offsets (a vector, or one float for
+// a whole row); both kernels use this, so they round alike.
+template <bool TrackNearest, typename V, typename Y>
+[[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2, float ndx, Y dy,
+                                            const V& dz2, const V& ndz, float invR2) {
+    const V zero = {};
+    const V r2 = (dx2 + dy * dy) + dz2;
+    V t = 1.0f - r2 * invR2;
+    t = t > zero ? t : zero;
+    const V weight = t * t;
+    w += weight;
+    wd += weight * ((ndx + p.n[1] * dy) + ndz);
+    if constexpr (TrackNearest) near = r2 < near ? r2 : near;
+}
+
 template <bool TrackNearest>
 [[gnu::always_inline]] inline void addSlabs16(GroupSums& sums, Row* nearest2, const LocalPoint* points,
                                               const std::uint32_t* lists, std::size_t capacity,
                                               const int counts[kLists], float invR2) {
     const Row16 z = {0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7};
     const Row16 pairY = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1};
-    const Row16 zero = {};
     for (int half = 0; half < kHalves; ++half) {
         for (int x = 0; x < kLeafDim; ++x) {
             Row16 w[2], wd[2], near[2];  // rows 4 half + (0, 1) and 4 half + (2, 3)
@@ -497,13 +512,7 @@ template <bool TrackNearest>
                 const Row16 dz2 = dz * dz, ndz = p.n[2] * dz;
                 for (int k = 0; k < 2; ++k) {
                     const Row16 dy = (pairY + static_cast<float>(4 * half + 2 * k)) - p.q[1];
-                    const Row16 r2 = (dx2 + dy * dy) + dz2;
-                    Row16 t = 1.0f - r2 * invR2;
-                    t = t > zero ? t : zero;
-                    const Row16 weight = t * t;
-                    w[k] += weight;
-                    wd[k] += weight * ((ndx + p.n[1] * dy) + ndz);
-                    if constexpr (TrackNearest) near[k] = r2 < near[k] ? r2 : near[k];
+                    addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
                 }
             }
             for (int k = 0; k < 2; ++k) {
@@ -521,7 +530,6 @@ template <bool TrackNearest>
                                              const std::uint32_t* lists, std::size_t capacity,
                                              const int counts[kLists], float invR2) {
     const Row z = {0, 1, 2, 3, 4, 5, 6, 7};
-    const Row zero = {};
     for (int half = 0; half < kHalves; ++half) {
         for (int x = 0; x < kLeafDim; ++x) {
             const int first = x * kLeafDim + 4 * half;
@@ -541,13 +549,7 @@ template <bool TrackNearest>
                 const Row dz2 = dz * dz, ndz = p.n[2] * dz;
                 for (int k = 0; k < 4; ++k) {
                     const float dy = static_cast<float>(4 * half + k) - p.q[1];
-                    const Row r2 = (dx2 + dy * dy) + dz2;
-                    Row t = 1.0f - r2 * invR2;
-                    t = t > zero ? t : zero;
-                    const Row weight = t * t;
-                    w[k] += weight;
-                    wd[k] += weight * ((ndx + p.n[1] * dy) + ndz);
-                    if constexpr (TrackNearest) near[k] = r2 < near[k] ? r2 : near[k];
+                    addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
                 }
             }
             for (int k = 0; k < 4; ++k) {
