@@ -89,9 +89,9 @@ void run(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
     }
 }
 
+// Sorts leaf keys: integers, so the parallel sort's result does not depend on the threads.
 template <typename It>
-void sortEntries(bool threaded, It first, It last) {
-    // (key, point) is a total order, so the parallel sort's result does not depend on threads.
+void sortKeys(bool threaded, It first, It last) {
     if (threaded) {
         tbb::parallel_sort(first, last);
     } else {
@@ -791,7 +791,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                     for (int z = box[4]; z <= box[5]; ++z) leafKeys[k++] = gridKey(x, y, z);
         }
     });
-    sortEntries(s.threaded, leafKeys.begin(), leafKeys.end());
+    sortKeys(s.threaded, leafKeys.begin(), leafKeys.end());
     leafKeys.erase(std::unique(leafKeys.begin(), leafKeys.end()), leafKeys.end());
     // The cells whose voxels lie within `reach` of a leaf: cell coordinates from
     // (8 l - reach) / 4 to (8 l + 7 + reach) / 4 along each axis, rounded down.
