@@ -230,13 +230,14 @@ bool reachesLeaf(const float q[3], float reach) {
 }
 
 // The points that reach one leaf, relative to the leaf's origin, in the leaf's fixed order
-// (its cells in `near` order, each in point order), with their direction bins. Reused from
-// leaf to leaf by one thread.
+// (its cells in `near` order, each in its bucket's order), with their direction bins. Reused
+// from leaf to leaf by one thread.
 struct LeafPoints {
     Buffer<LocalPoint> points;    // the first `size` hold the leaf's points
     Buffer<std::uint8_t> bins;
     Buffer<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
     std::size_t size = 0;
+    bool oneBin = true;  // every bucket within reach holds points of one and the same bin
 };
 
 void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, const LocalPoint* points,
@@ -249,9 +250,13 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
         out.bins.resize(most);
     }
     std::size_t k = 0;
+    std::uint32_t only = kMixedBins;
+    out.oneBin = true;
     for (int c = 0; c < count; ++c) {
         float shift[3];
         if (!bucketShift(*near[c], leaf, reach, shift)) continue;
+        out.oneBin = out.oneBin && near[c]->bin != kMixedBins && (only == kMixedBins || near[c]->bin == only);
+        only = near[c]->bin;
         for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
             LocalPoint& p = out.points[k];
             for (int a = 0; a < 3; ++a) {
@@ -270,7 +275,7 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
 // mean normal; the others merge while their mean normals lie within 30 degrees of each other
 // (transitively), so a smoothly curved surface stays one group and only creases, where the
 // normals jump, give several. convex[a][b]: a and b meet in a convex crease. Sums run over
-// the points in the leaf's fixed bucket and point order.
+// the points in the leaf's fixed order (LeafPoints).
 struct LeafGroups {
     int count = 1;
     std::uint8_t ofBin[kBins] = {};
@@ -284,18 +289,9 @@ constexpr double kPlanarRms = 0.5;          // voxels
 constexpr float kBehindSlack = 1.5f;        // voxels
 constexpr float kOppositeCos = -0.707107f;  // cos 135 degrees
 
-LeafGroups leafGroups(const int leaf[3], const Bucket* const* near, int count, const LeafPoints& reaching,
-                      float reach) {
+LeafGroups leafGroups(const LeafPoints& reaching) {
     // Most leaves see one bin only: then their buckets say so.
-    std::uint32_t only = kMixedBins;
-    bool single = true;
-    for (int c = 0; c < count && single; ++c) {
-        float shift[3];
-        if (!bucketShift(*near[c], leaf, reach, shift)) continue;
-        single = near[c]->bin != kMixedBins && (only == kMixedBins || near[c]->bin == only);
-        only = near[c]->bin;
-    }
-    if (single) return LeafGroups{};
+    if (reaching.oneBin) return LeafGroups{};
     struct BinSums {
         std::uint32_t points = 0;
         float n[3] = {}, q[3] = {}, qq[6] = {};  // qq: xx, xy, xz, yy, yz, zz
@@ -487,57 +483,27 @@ template <bool TrackNearest, typename V, typename Y>
     if constexpr (TrackNearest) near = r2 < near ? r2 : near;
 }
 
-template <bool TrackNearest>
-[[gnu::always_inline]] inline void addSlabs16(GroupSums& sums, Row* nearest2, const LocalPoint* points,
-                                              const std::uint32_t* lists, std::size_t capacity,
-                                              const int counts[kLists], float invR2) {
-    const Row16 z = {0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7};
-    const Row16 pairY = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1};
-    for (int half = 0; half < kHalves; ++half) {
-        for (int x = 0; x < kLeafDim; ++x) {
-            Row16 w[2], wd[2], near[2];  // rows 4 half + (0, 1) and 4 half + (2, 3)
-            for (int k = 0; k < 2; ++k) {
-                const int row = x * kLeafDim + 4 * half + 2 * k;
-                std::memcpy(&w[k], &sums.w[row], sizeof(Row16));
-                std::memcpy(&wd[k], &sums.wd[row], sizeof(Row16));
-                if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[row], sizeof(Row16));
-            }
-            const int l = half * kLeafDim + x;
-            const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
-            for (int j = 0; j < counts[l]; ++j) {
-                const LocalPoint& p = points[list[j]];
-                const float dx = static_cast<float>(x) - p.q[0];
-                const float dx2 = dx * dx, ndx = p.n[0] * dx;
-                const Row16 dz = z - p.q[2];
-                const Row16 dz2 = dz * dz, ndz = p.n[2] * dz;
-                for (int k = 0; k < 2; ++k) {
-                    const Row16 dy = (pairY + static_cast<float>(4 * half + 2 * k)) - p.q[1];
-                    addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
-                }
-            }
-            for (int k = 0; k < 2; ++k) {
-                const int row = x * kLeafDim + 4 * half + 2 * k;
-                std::memcpy(&sums.w[row], &w[k], sizeof(Row16));
-                std::memcpy(&sums.wd[row], &wd[k], sizeof(Row16));
-                if constexpr (TrackNearest) std::memcpy(&nearest2[row], &near[k], sizeof(Row16));
-            }
-        }
+// Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
+// voxels per vector) or a Row16 (two rows).
+template <typename V, bool TrackNearest>
+[[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2, const LocalPoint* points,
+                                            const std::uint32_t* lists, std::size_t capacity,
+                                            const int counts[kLists], float invR2) {
+    constexpr int kLanes = sizeof(V) / sizeof(float), kRowsPerVector = kLanes / kLeafDim;
+    constexpr int kVectors = 4 / kRowsPerVector;  // per half slab
+    V z, rowY;  // each lane's z, and its row's y within the vector
+    for (int i = 0; i < kLanes; ++i) {
+        z[i] = static_cast<float>(i % kLeafDim);
+        rowY[i] = static_cast<float>(i / kLeafDim);
     }
-}
-
-template <bool TrackNearest>
-[[gnu::always_inline]] inline void addSlabs8(GroupSums& sums, Row* nearest2, const LocalPoint* points,
-                                             const std::uint32_t* lists, std::size_t capacity,
-                                             const int counts[kLists], float invR2) {
-    const Row z = {0, 1, 2, 3, 4, 5, 6, 7};
     for (int half = 0; half < kHalves; ++half) {
         for (int x = 0; x < kLeafDim; ++x) {
-            const int first = x * kLeafDim + 4 * half;
-            Row w[4], wd[4], near[4];
-            for (int k = 0; k < 4; ++k) {
-                w[k] = sums.w[first + k];
-                wd[k] = sums.wd[first + k];
-                if constexpr (TrackNearest) near[k] = nearest2[first + k];
+            auto rowOf = [&](int k) { return x * kLeafDim + 4 * half + kRowsPerVector * k; };
+            V w[kVectors], wd[kVectors], near[kVectors];
+            for (int k = 0; k < kVectors; ++k) {
+                std::memcpy(&w[k], &sums.w[rowOf(k)], sizeof(V));
+                std::memcpy(&wd[k], &sums.wd[rowOf(k)], sizeof(V));
+                if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[rowOf(k)], sizeof(V));
             }
             const int l = half * kLeafDim + x;
             const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
@@ -545,17 +511,22 @@ template <bool TrackNearest>
                 const LocalPoint& p = points[list[j]];
                 const float dx = static_cast<float>(x) - p.q[0];
                 const float dx2 = dx * dx, ndx = p.n[0] * dx;
-                const Row dz = z - p.q[2];
-                const Row dz2 = dz * dz, ndz = p.n[2] * dz;
-                for (int k = 0; k < 4; ++k) {
-                    const float dy = static_cast<float>(4 * half + k) - p.q[1];
-                    addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
+                const V dz = z - p.q[2];
+                const V dz2 = dz * dz, ndz = p.n[2] * dz;
+                for (int k = 0; k < kVectors; ++k) {
+                    const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
+                    if constexpr (kRowsPerVector == 1) {
+                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, y - p.q[1], dz2, ndz, invR2);
+                    } else {
+                        const V dy = (rowY + y) - p.q[1];
+                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
+                    }
                 }
             }
-            for (int k = 0; k < 4; ++k) {
-                sums.w[first + k] = w[k];
-                sums.wd[first + k] = wd[k];
-                if constexpr (TrackNearest) nearest2[first + k] = near[k];
+            for (int k = 0; k < kVectors; ++k) {
+                std::memcpy(&sums.w[rowOf(k)], &w[k], sizeof(V));
+                std::memcpy(&sums.wd[rowOf(k)], &wd[k], sizeof(V));
+                if constexpr (TrackNearest) std::memcpy(&nearest2[rowOf(k)], &near[k], sizeof(V));
             }
         }
     }
@@ -575,9 +546,9 @@ VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
     if (trackNearest) {
-        addSlabs8<true>(sums, nearest2, points, lists, capacity, counts, invR2);
+        addSlabs<Row, true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
-        addSlabs8<false>(sums, nearest2, points, lists, capacity, counts, invR2);
+        addSlabs<Row, false>(sums, nearest2, points, lists, capacity, counts, invR2);
     }
 }
 
@@ -585,9 +556,9 @@ VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                        const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
     if (trackNearest) {
-        addSlabs16<true>(sums, nearest2, points, lists, capacity, counts, invR2);
+        addSlabs<Row16, true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
-        addSlabs16<false>(sums, nearest2, points, lists, capacity, counts, invR2);
+        addSlabs<Row16, false>(sums, nearest2, points, lists, capacity, counts, invR2);
     }
 }
 
@@ -799,8 +770,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const int cellsPerAxis = ((kLeafDim - 1 + 2 * reachVoxels) >> kCellShift) + 2;
 
     // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and
-    // each cell in point order), so every sum is made in the same order for any number of
-    // threads.
+    // each cell in its bucket's order), so every sum is made in the same order for any number
+    // of threads.
     const Row zero = {};
     std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
     run(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
@@ -825,7 +796,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                 }
             gatherLeafPoints(leaf, near.data(), count, points.data(), pointBins.data(), reach, reaching);
             if (reaching.size == 0) continue;
-            const LeafGroups groups = leafGroups(leaf, near.data(), count, reaching, reach);
+            const LeafGroups groups = leafGroups(reaching);
             const Row far = zero + INFINITY;
             if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
             const std::size_t capacity = reaching.size;
