@@ -434,7 +434,7 @@ namespace {
 // crease groups, Splat.h, and how its kernel rounds at the rim of each point's reach), named
 // in the plan's fingerprint: tiles made by another rule would not meet the new ones without
 // steps at the seams.
-constexpr const char* kWorkLayout = "layout 2, splat 3";
+constexpr const char* kWorkLayout = "layout 2, splat 4";
 
 std::string fingerprintOf(const std::filesystem::path& input, const ReconstructSettings& s,
                           const TileGrid& grid, const ReconstructOutputs& outputs) {

@@ -696,26 +696,19 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     Buffer<std::uint8_t> pointBins(n);
     std::vector<std::uint32_t> reachCount(buckets.size() + 1, 0);
     Buffer<std::array<int, 6>> reachBox(buckets.size());
-    // A bucket's points in the order of the bits of their coordinates and normals (the index
-    // decides only between exact duplicates, whose terms are equal): every sum is then made in
-    // an order that does not depend on the order of the input, so neither does the grid.
-    auto valueBits = [&](std::uint32_t i) {
-        std::array<std::uint32_t, 6> bits;
-        for (int a = 0; a < 3; ++a) {
-            bits[a] = std::bit_cast<std::uint32_t>(positions[i][a]);
-            bits[3 + a] = std::bit_cast<std::uint32_t>(normals[i][a]);
-        }
-        return bits;
-    };
-    auto byValue = [&](const Entry& a, const Entry& b) {
-        const auto x = valueBits(a.point), y = valueBits(b.point);
-        return x != y ? x < y : a.point < b.point;
+    // A bucket's points in the order of the bits of their local coordinates and normals: every
+    // sum is then made in an order that does not depend on the order of the input, so neither
+    // does the grid (points with equal bits have equal terms).
+    auto byBits = [](const LocalPoint& a, const LocalPoint& b) {
+        std::array<std::uint32_t, 6> x, y;
+        std::memcpy(x.data(), &a, sizeof a);
+        std::memcpy(y.data(), &b, sizeof b);
+        return x < y;
     };
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         const std::uint32_t rangeEnd = buckets[r.end() - 1].end;
         for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
             Bucket& b = buckets[bi];
-            std::sort(entries.begin() + b.begin, entries.begin() + b.end, byValue);
             const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
             std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
             std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
@@ -734,7 +727,11 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                     b.lo[a] = std::min(b.lo[a], p.q[a]);
                     b.hi[a] = std::max(b.hi[a], p.q[a]);
                 }
-                pointBins[e] = directionBin(normals[i]);
+            }
+            std::sort(points.begin() + b.begin, points.begin() + b.end, byBits);
+            for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                const LocalPoint& p = points[e];
+                pointBins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
             }
             b.bin = pointBins[b.begin];
             for (std::uint32_t e = b.begin + 1; e < b.end; ++e) {
