@@ -221,7 +221,9 @@ Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& s, 
         {
             ScopedStage stage(report, "splat");
             if (s.method == SplatMethod::Oriented) {
-                r.grid = splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
+                // The points are done with once the splat has its copy: their memory goes
+                // before the leaves arrive.
+                r.grid = splatPoints(std::move(cloud.positions), std::move(cloud.normals), cloud.origin, splat);
             } else {
                 // Sphere radius: --radius, else 1.5 voxels, OpenVDB's smallest (with points
                 // about a voxel apart the spheres overlap along the surface).

@@ -813,7 +813,7 @@ void TileRun::makeTile(std::size_t t) {
         splat.radiusVoxels = mSettings.radiusVoxels;
         splat.fillHolesVoxels = mSettings.fillHolesVoxels;
         openvdb::FloatGrid::Ptr grid =
-            splatPoints(cloud.positions, cloud.normals, cloud.origin, splat);
+            splatPoints(std::move(cloud.positions), std::move(cloud.normals), cloud.origin, splat);
         cloud = PointCloud{};
         MarchingCubesSettings mc;
         mc.origin = mPlan.origin;

@@ -664,6 +664,31 @@ TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
     expectSameVoxels(*a, *b);
 }
 
+TEST(Splat, TakingThePointsGivesTheSameGridBitForBit) {
+    // The overload that takes the points frees them midway; it must splat the same way, with
+    // and without the second, wider splat of hole filling, which reads the points again.
+    PointCloud c = oracleScene();
+    const PointCloud sphere = spherePoints(20'000, 0.3, 0.005, 12);
+    c.positions.insert(c.positions.end(), sphere.positions.begin(), sphere.positions.end());
+    c.normals.insert(c.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    for (const double holes : {0.0, 4.0}) {
+        SCOPED_TRACE(holes);
+        SplatSettings s;
+        s.voxelSize = 0.01;
+        s.fillHolesVoxels = holes;
+        const auto kept = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+        std::vector<Vec3f> positions = c.positions, normals = c.normals;
+        const auto taken = splatPoints(std::move(positions), std::move(normals), {0, 0, 0}, s);
+        EXPECT_TRUE(positions.empty() && normals.empty());
+        ASSERT_GT(kept->activeVoxelCount(), 50'000u);
+        ASSERT_EQ(kept->activeVoxelCount(), taken->activeVoxelCount());
+        expectSameVoxels(*kept, *taken);
+        EXPECT_EQ(kept->background(), taken->background());
+    }
+    std::vector<Vec3f> positions = c.positions, fewer(c.normals.begin(), c.normals.end() - 1);
+    EXPECT_THROW(splatPoints(std::move(positions), std::move(fewer), {0, 0, 0}, SplatSettings{}), InputError);
+}
+
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
     const PointCloud c = spherePoints(60'000, 1.0, 0.003, 5);
     test::TempDir dir;

@@ -10,6 +10,7 @@
 #include <climits>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <vector>
 
 #include <openvdb/tools/ChangeBackground.h>
@@ -648,9 +649,11 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
     return any != 0;
 }
 
-// The splat proper (no hole filling); the settings are checked by splatPoints.
+// The splat proper (no hole filling); the settings are checked by splatPoints. Once the points
+// are copied into bucket order, `release` (when set) is called: the input is not read again.
 openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                                  const Vec3d& origin, const SplatSettings& s) {
+                                  const Vec3d& origin, const SplatSettings& s,
+                                  const std::function<void()>& release = {}) {
     const double h = s.voxelSize;
     // The kernel works in index units: voxel (i, j, k) sits at (i, j, k), a point at p / h.
     const double W = s.bandVoxels;
@@ -748,6 +751,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
         }
     });
     entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
+    if (release) release();
     for (std::size_t b = 0; b < buckets.size(); ++b) reachCount[b + 1] += reachCount[b];
     Buffer<std::uint64_t> leafKeys(reachCount.back());
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
@@ -833,30 +837,22 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     return grid;
 }
 
-}  // namespace
-
-openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                                    const Vec3d& origin, const SplatSettings& s) {
-    initializeOpenVdb();
-    if (positions.size() != normals.size()) throw InputError("splat: one normal per point is required");
+// Checks the settings and the sizes, for both overloads of splatPoints.
+void checkSplat(std::size_t positions, std::size_t normals, const SplatSettings& s) {
+    if (positions != normals) throw InputError("splat: one normal per point is required");
     if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
     if (!(s.fillHolesVoxels >= 0)) throw InputError("splat: the hole size must be >= 0 voxels");
     if (s.simdLanes != 0 && s.simdLanes != 8 && s.simdLanes != 16) throw InputError("splat: SIMD lanes must be 0, 8 or 16");
-    if (positions.size() > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
-    openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
-    if (s.fillHolesVoxels == 0 || positions.empty()) return fine;
+    if (positions > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
+}
 
-    // Holes: a second splat whose band and support are wider by half the hole size reaches
-    // across a hole from its rim, where the rim's tangent planes agree on a surface. It is
-    // used only where the fine splat has no value; its band holds every fine band voxel.
-    SplatSettings wideSettings = s;
-    const double W = s.bandVoxels, grow = 0.5 * s.fillHolesVoxels;
-    wideSettings.bandVoxels = W + grow;
-    wideSettings.radiusVoxels = (s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0) + grow;
-    openvdb::FloatGrid::Ptr wide = splatOnce(positions, normals, origin, wideSettings);
-    const float limit = static_cast<float>(W * s.voxelSize);
+// Holes: a second splat whose band and support are wider by half the hole size reaches
+// across a hole from its rim, where the rim's tangent planes agree on a surface. It is
+// used only where the fine splat has no value; its band holds every fine band voxel.
+openvdb::FloatGrid::Ptr fillHoles(const openvdb::FloatGrid& fine, openvdb::FloatGrid::Ptr wide, const SplatSettings& s) {
+    const float limit = static_cast<float>(s.bandVoxels * s.voxelSize);
     openvdb::tree::LeafManager<openvdb::FloatTree> leaves(wide->tree());
-    const openvdb::FloatTree& fineTree = fine->tree();
+    const openvdb::FloatTree& fineTree = fine.tree();
     leaves.foreach(
         [&](Leaf& leaf, std::size_t) {
             const Leaf* f = fineTree.probeConstLeaf(leaf.origin());
@@ -871,6 +867,40 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
         s.threaded);
     openvdb::tools::changeLevelSetBackground(leaves, limit, s.threaded);
     return wide;
+}
+
+SplatSettings wideSettings(const SplatSettings& s) {
+    SplatSettings wide = s;
+    const double grow = 0.5 * s.fillHolesVoxels;
+    wide.bandVoxels = s.bandVoxels + grow;
+    wide.radiusVoxels = (s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.0) + grow;
+    return wide;
+}
+
+}  // namespace
+
+openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                                    const Vec3d& origin, const SplatSettings& s) {
+    initializeOpenVdb();
+    checkSplat(positions.size(), normals.size(), s);
+    openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
+    if (s.fillHolesVoxels == 0 || positions.empty()) return fine;
+    return fillHoles(*fine, splatOnce(positions, normals, origin, wideSettings(s)), s);
+}
+
+openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
+                                    const SplatSettings& s) {
+    initializeOpenVdb();
+    checkSplat(positions.size(), normals.size(), s);
+    std::vector<Vec3f> p = std::move(positions), n = std::move(normals);
+    auto release = [&] {
+        p = std::vector<Vec3f>();
+        n = std::vector<Vec3f>();
+    };
+    if (s.fillHolesVoxels == 0 || p.empty()) return splatOnce(p, n, origin, s, release);
+    openvdb::FloatGrid::Ptr fine = splatOnce(p, n, origin, s);
+    openvdb::FloatGrid::Ptr wide = splatOnce(p, n, origin, wideSettings(s), release);
+    return fillHoles(*fine, std::move(wide), s);
 }
 
 }  // namespace vdbrecon

@@ -39,6 +39,8 @@
 #include <cstdint>
 #include <span>
 
+#include <vector>
+
 #include <openvdb/openvdb.h>
 
 #include "vdbrecon/volume/Types.h"
@@ -71,5 +73,11 @@ struct SplatSettings {
 /// @throw InputError when the sizes differ or the settings are out of range.
 openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                                     const Vec3d& origin, const SplatSettings& settings);
+
+/// @brief As above (the same grid, bit for bit), but takes the points and frees them as soon
+/// as the splat has its own copy, before the grid's leaves are made: the peak memory is 24
+/// bytes per point lower, and the leaves reuse memory the process has already touched.
+openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
+                                    const SplatSettings& settings);
 
 }  // namespace vdbrecon
