@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <thread>
 
 #include "SegmentReport.h"
 #include "VolumeGrids.h"
@@ -275,6 +276,18 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
         r = reconstructCloud(std::move(cloud), settings, report);
     } catch (const InputError& e) {
         throw InputError(input, e.what());
+    }
+    // With no .vdb to write, the grids are freed while the mesh is written, which is serial:
+    // freeing the 265 k leaves of the 10 M-point city takes about 0.1 s of CPU time. (In an
+    // arena of --threads too: OpenVDB frees a tree's nodes in parallel.)
+    std::jthread release;
+    if (outputs.vdb.empty()) {
+        release = std::jthread([threads = settings.threads, grid = std::move(r.grid), grids = std::move(r.grids)]() mutable {
+            detail::runWithThreads(threads, [&] {
+                grid.reset();
+                grids.clear();
+            });
+        });
     }
     ScopedStage stage(report, "write");
     if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
