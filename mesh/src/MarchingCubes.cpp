@@ -356,18 +356,25 @@ private:
                 const int nx = neighbourOf(x), ny = neighbourOf(y);
                 ValueT* dst = &s.value[valueIndex(x, y, -1)];
                 const int row = localIn(x) * 64 + localIn(y) * 8;
-                constexpr int kFirst[3] = {7, 0, 0}, kCount[3] = {1, 8, 2};
-                for (int nz = 0; nz < 3; ++nz) {
-                    const std::int32_t n = b.neighbour[nx * 9 + ny * 3 + nz];
-                    if (n >= 0) {
-                        const ValueT* src = mLeaves[n]->buffer().data() + row + kFirst[nz];
-                        std::copy(src, src + kCount[nz], dst);
-                    } else {
-                        std::fill(dst, dst + kCount[nz], background);
-                    }
-                    dst += kCount[nz];
-                }
+                const std::int32_t* n = &b.neighbour[nx * 9 + ny * 3];
+                // z = -1 from the -z neighbour's last voxel, 0 .. 7 from the middle one, 8 and 9
+                // from the +z one's first two.
+                copyRun<1>(n[0], row + 7, background, dst);
+                copyRun<8>(n[1], row, background, dst + 1);
+                copyRun<2>(n[2], row, background, dst + 9);
             }
+        }
+    }
+
+    // Count values of leaf n from `offset`, or the background where there is no such leaf. A
+    // fixed count lets the copy compile to moves instead of a call (about a tenth of the
+    // extraction time went to memmove calls for these runs).
+    template <int Count>
+    void copyRun(std::int32_t n, int offset, ValueT background, ValueT* dst) const {
+        if (n >= 0) {
+            std::memcpy(dst, mLeaves[n]->buffer().data() + offset, Count * sizeof(ValueT));
+        } else {
+            std::fill_n(dst, Count, background);
         }
     }
 
