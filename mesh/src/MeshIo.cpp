@@ -8,6 +8,11 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
+
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
 
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/AtomicFile.h"
@@ -110,17 +115,63 @@ void writePlyFace(LittleWriter& out, const std::array<Index, 3>& t) {
     for (Index v : t) out.put(static_cast<std::int32_t>(v));
 }
 
+// Writes `count` records of `recordBytes` each, `encode(i, bytes)` storing record i. Blocks
+// of records are encoded in parallel (in the caller's task arena) while earlier ones are
+// written, in order: the bytes are the same for any number of threads.
+template <typename Encode>
+void writeRecords(std::ostream& out, std::size_t count, std::size_t recordBytes, const Encode& encode) {
+    if (count == 0) return;
+    const std::size_t perBlock = std::max<std::size_t>(1, (std::size_t{1} << 18) / recordBytes);
+    const std::size_t blocks = (count + perBlock - 1) / perBlock;
+    // Blocks leave the pipeline in order, so block k may reuse the buffer of block k - tokens.
+    const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
+    std::vector<std::vector<unsigned char>> buffers(tokens);
+    std::size_t next = 0;
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                            [&](tbb::flow_control& flow) -> std::size_t {
+                                                if (next == blocks) flow.stop();
+                                                return next++;
+                                            }) &
+            tbb::make_filter<std::size_t, std::size_t>(tbb::filter_mode::parallel,
+                                                       [&](std::size_t k) {
+                                                           const std::size_t first = k * perBlock;
+                                                           const std::size_t last = std::min(count, first + perBlock);
+                                                           std::vector<unsigned char>& bytes = buffers[k % tokens];
+                                                           bytes.resize((last - first) * recordBytes);
+                                                           for (std::size_t i = first; i < last; ++i) {
+                                                               encode(i, bytes.data() + (i - first) * recordBytes);
+                                                           }
+                                                           return k;
+                                                       }) &
+            tbb::make_filter<std::size_t, void>(tbb::filter_mode::serial_in_order, [&](std::size_t k) {
+                const std::vector<unsigned char>& bytes = buffers[k % tokens];
+                out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+            }));
+}
+
 void writePly(const TriangleMesh& mesh, std::ostream& stream) {
     const bool useDouble = !isZeroOrigin(mesh.origin);
+    const bool hasNormals = !mesh.normals.empty();
     const bool hasSegments = !mesh.segments.empty();
-    stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, !mesh.normals.empty(), hasSegments);
-    auto out = std::make_unique<LittleWriter>(stream);
-    for (std::size_t i = 0; i < mesh.vertexCount(); ++i) writePlyVertex(*out, mesh, i, useDouble);
-    for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
-        writePlyFace(*out, mesh.triangles[t]);
-        if (hasSegments) out->put(mesh.segments[t]);
-    }
-    out->flush();
+    stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, hasNormals, hasSegments);
+    const std::size_t coordBytes = useDouble ? 8 : 4;
+    writeRecords(stream, mesh.vertexCount(), 3 * coordBytes + (hasNormals ? 12 : 0), [&](std::size_t i, unsigned char* p) {
+        if (useDouble) {
+            for (double c : mesh.world(i)) storeEndian(std::exchange(p, p + 8), c, false);
+        } else {
+            for (float c : mesh.positions[i]) storeEndian(std::exchange(p, p + 4), c, false);
+        }
+        if (hasNormals) {
+            for (float c : mesh.normals[i]) storeEndian(std::exchange(p, p + 4), c, false);
+        }
+    });
+    writeRecords(stream, mesh.triangleCount(), 13 + (hasSegments ? 4 : 0), [&](std::size_t t, unsigned char* p) {
+        *p++ = 3;
+        for (std::uint32_t v : mesh.triangles[t]) storeEndian(std::exchange(p, p + 4), static_cast<std::int32_t>(v), false);
+        if (hasSegments) storeEndian(p, mesh.segments[t], false);
+    });
 }
 
 void writeStlHeader(std::ostream& out, std::uint64_t triangles) {
