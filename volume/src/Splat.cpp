@@ -4,6 +4,10 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -439,13 +443,13 @@ constexpr int kLists = kHalves * kLeafDim;  // per (half, x): list (half * 8 + x
 
 // The points of normal group `group` that reach each slab half: within `reach` of one of its
 // voxels, given how far the point lies outside the half along y and outside the leaf along z.
-// lists holds 16 lists of capacity reaching.size; counts their lengths.
+// lists holds 16 lists, `stride` apart (at least reaching.size); counts their lengths.
 void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach, std::uint32_t* lists,
-               int counts[kLists]) {
+               std::size_t stride, int counts[kLists]) {
     const std::size_t n = reaching.size;
     for (int half = 0; half < kHalves; ++half) {
         const float lowY = static_cast<float>(4 * half), highY = lowY + 3;
-        std::uint32_t* own = lists + static_cast<std::size_t>(half * kLeafDim) * n;
+        std::uint32_t* own = lists + static_cast<std::size_t>(half * kLeafDim) * stride;
         // The lengths live in eight locals (registers) while the loop runs, not in memory.
         int c0 = 0, c1 = 0, c2 = 0, c3 = 0, c4 = 0, c5 = 0, c6 = 0, c7 = 0;
         for (std::size_t i = 0; i < n; ++i) {
@@ -458,7 +462,7 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
             // No branch: whether a point reaches a slab is unpredictable.
             auto add = [&](int x, int& count) {
                 const float dx = static_cast<float>(x) - q[0];
-                own[static_cast<std::size_t>(x) * n + static_cast<std::size_t>(count)] = index;
+                own[static_cast<std::size_t>(x) * stride + static_cast<std::size_t>(count)] = index;
                 count += dx * dx <= limit;
             };
             add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6), add(7, c7);
@@ -467,6 +471,54 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
         std::copy(std::begin(lengths), std::end(lengths), counts + half * kLeafDim);
     }
 }
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_AVX512 1
+// slabLists for a leaf of one normal group, 16 points at a time: the same test in the same
+// float operations (this file is built without contraction), and each list takes the indices
+// of the points that pass, packed in order (vpcompressd), in one 16-lane store. So the lists
+// are the same as slabLists', with one store per list and 16 points instead of one per point
+// (slabLists took a seventh of the splat's time). The stores write 16 lanes wherever fewer
+// pass: `stride` must leave 16 entries of room past reaching.size.
+__attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, float reach, std::uint32_t* lists,
+                                                     std::size_t stride, int counts[kLists]) {
+    const std::size_t n = reaching.size;
+    const float* base = reaching.points.data()->q;
+    constexpr int kFloats = sizeof(LocalPoint) / sizeof(float);
+    const __m512 zero = _mm512_setzero_ps(), reach2 = _mm512_set1_ps(reach * reach);
+    const __m512 lastZ = _mm512_set1_ps(static_cast<float>(kLeafDim - 1));
+    const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    int count[kLists] = {};
+    for (std::size_t i = 0; i < n; i += 16) {
+        const __mmask16 valid = n - i >= 16 ? __mmask16(0xffff) : __mmask16((1u << (n - i)) - 1);
+        const __m512i index = _mm512_add_epi32(lane, _mm512_set1_epi32(static_cast<int>(i)));
+        const __m512i at = _mm512_mullo_epi32(index, _mm512_set1_epi32(kFloats));
+        const __m512 qx = _mm512_mask_i32gather_ps(zero, valid, at, base, 4);
+        const __m512 qy = _mm512_mask_i32gather_ps(zero, valid, at, base + 1, 4);
+        const __m512 qz = _mm512_mask_i32gather_ps(zero, valid, at, base + 2, 4);
+        // std::max({0, a, b}) lane by lane, as vector selects.
+        const __m512 aboveZ = qz - lastZ, belowZ = zero - qz;
+        const __m512 outZ = aboveZ < belowZ ? belowZ : aboveZ;
+        const __m512 gapZ = outZ < zero ? zero : outZ;
+        for (int half = 0; half < kHalves; ++half) {
+            const __m512 lowY = _mm512_set1_ps(static_cast<float>(4 * half)), highY = _mm512_set1_ps(4.0f * half + 3);
+            const __m512 aboveY = qy - highY, belowY = lowY - qy;
+            const __m512 outY = aboveY < belowY ? belowY : aboveY;
+            const __m512 gapY = outY < zero ? zero : outY;
+            const __m512 limit = reach2 - gapY * gapY - gapZ * gapZ;
+            for (int x = 0; x < kLeafDim; ++x) {
+                const __m512 dx = _mm512_set1_ps(static_cast<float>(x)) - qx;
+                const __mmask16 in = _mm512_mask_cmp_ps_mask(valid, dx * dx, limit, _CMP_LE_OQ);
+                const int l = half * kLeafDim + x;
+                std::uint32_t* out = lists + static_cast<std::size_t>(l) * stride + count[l];
+                _mm512_storeu_si512(out, _mm512_maskz_compress_epi32(in, index));
+                count[l] += __builtin_popcount(in);
+            }
+        }
+    }
+    std::copy(std::begin(count), std::end(count), counts);
+}
+#endif
 
 // One point's terms for one vector of voxels: w += weight, wd += weight * distance to the
 // point's plane, near = min(near, r^2). dy is the rows' y offsets (a vector, or one float for
@@ -663,6 +715,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const bool trackNearest = R > W;
     const float invR2 = static_cast<float>(1.0 / (R * R));
     const int lanes = kernelLanes(s.simdLanes);
+    // The 16-lane kernel on a CPU with AVX-512 (the 8-lane one keeps the scalar lists, so the
+    // test that compares the two widths compares the two list builders too).
+    const bool compressLists = lanes == 16 && kernelLanes(0) == 16;
     const float background = static_cast<float>(W * h);
 
     auto grid = openvdb::FloatGrid::create(background);
@@ -800,13 +855,22 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             const LeafGroups groups = leafGroups(reaching);
             const Row far = zero + INFINITY;
             if (trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
-            const std::size_t capacity = reaching.size;
+            // Room for 16 more entries per list: slabLists16 stores 16 at a time.
+            const std::size_t capacity = reaching.size + 16;
             if (reaching.slabs.size() < kLists * capacity) reaching.slabs.resize(kLists * capacity);
             for (int a = 0; a < groups.count; ++a) {
                 std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
                 std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
                 int counts[kLists];
-                slabLists(reaching, groups, a, reach, reaching.slabs.data(), counts);
+#ifdef VDBRECON_SPLAT_AVX512
+                if (compressLists && groups.count == 1) {
+                    slabLists16(reaching, reach, reaching.slabs.data(), capacity, counts);
+                } else {
+                    slabLists(reaching, groups, a, reach, reaching.slabs.data(), capacity, counts);
+                }
+#else
+                slabLists(reaching, groups, a, reach, reaching.slabs.data(), capacity, counts);
+#endif
                 (lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(sums.group[a], sums.nearest2, trackNearest,
                                                                     reaching.points.data(), reaching.slabs.data(),
                                                                     capacity, counts, invR2);
