@@ -290,9 +290,12 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
         });
     }
     ScopedStage stage(report, "write");
-    if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
-    if (!outputs.preview.empty() && r.mesh.triangleCount() > 0) writePreview(r.mesh, outputs.preview);
-    if (!outputs.vdb.empty()) writeReconstructionVdb(r.grids, input, r.voxelSize, settings, outputs, outputs.vdb);
+    // The writers encode in parallel too: in the arena of --threads.
+    detail::runWithThreads(settings.threads, [&] {
+        if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
+        if (!outputs.preview.empty() && r.mesh.triangleCount() > 0) writePreview(r.mesh, outputs.preview);
+        if (!outputs.vdb.empty()) writeReconstructionVdb(r.grids, input, r.voxelSize, settings, outputs, outputs.vdb);
+    });
 }
 
 void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& input,
