@@ -541,6 +541,16 @@ PointCloud oracleScene() {
     return cube;
 }
 
+// The oracle scene and a larger noisy sphere (20,000 points, radius 0.3, noise 0.005) around
+// it, drawn with `seed`: enough leaves to compare two splats of the same points on.
+PointCloud oracleSceneAndSphere(std::uint64_t seed) {
+    PointCloud c = oracleScene();
+    const PointCloud sphere = spherePoints(20'000, 0.3, 0.005, seed);
+    c.positions.insert(c.positions.end(), sphere.positions.begin(), sphere.positions.end());
+    c.normals.insert(c.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    return c;
+}
+
 // Every active voxel of `a` is active in `b` with the same bits.
 void expectSameVoxels(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b) {
     auto acc = b.getConstAccessor();
@@ -589,10 +599,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
 TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
     // Both widths run on any CPU (the 16-lane kernel has a generic build too), so this
     // compares the two kernels' code, not only this machine's pick.
-    PointCloud c = oracleScene();
-    const PointCloud noisy = spherePoints(20'000, 0.3, 0.005, 8);
-    c.positions.insert(c.positions.end(), noisy.positions.begin(), noisy.positions.end());
-    c.normals.insert(c.normals.end(), noisy.normals.begin(), noisy.normals.end());
+    const PointCloud c = oracleSceneAndSphere(8);
     for (const double radiusVoxels : {0.0, 3.0}) {
         SCOPED_TRACE(radiusVoxels);
         SplatSettings s;
@@ -639,10 +646,7 @@ TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
     // Each cell's points are summed in the order of their values, not of the input, so files
     // that list the same points differently give the same grid (and the untiled run need not
     // sort its points to meet the tiles, which see them in another order). Duplicates included.
-    PointCloud c = oracleScene();
-    const PointCloud sphere = spherePoints(20'000, 0.3, 0.005, 10);
-    c.positions.insert(c.positions.end(), sphere.positions.begin(), sphere.positions.end());
-    c.normals.insert(c.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    PointCloud c = oracleSceneAndSphere(10);
     for (std::size_t i = 0; i < 500; ++i) {
         c.positions.push_back(c.positions[i * 7]);
         c.normals.push_back(c.normals[i * 7]);
@@ -667,10 +671,7 @@ TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
 TEST(Splat, TakingThePointsGivesTheSameGridBitForBit) {
     // The overload that takes the points frees them midway; it must splat the same way, with
     // and without the second, wider splat of hole filling, which reads the points again.
-    PointCloud c = oracleScene();
-    const PointCloud sphere = spherePoints(20'000, 0.3, 0.005, 12);
-    c.positions.insert(c.positions.end(), sphere.positions.begin(), sphere.positions.end());
-    c.normals.insert(c.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    const PointCloud c = oracleSceneAndSphere(12);
     for (const double holes : {0.0, 4.0}) {
         SCOPED_TRACE(holes);
         SplatSettings s;
