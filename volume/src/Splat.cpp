@@ -715,9 +715,11 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const bool trackNearest = R > W;
     const float invR2 = static_cast<float>(1.0 / (R * R));
     const int lanes = kernelLanes(s.simdLanes);
+#ifdef VDBRECON_SPLAT_AVX512
     // The 16-lane kernel on a CPU with AVX-512 (the 8-lane one keeps the scalar lists, so the
     // test that compares the two widths compares the two list builders too).
     const bool compressLists = lanes == 16 && kernelLanes(0) == 16;
+#endif
     const float background = static_cast<float>(W * h);
 
     auto grid = openvdb::FloatGrid::create(background);
