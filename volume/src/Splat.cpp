@@ -701,6 +701,20 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
     return any != 0;
 }
 
+// The first bucket in [first, last) whose key is not below `key`, searched outward from
+// `first` (exponentially, then by halves): cheap when it lies near, as the next column of
+// cells near a leaf does; a search over all buckets would touch a score of distant ones.
+std::vector<Bucket>::const_iterator gallop(std::vector<Bucket>::const_iterator first,
+                                           std::vector<Bucket>::const_iterator last, std::uint64_t key) {
+    std::ptrdiff_t step = 1;
+    while (step < last - first && first[step - 1].key < key) {
+        first += step;
+        step *= 2;
+    }
+    return std::lower_bound(first, first + std::min(step, last - first), key,
+                            [](const Bucket& b, std::uint64_t k) { return b.key < k; });
+}
+
 // The splat proper (no hole filling); the settings are checked by splatPoints. Once the points
 // are copied into bucket order, `release` (when set) is called: the input is not read again.
 openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
@@ -844,13 +858,14 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                 hi[a] = (leaf[a] * kLeafDim + kLeafDim - 1 + reachVoxels) >> kCellShift;
             }
             int count = 0;
-            // Keys with one (x, y) and z in [lo, hi] are contiguous in the sorted buckets.
+            // Keys with one (x, y) and z in [lo, hi] are contiguous in the sorted buckets, and
+            // the columns come in increasing key order: each search starts where the last ended.
+            std::vector<Bucket>::const_iterator it = buckets.cbegin();
             for (int x = lo[0]; x <= hi[0]; ++x)
                 for (int y = lo[1]; y <= hi[1]; ++y) {
                     const std::uint64_t last = gridKey(x, y, hi[2]);
-                    auto it = std::lower_bound(buckets.begin(), buckets.end(), gridKey(x, y, lo[2]),
-                                               [](const Bucket& b, std::uint64_t k) { return b.key < k; });
-                    for (; it != buckets.end() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
+                    it = gallop(it, buckets.cend(), gridKey(x, y, lo[2]));
+                    for (; it != buckets.cend() && it->key <= last; ++it) near[static_cast<std::size_t>(count++)] = &*it;
                 }
             gatherLeafPoints(leaf, near.data(), count, points.data(), pointBins.data(), reach, reaching);
             if (reaching.size == 0) continue;
