@@ -823,10 +823,16 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     });
     entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
     if (release) release();
-    for (std::size_t b = 0; b < buckets.size(); ++b) reachCount[b + 1] += reachCount[b];
+    // A bucket that reaches the same leaves as the one before it (often its neighbour along z)
+    // adds no keys: the sort below would only drop them again.
+    for (std::size_t b = 0; b < buckets.size(); ++b) {
+        if (b > 0 && reachBox[b] == reachBox[b - 1]) reachCount[b + 1] = 0;
+        reachCount[b + 1] += reachCount[b];
+    }
     Buffer<std::uint64_t> leafKeys(reachCount.back());
     run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
+            if (reachCount[b + 1] == reachCount[b]) continue;
             const auto& box = reachBox[b];
             std::uint32_t k = reachCount[b];
             for (int x = box[0]; x <= box[1]; ++x)
