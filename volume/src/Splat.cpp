@@ -225,6 +225,14 @@ bool bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]
     return !misses;
 }
 
+// Whether every point of the bucket reaches the leaf: its bounds pass reachesLeaf's test
+// (rounding is monotonic, so then each point's shifted coordinates pass it too).
+bool bucketInReach(const Bucket& b, const float shift[3], float reach) {
+    bool in = true;
+    for (int a = 0; a < 3; ++a) in &= b.hi[a] + shift[a] - reach <= kLeafDim - 1 && b.lo[a] + shift[a] + reach >= 0;
+    return in;
+}
+
 // Whether a point at q (relative to the leaf's origin) lies within `reach` of the leaf's
 // voxels along every axis. (The others are farther than `reach` from every voxel.)
 bool reachesLeaf(const float q[3], float reach) {
@@ -262,6 +270,7 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
         if (!bucketShift(*near[c], leaf, reach, shift)) continue;
         out.oneBin = out.oneBin && near[c]->bin != kMixedBins && (only == kMixedBins || near[c]->bin == only);
         only = near[c]->bin;
+        const bool all = bucketInReach(*near[c], shift, reach);
         for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
             LocalPoint& p = out.points[k];
             for (int a = 0; a < 3; ++a) {
@@ -269,7 +278,7 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
                 p.n[a] = points[i].n[a];
             }
             out.bins[k] = pointBins[i];
-            k += reachesLeaf(p.q, reach);
+            k += all || reachesLeaf(p.q, reach);
         }
     }
     out.size = k;
