@@ -713,8 +713,8 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
 // The first bucket in [first, last) whose key is not below `key`, searched outward from
 // `first` (exponentially, then by halves): cheap when it lies near, as the next column of
 // cells near a leaf does; a search over all buckets would touch a score of distant ones.
-std::vector<Bucket>::const_iterator gallop(std::vector<Bucket>::const_iterator first,
-                                           std::vector<Bucket>::const_iterator last, std::uint64_t key) {
+Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first, Buffer<Bucket>::const_iterator last,
+                                      std::uint64_t key) {
     std::ptrdiff_t step = 1;
     while (step < last - first && first[step - 1].key < key) {
         first += step;
@@ -768,7 +768,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
         }
     });
     radixSortEntries(s.threaded, entries);
-    std::vector<Bucket> buckets;
+    Buffer<Bucket> buckets;
     for (std::size_t e = 0; e < n; ++e) {
         if (e == 0 || entries[e].key != entries[e - 1].key) {
             buckets.push_back({entries[e].key, static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
@@ -777,7 +777,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     }
     Buffer<LocalPoint> points(n);
     Buffer<std::uint8_t> pointBins(n);
-    std::vector<std::uint32_t> reachCount(buckets.size() + 1, 0);
+    Buffer<std::uint32_t> reachCount(buckets.size() + 1, 0);
     Buffer<std::array<int, 6>> reachBox(buckets.size());
     // A bucket's points in the order of the bits of their local coordinates and normals: every
     // sum is then made in an order that does not depend on the order of the input, so neither
@@ -875,7 +875,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
             int count = 0;
             // Keys with one (x, y) and z in [lo, hi] are contiguous in the sorted buckets, and
             // the columns come in increasing key order: each search starts where the last ended.
-            std::vector<Bucket>::const_iterator it = buckets.cbegin();
+            Buffer<Bucket>::const_iterator it = buckets.cbegin();
             for (int x = lo[0]; x <= hi[0]; ++x)
                 for (int y = lo[1]; y <= hi[1]; ++y) {
                     const std::uint64_t last = gridKey(x, y, hi[2]);

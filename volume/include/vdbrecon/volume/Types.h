@@ -19,7 +19,7 @@ using Vec3d = std::array<double, 3>;
 using Rgb8 = std::array<std::uint8_t, 3>;
 
 inline constexpr std::size_t kHugePage = std::size_t{2} << 20;
-inline constexpr std::size_t kHugeThreshold = std::size_t{64} << 20;
+inline constexpr std::size_t kHugeThreshold = std::size_t{4} << 20;
 
 /// @brief Asks the kernel to back [p, p + bytes) with transparent huge pages (Linux; a no-op
 /// elsewhere or when refused).
@@ -32,9 +32,11 @@ void adviseHugePages(void* p, std::size_t bytes) noexcept;
 /// page faults) for nothing. Measured on the r = 400 sphere benchmark: about a quarter of
 /// the extraction time went to value-initializing the mesh arrays.
 ///
-/// Large blocks (64 MiB and up) are also 2 MiB aligned and advised as transparent huge pages
-/// where the system offers them: the first touch of fresh output then takes one page fault
-/// per 2 MiB instead of per 4 KiB (page faults were 11 % of the same benchmark).
+/// Blocks of 4 MiB and up are also 2 MiB aligned and advised as transparent huge pages where
+/// the system offers them: the first touch of fresh output then takes one page fault per
+/// 2 MiB instead of per 4 KiB (page faults were 11 % of the same benchmark; a first splat of
+/// 1 M points, whose buffers are 16 to 24 MiB, took 20 % less time when this threshold came
+/// down from 64 MiB).
 template <typename T>
 struct DefaultInitAllocator : std::allocator<T> {
     template <typename U>
