@@ -214,23 +214,22 @@ struct LeafSums {
     Row nearest2[64];
 };
 
+// How many of a bucket's points reach a leaf, as far as its bounds tell.
+enum class BucketReach { None, Some, All };
+
 // The shift from a bucket's cell-relative coordinates to the leaf at `leaf` (index units,
-// relative to the leaf's origin); false when no point of the bucket reaches the leaf.
-bool bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]) {
-    bool misses = false;
+// relative to the leaf's origin), and whether none, some or all of its points pass
+// reachesLeaf: the bounds' test decides for every point when it fails (None) or passes (All)
+// on both bounds, since rounding is monotonic.
+BucketReach bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]) {
+    bool misses = false, all = true;
     for (int a = 0; a < 3; ++a) {
         shift[a] = static_cast<float>(keyAxis(b.key, 42 - 21 * a) * kCellDim - leaf[a] * kLeafDim);
-        misses |= b.lo[a] + shift[a] - reach > kLeafDim - 1 || b.hi[a] + shift[a] + reach < 0;
+        const float lo = b.lo[a] + shift[a], hi = b.hi[a] + shift[a];
+        misses |= lo - reach > kLeafDim - 1 || hi + reach < 0;
+        all &= hi - reach <= kLeafDim - 1 && lo + reach >= 0;
     }
-    return !misses;
-}
-
-// Whether every point of the bucket reaches the leaf: its bounds pass reachesLeaf's test
-// (rounding is monotonic, so then each point's shifted coordinates pass it too).
-bool bucketInReach(const Bucket& b, const float shift[3], float reach) {
-    bool in = true;
-    for (int a = 0; a < 3; ++a) in &= b.hi[a] + shift[a] - reach <= kLeafDim - 1 && b.lo[a] + shift[a] + reach >= 0;
-    return in;
+    return misses ? BucketReach::None : all ? BucketReach::All : BucketReach::Some;
 }
 
 // Whether a point at q (relative to the leaf's origin) lies within `reach` of the leaf's
@@ -267,10 +266,11 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
     out.oneBin = true;
     for (int c = 0; c < count; ++c) {
         float shift[3];
-        if (!bucketShift(*near[c], leaf, reach, shift)) continue;
+        const BucketReach reached = bucketShift(*near[c], leaf, reach, shift);
+        if (reached == BucketReach::None) continue;
         out.oneBin = out.oneBin && near[c]->bin != kMixedBins && (only == kMixedBins || near[c]->bin == only);
         only = near[c]->bin;
-        const bool all = bucketInReach(*near[c], shift, reach);
+        const bool all = reached == BucketReach::All;
         for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
             LocalPoint& p = out.points[k];
             for (int a = 0; a < 3; ++a) {
@@ -529,6 +529,21 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
 }
 #endif
 
+// slabLists, or slabLists16 where it is built, `compress` asks for it and the leaf has one
+// normal group: the same lists either way.
+void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group, float reach,
+                    std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
+#ifdef VDBRECON_SPLAT_AVX512
+    if (compress && groups.count == 1) {
+        slabLists16(reaching, reach, lists, stride, counts);
+        return;
+    }
+#else
+    (void)compress;
+#endif
+    slabLists(reaching, groups, group, reach, lists, stride, counts);
+}
+
 // One point's terms for one vector of voxels: w += weight, wd += weight * distance to the
 // point's plane, near = min(near, r^2). dy is the rows' y offsets (a vector, or one float for
 // a whole row); both kernels use this, so they round alike.
@@ -738,11 +753,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const bool trackNearest = R > W;
     const float invR2 = static_cast<float>(1.0 / (R * R));
     const int lanes = kernelLanes(s.simdLanes);
-#ifdef VDBRECON_SPLAT_AVX512
     // The 16-lane kernel on a CPU with AVX-512 (the 8-lane one keeps the scalar lists, so the
     // test that compares the two widths compares the two list builders too).
     const bool compressLists = lanes == 16 && kernelLanes(0) == 16;
-#endif
     const float background = static_cast<float>(W * h);
 
     auto grid = openvdb::FloatGrid::create(background);
@@ -812,14 +825,13 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                 }
             }
             std::sort(points.begin() + b.begin, points.begin() + b.end, byBits);
+            bool mixed = false;
             for (std::uint32_t e = b.begin; e < b.end; ++e) {
                 const LocalPoint& p = points[e];
                 pointBins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
+                mixed |= pointBins[e] != pointBins[b.begin];
             }
-            b.bin = pointBins[b.begin];
-            for (std::uint32_t e = b.begin + 1; e < b.end; ++e) {
-                if (pointBins[e] != b.bin) b.bin = kMixedBins;
-            }
+            b.bin = mixed ? kMixedBins : pointBins[b.begin];
             // Step 2: the leaves this bucket's points reach.
             std::uint32_t c = 1;
             for (int a = 0; a < 3; ++a) {
@@ -894,15 +906,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                 std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
                 std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
                 int counts[kLists];
-#ifdef VDBRECON_SPLAT_AVX512
-                if (compressLists && groups.count == 1) {
-                    slabLists16(reaching, reach, reaching.slabs.data(), capacity, counts);
-                } else {
-                    slabLists(reaching, groups, a, reach, reaching.slabs.data(), capacity, counts);
-                }
-#else
-                slabLists(reaching, groups, a, reach, reaching.slabs.data(), capacity, counts);
-#endif
+                buildSlabLists(compressLists, reaching, groups, a, reach, reaching.slabs.data(), capacity, counts);
                 (lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(sums.group[a], sums.nearest2, trackNearest,
                                                                     reaching.points.data(), reaching.slabs.data(),
                                                                     capacity, counts, invR2);
@@ -973,30 +977,32 @@ SplatSettings wideSettings(const SplatSettings& s) {
     return wide;
 }
 
+// splatPoints for either overload: `release` (when set) is called once the last splat no
+// longer reads the points.
+openvdb::FloatGrid::Ptr splatChecked(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                                     const Vec3d& origin, const SplatSettings& s,
+                                     const std::function<void()>& release) {
+    initializeOpenVdb();
+    checkSplat(positions.size(), normals.size(), s);
+    if (s.fillHolesVoxels == 0 || positions.empty()) return splatOnce(positions, normals, origin, s, release);
+    openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
+    return fillHoles(*fine, splatOnce(positions, normals, origin, wideSettings(s), release), s);
+}
+
 }  // namespace
 
 openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                                     const Vec3d& origin, const SplatSettings& s) {
-    initializeOpenVdb();
-    checkSplat(positions.size(), normals.size(), s);
-    openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
-    if (s.fillHolesVoxels == 0 || positions.empty()) return fine;
-    return fillHoles(*fine, splatOnce(positions, normals, origin, wideSettings(s)), s);
+    return splatChecked(positions, normals, origin, s, {});
 }
 
 openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
                                     const SplatSettings& s) {
-    initializeOpenVdb();
-    checkSplat(positions.size(), normals.size(), s);
     std::vector<Vec3f> p = std::move(positions), n = std::move(normals);
-    auto release = [&] {
+    return splatChecked(p, n, origin, s, [&] {
         p = std::vector<Vec3f>();
         n = std::vector<Vec3f>();
-    };
-    if (s.fillHolesVoxels == 0 || p.empty()) return splatOnce(p, n, origin, s, release);
-    openvdb::FloatGrid::Ptr fine = splatOnce(p, n, origin, s);
-    openvdb::FloatGrid::Ptr wide = splatOnce(p, n, origin, wideSettings(s), release);
-    return fillHoles(*fine, std::move(wide), s);
+    });
 }
 
 }  // namespace vdbrecon

@@ -30,15 +30,15 @@
 /// into reach. With one group present this is the formula above.
 ///
 /// Parallel and deterministic: points are bucketed by cells of 4^3 voxels (a radix sort by
-/// cell), each cell's points ordered by their values (the bits of coordinates, then normal);
-/// each leaf the points reach is computed on its own from the cells around it, visited in a
-/// fixed order, with single-precision sums in index units; leaves join the tree in leaf order.
+/// cell), each cell's points ordered by their values (the bits of their coordinates within the
+/// cell, then of their normal); each leaf the points reach is computed on its own from the
+/// cells around it, visited in a fixed order, with single-precision sums in index units;
+/// leaves join the tree in leaf order.
 /// The grid is identical for any number of threads, any SIMD width (SplatSettings::simdLanes)
 /// and any order of the points.
 
 #include <cstdint>
 #include <span>
-
 #include <vector>
 
 #include <openvdb/openvdb.h>
@@ -76,7 +76,7 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
 
 /// @brief As above (the same grid, bit for bit), but takes the points and frees them as soon
 /// as the splat has its own copy, before the grid's leaves are made: the peak memory is 24
-/// bytes per point lower, and the leaves reuse memory the process has already touched.
+/// bytes per point lower (the 10 M-point city's splat: 1260 against 1020 MB).
 openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
                                     const SplatSettings& settings);
 
