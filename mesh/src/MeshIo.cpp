@@ -8,7 +8,6 @@
 #include <optional>
 #include <string>
 #include <string_view>
-#include <utility>
 #include <vector>
 
 #include <tbb/parallel_pipeline.h>
@@ -98,7 +97,21 @@ std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useD
     return header;
 }
 
-void writePlyVertex(LittleWriter& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
+// Little-endian values stored one after another from `at`: the record encoders below write
+// to this or to a LittleWriter alike.
+struct ByteCursor {
+    unsigned char* at;
+    template <typename T>
+    void put(T value) {
+        storeEndian(at, value, false);
+        at += sizeof(T);
+    }
+};
+
+// One PLY vertex (position, then the normal when the mesh has normals) or face record, to a
+// LittleWriter or a ByteCursor.
+template <typename Out>
+void writePlyVertex(Out& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
     if (useDouble) {
         for (double c : mesh.world(i)) out.put(c);
     } else {
@@ -109,8 +122,8 @@ void writePlyVertex(LittleWriter& out, const TriangleMesh& mesh, std::size_t i, 
     }
 }
 
-template <typename Index>
-void writePlyFace(LittleWriter& out, const std::array<Index, 3>& t) {
+template <typename Out, typename Index>
+void writePlyFace(Out& out, const std::array<Index, 3>& t) {
     out.put(std::uint8_t{3});
     for (Index v : t) out.put(static_cast<std::int32_t>(v));
 }
@@ -158,19 +171,13 @@ void writePly(const TriangleMesh& mesh, std::ostream& stream) {
     stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, hasNormals, hasSegments);
     const std::size_t coordBytes = useDouble ? 8 : 4;
     writeRecords(stream, mesh.vertexCount(), 3 * coordBytes + (hasNormals ? 12 : 0), [&](std::size_t i, unsigned char* p) {
-        if (useDouble) {
-            for (double c : mesh.world(i)) storeEndian(std::exchange(p, p + 8), c, false);
-        } else {
-            for (float c : mesh.positions[i]) storeEndian(std::exchange(p, p + 4), c, false);
-        }
-        if (hasNormals) {
-            for (float c : mesh.normals[i]) storeEndian(std::exchange(p, p + 4), c, false);
-        }
+        ByteCursor out{p};
+        writePlyVertex(out, mesh, i, useDouble);
     });
     writeRecords(stream, mesh.triangleCount(), 13 + (hasSegments ? 4 : 0), [&](std::size_t t, unsigned char* p) {
-        *p++ = 3;
-        for (std::uint32_t v : mesh.triangles[t]) storeEndian(std::exchange(p, p + 4), static_cast<std::int32_t>(v), false);
-        if (hasSegments) storeEndian(p, mesh.segments[t], false);
+        ByteCursor out{p};
+        writePlyFace(out, mesh.triangles[t]);
+        if (hasSegments) out.put(mesh.segments[t]);
     });
 }
 
