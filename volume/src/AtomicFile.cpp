@@ -35,7 +35,9 @@ AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::m
     if (mode == Mode::ByName) return;
     mBuffer = std::make_unique<char[]>(kBufferBytes);
     mStream.rdbuf()->pubsetbuf(mBuffer.get(), kBufferBytes);
-    mStream.open(mTemp, std::ios::binary | std::ios::trunc);
+    // "r+", not "w": the file is new and empty, and on ext4 a truncating open makes close()
+    // write back the whole file before it returns (auto_da_alloc; 0.24 s for a 496 MB mesh).
+    mStream.open(mTemp, std::ios::binary | std::ios::in | std::ios::out);
     if (!mStream) {
         std::filesystem::remove(mTemp, ec);
         throw IoError(mTarget, "cannot open a temporary file for writing");
