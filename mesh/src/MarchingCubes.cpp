@@ -121,9 +121,13 @@ public:
         setUpTransform();
     }
 
-    TriangleMesh run() {
+    /// The mesh; or, with @p sink, an empty one, the mesh having gone to the sink.
+    TriangleMesh run(MeshSink* sink = nullptr) {
         TriangleMesh mesh;
-        if (mLeaves.empty()) return mesh;
+        if (mLeaves.empty()) {
+            if (sink) sink->begin(mOriginChoice.value_or(Vec3d{0.0, 0.0, 0.0}), 0, 0);
+            return mesh;
+        }
         // Pass 0: bits and neighbours.
         forEachLeaf([this](std::size_t i, Scratch&) { classify(i); });
         // Pass 1: which owned edges carry a vertex, how many triangles each leaf makes.
@@ -145,12 +149,17 @@ public:
         const openvdb::Vec3d first = mGrid.transform().indexToWorld(mLeaves.front()->origin());
         mesh.origin = mOriginChoice ? *mOriginChoice : chooseOrigin({first.x(), first.y(), first.z()});
         mOrigin = openvdb::Vec3d(mesh.origin[0], mesh.origin[1], mesh.origin[2]);
+        if (sink) {
+            sink->begin(mesh.origin, vertices, triangles);
+            fillInto(*sink, vertices, triangles);
+            return TriangleMesh{};
+        }
         mesh.positions.resize(vertices);
         mesh.normals.resize(vertices);
         mesh.triangles.resize(triangles);
-        mOut = &mesh;
         // Pass 2: fill the ranges.
-        forEachLeaf([this](std::size_t i, Scratch& s) { fill(i, s); });
+        const Target whole{mesh.positions.data(), mesh.normals.data(), mesh.triangles.data(), 0, 0};
+        forEachLeaf([&](std::size_t i, Scratch& s) { fill(i, s, whole); });
         return mesh;
     }
 
@@ -199,6 +208,46 @@ private:
     };
 
     static int valueIndex(int x, int y, int z) { return ((x + 1) * kSpan + (y + 1)) * kSpan + (z + 1); }
+
+    // Where fill() puts vertices and triangles: mesh vertex v at positions[v - firstVertex]
+    // (normals alike), triangle t at triangles[t - firstTriangle].
+    struct Target {
+        Vec3f* positions;
+        Vec3f* normals;
+        std::array<std::uint32_t, 3>* triangles;
+        std::uint64_t firstVertex, firstTriangle;
+    };
+
+    // Pass 2 into a sink: each run of kSinkLeaves leaves fills a part of its own, which then
+    // goes to the sink whole. The part stays small enough for the cache (about 2,400 vertices
+    // and 4,800 triangles a run on the 10 M-point city), and the mesh is never held.
+    void fillInto(MeshSink& sink, std::uint64_t vertices, std::uint64_t triangles) {
+        constexpr std::size_t kSinkLeaves = 64;
+        const std::size_t leaves = mLeaves.size();
+        auto vertexStart = [&](std::size_t i) { return i < leaves ? mVertexStart[i] : vertices; };
+        auto triangleStart = [&](std::size_t i) { return i < leaves ? mTriangleStart[i] : triangles; };
+        auto runs = [&](const tbb::blocked_range<std::size_t>& r) {
+            auto scratch = std::make_unique<Scratch>();
+            Buffer<Vec3f> positions, normals;
+            Buffer<std::array<std::uint32_t, 3>> tris;
+            for (std::size_t b = r.begin(); b < r.end(); b += kSinkLeaves) {
+                const std::size_t e = std::min(r.end(), b + kSinkLeaves);
+                const std::uint64_t v0 = vertexStart(b), t0 = triangleStart(b);
+                positions.resize(vertexStart(e) - v0);
+                normals.resize(positions.size());
+                tris.resize(triangleStart(e) - t0);
+                const Target into{positions.data(), normals.data(), tris.data(), v0, t0};
+                for (std::size_t i = b; i != e; ++i) fill(i, *scratch, into);
+                sink.write(v0, positions, normals, t0, tris);
+            }
+        };
+        const tbb::blocked_range<std::size_t> all(0, leaves, kSinkLeaves);
+        if (mThreaded) {
+            tbb::parallel_for(all, runs);
+        } else {
+            runs(all);
+        }
+    }
 
     template <typename Body>
     void forEachLeaf(const Body& body) {
@@ -398,7 +447,7 @@ private:
         return s.gradient[gi] = g;
     }
 
-    void fill(std::size_t i, Scratch& s) const {
+    void fill(std::size_t i, Scratch& s, const Target& out) const {
         const LeafEdges& own = mEdges[i];
         const LeafBits& bits = mBits[i];
         const openvdb::Coord o = mLeaves[i]->origin();
@@ -433,10 +482,10 @@ private:
                 }
                 const double len = n.length();
                 if (len > 0.0) n /= len;
-                mOut->positions[v] = {static_cast<float>(world.x()), static_cast<float>(world.y()),
-                                      static_cast<float>(world.z())};
-                mOut->normals[v] = {static_cast<float>(n.x()), static_cast<float>(n.y()),
-                                    static_cast<float>(n.z())};
+                out.positions[v - out.firstVertex] = {static_cast<float>(world.x()), static_cast<float>(world.y()),
+                                                      static_cast<float>(world.z())};
+                out.normals[v - out.firstVertex] = {static_cast<float>(n.x()), static_cast<float>(n.y()),
+                                                    static_cast<float>(n.z())};
                 ++v;
             }
         }
@@ -470,7 +519,7 @@ private:
                             idx[k] = static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
                         }
                         if (mFlip) std::swap(idx[1], idx[2]);
-                        mOut->triangles[t++] = idx;
+                        out.triangles[t++ - out.firstTriangle] = idx;
                     }
                 }
             }
@@ -488,7 +537,6 @@ private:
     Buffer<LeafBits> mBits;
     Buffer<LeafEdges> mEdges;
     Buffer<std::uint64_t> mVertexStart, mTriangleStart;
-    TriangleMesh* mOut = nullptr;
     openvdb::Vec3d mOrigin{0.0};
     bool mFlip = false;
     bool mLinear = false;
@@ -497,9 +545,9 @@ private:
 };
 
 template <typename GridT>
-TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings) {
+TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings, MeshSink* sink = nullptr) {
     const bool levelSet = grid.getGridClass() == openvdb::GRID_LEVEL_SET;
-    if (levelSet && !grid.tree().hasActiveTiles()) return Extractor<GridT>(grid, settings).run();
+    if (levelSet && !grid.tree().hasActiveTiles()) return Extractor<GridT>(grid, settings).run(sink);
     // Active tiles hold values without leaves: voxelize a copy so every active voxel is in a
     // leaf. In a level set an inactive voxel lies outside the band and has no distance; in
     // any other grid (a fog volume) it holds the background value, a real sample, so the
@@ -512,7 +560,7 @@ TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings) {
                                            openvdb::tools::EXPAND_TILES);
         copy->tree().voxelizeActiveTiles();
     }
-    return Extractor<GridT>(*copy, settings).run();
+    return Extractor<GridT>(*copy, settings).run(sink);
 }
 
 }  // namespace
@@ -523,6 +571,10 @@ TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesS
 
 TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubesSettings& settings) {
     return extract(grid, settings);
+}
+
+void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink, const MarchingCubesSettings& settings) {
+    extract(grid, settings, &sink);
 }
 
 BoxMesh extractSurfaceInBox(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& cubes,

@@ -1,5 +1,10 @@
 // Mesh writers (PLY, OBJ, STL) and TriangleMesh's own checks.
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cctype>
 #include <charconv>
 #include <cmath>
@@ -97,6 +102,11 @@ std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useD
     return header;
 }
 
+// Record sizes of the PLY files written here: x y z as double or float, nx ny nz as float;
+// a face is a uchar count (3) and three int indices.
+std::size_t plyVertexBytes(bool useDouble, bool hasNormals) { return (useDouble ? 24 : 12) + (hasNormals ? 12 : 0); }
+constexpr std::size_t kPlyFaceBytes = 13;
+
 // Little-endian values stored one after another from `at`: the record encoders below write
 // to this or to a LittleWriter alike.
 struct ByteCursor {
@@ -110,16 +120,23 @@ struct ByteCursor {
 
 // One PLY vertex (position, then the normal when the mesh has normals) or face record, to a
 // LittleWriter or a ByteCursor.
+// The position is origin + p (in double: the same sum as TriangleMesh::world()); normal is
+// null for a mesh without normals.
+template <typename Out>
+void writePlyVertex(Out& out, const Vec3d& origin, const Vec3f& p, const Vec3f* normal, bool useDouble) {
+    if (useDouble) {
+        for (int a = 0; a < 3; ++a) out.put(origin[a] + p[a]);
+    } else {
+        for (float c : p) out.put(c);
+    }
+    if (normal) {
+        for (float c : *normal) out.put(c);
+    }
+}
+
 template <typename Out>
 void writePlyVertex(Out& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
-    if (useDouble) {
-        for (double c : mesh.world(i)) out.put(c);
-    } else {
-        for (float c : mesh.positions[i]) out.put(c);
-    }
-    if (!mesh.normals.empty()) {
-        for (float c : mesh.normals[i]) out.put(c);
-    }
+    writePlyVertex(out, mesh.origin, mesh.positions[i], mesh.normals.empty() ? nullptr : &mesh.normals[i], useDouble);
 }
 
 template <typename Out, typename Index>
@@ -169,12 +186,11 @@ void writePly(const TriangleMesh& mesh, std::ostream& stream) {
     const bool hasNormals = !mesh.normals.empty();
     const bool hasSegments = !mesh.segments.empty();
     stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, hasNormals, hasSegments);
-    const std::size_t coordBytes = useDouble ? 8 : 4;
-    writeRecords(stream, mesh.vertexCount(), 3 * coordBytes + (hasNormals ? 12 : 0), [&](std::size_t i, unsigned char* p) {
+    writeRecords(stream, mesh.vertexCount(), plyVertexBytes(useDouble, hasNormals), [&](std::size_t i, unsigned char* p) {
         ByteCursor out{p};
         writePlyVertex(out, mesh, i, useDouble);
     });
-    writeRecords(stream, mesh.triangleCount(), 13 + (hasSegments ? 4 : 0), [&](std::size_t t, unsigned char* p) {
+    writeRecords(stream, mesh.triangleCount(), kPlyFaceBytes + (hasSegments ? 4 : 0), [&](std::size_t t, unsigned char* p) {
         ByteCursor out{p};
         writePlyFace(out, mesh.triangles[t]);
         if (hasSegments) out.put(mesh.segments[t]);
@@ -303,7 +319,7 @@ struct MeshStreamWriter::Impl {
             headerRoom = plyHeader(UINT64_MAX, UINT64_MAX, useDouble, normals, false).size() + kPadLine.size();
             file.stream() << std::string(headerRoom, ' ');
             if (expectedVertices) {
-                const std::uint64_t vertexBytes = (useDouble ? 24 : 12) + (normals ? 12 : 0);
+                const std::uint64_t vertexBytes = plyVertexBytes(useDouble, normals);
                 faceStream.open(file.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
                 faceStream.seekp(static_cast<std::streamoff>(headerRoom + *expectedVertices * vertexBytes));
                 faces = std::make_unique<LittleWriter>(faceStream);
@@ -434,6 +450,92 @@ void MeshStreamWriter::commit() {
     m.committed = true;
     m.faces.reset();
     m.faceFile.reset();
+}
+
+struct PlyMeshFile::Impl {
+    explicit Impl(const std::filesystem::path& target) : file(target, AtomicFile::Mode::ByName) {
+        if (meshFormatFromPath(target) != MeshFormat::Ply) {
+            throw InputError(target, "PlyMeshFile writes .ply files only");
+        }
+        // Not O_TRUNC: the file is new and empty (AtomicFile.cpp says why it matters).
+        fd = ::open(file.tempPath().c_str(), O_WRONLY | O_CLOEXEC);
+        if (fd < 0) throw IoError(target, std::string("cannot open a temporary file for writing: ") + std::strerror(errno));
+    }
+    ~Impl() {
+        if (fd >= 0) ::close(fd);
+    }
+
+    // pwrite until done: positional, so that parts from several threads need no lock.
+    void writeAt(const unsigned char* bytes, std::size_t n, std::uint64_t offset) const {
+        while (n > 0) {
+            const ssize_t done = ::pwrite(fd, bytes, n, static_cast<off_t>(offset));
+            if (done < 0 && errno == EINTR) continue;
+            if (done <= 0) {
+                throw IoError(file.target(), std::string("write failed: ") + std::strerror(done < 0 ? errno : ENOSPC));
+            }
+            bytes += done;
+            n -= static_cast<std::size_t>(done);
+            offset += static_cast<std::uint64_t>(done);
+        }
+    }
+
+    AtomicFile file;
+    int fd = -1;
+    bool begun = false;
+    Vec3d origin{0.0, 0.0, 0.0};
+    bool useDouble = false;
+    std::uint64_t vertices = 0, triangles = 0;
+    std::size_t vertexBytes = 0;
+    std::uint64_t vertexOffset = 0, faceOffset = 0;
+};
+
+PlyMeshFile::PlyMeshFile(const std::filesystem::path& path) : mImpl(std::make_unique<Impl>(path)) {}
+
+PlyMeshFile::~PlyMeshFile() = default;
+
+std::uint64_t PlyMeshFile::vertexCount() const { return mImpl->vertices; }
+std::uint64_t PlyMeshFile::triangleCount() const { return mImpl->triangles; }
+
+void PlyMeshFile::begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) {
+    Impl& m = *mImpl;
+    if (vertexCount > 0x7fffffffu) {
+        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); use .obj or --split-tiles");
+    }
+    m.origin = origin;
+    m.useDouble = !isZeroOrigin(origin);
+    m.vertices = vertexCount;
+    m.triangles = triangleCount;
+    m.vertexBytes = plyVertexBytes(m.useDouble, true);
+    const std::string header = plyHeader(vertexCount, triangleCount, m.useDouble, true, false);
+    m.writeAt(reinterpret_cast<const unsigned char*>(header.data()), header.size(), 0);
+    m.vertexOffset = header.size();
+    m.faceOffset = m.vertexOffset + vertexCount * m.vertexBytes;
+    m.begun = true;
+}
+
+void PlyMeshFile::write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                        std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) {
+    const Impl& m = *mImpl;
+    if (!m.begun || normals.size() != positions.size() || firstVertex + positions.size() > m.vertices ||
+        firstTriangle + triangles.size() > m.triangles) {
+        throw InputError(m.file.target(), "PLY mesh file: a part outside the announced mesh, or without normals");
+    }
+    std::vector<unsigned char> bytes(std::max(positions.size() * m.vertexBytes, triangles.size() * kPlyFaceBytes));
+    ByteCursor out{bytes.data()};
+    for (std::size_t v = 0; v < positions.size(); ++v) writePlyVertex(out, m.origin, positions[v], &normals[v], m.useDouble);
+    m.writeAt(bytes.data(), positions.size() * m.vertexBytes, m.vertexOffset + firstVertex * m.vertexBytes);
+    out.at = bytes.data();
+    for (const auto& t : triangles) writePlyFace(out, t);
+    m.writeAt(bytes.data(), triangles.size() * kPlyFaceBytes, m.faceOffset + firstTriangle * kPlyFaceBytes);
+}
+
+void PlyMeshFile::commit() {
+    Impl& m = *mImpl;
+    if (!m.begun) throw InputError(m.file.target(), "PLY mesh file: commit before begin");
+    const int fd = m.fd;
+    m.fd = -1;
+    if (::close(fd) != 0) throw IoError(m.file.target(), std::string("write failed: ") + std::strerror(errno));
+    m.file.commit();
 }
 
 }  // namespace vdbrecon

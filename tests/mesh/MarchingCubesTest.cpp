@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <map>
+#include <mutex>
 #include <numbers>
 #include <random>
 
@@ -252,6 +253,78 @@ TEST(MarchingCubes, OutputIsByteIdenticalForOneAndTwoThreads) {
     writeMesh(c, dir / "c.ply");
     EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "b.ply"));
     EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "c.ply"));
+}
+
+namespace {
+
+// Keeps every part it is given, from any thread, and puts them together again.
+class RecordingSink final : public MeshSink {
+public:
+    void begin(const Vec3d& origin, std::uint64_t vertices, std::uint64_t triangles) override {
+        ++begun;
+        mesh.origin = origin;
+        mesh.positions.assign(vertices, Vec3f{});
+        mesh.normals.assign(vertices, Vec3f{});
+        mesh.triangles.assign(triangles, {});
+        vertexSeen.assign(vertices, 0);
+        triangleSeen.assign(triangles, 0);
+    }
+    void write(std::uint64_t v0, std::span<const Vec3f> positions, std::span<const Vec3f> normals, std::uint64_t t0,
+               std::span<const std::array<std::uint32_t, 3>> triangles) override {
+        std::lock_guard lock(mutex);
+        if (begun != 1 || normals.size() != positions.size() || v0 + positions.size() > mesh.vertexCount() ||
+            t0 + triangles.size() > mesh.triangleCount()) {
+            ++badParts;
+            return;
+        }
+        for (std::size_t i = 0; i < positions.size(); ++i) {
+            mesh.positions[v0 + i] = positions[i];
+            mesh.normals[v0 + i] = normals[i];
+            ++vertexSeen[v0 + i];
+        }
+        for (std::size_t i = 0; i < triangles.size(); ++i) {
+            mesh.triangles[t0 + i] = triangles[i];
+            ++triangleSeen[t0 + i];
+        }
+        ++parts;
+    }
+
+    std::mutex mutex;
+    int begun = 0, parts = 0, badParts = 0;
+    TriangleMesh mesh;
+    std::vector<int> vertexSeen, triangleSeen;
+};
+
+}  // namespace
+
+TEST(MarchingCubes, ASinkGetsEveryVertexAndTriangleOnceAndTheyMakeTheMesh) {
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(45.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+    grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
+    const TriangleMesh whole = extractSurface(*grid);
+    ASSERT_GT(whole.triangleCount(), 10'000u);
+    for (const bool threaded : {true, false}) {
+        MarchingCubesSettings s;
+        s.threaded = threaded;
+        RecordingSink sink;
+        tbb::task_arena four(4);
+        four.execute([&] { extractSurface(*grid, sink, s); });
+        EXPECT_EQ(sink.begun, 1);
+        EXPECT_EQ(sink.badParts, 0);
+        EXPECT_GT(sink.parts, 1) << "the mesh comes in parts";
+        EXPECT_EQ(std::count(sink.vertexSeen.begin(), sink.vertexSeen.end(), 1), static_cast<long>(whole.vertexCount()));
+        EXPECT_EQ(std::count(sink.triangleSeen.begin(), sink.triangleSeen.end(), 1),
+                  static_cast<long>(whole.triangleCount()));
+        EXPECT_EQ(sink.mesh.origin, whole.origin);
+        EXPECT_TRUE(sink.mesh.positions == whole.positions);
+        EXPECT_TRUE(sink.mesh.normals == whole.normals);
+        EXPECT_TRUE(sink.mesh.triangles == whole.triangles);
+    }
+    // An empty grid still begins (with no vertices), so that a file sink gets its header.
+    RecordingSink empty;
+    extractSurface(*openvdb::FloatGrid::create(3.0f), empty);
+    EXPECT_EQ(empty.begun, 1);
+    EXPECT_EQ(empty.parts, 0);
+    EXPECT_EQ(empty.mesh.vertexCount(), 0u);
 }
 
 TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {

@@ -6,7 +6,10 @@
 #include <fstream>
 #include <iterator>
 
+#include <openvdb/tools/LevelSetSphere.h>
+
 #include "TestData.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/volume/Error.h"
 
 using namespace vdbrecon;
@@ -223,6 +226,49 @@ TEST(MeshStream, BrokenNumberingThrowsAndAnUncommittedStreamLeavesNothing) {
         for (std::size_t v = 0; v < ok.size(); ++v) ok[v] = v;
         wrongCount.append(part, ok);
         EXPECT_THROW(wrongCount.commit(), InputError);
+    }
+    EXPECT_TRUE(dir.list().empty());
+}
+
+TEST(PlyMeshFile, WritesTheBytesWriteMeshWritesForTheExtractedMesh) {
+    test::TempDir dir;
+    for (const bool georeferenced : {false, true}) {
+        auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+        if (georeferenced) grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
+        const std::string name = georeferenced ? "geo" : "local";
+        writeMesh(extractSurface(*grid), dir / (name + "_whole.ply"));
+        {
+            PlyMeshFile file(dir / (name + "_parts.ply"));
+            extractSurface(*grid, file);
+            EXPECT_FALSE(std::filesystem::exists(dir / (name + "_parts.ply"))) << "nothing before commit()";
+            EXPECT_GT(file.triangleCount(), 1000u);
+            file.commit();
+        }
+        EXPECT_EQ(test::readBytes(dir / (name + "_parts.ply")), test::readBytes(dir / (name + "_whole.ply"))) << name;
+    }
+    // A mesh without vertices is a valid, empty PLY.
+    {
+        PlyMeshFile file(dir / "empty.ply");
+        extractSurface(*openvdb::FloatGrid::create(3.0f), file);
+        file.commit();
+    }
+    EXPECT_EQ(readMesh(dir / "empty.ply").triangleCount(), 0u);
+}
+
+TEST(PlyMeshFile, MisuseThrowsAndAnUncommittedFileLeavesNothing) {
+    test::TempDir dir;
+    EXPECT_THROW(PlyMeshFile(dir / "m.obj"), InputError);
+    const std::vector<Vec3f> p(3, Vec3f{0.0f, 0.0f, 0.0f});
+    const std::vector<std::array<std::uint32_t, 3>> t(1, {0u, 1u, 2u});
+    {
+        PlyMeshFile file(dir / "m.ply");
+        EXPECT_THROW(file.write(0, p, p, 0, t), InputError) << "before begin()";
+        EXPECT_THROW(file.commit(), InputError);
+        EXPECT_THROW(file.begin({0.0, 0.0, 0.0}, std::uint64_t{1} << 31, 1), ResourceError);
+        file.begin({0.0, 0.0, 0.0}, 3, 1);
+        EXPECT_THROW(file.write(1, p, p, 0, t), InputError) << "past the announced vertices";
+        EXPECT_THROW(file.write(0, p, std::span(p).first(2), 0, t), InputError) << "a normal per vertex";
+        file.write(0, p, p, 0, t);
     }
     EXPECT_TRUE(dir.list().empty());
 }

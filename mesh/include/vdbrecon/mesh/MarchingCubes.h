@@ -48,6 +48,13 @@ struct MarchingCubesSettings {
 TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesSettings& settings = {});
 TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubesSettings& settings = {});
 
+/// @brief extractSurface() of a float grid into @p sink instead of a mesh: the same vertices,
+/// normals and triangles at the same indices, handed over in parts as they are made (from
+/// the worker threads when settings.threaded), so that the whole mesh is never held. The
+/// sink's begin() comes after the count pass, before any part.
+/// @throw ResourceError as extractSurface(); whatever the sink throws.
+void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink, const MarchingCubesSettings& settings = {});
+
 /// A vertex of a box's mesh that lies on the box's boundary: the mesh of the adjacent box
 /// (extracted from the same values) has the same vertex, with the same edge.
 struct BorderVertex {

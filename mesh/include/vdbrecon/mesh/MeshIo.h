@@ -78,4 +78,40 @@ private:
     std::unique_ptr<Impl> mImpl;
 };
 
+/// @brief A binary PLY file for a mesh whose size is known before its parts are: it takes
+/// the parts as a MeshSink (extractSurface() into a sink feeds one) and writes each straight
+/// to its place in the file, from whichever thread hands it over. The file's bytes are those
+/// writeMesh() writes for the same mesh with normals. It appears only on commit();
+/// destroying the writer before then leaves no file.
+class PlyMeshFile final : public MeshSink {
+public:
+    /// @throw InputError unless @p path ends in .ply; IoError when the folder is not writable.
+    explicit PlyMeshFile(const std::filesystem::path& path);
+    ~PlyMeshFile() override;
+    PlyMeshFile(const PlyMeshFile&) = delete;
+    PlyMeshFile& operator=(const PlyMeshFile&) = delete;
+
+    /// @brief Writes the header. Must come once, before any write().
+    /// @throw ResourceError past PLY's int indices (2^31 vertices); IoError when writing fails.
+    void begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) override;
+    /// @brief Writes a part at its place; safe to call from several threads at once.
+    /// @throw InputError for a part outside the announced counts or without a normal per
+    /// vertex; IoError when writing fails (disk full, for example).
+    void write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+               std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) override;
+
+    /// Counts announced by begin() (0 before).
+    std::uint64_t vertexCount() const;
+    std::uint64_t triangleCount() const;
+
+    /// @brief Closes the file and renames it into place. The parts written must cover the
+    /// mesh; the writer does not check that they do.
+    /// @throw InputError when begin() never came; IoError when closing or renaming fails.
+    void commit();
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+};
+
 }  // namespace vdbrecon

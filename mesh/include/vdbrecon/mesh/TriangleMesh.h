@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "vdbrecon/volume/Types.h"
@@ -43,6 +44,26 @@ struct TriangleMesh {
     /// triangles segment id @p segment. An empty mesh takes @p part's origin. Normals are
     /// kept only when both meshes have them (or this one is empty).
     void append(const TriangleMesh& part, std::int32_t segment);
+};
+
+/// @brief Receives a mesh part by part while it is made, for meshes that need not be held
+/// whole (extractSurface() with a sink, PlyMeshFile).
+///
+/// begin() comes first, once; then write() for parts that together hold every vertex and
+/// triangle exactly once. Parts may come in any order and from several threads at once, so
+/// write() must be safe to call concurrently for disjoint ranges.
+class MeshSink {
+public:
+    virtual ~MeshSink() = default;
+
+    /// @brief The mesh's frame and size: vertex i is at origin + positions[i].
+    virtual void begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) = 0;
+
+    /// @brief Vertices [firstVertex, firstVertex + positions.size()), with one normal each
+    /// (normals.size() == positions.size()), and triangles [firstTriangle, firstTriangle +
+    /// triangles.size()); triangle indices number the whole mesh's vertices.
+    virtual void write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                       std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) = 0;
 };
 
 }  // namespace vdbrecon
