@@ -21,7 +21,33 @@ ColorMode colorFor(const TriangleMesh& mesh, const std::optional<ColorMode>& cho
     return mesh.segments.empty() ? ColorMode::Normal : ColorMode::Segment;
 }
 
+// World bounds of the level sets' active voxels (empty when they have none).
+BBoxd activeBounds(const std::vector<openvdb::FloatGrid::ConstPtr>& grids) {
+    BBoxd box;
+    for (const auto& g : grids) {
+        const openvdb::CoordBBox ib = g->evalActiveVoxelBoundingBox();
+        if (ib.empty()) continue;
+        const openvdb::BBoxd wb = g->transform().indexToWorld(ib);
+        box.expand({wb.min()[0], wb.min()[1], wb.min()[2]});
+        box.expand({wb.max()[0], wb.max()[1], wb.max()[2]});
+    }
+    return box;
+}
+
+ColorMode colorFor(const std::vector<openvdb::FloatGrid::ConstPtr>& levelSets, const std::optional<ColorMode>& chosen) {
+    return chosen.value_or(levelSets.size() > 1 ? ColorMode::Segment : ColorMode::Normal);
+}
+
 }  // namespace
+
+void writeLevelSetPreview(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& output) {
+    checkPictureName(output);
+    const std::vector<openvdb::FloatGrid::ConstPtr> levelSets(grids.begin(), grids.end());
+    const BBoxd box = activeBounds(levelSets);
+    if (box.empty()) return;
+    writeImage(renderLevelSets(levelSets, fitCamera(box, View::Iso, 800, 600), colorFor(levelSets, std::nullopt), box),
+               output);
+}
 
 void writePreview(const TriangleMesh& mesh, const std::filesystem::path& output) {
     checkPictureName(output);
@@ -53,18 +79,10 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
                 }
             }
             if (allLevelSets && !levelSets.empty()) {
-                BBoxd box;
-                for (const auto& g : levelSets) {
-                    const openvdb::CoordBBox ib = g->evalActiveVoxelBoundingBox();
-                    if (ib.empty()) continue;
-                    const openvdb::BBoxd wb = g->transform().indexToWorld(ib);
-                    box.expand({wb.min()[0], wb.min()[1], wb.min()[2]});
-                    box.expand({wb.max()[0], wb.max()[1], wb.max()[2]});
-                }
+                const BBoxd box = activeBounds(levelSets);
                 if (box.empty()) throw InputError(input, "the level sets are empty: nothing to render");
                 ScopedStage stage(report, "render");
-                img = renderLevelSets(levelSets, fitCamera(box, s.view, s.width, s.height),
-                                      s.color.value_or(levelSets.size() > 1 ? ColorMode::Segment : ColorMode::Normal),
+                img = renderLevelSets(levelSets, fitCamera(box, s.view, s.width, s.height), colorFor(levelSets, s.color),
                                       box);
                 return;
             }

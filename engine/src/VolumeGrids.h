@@ -23,4 +23,10 @@ void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids, c
                             double voxelSize, const ReconstructSettings& settings, const ReconstructOutputs& outputs,
                             const std::filesystem::path& path);
 
+/// The preview of a reconstruction whose mesh is not held (it went straight to its file):
+/// @p grids ray-cast as writePreview() frames and colours a mesh (800 x 600, iso view,
+/// segment colours for several grids, else normals), the camera fitted to the grids' active
+/// voxels. Writes nothing for grids without active voxels.
+void writeLevelSetPreview(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& output);
+
 }  // namespace vdbrecon

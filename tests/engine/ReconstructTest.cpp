@@ -17,6 +17,7 @@
 #include "TestData.h"
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/Normals.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/Error.h"
@@ -707,6 +708,29 @@ TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
         ASSERT_TRUE(acc.isValueOn(it.getCoord()));
         ASSERT_EQ(acc.getValue(it.getCoord()), *it);
     }
+}
+
+TEST(Reconstruct, ToFilesWritesThePlyMeshAsItIsMadeWithTheSameBytes) {
+    test::TempDir dir;
+    PointCloud c = spherePoints(60'000, 1.0, 0.003, 9);
+    c.origin = {632000.0, 4908000.0, 120.0};
+    writePointCloudPly(c, dir / "in.ply");
+    Report held, streamed, obj;
+    writeMesh(reconstructMesh(readPointCloud(dir / "in.ply", {}, held), voxel(0.02), held), dir / "held.ply");
+    ReconstructOutputs out;
+    out.mesh = dir / "streamed.ply";
+    out.preview = dir / "preview.png";
+    reconstructToFiles(dir / "in.ply", voxel(0.02), out, streamed);
+    EXPECT_EQ(test::readBytes(dir / "streamed.ply"), test::readBytes(dir / "held.ply"));
+    EXPECT_EQ(streamed.count("vertices"), held.count("vertices"));
+    EXPECT_EQ(streamed.count("triangles"), held.count("triangles"));
+    EXPECT_GT(held.count("triangles"), 10'000);
+    EXPECT_GT(std::filesystem::file_size(dir / "preview.png"), 1000u) << "ray-cast from the level set";
+    // Other formats hold the mesh and write it afterwards: the same mesh.
+    ReconstructOutputs other;
+    other.mesh = dir / "held.obj";
+    reconstructToFiles(dir / "in.ply", voxel(0.02), other, obj);
+    EXPECT_EQ(readMesh(dir / "held.obj").triangles, readMesh(dir / "held.ply").triangles);
 }
 
 TEST(Reconstruct, MissingNormalsToKeepAndEmptyCloudsAreInputErrors) {

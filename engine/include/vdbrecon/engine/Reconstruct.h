@@ -87,7 +87,11 @@ struct ReconstructOutputs {
 
 /// @brief Reads @p input, orients, splats and meshes it, and writes @p outputs (each file
 /// atomically). Grids get metadata "creator", "source_file", "voxel_size",
-/// "band_width_voxels" (and "world_offset" with vdbLocal). Adds stages "read", "orient", "splat", "extract", "write", the counts
+/// "band_width_voxels" (and "world_offset" with vdbLocal). A .ply mesh (without segments)
+/// is written while it is extracted, never held whole, and its preview is ray-cast from the
+/// level set (renderLevelSets) instead of rasterized from the mesh; other formats are written
+/// from the whole mesh. Adds stages "read", "orient", "splat", "extract", "preview" (for the
+/// ray-cast preview), "write", the counts
 /// "points", "active_voxels", "leaf_nodes", "vertices", "triangles" and the values
 /// "voxel_size", "band_voxels" to @p report.
 /// @throw InputError for unreadable or unusable input (no points, no normals, no sensor for
