@@ -2,7 +2,6 @@
 
 #include <charconv>
 
-#include "vdbrecon/volume/BinaryIo.h"
 #include "vdbrecon/volume/Error.h"
 
 namespace vdbrecon {
@@ -44,20 +43,6 @@ std::vector<std::string_view> splitWords(std::string_view line) {
 
 }  // namespace
 
-std::size_t plySize(PlyType type) {
-    switch (type) {
-        case PlyType::Int8:
-        case PlyType::UInt8: return 1;
-        case PlyType::Int16:
-        case PlyType::UInt16: return 2;
-        case PlyType::Int32:
-        case PlyType::UInt32:
-        case PlyType::Float32: return 4;
-        case PlyType::Float64: return 8;
-    }
-    return 0;
-}
-
 const char* plyTypeName(PlyType type) {
     switch (type) {
         case PlyType::Int8: return "char";
@@ -79,20 +64,6 @@ const char* plyEncodingName(PlyEncoding encoding) {
         case PlyEncoding::BinaryBigEndian: return "binary_big_endian";
     }
     return "?";
-}
-
-double decodePly(const unsigned char* bytes, PlyType type, bool bigEndian) {
-    switch (type) {
-        case PlyType::Int8: return static_cast<std::int8_t>(bytes[0]);
-        case PlyType::UInt8: return bytes[0];
-        case PlyType::Int16: return loadEndian<std::int16_t>(bytes, bigEndian);
-        case PlyType::UInt16: return loadEndian<std::uint16_t>(bytes, bigEndian);
-        case PlyType::Int32: return loadEndian<std::int32_t>(bytes, bigEndian);
-        case PlyType::UInt32: return loadEndian<std::uint32_t>(bytes, bigEndian);
-        case PlyType::Float32: return loadEndian<float>(bytes, bigEndian);
-        case PlyType::Float64: return loadEndian<double>(bytes, bigEndian);
-    }
-    return 0.0;
 }
 
 std::optional<std::size_t> PlyElement::find(std::string_view wanted) const {
@@ -293,6 +264,15 @@ void PlyRecordReader::nextAscii(std::span<double> values, std::vector<std::vecto
             if (items) (*items)[i] = v;
         }
     }
+}
+
+void PlyRecordReader::readRaw(unsigned char* dst, std::uint64_t count) {
+    if (mEncoding == PlyEncoding::Ascii || mFixedBytes == 0) {
+        throw InputError(mFile.path(), mWhat + " has no fixed-size binary records to read raw");
+    }
+    if (count > mRemaining) throw InputError(mFile.path(), "read past the last PLY record");
+    mFile.readExact(dst, count * mFixedBytes, mWhat);
+    mRemaining -= count;
 }
 
 void PlyRecordReader::skipRemaining() {

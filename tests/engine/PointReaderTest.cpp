@@ -1,8 +1,10 @@
 #include "vdbrecon/engine/PointReader.h"
 
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <cmath>
+#include <limits>
 
 #include "FormatReaders.h"
 #include "ReadAll.h"
@@ -76,6 +78,45 @@ INSTANTIATE_TEST_SUITE_P(
     Encodings, PlyRoundTrip,
     ::testing::Combine(::testing::Values("ascii", "binary_little_endian", "binary_big_endian"),
                        ::testing::Bool(), ::testing::Bool()));
+
+TEST(PlyPoints, BinaryBlocksReadInFileOrderAndDropNonFinitePointsInPlace) {
+    test::TempDir dir;
+    auto pts = test::randomPoints(50'000, 12);
+    // Scattered bad points, and a run longer than a small batch.
+    auto bad = [](std::size_t i) { return i % 997 == 996 || (i >= 10'000 && i < 12'500); };
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+        if (bad(i)) pts[i].position[i % 3] = i % 2 ? std::numeric_limits<double>::quiet_NaN() : HUGE_VAL;
+    }
+    std::vector<TestPoint> good;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+        if (!bad(i)) good.push_back(pts[i]);
+    }
+    for (const char* encoding : {"binary_little_endian", "binary_big_endian"}) {
+        test::PlyOptions o;
+        o.encoding = encoding;
+        o.doubleCoordinates = true;
+        test::writePly(dir / "p.ply", pts, o);
+        ReadOptions skip;
+        skip.skipInvalid = true;
+        tbb::task_arena four(4);
+        for (const std::size_t batch : {std::size_t{20'000}, std::size_t{1'000}}) {
+            test::ReadResult r;
+            four.execute([&] { r = test::readAll(dir / "p.ply", skip, batch); });
+            EXPECT_EQ(r.skippedInvalid, pts.size() - good.size());
+            expectPositions(r, good, 0.0);
+            expectNormals(r, good);
+            expectColors(r, good);
+            ASSERT_EQ(r.points.labels.size(), good.size());
+            for (std::size_t i = 0; i < good.size(); ++i) ASSERT_EQ(r.points.labels[i], good[i].label) << i;
+        }
+        try {
+            four.execute([&] { test::readAll(dir / "p.ply", {}, 20'000); });
+            ADD_FAILURE() << "a non-finite point must be refused";
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find("point 996 "), std::string::npos) << e.what();
+        }
+    }
+}
 
 TEST(PointCloudPly, WriterOutputReadsBackWithEveryAttribute) {
     test::TempDir dir;

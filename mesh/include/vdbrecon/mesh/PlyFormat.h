@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "vdbrecon/volume/BinaryIo.h"
 #include "vdbrecon/volume/InputFile.h"
 
 namespace vdbrecon {
@@ -18,7 +19,19 @@ enum class PlyEncoding { Ascii, BinaryLittleEndian, BinaryBigEndian };
 enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64 };
 
 /// @brief Size in bytes of one value of @p type.
-std::size_t plySize(PlyType type);
+inline std::size_t plySize(PlyType type) {
+    switch (type) {
+        case PlyType::Int8:
+        case PlyType::UInt8: return 1;
+        case PlyType::Int16:
+        case PlyType::UInt16: return 2;
+        case PlyType::Int32:
+        case PlyType::UInt32:
+        case PlyType::Float32: return 4;
+        case PlyType::Float64: return 8;
+    }
+    return 0;
+}
 /// @brief Canonical header name of @p type ("float", "uchar", ...).
 const char* plyTypeName(PlyType type);
 const char* plyEncodingName(PlyEncoding encoding);
@@ -71,6 +84,11 @@ public:
     /// @throw InputError on a truncated or malformed record (naming offset or line).
     void next(std::span<double> values, std::vector<std::vector<double>>* lists = nullptr);
 
+    /// @brief Copies the bytes of the next @p count records to @p dst, which must have room
+    /// for count × fixedRecordBytes(). Only for binary elements without list properties.
+    /// @throw InputError when fewer records remain or the file ends first.
+    void readRaw(unsigned char* dst, std::uint64_t count);
+
     /// @brief Skips all remaining records of the element.
     void skipRemaining();
 
@@ -90,7 +108,20 @@ private:
     std::string mWhat;  ///< "PLY element 'NAME'", for errors; built once, not per record
 };
 
-/// @brief Decodes one binary value of @p type at @p bytes.
-double decodePly(const unsigned char* bytes, PlyType type, bool bigEndian);
+/// @brief Decodes one binary value of @p type at @p bytes. Inline: readers call it for every
+/// value of every record.
+inline double decodePly(const unsigned char* bytes, PlyType type, bool bigEndian) {
+    switch (type) {
+        case PlyType::Int8: return static_cast<std::int8_t>(bytes[0]);
+        case PlyType::UInt8: return bytes[0];
+        case PlyType::Int16: return loadEndian<std::int16_t>(bytes, bigEndian);
+        case PlyType::UInt16: return loadEndian<std::uint16_t>(bytes, bigEndian);
+        case PlyType::Int32: return loadEndian<std::int32_t>(bytes, bigEndian);
+        case PlyType::UInt32: return loadEndian<std::uint32_t>(bytes, bigEndian);
+        case PlyType::Float32: return loadEndian<float>(bytes, bigEndian);
+        case PlyType::Float64: return loadEndian<double>(bytes, bigEndian);
+    }
+    return 0.0;
+}
 
 }  // namespace vdbrecon
