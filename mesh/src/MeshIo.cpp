@@ -479,6 +479,17 @@ struct PlyMeshFile::Impl {
         }
     }
 
+    // Reserves the file's blocks: a full disk shows now, before the parts, and ext4 then has
+    // no delayed allocation to do when the file is renamed over an existing one (which
+    // otherwise writes the whole file back first: 0.4 s for the 10 M city's 496 MB mesh).
+    // Filesystems without fallocate() allocate as the parts come.
+    void allocate(std::uint64_t bytes) const {
+        if (bytes == 0 || ::fallocate(fd, 0, 0, static_cast<off_t>(bytes)) == 0) return;
+        if (errno == ENOSPC || errno == EFBIG) {
+            throw IoError(file.target(), "no room for the " + std::to_string(bytes) + "-byte mesh: " + std::strerror(errno));
+        }
+    }
+
     AtomicFile file;
     int fd = -1;
     bool begun = false;
@@ -510,6 +521,7 @@ void PlyMeshFile::begin(const Vec3d& origin, std::uint64_t vertexCount, std::uin
     m.writeAt(reinterpret_cast<const unsigned char*>(header.data()), header.size(), 0);
     m.vertexOffset = header.size();
     m.faceOffset = m.vertexOffset + vertexCount * m.vertexBytes;
+    m.allocate(m.faceOffset + triangleCount * kPlyFaceBytes);
     m.begun = true;
 }
 
