@@ -279,11 +279,6 @@ private:
         }
     }
 
-    std::int32_t findLeaf(const openvdb::Coord& origin) const {
-        const auto it = std::lower_bound(mByOrigin.begin(), mByOrigin.end(), origin,
-                                         [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
-        return it != mByOrigin.end() && it->first == origin ? it->second : -1;
-    }
 
     void classify(std::size_t i) {
         const LeafT& leaf = *mLeaves[i];
@@ -304,11 +299,21 @@ private:
             b.label[w] = word;
             b.active[w] = leaf.getValueMask().template getWord<std::uint64_t>(w);
         }
+        // The three neighbours that share (x, y) are consecutive in mByOrigin (sorted by x,
+        // then y, then z): one search finds them, nine find all 26.
         const openvdb::Coord o = leaf.origin();
-        for (int n = 0; n < 27; ++n) {
-            const openvdb::Coord d((n / 9 - 1) * kLeafDim, ((n / 3) % 3 - 1) * kLeafDim,
-                                   (n % 3 - 1) * kLeafDim);
-            b.neighbour[n] = n == 13 ? static_cast<std::int32_t>(i) : findLeaf(o + d);
+        for (int dx = -1; dx <= 1; ++dx) {
+            for (int dy = -1; dy <= 1; ++dy) {
+                const openvdb::Coord lowest = o.offsetBy(dx * kLeafDim, dy * kLeafDim, -kLeafDim);
+                auto it = std::lower_bound(mByOrigin.begin(), mByOrigin.end(), lowest,
+                                           [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
+                for (int dz = -1; dz <= 1; ++dz) {
+                    const openvdb::Coord want = lowest.offsetBy(0, 0, (dz + 1) * kLeafDim);
+                    const bool found = it != mByOrigin.end() && it->first == want;
+                    b.neighbour[(dx + 1) * 9 + (dy + 1) * 3 + (dz + 1)] = found ? it->second : -1;
+                    if (found) ++it;
+                }
+            }
         }
     }
 
