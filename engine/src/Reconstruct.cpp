@@ -286,7 +286,8 @@ void reconstructToFiles(const std::filesystem::path& input, const ReconstructSet
     // A PLY mesh of one grid goes to its file while marching cubes makes it: the mesh is never
     // held (about 48 bytes per vertex), and its records are encoded by the extraction's
     // workers. On the 10 M-point city this took the peak RSS from 1.30 to 0.97 GB, and
-    // extraction plus writing from 2.1 to 1.8 s (medians of four alternated runs).
+    // extraction plus writing from 2.1 to 1.8 s (medians of four alternated runs; with the
+    // file's blocks reserved up front, PlyMeshFile then took writing from 0.4 to 0.05 s).
     std::optional<PlyMeshFile> streamed;
     if (!outputs.mesh.empty() && meshFormatFromPath(outputs.mesh) == MeshFormat::Ply && !settings.segment) {
         streamed.emplace(outputs.mesh);
