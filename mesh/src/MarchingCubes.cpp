@@ -279,7 +279,6 @@ private:
         }
     }
 
-
     void classify(std::size_t i) {
         const LeafT& leaf = *mLeaves[i];
         LeafBits& b = mBits[i];

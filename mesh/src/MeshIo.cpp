@@ -543,7 +543,7 @@ void PlyMeshFile::write(std::uint64_t firstVertex, std::span<const Vec3f> positi
 
 void PlyMeshFile::commit() {
     Impl& m = *mImpl;
-    if (!m.begun) throw InputError(m.file.target(), "PLY mesh file: commit before begin");
+    if (!m.begun || m.fd < 0) throw InputError(m.file.target(), "PLY mesh file: commit before begin, or twice");
     const int fd = m.fd;
     m.fd = -1;
     if (::close(fd) != 0) throw IoError(m.file.target(), std::string("write failed: ") + std::strerror(errno));

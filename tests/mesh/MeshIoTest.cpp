@@ -271,4 +271,12 @@ TEST(PlyMeshFile, MisuseThrowsAndAnUncommittedFileLeavesNothing) {
         file.write(0, p, p, 0, t);
     }
     EXPECT_TRUE(dir.list().empty());
+    PlyMeshFile once(dir / "once.ply");
+    once.begin({0.0, 0.0, 0.0}, 3, 1);
+    once.write(0, p, p, 0, t);
+    once.commit();
+    EXPECT_THROW(once.commit(), InputError);
+    const TriangleMesh back = readMesh(dir / "once.ply");
+    ASSERT_EQ(back.triangleCount(), 1u);
+    EXPECT_EQ(back.triangles[0], t[0]);
 }

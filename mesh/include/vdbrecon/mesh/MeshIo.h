@@ -106,7 +106,8 @@ public:
 
     /// @brief Closes the file and renames it into place. The parts written must cover the
     /// mesh; the writer does not check that they do.
-    /// @throw InputError when begin() never came; IoError when closing or renaming fails.
+    /// @throw InputError when begin() never came or commit() did; IoError when closing or
+    /// renaming fails.
     void commit();
 
 private:
