@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "KeepMarked.h"
 #include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/volume/Error.h"
 
@@ -17,19 +18,9 @@ namespace vdbrecon {
 namespace {
 
 // Keeps the points with keep[i] set, every attribute with them.
-template <typename T>
-void compact(std::vector<T>& values, const std::vector<std::uint8_t>& keep) {
-    if (values.empty()) return;
-    std::size_t out = 0;
-    for (std::size_t i = 0; i < values.size(); ++i) {
-        if (keep[i]) values[out++] = values[i];
-    }
-    values.resize(out);
-}
-
 std::size_t keepOnly(PointCloud& cloud, const std::vector<std::uint8_t>& keep) {
     const std::size_t before = cloud.size();
-    cloud.forEachArray([&](auto& values) { compact(values, keep); });
+    cloud.forEachArray([&](auto& values) { detail::keepMarked(values, keep); });
     return before - cloud.size();
 }
 

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "FormatReaders.h"
+#include "KeepMarked.h"
 #include "vdbrecon/mesh/PlyFormat.h"
 #include "vdbrecon/volume/Error.h"
 #include "vdbrecon/volume/InputFile.h"
@@ -190,25 +191,12 @@ private:
     // Removes the points with a non-finite coordinate from @p batch, whose point i is vertex
     // first + i, in file order (rejectInvalid() throws at the first unless skipInvalid).
     void dropNonFinite(PointBatch& batch, std::uint64_t first) {
-        std::vector<std::size_t> keep;
+        std::vector<std::uint8_t> keep(batch.size());
         for (std::size_t i = 0; i < batch.size(); ++i) {
-            if (finite(batch.positions[i])) {
-                keep.push_back(i);
-            } else {
-                rejectInvalid(first + i, "vertex record " + std::to_string(first + i));
-            }
+            keep[i] = finite(batch.positions[i]);
+            if (!keep[i]) rejectInvalid(first + i, "vertex record " + std::to_string(first + i));
         }
-        auto compact = [&](auto& array) {
-            if (array.empty()) return;
-            for (std::size_t k = 0; k < keep.size(); ++k) array[k] = array[keep[k]];
-            array.resize(keep.size());
-        };
-        compact(batch.positions);
-        compact(batch.normals);
-        compact(batch.colors);
-        compact(batch.intensities);
-        compact(batch.classifications);
-        compact(batch.labels);
+        batch.forEachArray([&](auto& values) { keepMarked(values, keep); });
     }
 
     std::unique_ptr<InputFile> mFile;

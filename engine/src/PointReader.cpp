@@ -23,12 +23,7 @@ const char* pointFormatName(PointFormat format) {
 }
 
 void PointBatch::clear() {
-    positions.clear();
-    normals.clear();
-    colors.clear();
-    intensities.clear();
-    classifications.clear();
-    labels.clear();
+    forEachArray([](auto& values) { values.clear(); });
 }
 
 bool PointReader::finite(const Vec3d& p) {

@@ -64,6 +64,17 @@ struct PointBatch {
 
     std::size_t size() const { return positions.size(); }
     void clear();
+
+    /// @brief Calls @p f on every per-point array, as PointCloud::forEachArray does.
+    template <typename F>
+    void forEachArray(F&& f) {
+        f(positions);
+        f(normals);
+        f(colors);
+        f(intensities);
+        f(classifications);
+        f(labels);
+    }
 };
 
 /// @brief Base of the format readers. Not thread-safe; one reader per file and thread.
