@@ -118,10 +118,9 @@ struct ByteCursor {
     }
 };
 
-// One PLY vertex (position, then the normal when the mesh has normals) or face record, to a
-// LittleWriter or a ByteCursor.
-// The position is origin + p (in double: the same sum as TriangleMesh::world()); normal is
-// null for a mesh without normals.
+// One PLY vertex or face record, to a LittleWriter or a ByteCursor. A vertex is its position,
+// origin + p (in double: the same sum as TriangleMesh::world()), then its normal unless
+// `normal` is null (a mesh without normals).
 template <typename Out>
 void writePlyVertex(Out& out, const Vec3d& origin, const Vec3f& p, const Vec3f* normal, bool useDouble) {
     if (useDouble) {
@@ -532,7 +531,8 @@ void PlyMeshFile::write(std::uint64_t firstVertex, std::span<const Vec3f> positi
         firstTriangle + triangles.size() > m.triangles) {
         throw InputError(m.file.target(), "PLY mesh file: a part outside the announced mesh, or without normals");
     }
-    std::vector<unsigned char> bytes(std::max(positions.size() * m.vertexBytes, triangles.size() * kPlyFaceBytes));
+    // Not zero-filled: every byte written is encoded first.
+    Buffer<unsigned char> bytes(std::max(positions.size() * m.vertexBytes, triangles.size() * kPlyFaceBytes));
     ByteCursor out{bytes.data()};
     for (std::size_t v = 0; v < positions.size(); ++v) writePlyVertex(out, m.origin, positions[v], &normals[v], m.useDouble);
     m.writeAt(bytes.data(), positions.size() * m.vertexBytes, m.vertexOffset + firstVertex * m.vertexBytes);
