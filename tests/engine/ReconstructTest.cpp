@@ -8,10 +8,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <numeric>
 #include <random>
+#include <string>
 #include <utility>
 
 #include "TestData.h"
@@ -621,26 +623,66 @@ TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
 
 TEST(Splat, AFarClusterLeavesTheOthersVoxelsBitForBit) {
     // The points are bucketed by a radix sort on their cells relative to the lowest: a second
-    // sphere thousands of voxels away (negative and positive offsets, 32 key bits) must not
-    // change the first one's voxels, which see the same points in the same order.
+    // sphere far away must not change either sphere's voxels, which see the same points in the
+    // same order. 4,000 voxels away the 40,000 points' indices (16 bits) and cell keys (3 x 10
+    // bits) share one word in the sort; 280,000 voxels away the keys take 3 x 17 bits, too many
+    // for that, and each sphere alone still fits it: the two layouts of the sort must agree.
     const PointCloud near = spherePoints(20'000, 0.3, 0.002, 9);
-    PointCloud both = near;
-    for (std::size_t i = 0; i < near.size(); ++i) {
-        const Vec3f& p = near.positions[i];
-        both.positions.push_back({p[0] + 40.0f, p[1] - 30.0f, p[2] + 20.0f});
-        both.normals.push_back(near.normals[i]);
-    }
     SplatSettings s;
     s.voxelSize = 0.01;
     const auto alone = splatPoints(near.positions, near.normals, {0, 0, 0}, s);
-    const auto together = splatPoints(both.positions, both.normals, {0, 0, 0}, s);
     ASSERT_GT(alone->activeVoxelCount(), 10'000u);
-    // The same voxels are active around the first sphere (the copy differs by float rounding).
-    const openvdb::CoordBBox box = alone->evalActiveVoxelBoundingBox();
-    std::size_t inBox = 0;
-    for (auto it = together->cbeginValueOn(); it; ++it) inBox += box.isInside(it.getCoord());
-    EXPECT_EQ(inBox, alone->activeVoxelCount());
-    expectSameVoxels(*alone, *together);
+    for (const Vec3f offset : {Vec3f{40.0f, -30.0f, 20.0f}, Vec3f{2800.0f, -2800.0f, 2800.0f}}) {
+        SCOPED_TRACE(testing::Message() << offset[0] << ", " << offset[1] << ", " << offset[2]);
+        PointCloud far, both = near;
+        for (std::size_t i = 0; i < near.size(); ++i) {
+            const Vec3f& p = near.positions[i];
+            far.positions.push_back({p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]});
+            far.normals.push_back(near.normals[i]);
+        }
+        both.positions.insert(both.positions.end(), far.positions.begin(), far.positions.end());
+        both.normals.insert(both.normals.end(), far.normals.begin(), far.normals.end());
+        const auto farAlone = splatPoints(far.positions, far.normals, {0, 0, 0}, s);
+        const auto together = splatPoints(both.positions, both.normals, {0, 0, 0}, s);
+        // The far copy differs from the near sphere by float rounding, so it has its own count.
+        ASSERT_GT(farAlone->activeVoxelCount(), 10'000u);
+        EXPECT_EQ(together->activeVoxelCount(), alone->activeVoxelCount() + farAlone->activeVoxelCount());
+        expectSameVoxels(*alone, *together);
+        expectSameVoxels(*farAlone, *together);
+    }
+}
+
+TEST(Splat, PointsTheKeysCannotHoldAreRefusedByIndex) {
+    // 2^22 voxels from the origin (less the reach and a leaf) is as far as the cell keys go;
+    // past it, and for a point that is not finite, the splat names the point, not garbage.
+    const PointCloud c = spherePoints(1'000, 0.3, 0.0, 3);
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    for (const float bad : {42'000.0f, -42'000.0f, std::numeric_limits<float>::quiet_NaN(),
+                            std::numeric_limits<float>::infinity()}) {
+        SCOPED_TRACE(bad);
+        for (int axis = 0; axis < 3; ++axis) {
+            PointCloud d = c;
+            d.positions[617][axis] = bad;
+            try {
+                splatPoints(d.positions, d.normals, {0, 0, 0}, s);
+                ADD_FAILURE() << "no error, axis " << axis;
+            } catch (const InputError& e) {
+                EXPECT_NE(std::string(e.what()).find("point 617 "), std::string::npos) << e.what();
+            }
+        }
+    }
+    // Just inside the limit (41,900 m is 4,190,000 voxels): splatted.
+    PointCloud inside = c;
+    for (Vec3f& p : inside.positions) p[0] += 41'900.0f;
+    EXPECT_GT(splatPoints(inside.positions, inside.normals, {0, 0, 0}, s)->activeVoxelCount(), 1'000u);
+    // A reach of thousands of voxels is refused too.
+    SplatSettings wide = s;
+    wide.fillHolesVoxels = 600;
+    EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, wide), InputError);
+    wide.fillHolesVoxels = 0;
+    wide.radiusVoxels = 300;
+    EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, wide), InputError);
 }
 
 TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {

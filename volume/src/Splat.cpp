@@ -15,6 +15,8 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include <openvdb/tools/ChangeBackground.h>
@@ -45,12 +47,6 @@ std::uint64_t gridKey(int lx, int ly, int lz) {
 int keyAxis(std::uint64_t key, int shift) {
     return static_cast<int>(static_cast<std::int64_t>((key >> shift) & ((1u << 21) - 1)) - kKeyBias);
 }
-
-struct Entry {
-    std::uint64_t key;
-    std::uint32_t point;
-    bool operator<(const Entry& o) const { return key != o.key ? key < o.key : point < o.point; }
-};
 
 // The points whose own cell (the cell holding floor(p / h)) is `key`: points[begin, end), with
 // their bounds in index units relative to that cell's origin, and the direction bin all their
@@ -104,53 +100,114 @@ void sortKeys(bool threaded, It first, It last) {
     }
 }
 
-// Sorts entries whose points are in increasing order by key, keeping equal keys in point
-// order: the (key, point) order a comparison sort gives, by a parallel least-significant-digit
-// radix sort on the cell coordinates relative to their minimum (a few passes of at most 11
-// bits instead of n log n comparisons). A stable sort has one result, so it does not depend on
+// Index coordinates (voxels) a point may have: its cell and every leaf and cell within its
+// reach must fit gridKey's 21 bits per axis.
+constexpr double kIndexLimit = double(kKeyBias) * kCellDim;
+constexpr double kMaxReachVoxels = 256;
+
+int cellOf(float p, double invH) { return static_cast<int>(std::floor(p * invH)) >> kCellShift; }
+
+// The points' cells relative to the lowest cell along each axis, packed tight into keyBits()
+// bits (x, then y, then z, as in gridKey): the radix sort's passes cover only these bits.
+struct CellFrame {
+    int lo[3];
+    int bits[3];
+    int keyBits() const { return bits[0] + bits[1] + bits[2]; }
+    std::uint64_t key(const int cell[3]) const {
+        return static_cast<std::uint64_t>(cell[0] - lo[0]) << (bits[1] + bits[2]) |
+               static_cast<std::uint64_t>(cell[1] - lo[1]) << bits[2] | static_cast<std::uint64_t>(cell[2] - lo[2]);
+    }
+    std::uint64_t gridKeyOf(std::uint64_t key) const {
+        const auto low = [&](std::uint64_t k, int b) { return static_cast<int>(k & ((std::uint64_t(1) << b) - 1)); };
+        return gridKey(static_cast<int>(key >> (bits[1] + bits[2])) + lo[0], low(key >> bits[2], bits[1]) + lo[1],
+                       low(key, bits[2]) + lo[2]);
+    }
+};
+
+// The frame of the points' cells. Throws InputError naming the first point that is not finite
+// or lies so far from the origin (2^22 voxels, less `reach` and a leaf) that gridKey cannot
+// hold the cells and leaves around it.
+CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH, float reach) {
+    const std::size_t n = positions.size();
+    constexpr std::size_t kChunk = std::size_t(1) << 16;
+    struct Bounds {
+        int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, hi[3] = {INT_MIN, INT_MIN, INT_MIN};
+        std::size_t bad = SIZE_MAX;  // the chunk's first point out of range
+    };
+    std::vector<Bounds> chunks((n + kChunk - 1) / kChunk);
+    const double limit = kIndexLimit - reach - kLeafDim;
+    run(threaded, chunks.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t c = r.begin(); c != r.end(); ++c) {
+            Bounds& b = chunks[c];
+            for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+                for (int a = 0; a < 3; ++a) {
+                    const double v = std::floor(positions[i][a] * invH);
+                    if (!(std::abs(v) < limit)) {  // also when not finite
+                        b.bad = std::min(b.bad, i);
+                        continue;
+                    }
+                    const int cell = cellOf(positions[i][a], invH);
+                    b.lo[a] = std::min(b.lo[a], cell);
+                    b.hi[a] = std::max(b.hi[a], cell);
+                }
+            }
+        }
+    });
+    CellFrame f;
+    for (int a = 0; a < 3; ++a) {
+        int hi = INT_MIN;
+        f.lo[a] = INT_MAX;
+        for (const Bounds& b : chunks) {
+            if (b.bad != SIZE_MAX) {
+                const Vec3f& p = positions[b.bad];
+                throw InputError("splat: point " + std::to_string(b.bad) + " at (" + std::to_string(p[0]) + ", " +
+                                 std::to_string(p[1]) + ", " + std::to_string(p[2]) +
+                                 ") from the origin is not finite or too far: points must lie within " +
+                                 std::to_string(static_cast<long long>(limit)) +
+                                 " voxels of the origin along each axis; use a larger voxel size or tile the input");
+            }
+            f.lo[a] = std::min(f.lo[a], b.lo[a]);
+            hi = std::max(hi, b.hi[a]);
+        }
+        f.bits[a] = std::bit_width(static_cast<unsigned>(hi - f.lo[a]));
+    }
+    return f;
+}
+
+// A sort entry: a point's key in the CellFrame and the point's index. PackedLayout holds both
+// in one word, the key above the index, when they fit 64 bits (10 M points in cells that span
+// 2^13 along each axis, say); WideLayout in two, for any frame.
+struct PackedLayout {
+    using Entry = std::uint64_t;
+    int pointBits;
+    Entry make(std::uint64_t key, std::uint32_t point) const { return key << pointBits | point; }
+    std::uint64_t key(Entry e) const { return e >> pointBits; }
+    std::uint32_t point(Entry e) const { return static_cast<std::uint32_t>(e & ((std::uint64_t(1) << pointBits) - 1)); }
+};
+struct WideLayout {
+    struct Entry {
+        std::uint64_t key;
+        std::uint32_t point;
+    };
+    Entry make(std::uint64_t key, std::uint32_t point) const { return {key, point}; }
+    std::uint64_t key(const Entry& e) const { return e.key; }
+    std::uint32_t point(const Entry& e) const { return e.point; }
+};
+
+// Sorts entries whose points are in increasing order by key (keyBits bits), keeping equal keys
+// in point order, by a parallel least-significant-digit radix sort: a few passes of at most 11
+// bits instead of n log n comparisons. A stable sort has one result, so it does not depend on
 // the threads.
-void radixSortEntries(bool threaded, Buffer<Entry>& entries) {
+template <typename Layout>
+void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entry>& entries, int keyBits) {
+    if (keyBits == 0) return;  // one cell: already in point order
+    using Entry = typename Layout::Entry;
     const std::size_t n = entries.size();
     constexpr std::size_t kChunk = std::size_t(1) << 16;
     const std::size_t chunks = (n + kChunk - 1) / kChunk;
     auto chunkOf = [&](std::size_t c) { return std::pair(c * kChunk, std::min(n, (c + 1) * kChunk)); };
-    std::vector<std::array<int, 6>> chunkBounds(chunks);
-    run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t c = r.begin(); c != r.end(); ++c) {
-            std::array<int, 6> b = {INT_MAX, INT_MAX, INT_MAX, INT_MIN, INT_MIN, INT_MIN};
-            const auto [first, last] = chunkOf(c);
-            for (std::size_t i = first; i < last; ++i) {
-                for (int a = 0; a < 3; ++a) {
-                    const int v = keyAxis(entries[i].key, 42 - 21 * a);
-                    b[a] = std::min(b[a], v);
-                    b[3 + a] = std::max(b[3 + a], v);
-                }
-            }
-            chunkBounds[c] = b;
-        }
-    });
-    int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, bits[3];
-    for (int a = 0; a < 3; ++a) {
-        int hi = INT_MIN;
-        for (const auto& b : chunkBounds) {
-            lo[a] = std::min(lo[a], b[a]);
-            hi = std::max(hi, b[3 + a]);
-        }
-        bits[a] = std::bit_width(static_cast<unsigned>(hi - lo[a]));
-    }
-    const int shiftY = bits[2], shiftX = bits[1] + bits[2], total = bits[0] + shiftX;
-    if (total == 0) return;  // one cell: already in point order
-    // Keys relative to the minimum, packed tight: x, then y, then z, as in gridKey.
-    run(threaded, n, kChunk, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const std::uint64_t k = entries[i].key;
-            entries[i].key = static_cast<std::uint64_t>(keyAxis(k, 42) - lo[0]) << shiftX |
-                             static_cast<std::uint64_t>(keyAxis(k, 21) - lo[1]) << shiftY |
-                             static_cast<std::uint64_t>(keyAxis(k, 0) - lo[2]);
-        }
-    });
     // An even number of passes leaves the result in `entries`.
-    const int passes = 2 * ((total + 21) / 22), digit = (total + passes - 1) / passes;
+    const int passes = 2 * ((keyBits + 21) / 22), digit = (keyBits + passes - 1) / passes;
     const std::size_t radix = std::size_t(1) << digit;
     Buffer<Entry> scratch(n);
     Entry* from = entries.data();
@@ -158,7 +215,7 @@ void radixSortEntries(bool threaded, Buffer<Entry>& entries) {
     std::vector<std::uint32_t> offsets(chunks * radix);
     for (int pass = 0; pass < passes; ++pass) {
         const int shift = pass * digit;
-        auto digitOf = [&](const Entry& e) { return static_cast<std::size_t>(e.key >> shift) & (radix - 1); };
+        auto digitOf = [&](const Entry& e) { return static_cast<std::size_t>(layout.key(e) >> shift) & (radix - 1); };
         std::fill(offsets.begin(), offsets.end(), 0u);
         run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
@@ -182,15 +239,6 @@ void radixSortEntries(bool threaded, Buffer<Entry>& entries) {
         });
         std::swap(from, to);
     }
-    run(threaded, n, kChunk, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const std::uint64_t k = entries[i].key;
-            const auto mask = [](int b) { return (std::uint64_t(1) << b) - 1; };
-            entries[i].key = gridKey(static_cast<int>(k >> shiftX) + lo[0],
-                                     static_cast<int>((k >> shiftY) & mask(bits[1])) + lo[1],
-                                     static_cast<int>(k & mask(bits[2])) + lo[2]);
-        }
-    });
 }
 
 // Eight floats, one leaf row along z, as a GCC/Clang vector: the compilers turn the row
@@ -739,6 +787,98 @@ Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first, Buff
                             [](const Bucket& b, std::uint64_t k) { return b.key < k; });
 }
 
+// Step 1's output for steps 2 and 3: the points' buckets in key order; the points in bucket
+// order, relative to their cell, with their direction bins; and each bucket's box of the
+// leaves its points reach (step 2), with reachCount[b + 1] the number of leaves in it.
+struct BucketedPoints {
+    Buffer<Bucket> buckets;
+    Buffer<LocalPoint> points;
+    Buffer<std::uint8_t> bins;
+    Buffer<std::uint32_t> reachCount;
+    Buffer<std::array<int, 6>> reachBox;
+};
+
+// Step 1: bucket the points by their own cell (a sort by (cell, point)), order each bucket by
+// its points' values, then copy them in bucket order, relative to their cell, for sequential
+// reads in step 3. Buffers (no zero-filling): every element is written by the parallel passes.
+template <typename Layout>
+void bucketPoints(const Layout& layout, const CellFrame& frame, std::span<const Vec3f> positions,
+                  std::span<const Vec3f> normals, double invH, float reach, bool threaded, BucketedPoints& out) {
+    using Entry = typename Layout::Entry;
+    const std::size_t n = positions.size();
+    Buffer<Entry> entries(n);
+    run(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            const int cell[3] = {cellOf(positions[i][0], invH), cellOf(positions[i][1], invH),
+                                 cellOf(positions[i][2], invH)};
+            entries[i] = layout.make(frame.key(cell), static_cast<std::uint32_t>(i));
+        }
+    });
+    radixSort(threaded, layout, entries, frame.keyBits());
+    for (std::size_t e = 0; e < n; ++e) {
+        const std::uint64_t key = layout.key(entries[e]);
+        if (e == 0 || key != layout.key(entries[e - 1])) {
+            out.buckets.push_back({frame.gridKeyOf(key), static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
+        }
+        out.buckets.back().end = static_cast<std::uint32_t>(e + 1);
+    }
+    out.points = Buffer<LocalPoint>(n);
+    out.bins = Buffer<std::uint8_t>(n);
+    out.reachCount = Buffer<std::uint32_t>(out.buckets.size() + 1);
+    out.reachCount[0] = 0;
+    out.reachBox = Buffer<std::array<int, 6>>(out.buckets.size());
+    // A bucket's points in the order of the bits of their local coordinates and normals: every
+    // sum is then made in an order that does not depend on the order of the input, so neither
+    // does the grid (points with equal bits have equal terms).
+    auto byBits = [](const LocalPoint& a, const LocalPoint& b) {
+        std::array<std::uint32_t, 6> x, y;
+        std::memcpy(x.data(), &a, sizeof a);
+        std::memcpy(y.data(), &b, sizeof b);
+        return x < y;
+    };
+    run(threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        const std::uint32_t rangeEnd = out.buckets[r.end() - 1].end;
+        for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+            Bucket& b = out.buckets[bi];
+            const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
+            std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
+            std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
+            for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                const std::uint32_t i = layout.point(entries[e]);
+                // Unsorted input makes these reads random: fetch a few points ahead, across the
+                // (small) buckets of this range only, which no other thread reorders.
+                if (e + kPrefetch < rangeEnd) {
+                    __builtin_prefetch(&positions[layout.point(entries[e + kPrefetch])]);
+                    __builtin_prefetch(&normals[layout.point(entries[e + kPrefetch])]);
+                }
+                LocalPoint& p = out.points[e];
+                for (int a = 0; a < 3; ++a) {
+                    p.q[a] = static_cast<float>(positions[i][a] * invH - cell[a] * kCellDim);
+                    p.n[a] = normals[i][a];
+                    b.lo[a] = std::min(b.lo[a], p.q[a]);
+                    b.hi[a] = std::max(b.hi[a], p.q[a]);
+                }
+            }
+            std::sort(out.points.begin() + b.begin, out.points.begin() + b.end, byBits);
+            bool mixed = false;
+            for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                const LocalPoint& p = out.points[e];
+                out.bins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
+                mixed |= out.bins[e] != out.bins[b.begin];
+            }
+            b.bin = mixed ? kMixedBins : out.bins[b.begin];
+            // Step 2: the leaves this bucket's points reach.
+            std::uint32_t c = 1;
+            for (int a = 0; a < 3; ++a) {
+                out.reachBox[bi][2 * a] = (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
+                out.reachBox[bi][2 * a + 1] = (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
+                c *= static_cast<std::uint32_t>(out.reachBox[bi][2 * a + 1] - out.reachBox[bi][2 * a] + 1);
+            }
+            out.reachCount[bi + 1] = c;
+        }
+    });
+}
+
 // The splat proper (no hole filling); the settings are checked by splatPoints. Once the points
 // are copied into bucket order, `release` (when set) is called: the input is not read again.
 openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
@@ -767,82 +907,19 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     const std::size_t n = positions.size();
     if (n == 0) return grid;
     const double invH = 1.0 / h;
-    auto cellOf = [&](float p) { return static_cast<int>(std::floor(p * invH)) >> kCellShift; };
-
-    // Step 1: bucket the points by their own cell (a sort by (cell, point)), order each bucket
-    // by its points' values, then copy them in bucket order, relative to their cell, for
-    // sequential reads in step 3.
-    // Buffers (no zero-filling): every element is written by the parallel passes below.
-    Buffer<Entry> entries(n);
-    run(s.threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const Vec3f& p = positions[i];
-            entries[i] = {gridKey(cellOf(p[0]), cellOf(p[1]), cellOf(p[2])), static_cast<std::uint32_t>(i)};
-        }
-    });
-    radixSortEntries(s.threaded, entries);
-    Buffer<Bucket> buckets;
-    for (std::size_t e = 0; e < n; ++e) {
-        if (e == 0 || entries[e].key != entries[e - 1].key) {
-            buckets.push_back({entries[e].key, static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
-        }
-        buckets.back().end = static_cast<std::uint32_t>(e + 1);
+    const CellFrame frame = cellFrame(s.threaded, positions, invH, reach);
+    BucketedPoints bucketed;
+    const int pointBits = std::bit_width(n - 1);
+    if (pointBits + frame.keyBits() <= 64) {
+        bucketPoints(PackedLayout{pointBits}, frame, positions, normals, invH, reach, s.threaded, bucketed);
+    } else {
+        bucketPoints(WideLayout{}, frame, positions, normals, invH, reach, s.threaded, bucketed);
     }
-    Buffer<LocalPoint> points(n);
-    Buffer<std::uint8_t> pointBins(n);
-    Buffer<std::uint32_t> reachCount(buckets.size() + 1, 0);
-    Buffer<std::array<int, 6>> reachBox(buckets.size());
-    // A bucket's points in the order of the bits of their local coordinates and normals: every
-    // sum is then made in an order that does not depend on the order of the input, so neither
-    // does the grid (points with equal bits have equal terms).
-    auto byBits = [](const LocalPoint& a, const LocalPoint& b) {
-        std::array<std::uint32_t, 6> x, y;
-        std::memcpy(x.data(), &a, sizeof a);
-        std::memcpy(y.data(), &b, sizeof b);
-        return x < y;
-    };
-    run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
-        const std::uint32_t rangeEnd = buckets[r.end() - 1].end;
-        for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
-            Bucket& b = buckets[bi];
-            const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
-            std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
-            std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
-            for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                const std::uint32_t i = entries[e].point;
-                // Unsorted input makes these reads random: fetch a few points ahead, across the
-                // (small) buckets of this range only, which no other thread reorders.
-                if (e + kPrefetch < rangeEnd) {
-                    __builtin_prefetch(&positions[entries[e + kPrefetch].point]);
-                    __builtin_prefetch(&normals[entries[e + kPrefetch].point]);
-                }
-                LocalPoint& p = points[e];
-                for (int a = 0; a < 3; ++a) {
-                    p.q[a] = static_cast<float>(positions[i][a] * invH - cell[a] * kCellDim);
-                    p.n[a] = normals[i][a];
-                    b.lo[a] = std::min(b.lo[a], p.q[a]);
-                    b.hi[a] = std::max(b.hi[a], p.q[a]);
-                }
-            }
-            std::sort(points.begin() + b.begin, points.begin() + b.end, byBits);
-            bool mixed = false;
-            for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                const LocalPoint& p = points[e];
-                pointBins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
-                mixed |= pointBins[e] != pointBins[b.begin];
-            }
-            b.bin = mixed ? kMixedBins : pointBins[b.begin];
-            // Step 2: the leaves this bucket's points reach.
-            std::uint32_t c = 1;
-            for (int a = 0; a < 3; ++a) {
-                reachBox[bi][2 * a] = (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
-                reachBox[bi][2 * a + 1] = (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
-                c *= static_cast<std::uint32_t>(reachBox[bi][2 * a + 1] - reachBox[bi][2 * a] + 1);
-            }
-            reachCount[bi + 1] = c;
-        }
-    });
-    entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
+    const Buffer<Bucket>& buckets = bucketed.buckets;
+    const Buffer<LocalPoint>& points = bucketed.points;
+    const Buffer<std::uint8_t>& pointBins = bucketed.bins;
+    Buffer<std::uint32_t>& reachCount = bucketed.reachCount;
+    const Buffer<std::array<int, 6>>& reachBox = bucketed.reachBox;
     if (release) release();
     // A bucket that reaches the same leaves as the one before it (often its neighbour along z)
     // adds no keys: the sort below would only drop them again.
@@ -917,8 +994,10 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                             static_cast<float>(h), background, values, words)) {
                 continue;
             }
-            auto out = std::make_unique<Leaf>(openvdb::Coord(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim),
-                                              background, false);
+            // A partial leaf: its buffer is allocated by data(), not filled with the background.
+            auto out = std::make_unique<Leaf>(
+                openvdb::PartialCreate(), openvdb::Coord(leaf[0] * kLeafDim, leaf[1] * kLeafDim, leaf[2] * kLeafDim),
+                background, false);
             std::memcpy(out->buffer().data(), values, sizeof values);
             openvdb::util::NodeMask<3> mask;
             for (openvdb::Index w = 0; w < Leaf::SIZE / 64; ++w) mask.getWord<std::uint64_t>(w) = words[w];
@@ -937,6 +1016,15 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     return grid;
 }
 
+// The settings of hole filling's wide splat (see fillHoles).
+SplatSettings wideSettings(const SplatSettings& s) {
+    SplatSettings wide = s;
+    const double grow = 0.5 * s.fillHolesVoxels;
+    wide.bandVoxels = s.bandVoxels + grow;
+    wide.radiusVoxels = (s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.0) + grow;
+    return wide;
+}
+
 // Checks the settings and the sizes, for both overloads of splatPoints.
 void checkSplat(std::size_t positions, std::size_t normals, const SplatSettings& s) {
     if (positions != normals) throw InputError("splat: one normal per point is required");
@@ -944,6 +1032,13 @@ void checkSplat(std::size_t positions, std::size_t normals, const SplatSettings&
     if (!(s.fillHolesVoxels >= 0)) throw InputError("splat: the hole size must be >= 0 voxels");
     if (s.simdLanes != 0 && s.simdLanes != 8 && s.simdLanes != 16) throw InputError("splat: SIMD lanes must be 0, 8 or 16");
     if (positions > 0xffffffffu) throw InputError("splat: more than 2^32 points; tile the input");
+    // Each leaf looks up the cells within reach of it: a reach of thousands of voxels would
+    // need billions of them.
+    const SplatSettings wide = wideSettings(s);
+    if (std::max(wide.bandVoxels, wide.radiusVoxels) > kMaxReachVoxels) {
+        throw InputError("splat: the band, the radius and half the hole size add up to at most " +
+                         std::to_string(static_cast<int>(kMaxReachVoxels)) + " voxels");
+    }
 }
 
 // Holes: a second splat whose band and support are wider by half the hole size reaches
@@ -969,13 +1064,6 @@ openvdb::FloatGrid::Ptr fillHoles(const openvdb::FloatGrid& fine, openvdb::Float
     return wide;
 }
 
-SplatSettings wideSettings(const SplatSettings& s) {
-    SplatSettings wide = s;
-    const double grow = 0.5 * s.fillHolesVoxels;
-    wide.bandVoxels = s.bandVoxels + grow;
-    wide.radiusVoxels = (s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.0) + grow;
-    return wide;
-}
 
 // splatPoints for either overload: `release` (when set) is called once the last splat no
 // longer reads the points.

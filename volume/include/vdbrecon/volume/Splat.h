@@ -70,7 +70,9 @@ struct SplatSettings {
 /// @param positions points relative to @p origin (world units)
 /// @param normals unit normals, one per point, pointing out of the surface
 /// @return a FloatGrid of class level set, named "surface", background W * voxelSize.
-/// @throw InputError when the sizes differ or the settings are out of range.
+/// @throw InputError when the sizes differ, the settings are out of range (band, radius and
+/// half the hole size together at most 256 voxels), or a point is not finite or lies 2^22
+/// voxels or more (less that reach and a leaf) from the origin along an axis.
 openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                                     const Vec3d& origin, const SplatSettings& settings);
 
