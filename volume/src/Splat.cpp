@@ -164,7 +164,7 @@ CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH
                                  std::to_string(p[1]) + ", " + std::to_string(p[2]) +
                                  ") from the origin is not finite or too far: points must lie within " +
                                  std::to_string(static_cast<long long>(limit)) +
-                                 " voxels of the origin along each axis; use a larger voxel size or tile the input");
+                                 " voxels of the origin along each axis; use a larger voxel size");
             }
             f.lo[a] = std::min(f.lo[a], b.lo[a]);
             hi = std::max(hi, b.hi[a]);
