@@ -58,7 +58,6 @@ struct Bucket {
     std::uint32_t bin;
 };
 constexpr std::uint32_t kMixedBins = 0xffffffffu;
-constexpr std::uint32_t kPrefetch = 16;  // points ahead, when copying points into bucket order
 
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
 // with its unit normal: the kernel reads these sequentially. (Its direction bin is kept in an
@@ -822,7 +821,28 @@ void bucketPoints(const Layout& layout, const CellFrame& frame, std::span<const 
         }
         out.buckets.back().end = static_cast<std::uint32_t>(e + 1);
     }
+    // The points go to bucket order from file order: reads in sequence and scattered writes,
+    // which do not stall, rather than scattered reads (unsorted input made them a third of
+    // this step). place[i]: point i's position in bucket order.
+    Buffer<std::uint32_t> place(n);
+    run(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t e = r.begin(); e != r.end(); ++e) place[layout.point(entries[e])] = static_cast<std::uint32_t>(e);
+    });
+    entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
     out.points = Buffer<LocalPoint>(n);
+    run(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            LocalPoint p;
+            for (int a = 0; a < 3; ++a) {
+                // Relative to the point's own cell, the cell of its key.
+                const int cell = cellOf(positions[i][a], invH);
+                p.q[a] = static_cast<float>(positions[i][a] * invH - cell * kCellDim);
+                p.n[a] = normals[i][a];
+            }
+            out.points[place[i]] = p;
+        }
+    });
+    place = Buffer<std::uint32_t>();
     out.bins = Buffer<std::uint8_t>(n);
     out.reachCount = Buffer<std::uint32_t>(out.buckets.size() + 1);
     out.reachCount[0] = 0;
@@ -837,26 +857,15 @@ void bucketPoints(const Layout& layout, const CellFrame& frame, std::span<const 
         return x < y;
     };
     run(threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
-        const std::uint32_t rangeEnd = out.buckets[r.end() - 1].end;
         for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
             Bucket& b = out.buckets[bi];
             const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
             std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
             std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
             for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                const std::uint32_t i = layout.point(entries[e]);
-                // Unsorted input makes these reads random: fetch a few points ahead, across the
-                // (small) buckets of this range only, which no other thread reorders.
-                if (e + kPrefetch < rangeEnd) {
-                    __builtin_prefetch(&positions[layout.point(entries[e + kPrefetch])]);
-                    __builtin_prefetch(&normals[layout.point(entries[e + kPrefetch])]);
-                }
-                LocalPoint& p = out.points[e];
                 for (int a = 0; a < 3; ++a) {
-                    p.q[a] = static_cast<float>(positions[i][a] * invH - cell[a] * kCellDim);
-                    p.n[a] = normals[i][a];
-                    b.lo[a] = std::min(b.lo[a], p.q[a]);
-                    b.hi[a] = std::max(b.hi[a], p.q[a]);
+                    b.lo[a] = std::min(b.lo[a], out.points[e].q[a]);
+                    b.hi[a] = std::max(b.hi[a], out.points[e].q[a]);
                 }
             }
             std::sort(out.points.begin() + b.begin, out.points.begin() + b.end, byBits);
