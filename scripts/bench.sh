@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests). Usage:
-#   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS] | city [POINTS...]
+#   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]
 #   city: `vdbrecon reconstruct --memory-limit 4G` on streamed synthetic cities (`vdbrecon demo
 #         --city N`, default 10 M and 100 M points; normals in the file): wall time, peak RSS
 #         (which must stay under the limit), points/s, the tiles chosen, and the time ratio of
@@ -13,7 +13,9 @@
 #         Then vdbrecon on the same points without normals: normal estimation speed,
 #         propagation time and peak RSS per point.
 #   splat: points per second of vdbrecon's oriented splat and OpenVDB's particlesToSdf on the
-#         same generated city points (default 1 M and 10 M), same voxel size and band.
+#         same generated city points (default 1 M and 10 M), same voxel size and band, in one
+#         process; three runs each way, alternated, then the medians (`--repeat N` first to
+#         change the count).
 #   mc:   marching cubes, vdbrecon's extractor against OpenVDB's volumeToMesh in the same
 #         process on the same grids (sphere r=400 voxels; a ~50 M voxel city scene), at 1 and
 #         2 threads; medians of REPEATS runs (default 3).
@@ -138,7 +140,7 @@ for line in open(sys.argv[1]):
 PY
         ;;
     *)
-        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [POINTS...] | e2e [POINTS] | city [POINTS...]" >&2
+        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]" >&2
         exit 1
         ;;
 esac

@@ -1,8 +1,10 @@
 #pragma once
-// Shared by the benchmarks: a PointCloud seen as OpenVDB's ParticleList, and /proc memory.
+// Shared by the benchmarks: a PointCloud seen as OpenVDB's ParticleList, /proc memory, medians.
 
+#include <algorithm>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include <openvdb/openvdb.h>
 
@@ -38,6 +40,12 @@ inline double statusMiB(const std::string& field) {
         }
     }
     return 0.0;
+}
+
+/// The median of a non-empty list (the upper one of an even count).
+inline double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
 }
 
 }  // namespace vdbrecon::bench

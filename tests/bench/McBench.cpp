@@ -48,11 +48,6 @@ Sample timeOnce(int threads, const std::function<void()>& work) {
     return {s, peakMiB() - before};
 }
 
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v[v.size() / 2];
-}
-
 // Memory growth is largest on the first run; later runs reuse what the allocator kept.
 double largest(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
 
@@ -85,7 +80,7 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
             ourPeak.push_back(a.peakGrowthMiB);
             vdbPeak.push_back(b.peakGrowthMiB);
         }
-        const double o = median(ourTimes), v = median(vdbTimes);
+        const double o = vdbrecon::bench::median(ourTimes), v = vdbrecon::bench::median(vdbTimes);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads, "vdbrecon",
                     o, voxels / o / 1e6, largest(ourPeak), ourTris);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu quads, %zu tris\n", threads,
