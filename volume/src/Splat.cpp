@@ -104,7 +104,9 @@ void sortKeys(bool threaded, It first, It last) {
 constexpr double kIndexLimit = double(kKeyBias) * kCellDim;
 constexpr double kMaxReachVoxels = 256;
 
-int cellOf(float p, double invH) { return static_cast<int>(std::floor(p * invH)) >> kCellShift; }
+// The cell of index coordinate v = floor(p / h), which must fit an int; and of p itself.
+int cellOfIndex(double v) { return static_cast<int>(v) >> kCellShift; }
+int cellOf(float p, double invH) { return cellOfIndex(std::floor(p * invH)); }
 
 // The points' cells relative to the lowest cell along each axis, packed tight into keyBits()
 // bits (x, then y, then z, as in gridKey): the radix sort's passes cover only these bits.
@@ -145,7 +147,7 @@ CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH
                         b.bad = std::min(b.bad, i);
                         continue;
                     }
-                    const int cell = cellOf(positions[i][a], invH);
+                    const int cell = cellOfIndex(v);
                     b.lo[a] = std::min(b.lo[a], cell);
                     b.hi[a] = std::max(b.hi[a], cell);
                 }
