@@ -15,8 +15,9 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(VDBRECON_BUILD_TESTS "Build the GoogleTest suites" ON)
-# The modules are shared libraries so that their private dependencies (nlohmann-json today,
-# OpenVDB and TBB later) never leak into a consumer's link line.
+# The modules are shared libraries so that their private dependencies (nlohmann-json, Eigen,
+# nanoflann, Qhull, libpng, OpenEXR, MPI) never reach a consumer's link line; OpenVDB and TBB
+# are public (headers name their types).
 option(BUILD_SHARED_LIBS "Build the module libraries as shared libraries" ON)
 
 include(GNUInstallDirs)
@@ -64,7 +65,8 @@ target_compile_options(vdbrecon_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsh
     # GCC 12 reports std::string concatenation at -O3 as overlapping memcpy (GCC bug 105329).
     $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 
-# One library per module: target vdbrecon_NAME, alias and export name vdbrecon::NAME, public
+# One library per module (base, volume, mesh, engine; base lives in volume/base): target
+# vdbrecon_NAME, alias and export name vdbrecon::NAME, public
 # headers in NAME/include, installed with the package.
 function(vdbrecon_add_module name)
     cmake_parse_arguments(ARG "" "" "SOURCES" ${ARGN})
@@ -98,8 +100,8 @@ if(VDBRECON_BUILD_TESTS)
     add_subdirectory(tests)
 endif()
 
-# Exported package: find_package(vdbrecon) gives vdbrecon::volume, vdbrecon::mesh and
-# vdbrecon::engine. The config file is generated here so the fixed top-level layout needs no
+# Exported package: find_package(vdbrecon) gives vdbrecon::base, vdbrecon::volume,
+# vdbrecon::mesh and vdbrecon::engine. The config file is generated here so the fixed top-level layout needs no
 # cmake/ folder. OpenVDB is a public dependency (volume's headers name its grid types).
 set(VDBRECON_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/vdbrecon")
 install(EXPORT vdbreconTargets
@@ -109,6 +111,7 @@ file(WRITE "${PROJECT_BINARY_DIR}/vdbreconConfig.cmake.in" [[
 @PACKAGE_INIT@
 include(CMakeFindDependencyMacro)
 list(APPEND CMAKE_MODULE_PATH "@VDBRECON_OPENVDB_MODULE_DIR@")
+find_dependency(TBB)
 find_dependency(OpenVDB 10)
 include("${CMAKE_CURRENT_LIST_DIR}/vdbreconTargets.cmake")
 check_required_components(vdbrecon)

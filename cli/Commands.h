@@ -13,9 +13,6 @@ namespace vdbrecon::cli {
 /// Exit code of a tiled run that stopped at --max-tiles (0 .. 6: see main.cpp).
 constexpr int kExitStopped = 7;
 
-/// This process's MPI rank (0 without MPI): only rank 0 prints and writes.
-int processRank();
-
 /// How this process's heap gets its memory: "huge (glibc.malloc.hugetlb=N)" after main()
 /// restarted it with transparent huge pages, else "default". Reports carry it as "heap".
 std::string heapPages();
@@ -35,6 +32,10 @@ Command addSplatCommand(CLI::App& app);
 Command addSegmentCommand(CLI::App& app);
 Command addHullCommand(CLI::App& app);
 Command addRenderCommand(CLI::App& app);
+
+/// The option that sets the library setting @p field (InputError::setting()), e.g.
+/// "fillHolesVoxels" -> "--fill-holes"; empty for a setting no option sets.
+std::string optionForSetting(const std::string& field);
 
 // Option groups shared by several subcommands.
 /// --orient (into @p orient, parsed later by parseOrientation), -k, --threads.

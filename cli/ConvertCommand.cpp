@@ -6,7 +6,7 @@
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 

@@ -9,7 +9,7 @@
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/Reconstruct.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 

@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "Commands.h"
-#include "vdbrecon/volume/AtomicFile.h"
+#include "vdbrecon/base/AtomicFile.h"
 
 namespace vdbrecon::cli {
 

@@ -7,7 +7,7 @@
 #include "Output.h"
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/engine/Tiles.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 
@@ -35,7 +35,7 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                     "Remove statistical outliers: mean distance to the -k nearest over the cloud's mean by more "
                     "than this many standard deviations (e.g. 2; default off)")
         ->check(CLI::NonNegativeNumber);
-    sub->add_option("--downsample", o.settings.downsampleVoxel,
+    sub->add_option("--downsample", o.settings.downsampleCellSize,
                     "Keep one point per cell of this size, world units (default off)")
         ->check(CLI::NonNegativeNumber);
     sub->add_option("--method", o.method,
@@ -117,13 +117,13 @@ void parseOrientation(const std::string& text, ReconstructSettings& s) {
             char c1 = 0, c2 = 0, colon = 0;
             std::istringstream in(text.substr(6));
             if (!(in >> colon >> p[0] >> c1 >> p[1] >> c2 >> p[2]) || colon != ':' || c1 != ',' || c2 != ',') {
-                throw InputError("--orient: expected sensor:x,y,z, got '" + text + "'");
+                throw InputError::ofSetting("orientation", "expected sensor:x,y,z, got '" + text + "'");
             }
             s.sensor = p;
         }
     } else {
-        throw InputError("--orient: expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" +
-                         text + "'");
+        throw InputError::ofSetting("orientation",
+                                    "expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" + text + "'");
     }
 }
 
@@ -156,40 +156,28 @@ Command addReconstructCommand(CLI::App& app) {
                 o->settings.read.skipInvalid = o->skipInvalid;
                 if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
                 o->tiles.workDir = o->workDir;
-                const bool quiet = processRank() != 0;
+                o->tiles.progress = tileProgressPrinter();
                 Report report;
                 ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
-                const TileGrid grid = chooseTileGrid(o->input, o->settings, o->tiles, report);
-                if (grid.size > 0) {
-                    if (!quiet) o->tiles.progress = tileProgressPrinter();
-                    const bool complete =
-                        reconstructTiledToFiles(o->input, o->settings, grid, o->tiles, outputs, report);
-                    if (quiet) return 0;
-                    printWarnings(report);
-                    writeReport(report, o->report);
-                    if (!complete) {
-                        std::cout << "stopped after " << report.count("tiles_done") << " of " << report.count("tiles")
-                                  << " tiles; run again with --resume to finish\n";
-                        return kExitStopped;
-                    }
-                    printSummaryLine(report);
-                    std::cout << report.count("tiles") << " tiles of " << grid.size << "; wrote "
-                              << (o->tiles.splitTiles ? report.text("tiles_folder") : o->output)
-                              << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
-                    return 0;
-                }
-                // Untiled work is one process's: the other ranks have nothing to do.
-                if (quiet) return 0;
-                if (o->tiles.resume || o->tiles.splitTiles || o->tiles.maxTiles > 0) {
-                    throw InputError(o->input, "--resume, --split-tiles and --max-tiles need a tiled run (--tile-size)");
-                }
                 if (!o->noPreview) outputs.preview = std::filesystem::path(o->output).parent_path() / "preview.png";
-                reconstructToFiles(o->input, o->settings, outputs, report);
+                const ReconstructRun run = reconstructToFiles(o->input, o->settings, outputs, report, o->tiles);
+                if (!run.reports) return 0;
                 printWarnings(report);
                 writeReport(report, o->report);
+                if (!run.complete) {
+                    std::cout << "stopped after " << report.count("tiles_done") << " of " << report.count("tiles")
+                              << " tiles; run again with --resume to finish\n";
+                    return kExitStopped;
+                }
                 printSummaryLine(report);
-                std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : ", " + o->vdb)
-                          << (o->noPreview ? "" : ", preview.png beside it") << "\n";
+                if (run.tileSize > 0) {
+                    std::cout << report.count("tiles") << " tiles of " << run.tileSize << "; wrote "
+                              << (o->tiles.splitTiles ? report.text("tiles_folder") : o->output)
+                              << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
+                } else {
+                    std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : ", " + o->vdb)
+                              << (o->noPreview ? "" : ", preview.png beside it") << "\n";
+                }
                 return 0;
             }};
 }
@@ -207,7 +195,8 @@ Command addSplatCommand(CLI::App& app) {
                     throw InputError(o->output, "splat writes a .vdb file");
                 }
                 Report report;
-                reconstructToFiles(o->input, o->settings, outputsOf(*o, {}, o->output), report);
+                const ReconstructRun run = reconstructToFiles(o->input, o->settings, outputsOf(*o, {}, o->output), report);
+                if (!run.reports) return 0;
                 printWarnings(report);
                 writeReport(report, o->report);
                 printSummaryLine(report);

@@ -5,7 +5,7 @@
 #include "Commands.h"
 #include "Output.h"
 #include "vdbrecon/engine/Preview.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 

@@ -15,7 +15,7 @@
 
 #include "Commands.h"
 #include "vdbrecon/engine/Tiles.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace {
 constexpr int kExitUsage = 1;
@@ -23,7 +23,6 @@ constexpr int kExitInput = 2;
 constexpr int kExitIo = 3;
 constexpr int kExitResource = 4;
 constexpr int kExitInternal = 5;
-int gRank = 0;
 
 // The glibc tunable that backs malloc with transparent huge pages, with its "=".
 constexpr std::string_view kHugeTlb = "glibc.malloc.hugetlb=";
@@ -56,12 +55,28 @@ void restartWithHugePages(char** argv) {
 
 // MPI, when a launcher started this process, lives as long as main().
 struct MpiSession {
-    MpiSession(int* argc, char*** argv) { gRank = vdbrecon::mpiInit(argc, argv); }
+    MpiSession(int* argc, char*** argv) { vdbrecon::mpiInit(argc, argv); }
     ~MpiSession() { vdbrecon::mpiFinalize(); }
 };
 }  // namespace
 
-int vdbrecon::cli::processRank() { return gRank; }
+std::string vdbrecon::cli::optionForSetting(const std::string& field) {
+    static const std::pair<const char*, const char*> kOptions[] = {
+        {"voxelSize", "--voxel"},         {"bandVoxels", "--band"},
+        {"radiusVoxels", "--radius"},     {"fillHolesVoxels", "--fill-holes"},
+        {"orientation", "--orient"},      {"neighbours", "-k"},
+        {"outlierStd", "--outliers"},     {"downsampleCellSize", "--downsample"},
+        {"method", "--method"},           {"smoothSteps", "--smooth"},
+        {"segment", "--segment"},         {"skipInvalid", "--skip-invalid"},
+        {"distance", "--distance"},       {"tileSize", "--tile-size"},
+        {"memoryLimit", "--memory-limit"}, {"workDir", "--work-dir"},
+        {"resume", "--resume"},           {"splitTiles", "--split-tiles"},
+        {"maxTiles", "--max-tiles"},      {"cellSize", "--cell"}};
+    for (const auto& [f, option] : kOptions) {
+        if (field == f) return option;
+    }
+    return {};
+}
 
 std::string vdbrecon::cli::heapPages() {
     const std::string value = tunables();
@@ -97,7 +112,10 @@ int main(int argc, char** argv) {
         }
         return kExitUsage;
     } catch (const vdbrecon::InputError& e) {
-        std::cerr << "error: " << e.what() << "\n";
+        // The library names its settings; the user knows them by their options.
+        const std::string option = optionForSetting(e.setting());
+        std::cerr << "error: " << e.what() << (option.empty() ? "" : " (option " + option + ")")
+                  << "\n";
         return kExitInput;
     } catch (const vdbrecon::IoError& e) {
         std::cerr << "error: " << e.what() << "\n";

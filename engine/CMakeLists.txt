@@ -1,25 +1,35 @@
-# vdbrecon::engine — point clouds and their readers, normals, reconstruction, the report, the
-# demo scene (and, as the engine grows, segmentation, tiling and the pipeline).
+# vdbrecon::engine — point clouds to surfaces, by stage: io/ (point files), normals/ (PCA
+# normals, orientation, clean-up), segment/ (planar clusters), pipeline/ (the reconstruction
+# and its report), tiles/ (tiled and MPI runs), render/ (preview pictures), demo/ (the
+# embedded sample).
 vdbrecon_add_module(engine SOURCES
-    src/Cleanup.cpp
-    src/DemoScene.cpp
-    src/FileSummary.cpp
-    src/LasPointReader.cpp
-    src/Normals.cpp
-    src/PcdPointReader.cpp
-    src/PlyPointReader.cpp
-    src/PointCloud.cpp
-    src/PointCloudIo.cpp
-    src/Preview.cpp
-    src/PointReader.cpp
-    src/Reconstruct.cpp
-    src/Report.cpp
-    src/Segment.cpp
-    src/SegmentFiles.cpp
-    src/TextPointReader.cpp
-    src/TileMpi.cpp
-    src/Tiles.cpp
-    src/VolumeMeshing.cpp)
+    src/demo/DemoScene.cpp
+    src/io/FileSummary.cpp
+    src/io/LasPointReader.cpp
+    src/io/PcdPointReader.cpp
+    src/io/PlyPointReader.cpp
+    src/io/PointCloud.cpp
+    src/io/PointCloudIo.cpp
+    src/io/PointReader.cpp
+    src/io/TextPointReader.cpp
+    src/normals/Cleanup.cpp
+    src/normals/Normals.cpp
+    src/normals/Orient.cpp
+    src/pipeline/Reconstruct.cpp
+    src/pipeline/Report.cpp
+    src/pipeline/Settings.cpp
+    src/pipeline/VolumeMeshing.cpp
+    src/render/Preview.cpp
+    src/render/Render.cpp
+    src/segment/Segment.cpp
+    src/segment/SegmentFiles.cpp
+    src/tiles/TileFiles.cpp
+    src/tiles/TileMake.cpp
+    src/tiles/TileMerge.cpp
+    src/tiles/TileMpi.cpp
+    src/tiles/TilePlan.cpp
+    src/tiles/Tiles.cpp)
+target_include_directories(vdbrecon_engine PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(vdbrecon_engine
     PUBLIC vdbrecon::mesh
     PRIVATE nlohmann_json::nlohmann_json TBB::tbb Eigen3::Eigen nanoflann::nanoflann

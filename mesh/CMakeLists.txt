@@ -1,16 +1,13 @@
-# vdbrecon::mesh — triangle meshes, the PLY format shared with point files, mesh readers and
-# writers, the marching-cubes table and extractor, mesh checks.
+# vdbrecon::mesh — triangle meshes and their files (PLY, OBJ, STL), the marching-cubes table
+# and extractor, mesh checks, convex hulls and planar polygons.
 vdbrecon_add_module(mesh SOURCES
     src/Hull.cpp
-    src/ImageIo.cpp
     src/MarchingCubes.cpp
     src/MarchingCubesTable.cpp
     src/MeshCheck.cpp
     src/MeshIo.cpp
     src/MeshReaders.cpp
-    src/PlanarPolygon.cpp
-    src/PlyFormat.cpp
-    src/Render.cpp)
+    src/PlanarPolygon.cpp)
 target_link_libraries(vdbrecon_mesh
     PUBLIC vdbrecon::volume
-    PRIVATE TBB::tbb Qhull::qhull_r PNG::PNG OpenEXR::OpenEXR $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE TBB::tbb Qhull::qhull_r $<BUILD_INTERFACE:vdbrecon_warnings>)

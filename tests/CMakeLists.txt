@@ -15,21 +15,27 @@ function(vdbrecon_add_suite name)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+vdbrecon_add_suite(vdbrecon_base_tests
+    SOURCES base/AtomicFileTest.cpp base/InputFileTest.cpp base/PlyFormatTest.cpp
+    LIBS vdbrecon::base)
+
 vdbrecon_add_suite(vdbrecon_volume_tests
-    SOURCES volume/AtomicFileTest.cpp volume/InputFileTest.cpp volume/VdbIoTest.cpp
+    SOURCES volume/VdbIoTest.cpp
     LIBS vdbrecon::volume)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp
-            mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp mesh/PlyFormatTest.cpp
-            mesh/RenderTest.cpp
-    LIBS vdbrecon::mesh TBB::tbb PNG::PNG OpenEXR::OpenEXR)
+            mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp
+    LIBS vdbrecon::mesh TBB::tbb)
 
+# Mirrors engine/src: one folder per stage.
 vdbrecon_add_suite(vdbrecon_engine_tests
-    SOURCES engine/DemoSceneTest.cpp engine/GeoreferenceTest.cpp engine/MalformedInputTest.cpp
-            engine/PointCloudTest.cpp engine/PointReaderTest.cpp engine/ReconstructTest.cpp
-            engine/SegmentTest.cpp engine/TilesTest.cpp
-    LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json)
+    SOURCES engine/demo/DemoSceneTest.cpp engine/io/MalformedInputTest.cpp
+            engine/io/PointCloudTest.cpp engine/io/PointReaderTest.cpp
+            engine/pipeline/GeoreferenceTest.cpp engine/pipeline/ReconstructTest.cpp
+            engine/render/RenderTest.cpp engine/segment/SegmentTest.cpp
+            engine/tiles/TilesTest.cpp
+    LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json PNG::PNG OpenEXR::OpenEXR)
 target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 
 vdbrecon_add_suite(vdbrecon_cli_tests

@@ -1,15 +1,15 @@
-# vdbrecon::volume — the bottom module: project error types, small value types, file I/O
-# primitives shared by every format (streamed input, atomic output), .vdb I/O and splatting.
+add_subdirectory(base)
+
+# vdbrecon::volume — sparse volumes: oriented points splatted into narrow-band level sets,
+# level-set operations, .vdb files.
 vdbrecon_add_module(volume SOURCES
-    src/AtomicFile.cpp
-    src/InputFile.cpp
     src/LevelSetOps.cpp
-    src/Memory.cpp
     src/Splat.cpp
     src/VdbIo.cpp)
 target_link_libraries(vdbrecon_volume
-    PUBLIC OpenVDB::openvdb
+    PUBLIC vdbrecon::base OpenVDB::openvdb
     PRIVATE TBB::tbb $<BUILD_INTERFACE:vdbrecon_warnings>)
-# The splat kernel is also built for AVX2 at run time (see Splat.cpp): without contraction into
-# fused multiply-adds both builds round alike, so grids do not depend on the CPU.
+# The splat kernel is also built for AVX2 and AVX-512 at run time (see src/Splat.cpp): without
+# contraction into fused multiply-adds both builds round alike, so grids do not depend on the
+# CPU.
 set_source_files_properties(src/Splat.cpp PROPERTIES COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>")

@@ -7,7 +7,7 @@ extern "C" {
 #include <cstdio>
 #include <vector>
 
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 

@@ -20,8 +20,10 @@
 #include <openvdb/tools/Morphology.h>
 
 #include "vdbrecon/mesh/MarchingCubesTable.h"
-#include "vdbrecon/volume/Error.h"
-#include "vdbrecon/volume/LocalFrame.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/Parallel.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/LocalFrame.h"
 
 namespace vdbrecon {
 
@@ -241,12 +243,7 @@ private:
                 sink.write(v0, positions, normals, t0, tris);
             }
         };
-        const tbb::blocked_range<std::size_t> all(0, leaves, kSinkLeaves);
-        if (mThreaded) {
-            tbb::parallel_for(all, runs);
-        } else {
-            runs(all);
-        }
+        detail::forRange(mThreaded, leaves, kSinkLeaves, runs);
     }
 
     template <typename Body>
@@ -255,12 +252,7 @@ private:
             auto scratch = std::make_unique<Scratch>();
             for (std::size_t i = r.begin(); i != r.end(); ++i) body(i, *scratch);
         };
-        const tbb::blocked_range<std::size_t> all(0, mLeaves.size(), 32);
-        if (mThreaded) {
-            tbb::parallel_for(all, range);
-        } else {
-            range(all);
-        }
+        detail::forRange(mThreaded, mLeaves.size(), 32, range);
     }
 
     void setUpTransform() {

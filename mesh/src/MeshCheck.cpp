@@ -8,7 +8,8 @@
 #include <numeric>
 #include <vector>
 
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 

@@ -19,10 +19,11 @@
 #include <tbb/task_arena.h>
 
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/volume/AtomicFile.h"
-#include "vdbrecon/volume/BinaryIo.h"
-#include "vdbrecon/volume/Error.h"
-#include "vdbrecon/volume/LocalFrame.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/AtomicFile.h"
+#include "vdbrecon/base/BinaryIo.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/LocalFrame.h"
 
 namespace vdbrecon {
 
@@ -395,7 +396,7 @@ void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uin
         ++m.vertices;
     }
     if (m.format == MeshFormat::Ply && m.vertices > 0x7fffffffu) {
-        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); use .obj or --split-tiles");
+        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); write .obj, or one mesh per tile");
     }
     for (const auto& t : part.triangles) {
         const std::array<std::uint64_t, 3> g = {index[t[0]], index[t[1]], index[t[2]]};
@@ -509,7 +510,7 @@ std::uint64_t PlyMeshFile::triangleCount() const { return mImpl->triangles; }
 void PlyMeshFile::begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) {
     Impl& m = *mImpl;
     if (vertexCount > 0x7fffffffu) {
-        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); use .obj or --split-tiles");
+        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); write .obj, or one mesh per tile");
     }
     m.origin = origin;
     m.useDouble = !isZeroOrigin(origin);

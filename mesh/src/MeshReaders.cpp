@@ -6,11 +6,12 @@
 #include <unordered_map>
 
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/mesh/PlyFormat.h"
-#include "vdbrecon/volume/BinaryIo.h"
-#include "vdbrecon/volume/Error.h"
-#include "vdbrecon/volume/InputFile.h"
-#include "vdbrecon/volume/LocalFrame.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/PlyFormat.h"
+#include "vdbrecon/base/BinaryIo.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/InputFile.h"
+#include "vdbrecon/base/LocalFrame.h"
 
 namespace vdbrecon {
 

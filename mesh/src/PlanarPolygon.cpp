@@ -7,7 +7,7 @@
 #include <numbers>
 #include <numeric>
 
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 

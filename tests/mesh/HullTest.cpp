@@ -7,7 +7,7 @@
 
 #include "vdbrecon/mesh/Hull.h"
 #include "vdbrecon/mesh/MeshCheck.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 namespace {

@@ -19,7 +19,7 @@
 #include "TestData.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 using namespace vdbrecon;
 

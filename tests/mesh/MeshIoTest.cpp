@@ -10,7 +10,7 @@
 
 #include "TestData.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 using namespace vdbrecon;
 

@@ -7,7 +7,7 @@
 #include <random>
 
 #include "vdbrecon/mesh/PlanarPolygon.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 namespace {

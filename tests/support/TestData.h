@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "vdbrecon/mesh/TriangleMesh.h"
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon::test {
 

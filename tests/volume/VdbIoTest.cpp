@@ -6,7 +6,7 @@
 #include <openvdb/tools/LevelSetSphere.h>
 
 #include "TestData.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {

@@ -3,7 +3,7 @@
 #include <openvdb/tools/LevelSetFilter.h>
 #include <openvdb/tools/ParticlesToLevelSet.h>
 
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {

@@ -23,7 +23,9 @@
 #include <openvdb/tools/SignedFloodFill.h>
 #include <openvdb/tree/LeafManager.h>
 
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/Parallel.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -79,16 +81,6 @@ std::uint8_t directionBin(const Vec3f& n) {
     return static_cast<std::uint8_t>(face * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3));
 }
 
-template <typename Body>
-void run(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
-    const tbb::blocked_range<std::size_t> all(0, n, grain);
-    if (threaded) {
-        tbb::parallel_for(all, body);
-    } else {
-        body(all);
-    }
-}
-
 // Sorts leaf keys: integers, so the parallel sort's result does not depend on the threads.
 template <typename It>
 void sortKeys(bool threaded, It first, It last) {
@@ -137,7 +129,7 @@ CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH
     };
     std::vector<Bounds> chunks((n + kChunk - 1) / kChunk);
     const double limit = kIndexLimit - reach - kLeafDim;
-    run(threaded, chunks.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(threaded, chunks.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t c = r.begin(); c != r.end(); ++c) {
             Bounds& b = chunks[c];
             for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
@@ -218,7 +210,7 @@ void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entr
         const int shift = pass * digit;
         auto digitOf = [&](const Entry& e) { return static_cast<std::size_t>(layout.key(e) >> shift) & (radix - 1); };
         std::fill(offsets.begin(), offsets.end(), 0u);
-        run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
                 const auto [first, last] = chunkOf(c);
                 for (std::size_t i = first; i < last; ++i) ++offsets[c * radix + digitOf(from[i])];
@@ -232,7 +224,7 @@ void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entr
                 sum += count;
             }
         }
-        run(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
                 const auto [first, last] = chunkOf(c);
                 for (std::size_t i = first; i < last; ++i) to[offsets[c * radix + digitOf(from[i])]++] = from[i];
@@ -808,7 +800,7 @@ void bucketPoints(const Layout& layout, const CellFrame& frame, std::span<const 
     using Entry = typename Layout::Entry;
     const std::size_t n = positions.size();
     Buffer<Entry> entries(n);
-    run(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             const int cell[3] = {cellOf(positions[i][0], invH), cellOf(positions[i][1], invH),
                                  cellOf(positions[i][2], invH)};
@@ -827,12 +819,12 @@ void bucketPoints(const Layout& layout, const CellFrame& frame, std::span<const 
     // which do not stall, rather than scattered reads (unsorted input made them a third of
     // this step). place[i]: point i's position in bucket order.
     Buffer<std::uint32_t> place(n);
-    run(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t e = r.begin(); e != r.end(); ++e) place[layout.point(entries[e])] = static_cast<std::uint32_t>(e);
     });
     entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
     out.points = Buffer<LocalPoint>(n);
-    run(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             LocalPoint p;
             for (int a = 0; a < 3; ++a) {
@@ -858,7 +850,7 @@ void bucketPoints(const Layout& layout, const CellFrame& frame, std::span<const 
         std::memcpy(y.data(), &b, sizeof b);
         return x < y;
     };
-    run(threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
             Bucket& b = out.buckets[bi];
             const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
@@ -939,7 +931,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
         reachCount[b + 1] += reachCount[b];
     }
     Buffer<std::uint64_t> leafKeys(reachCount.back());
-    run(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(s.threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
             if (reachCount[b + 1] == reachCount[b]) continue;
             const auto& box = reachBox[b];
@@ -961,7 +953,7 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     // of threads.
     const Row zero = {};
     std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
-    run(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
+    detail::forRange(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
         alignas(64) LeafSums sums;
         LeafPoints reaching;
         std::vector<const Bucket*> near(static_cast<std::size_t>(cellsPerAxis * cellsPerAxis * cellsPerAxis));

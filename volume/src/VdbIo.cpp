@@ -5,8 +5,8 @@
 
 #include <openvdb/io/File.h>
 
-#include "vdbrecon/volume/AtomicFile.h"
-#include "vdbrecon/volume/Error.h"
+#include "vdbrecon/base/AtomicFile.h"
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 

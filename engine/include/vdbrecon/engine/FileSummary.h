@@ -8,7 +8,7 @@
 #include <optional>
 
 #include "vdbrecon/engine/PointReader.h"
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon {
 

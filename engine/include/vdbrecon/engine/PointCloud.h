@@ -8,7 +8,7 @@
 #include <span>
 #include <vector>
 
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon {
 

@@ -14,7 +14,7 @@
 #include <utility>
 #include <vector>
 
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon {
 

@@ -6,7 +6,7 @@
 #include <optional>
 
 #include "vdbrecon/engine/Report.h"
-#include "vdbrecon/mesh/RenderOptions.h"
+#include "vdbrecon/engine/RenderOptions.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 
 namespace vdbrecon {

@@ -1,10 +1,14 @@
 #pragma once
 /// @file Reconstruct.h
 /// @brief Points to surface: orient normals, splat a narrow-band level set, extract a mesh.
-/// (ReconstructVolume.h gives the level set itself to library users.)
+/// reconstructToFiles() is the one entry point for files (it tiles large inputs itself);
+/// ReconstructVolume.h gives the level set of a cloud in memory to library users.
 
+#include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
+#include <string>
 
 #include "vdbrecon/engine/PointCloud.h"
 #include "vdbrecon/engine/PointReader.h"
@@ -40,10 +44,10 @@ struct ReconstructSettings {
     int neighbours = 16;        ///< k for normal estimation, when the file has no normals
     /// Clean-up, off by default: statistical outlier removal (points whose mean distance to
     /// their `neighbours` nearest is over the cloud's mean by more than this many standard
-    /// deviations; 0: off), then voxel down-sampling to one point per cell of this size
-    /// (world units; 0: off). Both run before orientation.
+    /// deviations; 0: off), then down-sampling to one point per cell of this size (world
+    /// units; 0: off). Both run before orientation.
     double outlierStd = 0.0;
-    double downsampleVoxel = 0.0;
+    double downsampleCellSize = 0.0;
     SplatMethod method = SplatMethod::Oriented;
     int smoothSteps = 0;        ///< mean-curvature smoothing steps on the level set
     Orientation orientation = Orientation::Auto;
@@ -56,7 +60,7 @@ struct ReconstructSettings {
     SegmentSettings segmentation;  ///< for segment and segmentToFiles()
 };
 
-/// @brief The clean-up of settings (outlierStd, downsampleVoxel) on @p cloud; adds stage
+/// @brief The clean-up of settings (outlierStd, downsampleCellSize) on @p cloud; adds stage
 /// "cleanup" and counts "outliers_removed", "downsampled_away" when they run.
 /// @throw InputError when every point is removed.
 void cleanCloud(PointCloud& cloud, const ReconstructSettings& settings, Report& report);
@@ -85,19 +89,70 @@ struct ReconstructOutputs {
     std::filesystem::path preview;  ///< .png/.exr picture of the mesh (writePreview); empty: none
 };
 
+/// Where a tiled run stands, for progress displays.
+struct TileProgress {
+    std::string stage;                  ///< "scan", "bucket", "tiles", "merge"
+    std::uint64_t done = 0, total = 0;  ///< bucket: points read and declared (0: unknown);
+                                        ///< tiles, merge: tiles done and in all
+    std::uint64_t points = 0;           ///< points processed so far in this stage
+    double seconds = 0.0;               ///< since the stage began
+};
+
+/// How reconstructToFiles() cuts an input into tiles (Tiles.h) and runs them.
+struct TileSettings {
+    /// Tile side, world units. 0: none unless the input would need more than memoryLimit,
+    /// then chosen so each tile needs about half of it.
+    double tileSize = 0.0;
+    /// Bytes the run may use; 0: half of the machine's physical memory.
+    std::uint64_t memoryLimit = 0;
+    /// Work folder; empty: "<mesh output>.tiles" (with MPI, on a file system every rank sees).
+    std::filesystem::path workDir;
+    /// Continue an interrupted run from its work folder: pass 1 and finished tiles are kept
+    /// when the input and the settings are unchanged (otherwise the run starts over).
+    bool resume = false;
+    /// Write one mesh per tile into "<stem>_tiles/" beside the mesh output, with
+    /// "manifest.json" (tile boxes, counts, files), instead of one merged mesh.
+    bool splitTiles = false;
+    /// Stop after this many tiles have been made in this run (0: no limit); the work folder
+    /// is kept for resume. For batch systems with time limits.
+    std::uint64_t maxTiles = 0;
+    /// Called now and then (after every tile at least), by the process that reports; may be
+    /// empty.
+    std::function<void(const TileProgress&)> progress;
+};
+
+/// How a reconstructToFiles() run ended.
+struct ReconstructRun {
+    /// False when a tiled run stopped at TileSettings::maxTiles: the outputs are not written
+    /// yet, and a run with TileSettings::resume finishes them.
+    bool complete = true;
+    double tileSize = 0.0;  ///< the tiles' side; 0 for an untiled run
+    /// Whether this process reports the run: false on MPI ranks other than 0, whose report
+    /// holds nothing to show (rank 0 writes the outputs and has the report).
+    bool reports = true;
+};
+
 /// @brief Reads @p input, orients, splats and meshes it, and writes @p outputs (each file
-/// atomically). Grids get metadata "creator", "source_file", "voxel_size",
-/// "band_width_voxels" (and "world_offset" with vdbLocal). A .ply mesh (without segments)
-/// is written while it is extracted, never held whole, and its preview is ray-cast from the
-/// level set (renderLevelSets) instead of rasterized from the mesh; other formats are written
-/// from the whole mesh. Adds stages "read", "orient", "splat", "extract", "preview" (for the
-/// ray-cast preview), "write", the counts
-/// "points", "active_voxels", "leaf_nodes", "vertices", "triangles" and the values
-/// "voxel_size", "band_voxels" to @p report.
+/// atomically): the one entry point for files. It runs untiled, or in tiles
+/// (reconstructTiles(), Tiles.h) when @p tiles asks for them or the input would need more
+/// than their memory limit (chooseTileGrid()); under an MPI launcher the tiles spread over
+/// the ranks. Tiled runs write no preview.
+///
+/// Grids get metadata "creator", "source_file", "voxel_size", "band_width_voxels" (and
+/// "world_offset" with vdbLocal). Untiled, a .ply mesh (without segments) is written while it
+/// is extracted, never held whole, and its preview is ray-cast from the level set
+/// (renderLevelSets) instead of rasterized from the mesh; other formats are written from the
+/// whole mesh. Adds stages "read", "orient", "splat", "extract", "preview" (for the
+/// ray-cast preview), "write", the counts "points", "active_voxels", "leaf_nodes",
+/// "vertices", "triangles" and the values "voxel_size", "band_voxels" to @p report (tiled
+/// runs: see reconstructTiles()).
 /// @throw InputError for unreadable or unusable input (no points, no normals, no sensor for
-/// --orient sensor, a bad output extension); IoError when a file cannot be read or written.
-void reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
-                        const ReconstructOutputs& outputs, Report& report);
+/// sensor orientation, a bad output extension, tile settings without tiles); IoError when a
+/// file cannot be read or written.
+ReconstructRun reconstructToFiles(const std::filesystem::path& input,
+                                  const ReconstructSettings& settings,
+                                  const ReconstructOutputs& outputs, Report& report,
+                                  const TileSettings& tiles = {});
 
 /// Files that segmentToFiles() writes.
 struct SegmentOutputs {
@@ -133,9 +188,5 @@ enum class HullKind {
 /// IoError as reconstructToFiles().
 void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings, HullKind kind,
                  const std::filesystem::path& output, double cellSize, Report& report);
-
-/// @brief Orients, splats and meshes @p cloud, which must have normals.
-/// @throw InputError as reconstructToFiles().
-TriangleMesh reconstructMesh(PointCloud cloud, const ReconstructSettings& settings, Report& report);
 
 }  // namespace vdbrecon

@@ -30,64 +30,27 @@
 #include <optional>
 #include <string>
 
+#include "vdbrecon/base/Memory.h"
 #include "vdbrecon/engine/Reconstruct.h"
 
 namespace vdbrecon {
 
-/// Where a tiled run stands, for progress displays.
-struct TileProgress {
-    std::string stage;                  ///< "scan", "bucket", "tiles", "merge"
-    std::uint64_t done = 0, total = 0;  ///< bucket: points read and declared (0: unknown);
-                                        ///< tiles, merge: tiles done and in all
-    std::uint64_t points = 0;           ///< points processed so far in this stage
-    double seconds = 0.0;               ///< since the stage began
-};
-
-/// Where the tiles lie: columns of side `size` over x, y, one of them with its lower corner at
-/// world `corner` (empty: at the input's local origin).
+/// Where the tiles lie: columns of side `tileSize` over x, y, one of them with its lower
+/// corner at world `corner` (empty: at the input's local origin).
 struct TileGrid {
-    double size = 0.0;
+    double tileSize = 0.0;
     std::optional<std::array<double, 2>> corner;
 };
 
-struct TileSettings {
-    /// Tile side, world units. 0: none unless the input
-    /// would need more than memoryLimit, then chosen so each tile needs about half of it.
-    double tileSize = 0.0;
-    /// Bytes the run may use; 0: half of the machine's physical memory.
-    std::uint64_t memoryLimit = 0;
-    /// Work folder; empty: "<mesh output>.tiles" (with MPI, on a file system every rank sees).
-    std::filesystem::path workDir;
-    /// Continue an interrupted run from its work folder: pass 1 and finished tiles are kept
-    /// when the input and the settings are unchanged (otherwise the run starts over).
-    bool resume = false;
-    /// Write one mesh per tile into "<stem>_tiles/" beside the mesh output, with
-    /// "manifest.json" (tile boxes, counts, files), instead of one merged mesh.
-    bool splitTiles = false;
-    /// Stop after this many tiles have been made in this run (0: no limit); the work folder
-    /// is kept for resume. For batch systems with time limits.
-    std::uint64_t maxTiles = 0;
-    /// Called now and then (after every tile at least); may be empty.
-    std::function<void(const TileProgress&)> progress;
-};
-
-/// @brief Parses a byte count such as "4G", "512M", "1.5T", "1000000" (K, M, G, T: powers of
-/// 1024).
-/// @throw InputError for anything else.
-std::uint64_t parseByteSize(const std::string& text);
-
-/// @brief Bytes of physical memory (0 where unknown).
-std::uint64_t physicalMemoryBytes();
-
 /// @brief The tiles a reconstruction of @p input needs: tiles.tileSize when set; else none
-/// (size 0) when the input's points (the header's count, or an estimate from the file size)
+/// (tileSize 0) when the input's points (the header's count, or an estimate from the file size)
 /// fit tiles.memoryLimit at the measured cost per point, else a side for tiles of half the
 /// limit. The grid starts a sixteenth of a tile below the bounds' minimum when they are known
 /// (the header's, or when it scans the file for them). Adds stage "scan" when it scans.
 TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSettings& settings,
                         const TileSettings& tiles, Report& report);
 
-/// @brief reconstructToFiles() in the tiles of @p grid (size > 0). Outputs: the merged mesh
+/// @brief reconstructToFiles() in the tiles of @p grid (tileSize > 0). Outputs: the merged mesh
 /// (written as the tiles are joined; memory independent of its size), or with splitTiles
 /// the tile meshes and manifest; the .vdb (outputs.vdb) holds one merged grid "surface"
 /// (which needs memory for the whole grid), or with splitTiles one file per tile beside the
@@ -99,15 +62,16 @@ TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSet
 /// @return false when it stopped at tiles.maxTiles before the end (the output is not written).
 /// @throw InputError, IoError as reconstructToFiles(); InputError when the halo the settings
 /// need is wider than the tile.
-bool reconstructTiledToFiles(const std::filesystem::path& input,
-                             const ReconstructSettings& settings, const TileGrid& grid,
-                             const TileSettings& tiles, const ReconstructOutputs& outputs,
-                             Report& report);
+bool reconstructTiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                      const TileGrid& grid, const TileSettings& tiles,
+                      const ReconstructOutputs& outputs, Report& report);
 
 /// @brief Whether this process was started by an MPI launcher with more than one rank and
-/// the build has MPI (VDBRECON_MPI). Then reconstructTiledToFiles() runs on every rank,
-/// tiles spread over them; call mpiInit() first.
+/// the build has MPI (VDBRECON_MPI). Then reconstructTiles() runs on every rank, tiles
+/// spread over them; call mpiInit() first.
 bool mpiEnabled();
+/// @brief This process's MPI rank: 0 without MPI or before mpiInit().
+int mpiRank();
 /// @brief Starts MPI when the process was launched by mpirun (no-op otherwise, or without
 /// MPI in the build); mpiFinalize() ends it. Returns this process's rank (0 without MPI).
 int mpiInit(int* argc, char*** argv);

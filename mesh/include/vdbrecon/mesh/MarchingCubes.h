@@ -55,14 +55,6 @@ TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubes
 /// @throw ResourceError as extractSurface(); whatever the sink throws.
 void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink, const MarchingCubesSettings& settings = {});
 
-/// A vertex of a box's mesh that lies on the box's boundary: the mesh of the adjacent box
-/// (extracted from the same values) has the same vertex, with the same edge.
-struct BorderVertex {
-    std::uint32_t vertex = 0;               ///< index in the box's mesh
-    std::array<std::int32_t, 3> lower{};    ///< index-space lower end of the vertex's cube edge
-    std::uint8_t axis = 0;                  ///< the edge's direction: 0 x, 1 y, 2 z
-};
-
 /// The part of a surface that a box of cubes makes, with the vertices it shares with its
 /// neighbours.
 struct BoxMesh {

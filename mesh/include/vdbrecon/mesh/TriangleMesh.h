@@ -7,7 +7,8 @@
 #include <span>
 #include <vector>
 
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon {
 
@@ -64,6 +65,14 @@ public:
     /// triangles.size()); triangle indices number the whole mesh's vertices.
     virtual void write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                        std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) = 0;
+};
+
+/// A vertex of a box's mesh that lies on the box's boundary: the mesh of the adjacent box
+/// (extracted from the same values) has the same vertex, with the same edge.
+struct BorderVertex {
+    std::uint32_t vertex = 0;               ///< index in the box's mesh
+    std::array<std::int32_t, 3> lower{};    ///< index-space lower end of the vertex's cube edge
+    std::uint8_t axis = 0;                  ///< the edge's direction: 0 x, 1 y, 2 z
 };
 
 }  // namespace vdbrecon

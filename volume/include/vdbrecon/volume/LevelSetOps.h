@@ -7,7 +7,7 @@
 
 #include <openvdb/openvdb.h>
 
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon {
 

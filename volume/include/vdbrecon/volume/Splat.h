@@ -43,27 +43,10 @@
 
 #include <openvdb/openvdb.h>
 
-#include "vdbrecon/volume/Types.h"
+#include "vdbrecon/base/Types.h"
+#include "vdbrecon/volume/SplatSettings.h"
 
 namespace vdbrecon {
-
-struct SplatSettings {
-    double voxelSize = 0.01;   ///< world units; must be > 0
-    double bandVoxels = 3.0;   ///< band half-width W, voxels; must be >= 1
-    /// Support radius R in voxels; 0 picks W + 1, so every band voxel sees the points that
-    /// decide its value.
-    double radiusVoxels = 0.0;
-    /// Closes holes up to this many voxels across (0: off, the default). Where the splat
-    /// above has no value, a second one with band and radius wider by half this size gives
-    /// it (clamped to the band): across a hole the rim's tangent planes meet. Open edges of
-    /// the data grow by up to half this size too, and faces may then lie up to W plus half
-    /// this size from the data.
-    double fillHolesVoxels = 0.0;
-    bool threaded = true;      ///< run in the caller's task arena; false: serially
-    /// The kernel's SIMD width: 8 or 16 floats, or 0 (the default) for 16 where the CPU has
-    /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
-    int simdLanes = 0;
-};
 
 /// @brief Splats oriented points into a level set whose world transform maps index (i, j, k)
 /// to origin + voxelSize * (i, j, k).
@@ -78,7 +61,7 @@ openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<
 
 /// @brief As above (the same grid, bit for bit), but takes the points and frees them as soon
 /// as the splat has its own copy, before the grid's leaves are made: the peak memory is 24
-/// bytes per point lower (the 10 M-point city's splat: 1260 against 1020 MB).
+/// bytes per point lower.
 openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
                                     const SplatSettings& settings);
 

@@ -1,0 +1,117 @@
+#include "vdbrecon/engine/PointReader.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+
+#include "io/FormatReaders.h"
+#include "vdbrecon/base/BinaryIo.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/InputFile.h"
+
+namespace vdbrecon {
+
+const char* pointFormatName(PointFormat format) {
+    switch (format) {
+        case PointFormat::Ply: return "PLY";
+        case PointFormat::Text: return "XYZ text";
+        case PointFormat::Las: return "LAS";
+        case PointFormat::Pcd: return "PCD";
+    }
+    return "?";
+}
+
+void PointBatch::clear() {
+    forEachArray([](auto& values) { values.clear(); });
+}
+
+bool PointReader::finite(const Vec3d& p) {
+    return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+}
+
+void PointReader::rejectInvalid(std::uint64_t index, const std::string& where) {
+    if (mOptions.skipInvalid) {
+        ++mSkippedInvalid;
+        return;
+    }
+    throw InputError::ofSetting("skipInvalid", mInfo.path,
+                                "point " + std::to_string(index) + " (" + where +
+                                    ") has a non-finite coordinate; skip invalid points to "
+                                    "drop such points");
+}
+
+namespace {
+
+std::string lowerExtension(const std::filesystem::path& path) {
+    std::string ext = path.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ext;
+}
+
+constexpr std::size_t kLasFormatByte = 104;
+constexpr std::size_t kLasHeaderSizeField = 94;
+
+[[noreturn]] void refuseLaz(const std::filesystem::path& path, bool copc) {
+    throw InputError(path, std::string(copc ? "COPC (cloud-optimized LAZ)" : "LAZ (LASzip-compressed LAS)") +
+                               " is not supported: vdbrecon has no LASzip decoder yet; "
+                               "decompress it first, e.g. 'pdal translate in.laz out.las' or "
+                               "'laszip -i in.laz -o out.las'");
+}
+
+}  // namespace
+
+PointFormat detectPointFormat(const std::filesystem::path& path) {
+    InputFile file(path);
+    unsigned char head[512] = {};
+    const std::size_t n = file.read(head, sizeof(head));
+    const std::string ext = lowerExtension(path);
+    if (n == 0) throw InputError(path, "empty file");
+
+    const std::string_view text(reinterpret_cast<const char*>(head), n);
+    if (text.starts_with("ply\n") || text.starts_with("ply\r\n")) return PointFormat::Ply;
+    if (text.starts_with("LASF")) {
+        // LASzip marks compressed data by setting bit 7 (and 6) of the point format id.
+        const bool compressed = n > kLasFormatByte && (head[kLasFormatByte] & 0xC0) != 0;
+        if (compressed || ext == ".laz") {
+            bool copc = false;
+            if (n >= kLasHeaderSizeField + 2) {
+                const auto headerSize = loadLittle<std::uint16_t>(head + kLasHeaderSizeField);
+                // COPC requires its info VLR first: its user id sits 2 bytes into the VLR.
+                unsigned char userId[16] = {};
+                file.seek(headerSize + 2);
+                if (file.read(userId, sizeof(userId)) == sizeof(userId)) {
+                    copc = std::memcmp(userId, "copc", 5) == 0;
+                }
+            }
+            refuseLaz(path, copc);
+        }
+        return PointFormat::Las;
+    }
+    if (text.starts_with("# .PCD") || text.starts_with("VERSION") || text.starts_with("FIELDS")) {
+        return PointFormat::Pcd;
+    }
+    if (ext == ".ply") throw InputError(path, "not a PLY file (missing 'ply' magic line)");
+    if (ext == ".las") throw InputError(path, "not a LAS file (bad signature, expected 'LASF')");
+    if (ext == ".laz") throw InputError(path, "not a LAZ file (bad signature, expected 'LASF')");
+    if (ext == ".pcd") throw InputError(path, "not a PCD file (no '# .PCD' or VERSION header)");
+    if (ext == ".xyz" || ext == ".pts" || ext == ".txt" || ext == ".csv" || ext == ".asc") {
+        return PointFormat::Text;
+    }
+    throw InputError(path, "unknown point format '" + ext +
+                               "' (expected .ply, .las, .pcd, .xyz, .pts, .txt, .csv or .asc)");
+}
+
+std::unique_ptr<PointReader> openPointReader(const std::filesystem::path& path,
+                                             const ReadOptions& options) {
+    switch (detectPointFormat(path)) {
+        case PointFormat::Ply: return detail::openPlyPoints(path, options);
+        case PointFormat::Text: return detail::openTextPoints(path, options);
+        case PointFormat::Las: return detail::openLasPoints(path, options);
+        case PointFormat::Pcd: return detail::openPcdPoints(path, options);
+    }
+    throw InputError(path, "unknown point format");
+}
+
+}  // namespace vdbrecon

@@ -1,0 +1,338 @@
+// `vdbrecon reconstruct` from top to bottom: the entry point picks an untiled or a tiled run;
+// an untiled run reads the cloud, sorts and cleans it, derives the voxel size and runs the
+// core (reconstructSurface: orient, splat, extract), then writes the outputs. Each tile of a
+// tiled run (tiles/) runs the same core on its own points.
+#include "vdbrecon/engine/ReconstructVolume.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <thread>
+
+#include "pipeline/Settings.h"
+#include "pipeline/Surface.h"
+#include "pipeline/VolumeGrids.h"
+#include "segment/SegmentReport.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Parallel.h"
+#include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/engine/Preview.h"
+#include "vdbrecon/engine/Tiles.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
+#include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/volume/LevelSetOps.h"
+#include "vdbrecon/volume/Splat.h"
+#include "vdbrecon/volume/VdbIo.h"
+
+namespace vdbrecon {
+
+namespace {
+
+ReconstructRun reconstructUntiled(const std::filesystem::path& input, const ReconstructSettings& s,
+                                  const ReconstructOutputs& outputs, Report& report);
+
+// Refuses tile settings in a run without tiles, naming the first one set.
+void refuseTileSettings(const std::filesystem::path& input, const TileSettings& tiles) {
+    const char* set = tiles.resume       ? "resume"
+                      : tiles.splitTiles ? "splitTiles"
+                      : tiles.maxTiles   ? "maxTiles"
+                                         : nullptr;
+    if (set) {
+        throw InputError::ofSetting(
+            set, input, "resuming, split tiles and a tile limit need a tiled run (a tile size)");
+    }
+}
+
+}  // namespace
+
+ReconstructRun reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& s,
+                                  const ReconstructOutputs& outputs, Report& report,
+                                  const TileSettings& tiles) {
+    const TileGrid grid = chooseTileGrid(input, s, tiles, report);
+    if (grid.tileSize > 0) {
+        ReconstructOutputs tiled = outputs;
+        tiled.preview.clear();  // the merged mesh is never held
+        ReconstructRun run;
+        run.tileSize = grid.tileSize;
+        run.complete = reconstructTiles(input, s, grid, tiles, tiled, report);
+        run.reports = mpiRank() == 0;
+        return run;
+    }
+    // Untiled work is one process's: MPI's other ranks have nothing to do.
+    if (mpiRank() != 0) return {true, 0.0, false};
+    refuseTileSettings(input, tiles);
+    return reconstructUntiled(input, s, outputs, report);
+}
+
+namespace detail {
+
+Surface splatAndExtract(PointCloud&& cloud, const ReconstructSettings& s, double voxelSize,
+                        const SurfaceTarget& target, Report& report) {
+    Surface out;
+    const SplatSettings splat = splatSettingsOf(s, voxelSize);
+    {
+        ScopedStage stage(report, "splat");
+        if (s.method == SplatMethod::Oriented) {
+            // The points are done with once the splat has its copy: their memory goes
+            // before the leaves arrive.
+            out.grid = splatPoints(std::move(cloud.positions), std::move(cloud.normals),
+                                   cloud.origin, splat);
+        } else {
+            // Sphere radius: the splat radius when set, else 1.5 voxels, OpenVDB's smallest
+            // (with points about a voxel apart the spheres overlap along the surface).
+            const double radius = std::max(1.5, s.radiusVoxels);
+            out.grid = splatSpheres(cloud.positions, cloud.origin, voxelSize, radius, s.bandVoxels);
+        }
+    }
+    // The mesh in the cloud's frame, which every tile of the same cloud shares.
+    MarchingCubesSettings mc;
+    mc.origin = cloud.origin;
+    cloud = PointCloud{};  // its memory goes before the mesh's arrives
+    if (s.smoothSteps > 0) {
+        ScopedStage stage(report, "smooth");
+        smoothLevelSet(*out.grid, s.smoothSteps);
+    }
+    ScopedStage stage(report, "extract");
+    if (target.cubes) {
+        BoxMesh part = extractSurfaceInBox(*out.grid, *target.cubes, mc);
+        out.mesh = std::move(part.mesh);
+        out.border = std::move(part.border);
+    } else if (target.sink) {
+        extractSurface(*out.grid, *target.sink, mc);
+    } else {
+        out.mesh = extractSurface(*out.grid, mc);
+    }
+    return out;
+}
+
+Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, double voxelSize,
+                           const SurfaceTarget& target, Report& report) {
+    if (s.method == SplatMethod::Oriented) {
+        ScopedStage stage(report, "orient");
+        orientCloud(cloud, s, report);
+    }
+    return splatAndExtract(std::move(cloud), s, voxelSize, target, report);
+}
+
+}  // namespace detail
+
+namespace {
+
+// Settings that do not go together, refused before any work.
+void checkSettings(const ReconstructSettings& s) {
+    if (s.method == SplatMethod::Spheres && (s.fillHolesVoxels > 0 || s.segment)) {
+        throw InputError::ofSetting(s.segment ? "segment" : "fillHolesVoxels",
+                                    std::string(s.segment ? "segmentation" : "hole filling") +
+                                        " needs the oriented splat method (the sphere union has "
+                                        "no tangent planes)");
+    }
+    if (s.segment && s.smoothSteps > 0) {
+        throw InputError::ofSetting("smoothSteps",
+                                    "smoothing does not apply per segment; drop one of them");
+    }
+}
+
+// The points given by index, positions and normals only.
+PointCloud pointsOf(const PointCloud& cloud, const std::vector<std::uint32_t>& points) {
+    PointCloud part;
+    part.origin = cloud.origin;
+    part.positions.reserve(points.size());
+    part.normals.reserve(points.size());
+    for (const std::uint32_t i : points) {
+        part.positions.push_back(cloud.positions[i]);
+        part.normals.push_back(cloud.normals[i]);
+    }
+    return part;
+}
+
+// Segmentation: one grid per planar cluster (named segment_NNNN, with its plane as metadata)
+// and one for the rest (residual), each meshed on the shared lattice; the mesh's triangles
+// carry their cluster id (-1 for the residual). Each part's mesh keeps its own frame (its
+// first leaf's) until it is appended.
+void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, double voxelSize,
+                         Reconstruction& r, Report& report) {
+    {
+        ScopedStage stage(report, "orient");
+        orientCloud(cloud, s, report);
+    }
+    Segmentation seg;
+    {
+        ScopedStage stage(report, "segment");
+        seg = segmentPlanes(cloud, s.segmentation);
+    }
+    recordSegmentation(seg, s.segmentation, report);
+    ScopedStage stage(report, "splat_and_extract");
+    const std::vector<std::vector<std::uint32_t>> members = pointsByCluster(seg);
+    const SplatSettings splat = detail::splatSettingsOf(s, voxelSize);
+    auto addPart = [&](std::int32_t id, const PlaneCluster* plane,
+                       const std::vector<std::uint32_t>& points) {
+        const PointCloud part = pointsOf(cloud, points);
+        if (part.empty()) return;
+        openvdb::FloatGrid::Ptr grid =
+            splatPoints(part.positions, part.normals, part.origin, splat);
+        char name[32];
+        std::snprintf(name, sizeof name, "segment_%04d", id);
+        grid->setName(plane ? name : "residual");
+        grid->insertMeta("segment_id", openvdb::Int32Metadata(id));
+        grid->insertMeta("point_count",
+                         openvdb::Int64Metadata(static_cast<std::int64_t>(part.size())));
+        if (plane) {
+            grid->insertMeta("plane_normal", openvdb::Vec3DMetadata({plane->normal[0],
+                                                                     plane->normal[1],
+                                                                     plane->normal[2]}));
+            grid->insertMeta("plane_offset", openvdb::DoubleMetadata(plane->offset));
+            grid->insertMeta("plane_rms", openvdb::DoubleMetadata(plane->rms));
+        }
+        r.mesh.append(extractSurface(*grid), id);
+        r.grids.push_back(grid);
+    };
+    for (std::size_t k = 0; k < seg.clusters.size(); ++k)
+        addPart(seg.clusters[k].id, &seg.clusters[k], members[k]);
+    addPart(-1, nullptr, members.back());
+}
+
+// The whole cloud at once: reconstructCloud(); with @p file (not with s.segment), the mesh
+// goes to the file as it is made and the Reconstruction holds none.
+Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, Report& report,
+                                PlyMeshFile* file) {
+    if (cloud.empty()) throw InputError("no points to reconstruct");
+    checkSettings(s);
+    Reconstruction r;
+    // Every parallel pass below runs in one arena sized by s.threads.
+    detail::runWithThreads(s.threads, [&] {
+        // The stages that visit neighbours (clean-up, normal estimation, propagation,
+        // segmentation) run faster on points in spatial order, and break their ties in it. The
+        // splat sorts for itself, and its grid does not depend on the order: with normals to
+        // keep or flip one by one, nothing else needs the sort.
+        const bool neighbours = s.method != SplatMethod::Oriented || s.segment ||
+                                s.outlierStd > 0 || s.downsampleCellSize > 0 ||
+                                cloud.normals.size() != cloud.size() ||
+                                s.orientation == Orientation::Propagate;
+        if (neighbours) {
+            ScopedStage stage(report, "sort");
+            sortSpatially(cloud);
+        }
+        cleanCloud(cloud, s, report);
+        r.voxelSize = detail::deriveVoxelSize(s, [&] { return estimateSpacing(cloud); });
+        report.setValue("voxel_size", r.voxelSize);
+        report.setValue("band_voxels", s.bandVoxels);
+        if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
+        report.setCount("points", static_cast<std::int64_t>(cloud.size()));
+        if (s.segment) {
+            reconstructSegments(std::move(cloud), s, r.voxelSize, r, report);
+            return;
+        }
+        detail::SurfaceTarget target;
+        target.sink = file;
+        detail::Surface surface =
+            detail::reconstructSurface(std::move(cloud), s, r.voxelSize, target, report);
+        r.grid = std::move(surface.grid);
+        r.mesh = std::move(surface.mesh);
+        r.grids = {r.grid};
+    });
+    std::int64_t active = 0, leaves = 0;
+    for (const auto& g : r.grids) {
+        active += static_cast<std::int64_t>(g->activeVoxelCount());
+        leaves += static_cast<std::int64_t>(g->tree().leafCount());
+    }
+    report.setCount("grids", static_cast<std::int64_t>(r.grids.size()));
+    report.setCount("active_voxels", active);
+    report.setCount("leaf_nodes", leaves);
+    report.setCount("vertices",
+                    static_cast<std::int64_t>(file ? file->vertexCount() : r.mesh.vertexCount()));
+    report.setCount("triangles", static_cast<std::int64_t>(file ? file->triangleCount()
+                                                                : r.mesh.triangleCount()));
+    return r;
+}
+
+// Refuses outputs that could not be written, before the work.
+void checkOutputs(const ReconstructOutputs& outputs) {
+    if (!outputs.mesh.empty()) meshFormatFromPath(outputs.mesh);
+    const std::string previewExt = outputs.preview.extension().string();
+    if (!outputs.preview.empty() && previewExt != ".png" && previewExt != ".exr") {
+        throw InputError(outputs.preview, "pictures are written as .png or .exr");
+    }
+}
+
+ReconstructRun reconstructUntiled(const std::filesystem::path& input, const ReconstructSettings& s,
+                                  const ReconstructOutputs& outputs, Report& report) {
+    checkOutputs(outputs);
+    // A PLY mesh of one grid goes to its file while marching cubes makes it: the mesh is never
+    // held (about 48 bytes per vertex), and its records are encoded by the extraction's
+    // workers.
+    std::optional<PlyMeshFile> streamed;
+    if (!outputs.mesh.empty() && meshFormatFromPath(outputs.mesh) == MeshFormat::Ply &&
+        !s.segment) {
+        streamed.emplace(outputs.mesh);
+    }
+    PointCloud cloud = readPointCloud(input, s.read, report);
+    if (cloud.empty()) throw InputError(input, "no points to reconstruct");
+    Reconstruction r;
+    try {
+        r = reconstructWhole(std::move(cloud), s, report, streamed ? &*streamed : nullptr);
+    } catch (const InputError& e) {
+        throw InputError(input, e);
+    }
+    // Its preview is ray-cast from the level set, which is the same surface (Render.h).
+    if (streamed && !outputs.preview.empty() && r.grid) {
+        ScopedStage stage(report, "preview");
+        detail::runWithThreads(s.threads, [&] { writeLevelSetPreview(r.grids, outputs.preview); });
+    }
+    // With no .vdb to write, the grids are freed while the mesh is written, which is serial
+    // (in an arena of s.threads too: OpenVDB frees a tree's nodes in parallel).
+    std::jthread release;
+    if (outputs.vdb.empty()) {
+        release = std::jthread([threads = s.threads, grid = std::move(r.grid),
+                                grids = std::move(r.grids)]() mutable {
+            detail::runWithThreads(threads, [&] {
+                grid.reset();
+                grids.clear();
+            });
+        });
+    }
+    ScopedStage stage(report, "write");
+    // The writers encode in parallel too: in the arena of s.threads.
+    detail::runWithThreads(s.threads, [&] {
+        if (streamed) {
+            streamed->commit();
+        } else {
+            if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
+            if (!outputs.preview.empty() && r.mesh.triangleCount() > 0)
+                writePreview(r.mesh, outputs.preview);
+        }
+        if (!outputs.vdb.empty())
+            writeReconstructionVdb(r.grids, input, r.voxelSize, s, outputs, outputs.vdb);
+    });
+    return {};
+}
+
+}  // namespace
+
+Reconstruction reconstructCloud(PointCloud cloud, const ReconstructSettings& settings,
+                                Report& report) {
+    return reconstructWhole(std::move(cloud), settings, report, nullptr);
+}
+
+void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids,
+                            const std::filesystem::path& input, double voxelSize,
+                            const ReconstructSettings& settings, const ReconstructOutputs& outputs,
+                            const std::filesystem::path& path) {
+    openvdb::GridCPtrVec out;
+    for (const auto& g : grids) {
+        // Shallow copies (the trees are shared) that carry the run's metadata.
+        openvdb::GridBase::Ptr copy = g->copyGrid();
+        copy->insertMeta("creator", openvdb::StringMetadata("vdbrecon " VDBRECON_VERSION));
+        copy->insertMeta("source_file", openvdb::StringMetadata(input.filename().string()));
+        copy->insertMeta("voxel_size", openvdb::DoubleMetadata(voxelSize));
+        copy->insertMeta("band_width_voxels", openvdb::DoubleMetadata(settings.bandVoxels));
+        if (outputs.vdbLocal) {
+            // The lattice at the local origin; the offset to true coordinates as metadata.
+            const openvdb::Vec3d offset = g->transform().indexToWorld(openvdb::Vec3d(0.0));
+            copy->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+            copy->insertMeta("world_offset", openvdb::Vec3DMetadata(offset));
+        }
+        out.push_back(copy);
+    }
+    writeVdbFile(out, path, {outputs.vdbCompression, outputs.vdbHalf});
+}
+
+}  // namespace vdbrecon

@@ -1,0 +1,39 @@
+#pragma once
+// Private: what every run (untiled, each tile, each MPI rank's tile) derives from the
+// reconstruct settings, in one place each.
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "vdbrecon/engine/Reconstruct.h"
+#include "vdbrecon/volume/SplatSettings.h"
+
+namespace vdbrecon::detail {
+
+/// @brief The voxel size of a run: settings.voxelSize when set, else @p measureSpacing() (the
+/// mean point spacing, estimateSpacing()), which is called only then.
+/// @throw InputError (setting "voxelSize") when that is not > 0 (all points coincide).
+double deriveVoxelSize(const ReconstructSettings& settings,
+                       const std::function<double()>& measureSpacing);
+
+/// @brief The splat of a run at @p voxelSize: the one mapping from reconstruct settings to
+/// splat settings.
+SplatSettings splatSettingsOf(const ReconstructSettings& settings, double voxelSize);
+
+/// A setting by its field name and in words.
+struct NamedSetting {
+    const char* field;
+    const char* words;
+};
+
+/// @brief The first setting that needs the whole cloud at once, and so does not run in tiles:
+/// segment, smoothSteps, outlierStd, downsampleCellSize or the spheres method; empty when
+/// there is none.
+std::optional<NamedSetting> wholeCloudSetting(const ReconstructSettings& settings);
+
+/// @brief The settings that shape a run's grid and mesh, as text: equal texts give equal
+/// results for the same input (a tiled run's resume compares them).
+std::string describeSettings(const ReconstructSettings& settings);
+
+}  // namespace vdbrecon::detail

@@ -1,0 +1,112 @@
+#include "vdbrecon/engine/VolumeMeshing.h"
+
+#include "vdbrecon/base/Parallel.h"
+#include "pipeline/VolumeGrids.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/volume/VdbIo.h"
+
+namespace vdbrecon {
+
+namespace {
+
+bool isScalar(const openvdb::GridBase& g) {
+    return g.isType<openvdb::FloatGrid>() || g.isType<openvdb::DoubleGrid>();
+}
+
+std::string describe(const openvdb::GridPtrVec& grids) {
+    std::string s;
+    for (const auto& g : grids) {
+        if (!s.empty()) s += ", ";
+        s += "'" + g->getName() + "' (" + g->valueType() + ")";
+    }
+    return s.empty() ? "none" : s;
+}
+
+}  // namespace
+
+TriangleMesh meshVolumeFile(const std::filesystem::path& path, const VolumeMeshSettings& settings,
+                            Report& report) {
+    openvdb::GridPtrVec grids;
+    {
+        ScopedStage stage(report, "read_vdb");
+        grids = readVdbFile(path);
+    }
+    return meshVolumeGrids(grids, path, settings, report);
+}
+
+TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesystem::path& path,
+                             const VolumeMeshSettings& settings, Report& report) {
+    openvdb::GridPtrVec scalar;
+    for (const auto& g : grids) {
+        if (isScalar(*g)) scalar.push_back(g);
+    }
+    // The grids to mesh, with their segment ids.
+    std::vector<std::pair<openvdb::GridBase::Ptr, std::int32_t>> chosen;
+    if (settings.allGrids) {
+        for (std::size_t i = 0; i < scalar.size(); ++i) chosen.emplace_back(scalar[i], static_cast<std::int32_t>(i));
+    } else if (!settings.gridName.empty()) {
+        for (const auto& g : grids) {
+            if (g->getName() != settings.gridName) continue;
+            if (!isScalar(*g)) {
+                throw InputError(path, "grid '" + settings.gridName + "' holds " + g->valueType() +
+                                           " values; only float and double grids can be meshed");
+            }
+            chosen.emplace_back(g, 0);
+            break;
+        }
+        if (chosen.empty()) {
+            throw InputError(path, "no grid named '" + settings.gridName + "'; the file has " + describe(grids));
+        }
+    } else if (!scalar.empty()) {
+        auto pick = scalar.front();
+        for (const auto& g : scalar) {
+            if (g->getName() == "surface") pick = g;
+        }
+        chosen.emplace_back(pick, 0);
+    }
+    if (chosen.empty()) throw InputError(path, "no float or double grid to mesh; the file has " + describe(grids));
+
+    TriangleMesh mesh;
+    std::int64_t activeVoxels = 0, leaves = 0;
+    std::string names;
+    MarchingCubesSettings mc;
+    mc.isovalue = settings.isovalue;
+    {
+        ScopedStage stage(report, "extract");
+        const auto start = std::chrono::steady_clock::now();
+        detail::runWithThreads(settings.threads, [&] {
+            for (const auto& [grid, segment] : chosen) {
+                activeVoxels += static_cast<std::int64_t>(grid->activeVoxelCount());
+                TriangleMesh part;
+                if (auto f = openvdb::GridBase::grid<openvdb::FloatGrid>(grid)) {
+                    leaves += static_cast<std::int64_t>(f->tree().leafCount());
+                    part = extractSurface(*f, mc);
+                } else {
+                    auto d = openvdb::GridBase::grid<openvdb::DoubleGrid>(grid);
+                    leaves += static_cast<std::int64_t>(d->tree().leafCount());
+                    part = extractSurface(*d, mc);
+                }
+                if (settings.allGrids) {
+                    mesh.append(part, segment);
+                } else {
+                    mesh = std::move(part);
+                }
+                names += (names.empty() ? "" : ",") + grid->getName();
+            }
+        });
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        if (seconds > 0) report.setValue("active_voxels_per_second", static_cast<double>(activeVoxels) / seconds);
+    }
+    report.setText("input", path.string());
+    report.setText("grids", names);
+    report.setCount("grids", static_cast<std::int64_t>(chosen.size()));
+    report.setCount("active_voxels", activeVoxels);
+    report.setCount("leaf_nodes", leaves);
+    report.setCount("vertices", static_cast<std::int64_t>(mesh.vertexCount()));
+    report.setCount("triangles", static_cast<std::int64_t>(mesh.triangleCount()));
+    if (mesh.triangleCount() == 0) report.warn("the isosurface is empty at isovalue " + std::to_string(settings.isovalue));
+    return mesh;
+}
+
+}  // namespace vdbrecon

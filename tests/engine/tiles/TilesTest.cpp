@@ -1,0 +1,385 @@
+// Tiled reconstruction against the untiled one: the same mesh and grid, stitched without
+// cracks or repeats; resume, split output, refusals.
+#include "vdbrecon/engine/Tiles.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <fstream>
+#include <iterator>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "TestData.h"
+#include "vdbrecon/engine/DemoScene.h"
+#include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/mesh/MeshCheck.h"
+#include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/volume/VdbIo.h"
+
+using namespace vdbrecon;
+
+namespace {
+
+// One 60 m demo city block (ground, buildings, a tree...) with the file's normals: tiles of
+// 20 m cut its buildings and ground in x, y and z.
+const std::filesystem::path& cityFile() {
+    static test::TempDir dir;
+    static const std::filesystem::path path = [] {
+        DemoCitySettings s;
+        s.pointCount = 120'000;
+        s.pointsPerBlock = 120'000;
+        const auto p = dir / "city.ply";
+        writeDemoCity(p, s);
+        return p;
+    }();
+    return path;
+}
+
+// The same points without normals, so tiles estimate and propagate them.
+const std::filesystem::path& bareCityFile() {
+    static test::TempDir dir;
+    static const std::filesystem::path path = [] {
+        Report r;
+        PointCloud c = readPointCloud(cityFile(), {}, r);
+        c.normals.clear();
+        c.labels.clear();
+        const auto p = dir / "bare.ply";
+        writePointCloudPly(c, p);
+        return p;
+    }();
+    return path;
+}
+
+std::string fileBytes(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+std::vector<Vec3d> sortedWorldVertices(const TriangleMesh& m) {
+    std::vector<Vec3d> v;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) v.push_back(m.world(i));
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+// Triangles as their corners' world positions, rotated to start at the least: the same
+// surface gives the same set whatever the vertex numbering.
+std::multiset<std::array<Vec3d, 3>> cornerTriangles(const TriangleMesh& m) {
+    std::multiset<std::array<Vec3d, 3>> out;
+    for (const auto& t : m.triangles) {
+        std::array<Vec3d, 3> c = {m.world(t[0]), m.world(t[1]), m.world(t[2])};
+        const auto first = std::min_element(c.begin(), c.end()) - c.begin();
+        std::rotate(c.begin(), c.begin() + first, c.end());
+        out.insert(c);
+    }
+    return out;
+}
+
+void expectSameSurface(const std::filesystem::path& tiledPath,
+                       const std::filesystem::path& untiledPath, double voxel) {
+    const TriangleMesh tiled = readMesh(tiledPath), untiled = readMesh(untiledPath);
+    ASSERT_GT(untiled.triangleCount(), 10'000u);
+    EXPECT_EQ(tiled.triangleCount(), untiled.triangleCount());
+    ASSERT_EQ(tiled.vertexCount(), untiled.vertexCount())
+        << "a vertex was lost or repeated at a seam";
+    const auto a = sortedWorldVertices(tiled), b = sortedWorldVertices(untiled);
+    double worst = 0.0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(a[i][k] - b[i][k]));
+    }
+    EXPECT_LE(worst, 1e-6 * voxel);
+    EXPECT_EQ(cornerTriangles(tiled), cornerTriangles(untiled));
+    const MeshCheck ct = checkMesh(tiled), cu = checkMesh(untiled);
+    EXPECT_EQ(ct.duplicateTriangles, 0u);
+    EXPECT_EQ(ct.boundaryEdges, cu.boundaryEdges) << "a seam opened a crack";
+    EXPECT_EQ(ct.nonManifoldEdges, cu.nonManifoldEdges);
+    EXPECT_EQ(ct.misorientedEdges, cu.misorientedEdges);
+    EXPECT_EQ(ct.components, cu.components);
+    EXPECT_EQ(ct.eulerCharacteristic, cu.eulerCharacteristic);
+}
+
+TileGrid gridOf(double side) {
+    TileGrid g;
+    g.tileSize = side;
+    return g;
+}
+
+TileSettings tilesOf(double side) {
+    TileSettings t;
+    t.tileSize = side;
+    return t;
+}
+
+}  // namespace
+
+TEST(Tiles, TiledMeshAndGridAreTheUntiledOnes) {
+    test::TempDir dir;
+    ReconstructSettings s;
+    ReconstructOutputs whole, tiled;
+    whole.mesh = dir / "whole.ply";
+    whole.vdb = dir / "whole.vdb";
+    tiled.mesh = dir / "tiled.ply";
+    tiled.vdb = dir / "tiled.vdb";
+    Report rw, rt;
+    reconstructToFiles(cityFile(), s, whole, rw);
+    std::vector<TileProgress> seen;
+    TileSettings t = tilesOf(20.0);
+    t.progress = [&](const TileProgress& p) { seen.push_back(p); };
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, tiled, rt));
+    EXPECT_GE(rt.count("tiles"), 9);
+    EXPECT_EQ(rt.value("voxel_size"), rw.value("voxel_size"))
+        << "the spacing is measured over all tiles";
+    EXPECT_EQ(rt.count("active_voxels"), rw.count("active_voxels"));
+    expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
+
+    // The merged grid holds the untiled grid's active voxels, with the same values.
+    const auto gw = openvdb::GridBase::grid<openvdb::FloatGrid>(readVdbFile(whole.vdb).front());
+    const auto gt = openvdb::GridBase::grid<openvdb::FloatGrid>(readVdbFile(tiled.vdb).front());
+    EXPECT_EQ(gt->activeVoxelCount(), gw->activeVoxelCount());
+    EXPECT_EQ(gt->tree().leafCount(), gw->tree().leafCount());
+    const auto acc = gt->getConstAccessor();
+    std::size_t differ = 0;
+    for (auto it = gw->cbeginValueOn(); it; ++it)
+        differ += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
+    EXPECT_EQ(differ, 0u);
+    EXPECT_EQ(gt->metaValue<double>("voxel_size"), rw.value("voxel_size"));
+
+    // Progress reached every stage's end; the report has one entry per tile; no work left.
+    ASSERT_FALSE(seen.empty());
+    EXPECT_EQ(seen.back().stage, "merge");
+    EXPECT_EQ(seen.back().done, seen.back().total);
+    const auto section = nlohmann::json::parse(rt.toJson()).at("tiles");
+    ASSERT_EQ(section.size(), static_cast<std::size_t>(rt.count("tiles")));
+    std::uint64_t own = 0;
+    for (const auto& e : section) {
+        own += e.at("points").get<std::uint64_t>();
+        EXPECT_GE(e.at("points_with_halo").get<std::uint64_t>(),
+                  e.at("points").get<std::uint64_t>());
+    }
+    EXPECT_EQ(own, 120'000u);
+    EXPECT_FALSE(std::filesystem::exists(dir / "tiled.ply.tiles"));
+}
+
+TEST(Tiles, EstimatedAndPropagatedNormalsAgreeAcrossSeams) {
+    // Each tile estimates normals from its points and halo and orients its own parts; on this
+    // scene every part's vote agrees with the untiled run's, so the mesh is the same.
+    test::TempDir dir;
+    ReconstructSettings s;
+    ReconstructOutputs whole, tiled;
+    whole.mesh = dir / "whole.ply";
+    tiled.mesh = dir / "tiled.ply";
+    Report rw, rt;
+    reconstructToFiles(bareCityFile(), s, whole, rw);
+    ASSERT_TRUE(reconstructTiles(bareCityFile(), s, gridOf(20.0), tilesOf(20.0), tiled, rt));
+    expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
+}
+
+TEST(Tiles, AnInterruptedRunResumesToTheSameFiles) {
+    test::TempDir dir;
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs once, twice;
+    once.mesh = dir / "once.obj";
+    twice.mesh = dir / "twice.obj";
+    Report r1, r2, r3;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), tilesOf(20.0), once, r1));
+
+    TileSettings t = tilesOf(20.0);
+    t.maxTiles = 4;
+    EXPECT_FALSE(reconstructTiles(cityFile(), s, gridOf(20.0), t, twice, r2));
+    EXPECT_EQ(r2.count("tiles_done"), 4);
+    EXPECT_FALSE(std::filesystem::exists(twice.mesh)) << "no output before the last tile";
+    ASSERT_TRUE(std::filesystem::exists(dir / "twice.obj.tiles" / "plan.json"));
+    t.maxTiles = 0;
+    t.resume = true;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, twice, r3));
+    EXPECT_FALSE(r3.text("resumed").empty());
+    EXPECT_EQ(r3.count("tiles_done"), r3.count("tiles"));
+    EXPECT_EQ(fileBytes(twice.mesh), fileBytes(once.mesh));
+    EXPECT_FALSE(std::filesystem::exists(dir / "twice.obj.tiles"));
+}
+
+TEST(Tiles, OutputDoesNotDependOnThreads) {
+    test::TempDir dir;
+    ReconstructSettings one, two;
+    one.threads = 1;
+    two.threads = 2;
+    ReconstructOutputs a, b;
+    a.mesh = dir / "one.ply";
+    b.mesh = dir / "two.ply";
+    Report ra, rb;
+    ASSERT_TRUE(reconstructTiles(bareCityFile(), one, gridOf(20.0), tilesOf(20.0), a, ra));
+    ASSERT_TRUE(reconstructTiles(bareCityFile(), two, gridOf(20.0), tilesOf(20.0), b, rb));
+    EXPECT_EQ(fileBytes(a.mesh), fileBytes(b.mesh));
+}
+
+TEST(Tiles, TheTilesWarningsReachTheReport) {
+    test::TempDir dir;
+    Report read;
+    PointCloud c = readPointCloud(cityFile(), {}, read);
+    for (std::size_t i = 0; i < c.size(); i += 1000) c.normals[i] = {0.0f, 0.0f, 0.0f};
+    writePointCloudPly(c, dir / "zeros.ply");
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs out;
+    out.mesh = dir / "m.ply";
+    Report r;
+    ASSERT_TRUE(reconstructTiles(dir / "zeros.ply", s, gridOf(20.0), tilesOf(20.0), out, r));
+    ASSERT_FALSE(r.warnings().empty());
+    EXPECT_EQ(r.warnings().front().rfind("tile ", 0), 0u) << r.warnings().front();
+    EXPECT_NE(r.warnings().front().find("zero or invalid normal"), std::string::npos)
+        << r.warnings().front();
+}
+
+TEST(Tiles, ColumnsWithoutPointsAreMeshedWhereTheBandReachesThem) {
+    // A box whose faces x = 0 and y = 0 lie exactly on tile edges: the cubes just outside
+    // them belong to tiles that hold no point.
+    test::TempDir dir;
+    PointCloud box;
+    constexpr double kSide = 4.0, kStep = 0.1;
+    const int n = static_cast<int>(kSide / kStep);
+    for (int axis = 0; axis < 3; ++axis)
+        for (int side = 0; side < 2; ++side)
+            for (int i = 0; i <= n; ++i)
+                for (int j = 0; j <= n; ++j) {
+                    Vec3f p, normal{0, 0, 0};
+                    p[axis] = static_cast<float>(side * kSide);
+                    p[(axis + 1) % 3] = static_cast<float>(i * kStep);
+                    p[(axis + 2) % 3] = static_cast<float>(j * kStep);
+                    normal[axis] = side ? 1.0f : -1.0f;
+                    box.positions.push_back(p);
+                    box.normals.push_back(normal);
+                }
+    writePointCloudPly(box, dir / "box.ply");
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs whole, tiled;
+    whole.mesh = dir / "whole.ply";
+    tiled.mesh = dir / "tiled.ply";
+    Report rw, rt;
+    reconstructToFiles(dir / "box.ply", s, whole, rw);
+    TileGrid grid = gridOf(8.0);
+    grid.corner = std::array<double, 2>{0.0, 0.0};
+    ASSERT_TRUE(reconstructTiles(dir / "box.ply", s, grid, tilesOf(8.0), tiled, rt));
+    EXPECT_EQ(rt.count("tiles"), 4) << "the box's tile and the three its band reaches";
+    const TriangleMesh a = readMesh(tiled.mesh), b = readMesh(whole.mesh);
+    EXPECT_TRUE(checkMesh(b).closed());
+    EXPECT_TRUE(checkMesh(a).closed());
+    EXPECT_EQ(a.triangleCount(), b.triangleCount());
+    EXPECT_EQ(cornerTriangles(a), cornerTriangles(b));
+}
+
+TEST(Tiles, ResumeWithOtherSettingsStartsOver) {
+    test::TempDir dir;
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs out;
+    out.mesh = dir / "m.ply";
+    TileSettings t = tilesOf(20.0);
+    t.maxTiles = 2;
+    Report r1, r2;
+    EXPECT_FALSE(reconstructTiles(cityFile(), s, gridOf(20.0), t, out, r1));
+    s.voxelSize = 0.3;
+    t.maxTiles = 0;
+    t.resume = true;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, out, r2));
+    EXPECT_TRUE(r2.text("resumed").empty());
+    ASSERT_FALSE(r2.warnings().empty());
+    EXPECT_NE(r2.warnings().front().find("starting over"), std::string::npos);
+    EXPECT_EQ(r2.value("voxel_size"), 0.3);
+}
+
+TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
+    test::TempDir dir;
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs merged, split;
+    merged.mesh = dir / "merged.ply";
+    split.mesh = dir / "city.ply";
+    split.vdb = dir / "city.vdb";
+    TileSettings t = tilesOf(20.0);
+    Report rm, rs;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, merged, rm));
+    t.splitTiles = true;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, split, rs));
+    EXPECT_FALSE(std::filesystem::exists(split.mesh));
+    const auto folder = dir / "city_tiles";
+    std::ifstream in(folder / "manifest.json");
+    const nlohmann::json manifest = nlohmann::json::parse(in);
+    EXPECT_EQ(manifest.at("points").get<std::uint64_t>(), 120'000u);
+    std::uint64_t triangles = 0, active = 0;
+    for (const auto& tile : manifest.at("tiles")) {
+        const TriangleMesh m = readMesh(folder / tile.at("mesh").get<std::string>());
+        EXPECT_EQ(m.triangleCount(), tile.at("triangles").get<std::uint64_t>());
+        triangles += m.triangleCount();
+        // Every vertex lies in the tile's box (shared ones on its faces).
+        const auto lo = tile.at("bounds").at("min").get<Vec3d>(),
+                   hi = tile.at("bounds").at("max").get<Vec3d>();
+        for (std::size_t v = 0; v < m.vertexCount(); ++v) {
+            for (int a = 0; a < 3; ++a) {
+                ASSERT_GE(m.world(v)[a], lo[a] - 1e-4);
+                ASSERT_LE(m.world(v)[a], hi[a] + 1e-4);
+            }
+        }
+        const auto g = readVdbFile(folder / tile.at("vdb").get<std::string>());
+        active += g.front()->activeVoxelCount();
+    }
+    EXPECT_EQ(triangles, static_cast<std::uint64_t>(rm.count("triangles")));
+    EXPECT_EQ(active, static_cast<std::uint64_t>(rm.count("active_voxels")));
+}
+
+TEST(Tiles, SettingsThatNeedTheWholeCloudAndTooSmallTilesAreRefused) {
+    test::TempDir dir;
+    ReconstructOutputs out;
+    out.mesh = dir / "m.ply";
+    Report r;
+    ReconstructSettings segment;
+    segment.segment = true;
+    EXPECT_THROW(reconstructTiles(cityFile(), segment, gridOf(20.0), tilesOf(20.0), out, r),
+                 InputError);
+    ReconstructSettings smooth;
+    smooth.smoothSteps = 2;
+    EXPECT_THROW(reconstructTiles(cityFile(), smooth, gridOf(20.0), tilesOf(20.0), out, r),
+                 InputError);
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    try {
+        reconstructTiles(cityFile(), s, gridOf(2.0), tilesOf(2.0), out, r);
+        FAIL() << "a 2 m tile cannot hold a halo of 25 voxels of 0.25 m";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("halo"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(std::filesystem::exists(out.mesh));
+}
+
+TEST(Tiles, TileSizeIsChosenOnlyWhenTheInputExceedsTheLimit) {
+    ReconstructSettings s;
+    Report r;
+    TileSettings roomy;
+    roomy.memoryLimit = std::uint64_t{8} << 30;
+    EXPECT_EQ(chooseTileGrid(cityFile(), s, roomy, r).tileSize, 0.0);
+    TileSettings tight;
+    tight.memoryLimit = 4u << 20;  // 4 MiB for 120,000 points at 160 bytes: 10 tiles of 2 MiB
+    const TileGrid grid = chooseTileGrid(cityFile(), s, tight, r);
+    const double side = grid.tileSize;
+    ASSERT_TRUE(grid.corner.has_value()) << "the scan found the corner";
+    EXPECT_GT(side, 60.0 / std::sqrt(10.0) * 0.9);
+    EXPECT_LT(side, 60.0 / std::sqrt(10.0) * 1.1);
+    TileSettings given = tight;
+    given.tileSize = 33.0;
+    EXPECT_EQ(chooseTileGrid(cityFile(), s, given, r).tileSize, 33.0);
+}
+
+TEST(Tiles, ByteSizesParse) {
+    EXPECT_EQ(parseByteSize("4G"), std::uint64_t{4} << 30);
+    EXPECT_EQ(parseByteSize("512M"), std::uint64_t{512} << 20);
+    EXPECT_EQ(parseByteSize("1.5k"), 1536u);
+    EXPECT_EQ(parseByteSize("2GB"), std::uint64_t{2} << 30);
+    EXPECT_EQ(parseByteSize("1000"), 1000u);
+    for (const char* bad : {"", "G", "-1G", "4X", "4 G", "0"})
+        EXPECT_THROW(parseByteSize(bad), InputError) << bad;
+    EXPECT_GT(physicalMemoryBytes(), 0u);
+}

@@ -1,0 +1,36 @@
+#pragma once
+/// @file Parallel.h
+/// @brief The two parallel primitives every module uses: an arena of a given thread count,
+/// and a parallel-for over an index range that runs serially when a pass is asked to.
+/// Library passes run in the arena of their caller; results never depend on the thread
+/// count (each pass writes disjoint output or combines in a fixed order).
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <cstddef>
+#include <functional>
+
+namespace vdbrecon::detail {
+
+/// Runs @p work in a task arena of @p threads threads (0: all cores). Library passes run in
+/// the arena of their caller, so this sizes every pass inside @p work.
+inline void runWithThreads(int threads, const std::function<void()>& work) {
+    tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+    arena.execute(work);
+}
+
+/// Runs @p body over [0, n) in chunks of at least @p grain, in parallel in the caller's
+/// arena, or in one serial call when @p threaded is false (the library's "threaded" settings).
+template <typename Body>
+void forRange(bool threaded, std::size_t n, std::size_t grain, const Body& body) {
+    const tbb::blocked_range<std::size_t> all(0, n, grain);
+    if (threaded) {
+        tbb::parallel_for(all, body);
+    } else {
+        body(all);
+    }
+}
+
+}  // namespace vdbrecon::detail

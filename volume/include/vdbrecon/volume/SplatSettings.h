@@ -1,0 +1,46 @@
+#pragma once
+/// @file SplatSettings.h
+/// @brief The splat's settings and how far they reach, without OpenVDB: planners (tiles,
+/// halos) ask here how far a point's splat can change the grid.
+
+#include <algorithm>
+
+namespace vdbrecon {
+
+struct SplatSettings {
+    double voxelSize = 0.01;   ///< world units; must be > 0
+    double bandVoxels = 3.0;   ///< band half-width W, voxels; must be >= 1
+    /// Support radius R in voxels; 0 picks W + 1, so every band voxel sees the points that
+    /// decide its value.
+    double radiusVoxels = 0.0;
+    /// Closes holes up to this many voxels across (0: off, the default). Where the splat
+    /// above has no value, a second one with band and radius wider by half this size gives
+    /// it (clamped to the band): across a hole the rim's tangent planes meet. Open edges of
+    /// the data grow by up to half this size too, and faces may then lie up to W plus half
+    /// this size from the data.
+    double fillHolesVoxels = 0.0;
+    bool threaded = true;      ///< run in the caller's task arena; false: serially
+    /// The kernel's SIMD width: 8 or 16 floats, or 0 (the default) for 16 where the CPU has
+    /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
+    int simdLanes = 0;
+};
+
+/// How far one point's splat reaches, in voxels along each axis from the point.
+struct SplatReach {
+    /// The farthest voxel whose value the point can change: max(R, W), plus half the hole
+    /// size when filling holes (the wide splat's).
+    double valueVoxels = 0.0;
+    /// The farthest voxel the point can make active: W, plus half the hole size.
+    double activeVoxels = 0.0;
+};
+
+/// @brief The reach of splatPoints() under @p s (Splat.h). The rule is stated here once:
+/// the splat's own checks, tile halos and tile planning all use it.
+inline SplatReach splatReach(const SplatSettings& s) {
+    const double W = s.bandVoxels;
+    const double R = s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0;
+    const double grow = 0.5 * s.fillHolesVoxels;
+    return {std::max(R, W) + grow, W + grow};
+}
+
+}  // namespace vdbrecon
