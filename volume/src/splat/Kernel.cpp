@@ -1,0 +1,310 @@
+// The splat's kernel: a leaf's sums over the points that reach it, and its values.
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "splat/SplatParts.h"
+
+namespace vdbrecon::detail::splat {
+
+namespace {
+
+// The kernel: for each x of the leaf (a slab of 8 x 8 rows) it runs over the points that reach
+// the slab and adds each to every voxel of the slab, the slab's sums held in registers: no
+// per-row branches (which the CPU mispredicts at every sphere's rim) and no per-row loads and
+// stores. Past R the weight is exactly zero, so the voxels out of a point's reach add nothing.
+// Two widths make the same sums, lane for lane and in the same order: 16 lanes (rows (x, y)
+// and (x, y + 1) side by side) for CPUs with AVX-512, and 8 lanes (one row) elsewhere, both
+// taking a slab in halves of 4 rows (AVX2 has only 16 vector registers).
+using Row16 = float __attribute__((vector_size(64)));
+
+// The points of normal group `group` that reach each slab half: within `reach` of one of its
+// voxels, given how far the point lies outside the half along y and outside the leaf along z.
+// lists holds 16 lists, `stride` apart (at least reaching.size); counts their lengths.
+void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach, std::uint32_t* lists,
+               std::size_t stride, int counts[kLists]) {
+    const std::size_t n = reaching.size;
+    for (int half = 0; half < kHalves; ++half) {
+        const float lowY = static_cast<float>(4 * half), highY = lowY + 3;
+        std::uint32_t* own = lists + static_cast<std::size_t>(half * kLeafDim) * stride;
+        // The lengths live in eight locals (registers) while the loop runs, not in memory.
+        int c0 = 0, c1 = 0, c2 = 0, c3 = 0, c4 = 0, c5 = 0, c6 = 0, c7 = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            if (groups.count > 1 && groups.ofBin[reaching.bins[i]] != group) continue;
+            const float* q = reaching.points[i].q;
+            const float gapY = std::max({0.0f, q[1] - highY, lowY - q[1]});
+            const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
+            const float limit = reach * reach - gapY * gapY - gapZ * gapZ;
+            const auto index = static_cast<std::uint32_t>(i);
+            // No branch: whether a point reaches a slab is unpredictable.
+            auto add = [&](int x, int& count) {
+                const float dx = static_cast<float>(x) - q[0];
+                own[static_cast<std::size_t>(x) * stride + static_cast<std::size_t>(count)] = index;
+                count += dx * dx <= limit;
+            };
+            add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6), add(7, c7);
+        }
+        const int lengths[kLeafDim] = {c0, c1, c2, c3, c4, c5, c6, c7};
+        std::copy(std::begin(lengths), std::end(lengths), counts + half * kLeafDim);
+    }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_AVX512 1
+// slabLists for a leaf of one normal group, 16 points at a time: the same test in the same
+// float operations (this file is built without contraction), and each list takes the indices
+// of the points that pass, packed in order (vpcompressd), in one 16-lane store. So the lists
+// are the same as slabLists', with one store per list and 16 points instead of one per point
+// (slabLists took a seventh of the splat's time). The stores write 16 lanes wherever fewer
+// pass: `stride` must leave 16 entries of room past reaching.size.
+__attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, float reach, std::uint32_t* lists,
+                                                     std::size_t stride, int counts[kLists]) {
+    const std::size_t n = reaching.size;
+    const float* base = reaching.points.data()->q;
+    constexpr int kFloats = sizeof(LocalPoint) / sizeof(float);
+    const __m512 zero = _mm512_setzero_ps(), reach2 = _mm512_set1_ps(reach * reach);
+    const __m512 lastZ = _mm512_set1_ps(static_cast<float>(kLeafDim - 1));
+    const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    int count[kLists] = {};
+    for (std::size_t i = 0; i < n; i += 16) {
+        const __mmask16 valid = n - i >= 16 ? __mmask16(0xffff) : __mmask16((1u << (n - i)) - 1);
+        const __m512i index = _mm512_add_epi32(lane, _mm512_set1_epi32(static_cast<int>(i)));
+        const __m512i at = _mm512_mullo_epi32(index, _mm512_set1_epi32(kFloats));
+        const __m512 qx = _mm512_mask_i32gather_ps(zero, valid, at, base, 4);
+        const __m512 qy = _mm512_mask_i32gather_ps(zero, valid, at, base + 1, 4);
+        const __m512 qz = _mm512_mask_i32gather_ps(zero, valid, at, base + 2, 4);
+        // std::max({0, a, b}) lane by lane, as vector selects.
+        const __m512 aboveZ = qz - lastZ, belowZ = zero - qz;
+        const __m512 outZ = aboveZ < belowZ ? belowZ : aboveZ;
+        const __m512 gapZ = outZ < zero ? zero : outZ;
+        for (int half = 0; half < kHalves; ++half) {
+            const __m512 lowY = _mm512_set1_ps(static_cast<float>(4 * half)), highY = _mm512_set1_ps(4.0f * half + 3);
+            const __m512 aboveY = qy - highY, belowY = lowY - qy;
+            const __m512 outY = aboveY < belowY ? belowY : aboveY;
+            const __m512 gapY = outY < zero ? zero : outY;
+            const __m512 limit = reach2 - gapY * gapY - gapZ * gapZ;
+            for (int x = 0; x < kLeafDim; ++x) {
+                const __m512 dx = _mm512_set1_ps(static_cast<float>(x)) - qx;
+                const __mmask16 in = _mm512_mask_cmp_ps_mask(valid, dx * dx, limit, _CMP_LE_OQ);
+                const int l = half * kLeafDim + x;
+                std::uint32_t* out = lists + static_cast<std::size_t>(l) * stride + count[l];
+                _mm512_storeu_si512(out, _mm512_maskz_compress_epi32(in, index));
+                count[l] += __builtin_popcount(in);
+            }
+        }
+    }
+    std::copy(std::begin(count), std::end(count), counts);
+}
+#endif
+
+}  // namespace
+
+// slabLists, or slabLists16 where it is built, `compress` asks for it and the leaf has one
+// normal group: the same lists either way.
+void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group, float reach,
+                    std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
+#ifdef VDBRECON_SPLAT_AVX512
+    if (compress && groups.count == 1) {
+        slabLists16(reaching, reach, lists, stride, counts);
+        return;
+    }
+#else
+    (void)compress;
+#endif
+    slabLists(reaching, groups, group, reach, lists, stride, counts);
+}
+
+namespace {
+
+// One point's terms for one vector of voxels: w += weight, wd += weight * distance to the
+// point's plane, near = min(near, r^2). dy is the rows' y offsets (a vector, or one float for
+// a whole row); both kernels use this, so they round alike.
+template <bool TrackNearest, typename V, typename Y>
+[[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2, float ndx, Y dy,
+                                            const V& dz2, const V& ndz, float invR2) {
+    const V zero = {};
+    const V r2 = (dx2 + dy * dy) + dz2;
+    V t = 1.0f - r2 * invR2;
+    t = t > zero ? t : zero;
+    const V weight = t * t;
+    w += weight;
+    wd += weight * ((ndx + p.n[1] * dy) + ndz);
+    if constexpr (TrackNearest) near = r2 < near ? r2 : near;
+}
+
+// Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
+// voxels per vector) or a Row16 (two rows).
+template <typename V, bool TrackNearest>
+[[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2, const LocalPoint* points,
+                                            const std::uint32_t* lists, std::size_t capacity,
+                                            const int counts[kLists], float invR2) {
+    constexpr int kLanes = sizeof(V) / sizeof(float), kRowsPerVector = kLanes / kLeafDim;
+    constexpr int kVectors = 4 / kRowsPerVector;  // per half slab
+    V z, rowY;  // each lane's z, and its row's y within the vector
+    for (int i = 0; i < kLanes; ++i) {
+        z[i] = static_cast<float>(i % kLeafDim);
+        rowY[i] = static_cast<float>(i / kLeafDim);
+    }
+    for (int half = 0; half < kHalves; ++half) {
+        for (int x = 0; x < kLeafDim; ++x) {
+            auto rowOf = [&](int k) { return x * kLeafDim + 4 * half + kRowsPerVector * k; };
+            V w[kVectors], wd[kVectors], near[kVectors];
+            for (int k = 0; k < kVectors; ++k) {
+                std::memcpy(&w[k], &sums.w[rowOf(k)], sizeof(V));
+                std::memcpy(&wd[k], &sums.wd[rowOf(k)], sizeof(V));
+                if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[rowOf(k)], sizeof(V));
+            }
+            const int l = half * kLeafDim + x;
+            const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
+            for (int j = 0; j < counts[l]; ++j) {
+                const LocalPoint& p = points[list[j]];
+                const float dx = static_cast<float>(x) - p.q[0];
+                const float dx2 = dx * dx, ndx = p.n[0] * dx;
+                const V dz = z - p.q[2];
+                const V dz2 = dz * dz, ndz = p.n[2] * dz;
+                for (int k = 0; k < kVectors; ++k) {
+                    const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
+                    if constexpr (kRowsPerVector == 1) {
+                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, y - p.q[1], dz2, ndz, invR2);
+                    } else {
+                        const V dy = (rowY + y) - p.q[1];
+                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
+                    }
+                }
+            }
+            for (int k = 0; k < kVectors; ++k) {
+                std::memcpy(&sums.w[rowOf(k)], &w[k], sizeof(V));
+                std::memcpy(&sums.wd[rowOf(k)], &wd[k], sizeof(V));
+                if constexpr (TrackNearest) std::memcpy(&nearest2[rowOf(k)], &near[k], sizeof(V));
+            }
+        }
+    }
+}
+
+}  // namespace
+
+// On x86-64 the 8-lane kernel is also built for x86-64-v3 (AVX2) and the 16-lane one for
+// x86-64-v4 (AVX-512), each picked at run time; the kernels are inlined into these builds.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define VDBRECON_SPLAT_WIDE_CLONES __attribute__((target_clones("arch=x86-64-v4", "default")))
+#else
+#define VDBRECON_SPLAT_CLONES
+#define VDBRECON_SPLAT_WIDE_CLONES
+#endif
+
+VDBRECON_SPLAT_CLONES
+void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
+    if (trackNearest) {
+        addSlabs<Row, true>(sums, nearest2, points, lists, capacity, counts, invR2);
+    } else {
+        addSlabs<Row, false>(sums, nearest2, points, lists, capacity, counts, invR2);
+    }
+}
+
+VDBRECON_SPLAT_WIDE_CLONES
+void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
+                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
+    if (trackNearest) {
+        addSlabs<Row16, true>(sums, nearest2, points, lists, capacity, counts, invR2);
+    } else {
+        addSlabs<Row16, false>(sums, nearest2, points, lists, capacity, counts, invR2);
+    }
+}
+
+// The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512 (all of
+// x86-64-v4), else 8.
+int kernelLanes(int requested) {
+    if (requested != 0) return requested;
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("x86-64-v4") ? 16 : 8;
+#else
+    return 8;
+#endif
+}
+
+namespace {
+
+// The signed distance of one row of voxels from several normal groups (see Splat.h): each
+// group's own weighted average D_g, combined as the union (min) over groups a of the
+// intersection (max) of a with the groups convex to it, so that a convex crease is the max of
+// its planes and a concave one their min. A group enters by its share s_g = w_g / (w_max / 2),
+// capped at 1, so the value is continuous as groups come into reach. `present`: some weight.
+// (Rows pass by reference: the default x86-64 ABI has no 32-byte vector registers.)
+[[gnu::always_inline]] inline void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row,
+                                                 const Mask& present, Row& out) {
+    const Row zero = {}, one = zero + 1.0f;
+    Row D[kMaxGroups], S[kMaxGroups], M[kMaxGroups];
+    Mask has[kMaxGroups];
+    Row wmax = zero;
+    for (int a = 0; a < groups.count; ++a) wmax = sums.group[a].w[row] > wmax ? sums.group[a].w[row] : wmax;
+    const Row half = present ? 0.5f * wmax : one;
+    for (int a = 0; a < groups.count; ++a) {
+        const Row w = sums.group[a].w[row];
+        has[a] = w > zero;
+        D[a] = sums.group[a].wd[row] / (has[a] ? w : one);
+        const Row s = w / half;
+        S[a] = s < one ? s : one;
+    }
+    Row U = zero - INFINITY;
+    for (int a = 0; a < groups.count; ++a) {
+        Row m = D[a];
+        for (int b = 0; b < groups.count; ++b) {
+            if (!groups.convex[a][b]) continue;  // false for b == a
+            const Row toward = D[a] + S[b] * (D[b] - D[a]);
+            m = has[b] && toward > m ? toward : m;
+        }
+        M[a] = m;
+        U = has[a] && m > U ? m : U;
+    }
+    Row best = U;
+    for (int a = 0; a < groups.count; ++a) {
+        const Row v = M[a] + (one - S[a]) * (U - M[a]);
+        best = has[a] && v < best ? v : best;
+    }
+    out = present ? best : zero;
+}
+
+}  // namespace
+
+// A leaf's values (world units: voxels times h, clamped to the band W) and active mask (one
+// 64-bit word per x) from its sums; false when no voxel is active. Built for each target like
+// the kernel, since every step is a Row operation.
+VDBRECON_SPLAT_CLONES
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W, float W2, float h,
+                float background, float* values, std::uint64_t words[kLeafDim]) {
+    const Row zero = {}, one = zero + 1.0f, Wf = zero + W;
+    std::uint64_t any = 0;
+    for (int x = 0; x < kLeafDim; ++x) {
+        std::uint64_t word = 0;
+        for (int y = 0; y < kLeafDim; ++y) {
+            const int row = x * kLeafDim + y;
+            Row sw = sums.group[0].w[row];
+            for (int a = 1; a < groups.count; ++a) sw += sums.group[a].w[row];
+            Mask on = sw > zero;
+            if (trackNearest) on &= sums.nearest2[row] <= W2;
+            Row d;
+            if (groups.count == 1) {
+                d = sums.group[0].wd[row] / (on ? sw : one);
+            } else {
+                combineGroups(sums, groups, row, on, d);
+            }
+            d = d < -Wf ? -Wf : d;
+            d = d > Wf ? Wf : d;
+            const Row v = on ? d * h : zero + background;
+            std::memcpy(values + row * kLeafDim, &v, sizeof v);
+            for (int z = 0; z < kLeafDim; ++z) word |= static_cast<std::uint64_t>(on[z] & 1) << (y * kLeafDim + z);
+        }
+        words[x] = word;
+        any |= word;
+    }
+    return any != 0;
+}
+
+}  // namespace vdbrecon::detail::splat

@@ -1,0 +1,174 @@
+#pragma once
+// Private to the splat (Splat.h states the method): the data its passes hand each other and
+// the passes themselves, in the order splatOnce() runs them.
+//   Bucketing.cpp  step 1, points into cells (a radix sort); step 2, the leaves they reach;
+//                  for step 3, the points that reach one leaf
+//   Creases.cpp    step 3, a leaf's normal groups
+//   Kernel.cpp     step 3, a leaf's sums and values (the SIMD kernels)
+//   Splat.cpp      the steps in order, hole filling, checks and the public functions
+// Every file of the splat is compiled without floating-point contraction (CMakeLists.txt),
+// so every build rounds alike and the grid does not depend on the CPU.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/Types.h"
+
+namespace vdbrecon::detail::splat {
+
+constexpr int kLeafDim = 8;
+constexpr int kLeafVoxels = kLeafDim * kLeafDim * kLeafDim;
+// Points are bucketed by cells of kCellDim^3 voxels, a leaf's eighth: a leaf then visits only
+// the cells within reach of it, not whole neighbour leaves, most of whose points would miss it.
+constexpr int kCellDim = 4;
+constexpr int kCellShift = 2;
+
+// Leaf or cell coordinates (index >> 3 or >> 2) packed into one key, 21 bits per axis offset
+// to be non-negative: sorting by key orders them by x, then y, then z.
+constexpr std::int64_t kKeyBias = 1 << 20;
+inline std::uint64_t gridKey(int lx, int ly, int lz) {
+    return (static_cast<std::uint64_t>(lx + kKeyBias) << 42) | (static_cast<std::uint64_t>(ly + kKeyBias) << 21) |
+           static_cast<std::uint64_t>(lz + kKeyBias);
+}
+inline int keyAxis(std::uint64_t key, int shift) {
+    return static_cast<int>(static_cast<std::int64_t>((key >> shift) & ((1u << 21) - 1)) - kKeyBias);
+}
+
+// The points whose own cell (the cell holding floor(p / h)) is `key`: points[begin, end), with
+// their bounds in index units relative to that cell's origin, and the direction bin all their
+// normals share (kMixedBins when they do not).
+struct Bucket {
+    std::uint64_t key;
+    std::uint32_t begin, end;
+    float lo[3], hi[3];
+    std::uint32_t bin;
+};
+constexpr std::uint32_t kMixedBins = 0xffffffffu;
+
+// A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
+// with its unit normal: the kernel reads these sequentially. (Its direction bin is kept in an
+// array of its own, read only for leaves at creases.)
+struct LocalPoint {
+    float q[3];
+    float n[3];
+};
+
+// Normal directions fall in 54 bins: the cube face the normal points through, cut 3 x 3.
+// A leaf's points are grouped by merging bins whose mean normals are close (see leafGroups).
+constexpr int kBins = 54;
+
+// Index coordinates (voxels) a point may have: its cell and every leaf and cell within its
+// reach must fit gridKey's 21 bits per axis.
+constexpr double kIndexLimit = double(kKeyBias) * kCellDim;
+constexpr double kMaxReachVoxels = 256;
+
+// Eight floats, one leaf row along z, as a GCC/Clang vector: the compilers turn the row
+// arithmetic into SIMD instructions of whatever width the target has.
+using Row = float __attribute__((vector_size(32)));
+using Mask = std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
+
+// At most this many normal groups per leaf; a leaf whose points fall in more (vegetation,
+// clutter) is summed as one group.
+constexpr int kMaxGroups = 4;
+
+// Per-leaf sums, in index units, one Row per (x, y) of the leaf (offset x * 8 + y), per normal
+// group. nearest2 (the squared distance to the nearest point of any group) is kept only when
+// R > W, where a weight alone does not tell that a point lies within the band.
+struct GroupSums {
+    Row w[64];
+    Row wd[64];
+};
+struct LeafSums {
+    GroupSums group[kMaxGroups];
+    Row nearest2[64];
+};
+
+// The points that reach one leaf, relative to the leaf's origin, in the leaf's fixed order
+// (its cells in `near` order, each in its bucket's order), with their direction bins. Reused
+// from leaf to leaf by one thread.
+struct LeafPoints {
+    Buffer<LocalPoint> points;    // the first `size` hold the leaf's points
+    Buffer<std::uint8_t> bins;
+    Buffer<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
+    std::size_t size = 0;
+    bool oneBin = true;  // every bucket within reach holds points of one and the same bin
+};
+
+// The normal groups of one leaf, from the points that reach it (Splat.h states the rule).
+// Bins holding fewer than kMinGroupPoints points join the group of the bin with the nearest
+// mean normal; the others merge while their mean normals lie within 30 degrees of each other
+// (transitively), so a smoothly curved surface stays one group and only creases, where the
+// normals jump, give several. convex[a][b]: a and b meet in a convex crease. Sums run over
+// the points in the leaf's fixed order (LeafPoints).
+struct LeafGroups {
+    int count = 1;
+    std::uint8_t ofBin[kBins] = {};
+    bool convex[kMaxGroups][kMaxGroups] = {};
+};
+// A slab's half: 4 rows of voxels, y from 4 * half to 4 * half + 3. The kernel takes the
+// points of a slab half by half, so a point that reaches only one half (its y lies on that
+// side) costs half as much.
+constexpr int kHalves = 2;
+constexpr int kLists = kHalves * kLeafDim;  // per (half, x): list (half * 8 + x)
+
+// Step 1's output for steps 2 and 3: the points' buckets in key order; the points in bucket
+// order, relative to their cell, with their direction bins; and each bucket's box of the
+// leaves its points reach (step 2), with reachCount[b + 1] the number of leaves in it.
+struct BucketedPoints {
+    Buffer<Bucket> buckets;
+    Buffer<LocalPoint> points;
+    Buffer<std::uint8_t> bins;
+    Buffer<std::uint32_t> reachCount;
+    Buffer<std::array<int, 6>> reachBox;
+};
+
+// Step 1: buckets the points by their own cell, orders each bucket by its points' values,
+// and copies them in bucket order, relative to their cell, with each bucket's box of the
+// leaves within `reach` (step 2's input).
+/// @throw InputError naming the first point that is not finite or lies too far from the
+/// origin for the keys (2^22 voxels, less `reach` and a leaf).
+void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+                  double invH, float reach, BucketedPoints& out);
+
+// Step 2: the keys of the leaves the points reach, sorted, each once.
+Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed);
+
+// For step 3: the buckets whose cells lie within `reachVoxels` of the leaf at leaf
+// coordinates `leaf`, in key order, into `near` (sized for the most); returns their count.
+int nearBuckets(const int leaf[3], const Buffer<Bucket>& buckets, int reachVoxels,
+                std::vector<const Bucket*>& near);
+// The cells per axis that nearBuckets() may visit.
+int nearCellsPerAxis(int reachVoxels);
+
+// For step 3: the points of `near` that reach the leaf, relative to its origin.
+void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
+                      const LocalPoint* points, const std::uint8_t* pointBins, float reach,
+                      LeafPoints& out);
+
+// Step 3: the normal groups of one leaf (Creases.cpp).
+LeafGroups leafGroups(const LeafPoints& reaching);
+
+// Step 3: the kernel (Kernel.cpp).
+// The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512, else 8.
+int kernelLanes(int requested);
+// The points of normal group `group` that reach each slab half, as lists `stride` apart;
+// `compress` picks the AVX-512 builder where it is built (the same lists either way).
+void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group,
+                    float reach, std::uint32_t* lists, std::size_t stride, int counts[kLists]);
+// Adds the listed points to every voxel of their slab halves: 8 or 16 lanes, the same sums.
+void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                      float invR2);
+void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
+                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                       float invR2);
+// A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
+// x) from its sums; false when no voxel is active.
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W, float W2,
+                float h, float background, float* values, std::uint64_t words[kLeafDim]);
+
+}  // namespace vdbrecon::detail::splat
