@@ -3,10 +3,10 @@
 
 #include "Commands.h"
 #include "Output.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 
@@ -17,11 +17,14 @@ Command addConvertCommand(CLI::App& app) {
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
-        "convert", "Convert a point file to a binary PLY point cloud, or a mesh between PLY, "
-                   "OBJ and STL (by the output's extension)");
+        "convert",
+        "Convert a point file to a binary PLY point cloud, or a mesh between PLY, "
+        "OBJ and STL (by the output's extension)");
     sub->add_option("input", o->input, "Input point or mesh file")->required();
-    sub->add_option("-o,--output", o->output, "Output file (.ply for points; .ply/.obj/.stl "
-                                              "for meshes)")->required();
+    sub->add_option("-o,--output", o->output,
+                    "Output file (.ply for points; .ply/.obj/.stl "
+                    "for meshes)")
+        ->required();
     sub->add_flag("--skip-invalid", o->skipInvalid,
                   "Drop points with NaN/Inf coordinates instead of refusing the file");
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");

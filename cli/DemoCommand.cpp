@@ -5,11 +5,11 @@
 
 #include "Commands.h"
 #include "Output.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/Reconstruct.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 
@@ -25,8 +25,9 @@ Command addDemoCommand(CLI::App& app) {
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
-        "demo", "Reconstruct the embedded sample (a georeferenced city block and a sphere, "
-                "sampled with noise): writes its points, mesh, level set and report");
+        "demo",
+        "Reconstruct the embedded sample (a georeferenced city block and a sphere, "
+        "sampled with noise): writes its points, mesh, level set and report");
     sub->add_option("-o,--output", o->outDir, "Output folder (created if missing)")
         ->capture_default_str();
     sub->add_option("--points", o->points, "Number of points to sample")
@@ -40,9 +41,10 @@ Command addDemoCommand(CLI::App& app) {
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png");
-    sub->add_option("--city", o->city,
-                    "Instead: stream a synthetic city of this many points (demo blocks on a grid, one in "
-                    "memory at a time) to the .ply file given by -o, and stop")
+    sub->add_option(
+           "--city", o->city,
+           "Instead: stream a synthetic city of this many points (demo blocks on a grid, one in "
+           "memory at a time) to the .ply file given by -o, and stop")
         ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
     return {sub, [o] {
                 if (o->city > 0) {
@@ -54,16 +56,19 @@ Command addDemoCommand(CLI::App& app) {
                     city.seed = o->seed;
                     city.noise = o->noise;
                     std::uint64_t reported = 0;
-                    const std::uint64_t blocks = writeDemoCity(o->outDir, city, [&](std::uint64_t done, std::uint64_t all) {
-                        // About ten progress lines for a long run.
-                        if (done == all || done * 10 / all > reported) {
-                            reported = done * 10 / all;
-                            std::fprintf(stderr, "city: %llu of %llu blocks\n", static_cast<unsigned long long>(done),
-                                         static_cast<unsigned long long>(all));
-                        }
-                    });
+                    const std::uint64_t blocks =
+                        writeDemoCity(o->outDir, city, [&](std::uint64_t done, std::uint64_t all) {
+                            // About ten progress lines for a long run.
+                            if (done == all || done * 10 / all > reported) {
+                                reported = done * 10 / all;
+                                std::fprintf(stderr, "city: %llu of %llu blocks\n",
+                                             static_cast<unsigned long long>(done),
+                                             static_cast<unsigned long long>(all));
+                            }
+                        });
                     std::printf("wrote %s: %llu points in %llu blocks of 60 m\n", o->outDir.c_str(),
-                                static_cast<unsigned long long>(o->city), static_cast<unsigned long long>(blocks));
+                                static_cast<unsigned long long>(o->city),
+                                static_cast<unsigned long long>(blocks));
                     return 0;
                 }
                 const std::filesystem::path dir = o->outDir;
@@ -99,14 +104,16 @@ Command addDemoCommand(CLI::App& app) {
                 const std::filesystem::path reportPath = dir / "demo_report.json";
                 writeReport(report, reportPath);
                 printWarnings(report);
-                std::printf("\nreconstructed %lld points at voxel %.3f m: %lld active voxels, "
-                            "%lld vertices, %lld triangles\n",
-                            static_cast<long long>(report.count("points")), report.value("voxel_size"),
-                            static_cast<long long>(report.count("active_voxels")),
-                            static_cast<long long>(report.count("vertices")),
-                            static_cast<long long>(report.count("triangles")));
-                std::cout << "\noutputs:\n  points: " << points.string() << "\n  mesh:   " << mesh.string()
-                          << "\n  volume: " << vdb.string() << "\n  report: " << reportPath.string() << "\n";
+                std::printf(
+                    "\nreconstructed %lld points at voxel %.3f m: %lld active voxels, "
+                    "%lld vertices, %lld triangles\n",
+                    static_cast<long long>(report.count("points")), report.value("voxel_size"),
+                    static_cast<long long>(report.count("active_voxels")),
+                    static_cast<long long>(report.count("vertices")),
+                    static_cast<long long>(report.count("triangles")));
+                std::cout << "\noutputs:\n  points: " << points.string()
+                          << "\n  mesh:   " << mesh.string() << "\n  volume: " << vdb.string()
+                          << "\n  report: " << reportPath.string() << "\n";
                 if (!o->noPreview) std::cout << "  preview: " << outputs.preview.string() << "\n";
                 return 0;
             }};

@@ -24,31 +24,37 @@ void printVdb(const std::filesystem::path& path, bool json) {
         for (const VdbGridInfo& g : grids) {
             nlohmann::ordered_json meta = nlohmann::ordered_json::object();
             for (const auto& [k, v] : g.metadata) meta[k] = v;
-            j["grids"].push_back({{"name", g.name},
-                                  {"class", g.gridClass},
-                                  {"value_type", g.valueType},
-                                  {"voxel_size", {g.voxelSize[0], g.voxelSize[1], g.voxelSize[2]}},
-                                  {"active_voxels", g.activeVoxels},
-                                  {"leaf_nodes", g.leafNodes},
-                                  {"bounds_min", {g.worldBounds.min()[0], g.worldBounds.min()[1], g.worldBounds.min()[2]}},
-                                  {"bounds_max", {g.worldBounds.max()[0], g.worldBounds.max()[1], g.worldBounds.max()[2]}},
-                                  {"memory_bytes", g.memoryBytes},
-                                  {"metadata", meta}});
+            j["grids"].push_back(
+                {{"name", g.name},
+                 {"class", g.gridClass},
+                 {"value_type", g.valueType},
+                 {"voxel_size", {g.voxelSize[0], g.voxelSize[1], g.voxelSize[2]}},
+                 {"active_voxels", g.activeVoxels},
+                 {"leaf_nodes", g.leafNodes},
+                 {"bounds_min",
+                  {g.worldBounds.min()[0], g.worldBounds.min()[1], g.worldBounds.min()[2]}},
+                 {"bounds_max",
+                  {g.worldBounds.max()[0], g.worldBounds.max()[1], g.worldBounds.max()[2]}},
+                 {"memory_bytes", g.memoryBytes},
+                 {"metadata", meta}});
         }
         std::cout << j.dump(2) << "\n";
         return;
     }
-    std::printf("file:        %s\nkind:        OpenVDB volume, %zu grid%s\n", path.string().c_str(), grids.size(),
-                grids.size() == 1 ? "" : "s");
+    std::printf("file:        %s\nkind:        OpenVDB volume, %zu grid%s\n", path.string().c_str(),
+                grids.size(), grids.size() == 1 ? "" : "s");
     for (const VdbGridInfo& g : grids) {
-        std::printf("\ngrid:        %s (%s, %s)\n", g.name.c_str(), g.gridClass.c_str(), g.valueType.c_str());
-        std::printf("voxel size:  %.6g\nactive:      %llu voxels in %llu leaf nodes, %.1f MB in memory\n",
-                    g.voxelSize[0], static_cast<unsigned long long>(g.activeVoxels),
-                    static_cast<unsigned long long>(g.leafNodes), static_cast<double>(g.memoryBytes) / 1e6);
-        std::printf("bounds min:  (%.3f, %.3f, %.3f)\nbounds max:  (%.3f, %.3f, %.3f)\n", g.worldBounds.min()[0],
-                    g.worldBounds.min()[1], g.worldBounds.min()[2], g.worldBounds.max()[0], g.worldBounds.max()[1],
-                    g.worldBounds.max()[2]);
-        for (const auto& [k, v] : g.metadata) std::printf("  %-22s %s\n", (k + ":").c_str(), v.c_str());
+        std::printf("\ngrid:        %s (%s, %s)\n", g.name.c_str(), g.gridClass.c_str(),
+                    g.valueType.c_str());
+        std::printf(
+            "voxel size:  %.6g\nactive:      %llu voxels in %llu leaf nodes, %.1f MB in memory\n",
+            g.voxelSize[0], static_cast<unsigned long long>(g.activeVoxels),
+            static_cast<unsigned long long>(g.leafNodes), static_cast<double>(g.memoryBytes) / 1e6);
+        std::printf("bounds min:  (%.3f, %.3f, %.3f)\nbounds max:  (%.3f, %.3f, %.3f)\n",
+                    g.worldBounds.min()[0], g.worldBounds.min()[1], g.worldBounds.min()[2],
+                    g.worldBounds.max()[0], g.worldBounds.max()[1], g.worldBounds.max()[2]);
+        for (const auto& [k, v] : g.metadata)
+            std::printf("  %-22s %s\n", (k + ":").c_str(), v.c_str());
     }
 }
 
@@ -62,8 +68,9 @@ Command addInfoCommand(CLI::App& app) {
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
-        "info", "Print kind, counts, bounding box, properties and header facts of a point "
-                "cloud (PLY, XYZ/PTS/TXT/CSV, LAS, PCD) or mesh (PLY, OBJ, STL); the grids of a .vdb file");
+        "info",
+        "Print kind, counts, bounding box, properties and header facts of a point "
+        "cloud (PLY, XYZ/PTS/TXT/CSV, LAS, PCD) or mesh (PLY, OBJ, STL); the grids of a .vdb file");
     sub->add_option("file", o->input, "Input file")->required();
     sub->add_flag("--json", o->json, "Print JSON instead of text");
     sub->add_flag("--skip-invalid", o->skipInvalid,

@@ -58,7 +58,8 @@ void printSummary(std::ostream& out, const FileSummary& s) {
         out << "points:      " << s.pointCount;
         if (info.declaredPoints) out << " (header declares " << *info.declaredPoints << ")";
         out << "\n";
-        if (s.skippedNoReturn > 0) out << "no-return:   " << s.skippedNoReturn << " skipped (NaN)\n";
+        if (s.skippedNoReturn > 0)
+            out << "no-return:   " << s.skippedNoReturn << " skipped (NaN)\n";
         if (s.skippedInvalid > 0) out << "invalid:     " << s.skippedInvalid << " skipped\n";
         out << "attributes:  " << attributeList(info.attributes) << "\n";
         out << "properties: ";
@@ -150,18 +151,21 @@ std::function<void(const TileProgress&)> tileProgressPrinter() {
         if (newStage && terminal && !lastStage->empty()) std::fputc('\n', stderr);
         *lastStage = p.stage;
         const double rate = p.seconds > 0 ? static_cast<double>(p.points) / p.seconds : 0.0;
-        const double fraction = p.total > 0 ? std::min(1.0, static_cast<double>(p.done) / static_cast<double>(p.total)) : 0.0;
+        const double fraction =
+            p.total > 0 ? std::min(1.0, static_cast<double>(p.done) / static_cast<double>(p.total))
+                        : 0.0;
         const double eta = fraction > 0 ? p.seconds * (1.0 - fraction) / fraction : 0.0;
         char figures[160];
         if (p.stage == "bucket") {
-            std::snprintf(figures, sizeof figures, "%.1f M points read, %.2f M points/s", static_cast<double>(p.done) / 1e6,
-                          rate / 1e6);
+            std::snprintf(figures, sizeof figures, "%.1f M points read, %.2f M points/s",
+                          static_cast<double>(p.done) / 1e6, rate / 1e6);
         } else if (p.points > 0) {
             std::snprintf(figures, sizeof figures, "%llu/%llu tiles, %.2f M points/s, %.0f s left",
-                          static_cast<unsigned long long>(p.done), static_cast<unsigned long long>(p.total), rate / 1e6,
-                          eta);
+                          static_cast<unsigned long long>(p.done),
+                          static_cast<unsigned long long>(p.total), rate / 1e6, eta);
         } else {
-            std::snprintf(figures, sizeof figures, "%llu/%llu tiles, %.0f s left", static_cast<unsigned long long>(p.done),
+            std::snprintf(figures, sizeof figures, "%llu/%llu tiles, %.0f s left",
+                          static_cast<unsigned long long>(p.done),
                           static_cast<unsigned long long>(p.total), eta);
         }
         if (terminal) {

@@ -5,16 +5,17 @@
 
 #include "Commands.h"
 #include "Output.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/engine/Tiles.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::cli {
 
 namespace {
 
 struct Options {
-    std::string input, output, vdb, report, orient = "auto", method = "oriented", compression = "blosc";
+    std::string input, output, vdb, report, orient = "auto", method = "oriented",
+                                            compression = "blosc";
     bool half = false, local = false, noPreview = false;
     ReconstructSettings settings;
     bool skipInvalid = false;
@@ -24,15 +25,19 @@ struct Options {
 
 void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
-    sub->add_option("--voxel", o.settings.voxelSize, "Voxel size, world units (default: the mean point spacing)");
+    sub->add_option("--voxel", o.settings.voxelSize,
+                    "Voxel size, world units (default: the mean point spacing)");
     sub->add_option("--band", o.settings.bandVoxels, "Narrow-band half-width, voxels")
         ->check(CLI::Range(1.0, 64.0))
         ->capture_default_str();
-    sub->add_option("--radius", o.settings.radiusVoxels, "Splat support radius, voxels (default: band + 1; with --method spheres, the sphere radius, "
+    sub->add_option("--radius", o.settings.radiusVoxels,
+                    "Splat support radius, voxels (default: band + 1; with --method spheres, the "
+                    "sphere radius, "
                     "default 1.5)");
     addOrientOptions(sub, o.orient, o.settings);
     sub->add_option("--outliers", o.settings.outlierStd,
-                    "Remove statistical outliers: mean distance to the -k nearest over the cloud's mean by more "
+                    "Remove statistical outliers: mean distance to the -k nearest over the cloud's "
+                    "mean by more "
                     "than this many standard deviations (e.g. 2; default off)")
         ->check(CLI::NonNegativeNumber);
     sub->add_option("--downsample", o.settings.downsampleCellSize,
@@ -44,10 +49,12 @@ void addCommonOptions(CLI::App* sub, Options& o) {
         ->check(CLI::IsMember({"oriented", "spheres"}))
         ->capture_default_str();
     sub->add_option("--fill-holes", o.settings.fillHolesVoxels,
-                    "Close holes up to this many voxels across (oriented method; open edges grow by up to half of it)")
+                    "Close holes up to this many voxels across (oriented method; open edges grow "
+                    "by up to half of it)")
         ->check(CLI::Range(0.0, 64.0))
         ->capture_default_str();
-    sub->add_option("--smooth", o.settings.smoothSteps, "Mean-curvature smoothing steps on the level set")
+    sub->add_option("--smooth", o.settings.smoothSteps,
+                    "Mean-curvature smoothing steps on the level set")
         ->check(CLI::Range(0, 100))
         ->capture_default_str();
     sub->add_flag("--segment", o.settings.segment,
@@ -59,7 +66,8 @@ void addCommonOptions(CLI::App* sub, Options& o) {
         ->capture_default_str();
     sub->add_flag("--half", o.half, "Store the .vdb grids as half floats (about half the size)");
     sub->add_flag("--local", o.local,
-                  "Write the .vdb grids at the local origin, with the georeferenced offset as metadata world_offset "
+                  "Write the .vdb grids at the local origin, with the georeferenced offset as "
+                  "metadata world_offset "
                   "(default: in the grids' transform, at the true coordinates)");
     sub->add_flag("--skip-invalid", o.skipInvalid, "Drop points with NaN/Inf coordinates");
     sub->add_option("--report", o.report, "Write a JSON report of the run to this file");
@@ -69,7 +77,7 @@ ReconstructOutputs outputsOf(const Options& o, const std::string& mesh, const st
     ReconstructOutputs out;
     out.mesh = mesh;
     out.vdb = vdb;
-    out.vdbCompression = o.compression == "zip" ? VdbCompression::Zip
+    out.vdbCompression = o.compression == "zip"    ? VdbCompression::Zip
                          : o.compression == "none" ? VdbCompression::None
                                                    : VdbCompression::Blosc;
     out.vdbHalf = o.half;
@@ -116,70 +124,84 @@ void parseOrientation(const std::string& text, ReconstructSettings& s) {
             Vec3d p;
             char c1 = 0, c2 = 0, colon = 0;
             std::istringstream in(text.substr(6));
-            if (!(in >> colon >> p[0] >> c1 >> p[1] >> c2 >> p[2]) || colon != ':' || c1 != ',' || c2 != ',') {
-                throw InputError::ofSetting("orientation", "expected sensor:x,y,z, got '" + text + "'");
+            if (!(in >> colon >> p[0] >> c1 >> p[1] >> c2 >> p[2]) || colon != ':' || c1 != ',' ||
+                c2 != ',') {
+                throw InputError::ofSetting("orientation",
+                                            "expected sensor:x,y,z, got '" + text + "'");
             }
             s.sensor = p;
         }
     } else {
-        throw InputError::ofSetting("orientation",
-                                    "expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" + text + "'");
+        throw InputError::ofSetting(
+            "orientation",
+            "expected auto, keep, up, propagate, sensor or sensor:x,y,z, got '" + text + "'");
     }
 }
 
 Command addReconstructCommand(CLI::App& app) {
     auto o = std::make_shared<Options>();
-    CLI::App* sub = app.add_subcommand(
-        "reconstruct", "Points to a mesh: normals (from the file or estimated), a splatted "
-                       "narrow-band level set, marching cubes");
+    CLI::App* sub =
+        app.add_subcommand("reconstruct",
+                           "Points to a mesh: normals (from the file or estimated), a splatted "
+                           "narrow-band level set, marching cubes");
     addCommonOptions(sub, *o);
     sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png next to the mesh");
     CLI::App* tiling = sub->add_option_group("Tiles", "Inputs larger than memory; see the README");
-    tiling->add_option("--tile-size", o->tiles.tileSize,
-                       "Process in tiles of this side, world units (default: tiles only when the input needs more "
-                       "than --memory-limit)")
+    tiling
+        ->add_option("--tile-size", o->tiles.tileSize,
+                     "Process in tiles of this side, world units (default: tiles only when the "
+                     "input needs more "
+                     "than --memory-limit)")
         ->check(CLI::PositiveNumber);
     tiling->add_option("--memory-limit", o->memoryLimit,
-                       "Memory the run may use, e.g. 4G (default: half of this machine's); larger inputs are tiled");
+                       "Memory the run may use, e.g. 4G (default: half of this machine's); larger "
+                       "inputs are tiled");
     tiling->add_option("--work-dir", o->workDir,
-                       "Folder for the tiles' files (default: OUTPUT.tiles; with MPI, on storage every rank sees)");
-    tiling->add_flag("--resume", o->tiles.resume, "Continue an interrupted tiled run, skipping finished tiles");
+                       "Folder for the tiles' files (default: OUTPUT.tiles; with MPI, on storage "
+                       "every rank sees)");
+    tiling->add_flag("--resume", o->tiles.resume,
+                     "Continue an interrupted tiled run, skipping finished tiles");
     tiling->add_flag("--split-tiles", o->tiles.splitTiles,
-                     "One mesh (and .vdb) per tile in STEM_tiles/ with manifest.json, instead of one merged mesh");
+                     "One mesh (and .vdb) per tile in STEM_tiles/ with manifest.json, instead of "
+                     "one merged mesh");
     tiling->add_option("--max-tiles", o->tiles.maxTiles,
                        "Stop after making this many tiles (exit code 7); --resume continues");
-    return {sub, [o] {
-                parseOrientation(o->orient, o->settings);
-                o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
-                o->settings.read.skipInvalid = o->skipInvalid;
-                if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
-                o->tiles.workDir = o->workDir;
-                o->tiles.progress = tileProgressPrinter();
-                Report report;
-                ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
-                if (!o->noPreview) outputs.preview = std::filesystem::path(o->output).parent_path() / "preview.png";
-                const ReconstructRun run = reconstructToFiles(o->input, o->settings, outputs, report, o->tiles);
-                if (!run.reports) return 0;
-                printWarnings(report);
-                writeReport(report, o->report);
-                if (!run.complete) {
-                    std::cout << "stopped after " << report.count("tiles_done") << " of " << report.count("tiles")
-                              << " tiles; run again with --resume to finish\n";
-                    return kExitStopped;
-                }
-                printSummaryLine(report);
-                if (run.tileSize > 0) {
-                    std::cout << report.count("tiles") << " tiles of " << run.tileSize << "; wrote "
-                              << (o->tiles.splitTiles ? report.text("tiles_folder") : o->output)
-                              << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
-                } else {
-                    std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : ", " + o->vdb)
-                              << (o->noPreview ? "" : ", preview.png beside it") << "\n";
-                }
-                return 0;
-            }};
+    return {
+        sub, [o] {
+            parseOrientation(o->orient, o->settings);
+            o->settings.method =
+                o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
+            o->settings.read.skipInvalid = o->skipInvalid;
+            if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
+            o->tiles.workDir = o->workDir;
+            o->tiles.progress = tileProgressPrinter();
+            Report report;
+            ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
+            if (!o->noPreview)
+                outputs.preview = std::filesystem::path(o->output).parent_path() / "preview.png";
+            const ReconstructRun run =
+                reconstructToFiles(o->input, o->settings, outputs, report, o->tiles);
+            if (!run.reports) return 0;
+            printWarnings(report);
+            writeReport(report, o->report);
+            if (!run.complete) {
+                std::cout << "stopped after " << report.count("tiles_done") << " of "
+                          << report.count("tiles") << " tiles; run again with --resume to finish\n";
+                return kExitStopped;
+            }
+            printSummaryLine(report);
+            if (run.tileSize > 0) {
+                std::cout << report.count("tiles") << " tiles of " << run.tileSize << "; wrote "
+                          << (o->tiles.splitTiles ? report.text("tiles_folder") : o->output)
+                          << (o->vdb.empty() || o->tiles.splitTiles ? "" : ", " + o->vdb) << "\n";
+            } else {
+                std::cout << "wrote " << o->output << (o->vdb.empty() ? "" : ", " + o->vdb)
+                          << (o->noPreview ? "" : ", preview.png beside it") << "\n";
+            }
+            return 0;
+        }};
 }
 
 Command addSplatCommand(CLI::App& app) {
@@ -189,13 +211,15 @@ Command addSplatCommand(CLI::App& app) {
     sub->add_option("-o,--output", o->output, "Output .vdb file")->required();
     return {sub, [o] {
                 parseOrientation(o->orient, o->settings);
-                o->settings.method = o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
+                o->settings.method =
+                    o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
                 if (std::filesystem::path(o->output).extension() != ".vdb") {
                     throw InputError(o->output, "splat writes a .vdb file");
                 }
                 Report report;
-                const ReconstructRun run = reconstructToFiles(o->input, o->settings, outputsOf(*o, {}, o->output), report);
+                const ReconstructRun run =
+                    reconstructToFiles(o->input, o->settings, outputsOf(*o, {}, o->output), report);
                 if (!run.reports) return 0;
                 printWarnings(report);
                 writeReport(report, o->report);

@@ -4,8 +4,8 @@
 
 #include "Commands.h"
 #include "Output.h"
-#include "vdbrecon/engine/Preview.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/Preview.h"
 
 namespace vdbrecon::cli {
 
@@ -17,26 +17,37 @@ Command addRenderCommand(CLI::App& app) {
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
-        "render", "A picture of a mesh (PLY, OBJ, STL) or .vdb file: PNG (8-bit RGBA) or EXR (half RGBA and "
-                  "depth Z), camera fitted to the bounds, key light plus ambient");
+        "render",
+        "A picture of a mesh (PLY, OBJ, STL) or .vdb file: PNG (8-bit RGBA) or EXR (half RGBA and "
+        "depth Z), camera fitted to the bounds, key light plus ambient");
     sub->add_option("input", o->input, "Mesh or .vdb file")->required();
     sub->add_option("-o,--output", o->output, "Output picture (.png or .exr)")->required();
     sub->add_option("--size", o->size, "Width x height in pixels")->capture_default_str();
-    sub->add_option("--view", o->view, "Camera")->check(CLI::IsMember({"iso", "top", "front", "side"}))->capture_default_str();
-    sub->add_option("--color", o->color,
-                    "normal, segment or height (default: segment where there are segments, else normal)")
+    sub->add_option("--view", o->view, "Camera")
+        ->check(CLI::IsMember({"iso", "top", "front", "side"}))
+        ->capture_default_str();
+    sub->add_option(
+           "--color", o->color,
+           "normal, segment or height (default: segment where there are segments, else normal)")
         ->check(CLI::IsMember({"normal", "segment", "height"}));
-    sub->add_option("--isovalue", o->isovalue, ".vdb input: the surface value (0 ray-casts level sets; e.g. 0.5 for fog)");
-    sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+    sub->add_option("--isovalue", o->isovalue,
+                    ".vdb input: the surface value (0 ray-casts level sets; e.g. 0.5 for fog)");
+    sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")
+        ->check(CLI::NonNegativeNumber);
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
     return {sub, [o] {
                 RenderSettings s;
                 char x = 0;
-                if (std::sscanf(o->size.c_str(), "%d%c%d", &s.width, &x, &s.height) != 3 || x != 'x' || s.width <= 0 ||
-                    s.height <= 0 || s.width > 16384 || s.height > 16384) {
-                    throw InputError("--size: expected WIDTHxHEIGHT (1 to 16384 each), got '" + o->size + "'");
+                if (std::sscanf(o->size.c_str(), "%d%c%d", &s.width, &x, &s.height) != 3 ||
+                    x != 'x' || s.width <= 0 || s.height <= 0 || s.width > 16384 ||
+                    s.height > 16384) {
+                    throw InputError("--size: expected WIDTHxHEIGHT (1 to 16384 each), got '" +
+                                     o->size + "'");
                 }
-                s.view = o->view == "top" ? View::Top : o->view == "front" ? View::Front : o->view == "side" ? View::Side : View::Iso;
+                s.view = o->view == "top"     ? View::Top
+                         : o->view == "front" ? View::Front
+                         : o->view == "side"  ? View::Side
+                                              : View::Iso;
                 if (o->color == "normal") s.color = ColorMode::Normal;
                 if (o->color == "segment") s.color = ColorMode::Segment;
                 if (o->color == "height") s.color = ColorMode::Height;

@@ -14,8 +14,8 @@
 #endif
 
 #include "Commands.h"
-#include "vdbrecon/engine/Tiles.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/Tiles.h"
 
 namespace {
 constexpr int kExitUsage = 1;
@@ -62,16 +62,26 @@ struct MpiSession {
 
 std::string vdbrecon::cli::optionForSetting(const std::string& field) {
     static const std::pair<const char*, const char*> kOptions[] = {
-        {"voxelSize", "--voxel"},         {"bandVoxels", "--band"},
-        {"radiusVoxels", "--radius"},     {"fillHolesVoxels", "--fill-holes"},
-        {"orientation", "--orient"},      {"neighbours", "-k"},
-        {"outlierStd", "--outliers"},     {"downsampleCellSize", "--downsample"},
-        {"method", "--method"},           {"smoothSteps", "--smooth"},
-        {"segment", "--segment"},         {"skipInvalid", "--skip-invalid"},
-        {"distance", "--distance"},       {"tileSize", "--tile-size"},
-        {"memoryLimit", "--memory-limit"}, {"workDir", "--work-dir"},
-        {"resume", "--resume"},           {"splitTiles", "--split-tiles"},
-        {"maxTiles", "--max-tiles"},      {"cellSize", "--cell"}};
+        {"voxelSize", "--voxel"},
+        {"bandVoxels", "--band"},
+        {"radiusVoxels", "--radius"},
+        {"fillHolesVoxels", "--fill-holes"},
+        {"orientation", "--orient"},
+        {"neighbours", "-k"},
+        {"outlierStd", "--outliers"},
+        {"downsampleCellSize", "--downsample"},
+        {"method", "--method"},
+        {"smoothSteps", "--smooth"},
+        {"segment", "--segment"},
+        {"skipInvalid", "--skip-invalid"},
+        {"distance", "--distance"},
+        {"tileSize", "--tile-size"},
+        {"memoryLimit", "--memory-limit"},
+        {"workDir", "--work-dir"},
+        {"resume", "--resume"},
+        {"splitTiles", "--split-tiles"},
+        {"maxTiles", "--max-tiles"},
+        {"cellSize", "--cell"}};
     for (const auto& [f, option] : kOptions) {
         if (field == f) return option;
     }

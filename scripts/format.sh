@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Applies .clang-format to every C++ source of the project (or checks with --check).
+# Applies .clang-format to every C++ source of the project, or with --check fails (listing
+# the places) where one is not formatted; .ci/run runs the check.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"

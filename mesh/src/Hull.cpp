@@ -43,13 +43,18 @@ TriangleMesh convexHull(std::span<const Vec3f> positions, const Vec3d& origin) {
     char options[] = "qhull Qt";
     // Qhull reports its own errors through the exit code; its messages go nowhere.
     std::FILE* sink = std::fopen("/dev/null", "w");
-    const int code = qh_new_qhull(qh, 3, static_cast<int>(positions.size()), coords.data(), False, options, nullptr, sink);
+    const int code = qh_new_qhull(qh, 3, static_cast<int>(positions.size()), coords.data(), False,
+                                  options, nullptr, sink);
     if (sink) std::fclose(sink);
-    if (code != 0) throw InputError("convex hull: the points span no volume (flat or degenerate); outline them instead");
+    if (code != 0)
+        throw InputError(
+            "convex hull: the points span no volume (flat or degenerate); outline them instead");
     // Hull vertices in point order.
     std::vector<std::int64_t> index(positions.size(), -1);
     vertexT* vertex = nullptr;
-    FORALLvertices { index[static_cast<std::size_t>(qh_pointid(qh, vertex->point))] = 0; }
+    FORALLvertices {
+        index[static_cast<std::size_t>(qh_pointid(qh, vertex->point))] = 0;
+    }
     TriangleMesh mesh;
     mesh.origin = origin;
     for (std::size_t i = 0; i < positions.size(); ++i) {
@@ -72,8 +77,10 @@ TriangleMesh convexHull(std::span<const Vec3f> positions, const Vec3d& origin) {
         // Wind the triangle so that its normal agrees with the facet's outward normal.
         const double e1[3] = {p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]};
         const double e2[3] = {p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]};
-        const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-        if (n[0] * facet->normal[0] + n[1] * facet->normal[1] + n[2] * facet->normal[2] < 0) std::swap(t[1], t[2]);
+        const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                             e1[0] * e2[1] - e1[1] * e2[0]};
+        if (n[0] * facet->normal[0] + n[1] * facet->normal[1] + n[2] * facet->normal[2] < 0)
+            std::swap(t[1], t[2]);
         mesh.triangles.push_back({t[0], t[1], t[2]});
     }
     return mesh;

@@ -19,11 +19,11 @@
 
 #include <openvdb/tools/Morphology.h>
 
-#include "vdbrecon/mesh/MarchingCubesTable.h"
-#include "vdbrecon/base/Memory.h"
-#include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/LocalFrame.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/Parallel.h"
+#include "vdbrecon/mesh/MarchingCubesTable.h"
 
 namespace vdbrecon {
 
@@ -36,21 +36,30 @@ constexpr int kLeafDim = 8;
 constexpr int kSpan = 11;
 constexpr int kEdgeWords = 3 * 512 / 64;  // owned edges: 3 axes x 512 lower ends
 
-inline int edgeBit(int axis, int x, int y, int z) { return (axis << 9) | (x << 6) | (y << 3) | z; }
-inline int cornerOffset(int corner, int axis) { return (corner >> axis) & 1; }
+inline int edgeBit(int axis, int x, int y, int z) {
+    return (axis << 9) | (x << 6) | (y << 3) | z;
+}
+inline int cornerOffset(int corner, int axis) {
+    return (corner >> axis) & 1;
+}
 // Which neighbour (0: -1, 1: this leaf, 2: +1) holds local coordinate c, and where in it.
-inline int neighbourOf(int c) { return c < 0 ? 0 : c < kLeafDim ? 1 : 2; }
-inline int localIn(int c) { return c & (kLeafDim - 1); }
+inline int neighbourOf(int c) {
+    return c < 0 ? 0 : c < kLeafDim ? 1 : 2;
+}
+inline int localIn(int c) {
+    return c & (kLeafDim - 1);
+}
 
 // Trivial types on purpose: pass 0 and pass 1 write every field, so the arrays holding them
 // are never zero-filled.
 struct LeafBits {
-    std::array<std::uint64_t, 8> label;   ///< offset x*64 + y*8 + z; bit set: value >= iso
+    std::array<std::uint64_t, 8> label;  ///< offset x*64 + y*8 + z; bit set: value >= iso
     std::array<std::uint64_t, 8> active;
     std::array<std::int32_t, 27> neighbour;  ///< [dx+1][dy+1][dz+1] leaf index, -1: none
 };
 
-// Per-leaf results of pass 1 (which writes every field), read by the leaf itself and its -x/-y/-z neighbours in pass 2.
+// Per-leaf results of pass 1 (which writes every field), read by the leaf itself and its -x/-y/-z
+// neighbours in pass 2.
 struct LeafEdges {
     std::array<std::uint64_t, kEdgeWords> used;    ///< owned edges that carry a vertex
     std::array<std::uint32_t, kEdgeWords> before;  ///< used bits in earlier words
@@ -78,8 +87,8 @@ struct Columns {
         const unsigned a = act(x, y) & act(x + 1, y) & act(x, y + 1) & act(x + 1, y + 1);
         const unsigned any = lab(x, y) | lab(x + 1, y) | lab(x, y + 1) | lab(x + 1, y + 1);
         const unsigned all = lab(x, y) & lab(x + 1, y) & lab(x, y + 1) & lab(x + 1, y + 1);
-        return static_cast<std::uint16_t>((a & (a >> 1)) & (any | (any >> 1)) & ~(all & (all >> 1)) &
-                                          0x1FFu);
+        return static_cast<std::uint16_t>((a & (a >> 1)) & (any | (any >> 1)) &
+                                          ~(all & (all >> 1)) & 0x1FFu);
     }
 
     // Case index of the cube with minimum corner (x, y, z).
@@ -108,8 +117,11 @@ public:
     /// @p box: the cubes to mesh (leaf aligned), or empty for all of them.
     Extractor(const GridT& grid, const MarchingCubesSettings& settings,
               std::optional<openvdb::CoordBBox> box = std::nullopt)
-        : mGrid(grid), mIso(static_cast<ValueT>(settings.isovalue)), mThreaded(settings.threaded),
-          mOriginChoice(settings.origin), mBox(box) {
+        : mGrid(grid),
+          mIso(static_cast<ValueT>(settings.isovalue)),
+          mThreaded(settings.threaded),
+          mOriginChoice(settings.origin),
+          mBox(box) {
         // Snapshot the work list in tree order; every pass indexes it.
         for (auto it = grid.tree().cbeginLeaf(); it; ++it) mLeaves.push_back(it.getLeaf());
         mByOrigin.reserve(mLeaves.size());
@@ -149,7 +161,8 @@ public:
             throw ResourceError("mesh would have more than 2^32 vertices; tile the volume");
         }
         const openvdb::Vec3d first = mGrid.transform().indexToWorld(mLeaves.front()->origin());
-        mesh.origin = mOriginChoice ? *mOriginChoice : chooseOrigin({first.x(), first.y(), first.z()});
+        mesh.origin =
+            mOriginChoice ? *mOriginChoice : chooseOrigin({first.x(), first.y(), first.z()});
         mOrigin = openvdb::Vec3d(mesh.origin[0], mesh.origin[1], mesh.origin[2]);
         if (sink) {
             sink->begin(mesh.origin, vertices, triangles);
@@ -177,17 +190,19 @@ public:
             const openvdb::Coord o = mLeaves[i]->origin();
             bool touches = false;
             for (int a = 0; a < 3; ++a) {
-                touches |= (lo[a] >= o[a] && lo[a] < o[a] + kLeafDim) || (hi[a] >= o[a] && hi[a] < o[a] + kLeafDim);
+                touches |= (lo[a] >= o[a] && lo[a] < o[a] + kLeafDim) ||
+                           (hi[a] >= o[a] && hi[a] < o[a] + kLeafDim);
             }
             if (!touches) continue;
             for (int w = 0; w < kEdgeWords; ++w) {
                 for (std::uint64_t m = e.used[w]; m; m &= m - 1) {
                     const int bit = (w << 6) | std::countr_zero(m);
                     const int axis = bit >> 9;
-                    const std::array<std::int32_t, 3> g = {o.x() + ((bit >> 6) & 7), o.y() + ((bit >> 3) & 7),
-                                                           o.z() + (bit & 7)};
+                    const std::array<std::int32_t, 3> g = {
+                        o.x() + ((bit >> 6) & 7), o.y() + ((bit >> 3) & 7), o.z() + (bit & 7)};
                     bool onPlane = false;
-                    for (int b = 0; b < 3; ++b) onPlane |= b != axis && (g[b] == lo[b] || g[b] == hi[b]);
+                    for (int b = 0; b < 3; ++b)
+                        onPlane |= b != axis && (g[b] == lo[b] || g[b] == hi[b]);
                     if (!onPlane) continue;
                     border.push_back({static_cast<std::uint32_t>(mVertexStart[i] + e.rank(bit)), g,
                                       static_cast<std::uint8_t>(axis)});
@@ -209,7 +224,9 @@ private:
         std::array<std::uint8_t, 9 * 9 * 9> haveGradient;
     };
 
-    static int valueIndex(int x, int y, int z) { return ((x + 1) * kSpan + (y + 1)) * kSpan + (z + 1); }
+    static int valueIndex(int x, int y, int z) {
+        return ((x + 1) * kSpan + (y + 1)) * kSpan + (z + 1);
+    }
 
     // Where fill() puts vertices and triangles: mesh vertex v at positions[v - firstVertex]
     // (normals alike), triangle t at triangles[t - firstTriangle].
@@ -227,7 +244,9 @@ private:
         constexpr std::size_t kSinkLeaves = 64;
         const std::size_t leaves = mLeaves.size();
         auto vertexStart = [&](std::size_t i) { return i < leaves ? mVertexStart[i] : vertices; };
-        auto triangleStart = [&](std::size_t i) { return i < leaves ? mTriangleStart[i] : triangles; };
+        auto triangleStart = [&](std::size_t i) {
+            return i < leaves ? mTriangleStart[i] : triangles;
+        };
         auto runs = [&](const tbb::blocked_range<std::size_t>& r) {
             auto scratch = std::make_unique<Scratch>();
             Buffer<Vec3f> positions, normals;
@@ -296,8 +315,9 @@ private:
         for (int dx = -1; dx <= 1; ++dx) {
             for (int dy = -1; dy <= 1; ++dy) {
                 const openvdb::Coord lowest = o.offsetBy(dx * kLeafDim, dy * kLeafDim, -kLeafDim);
-                auto it = std::lower_bound(mByOrigin.begin(), mByOrigin.end(), lowest,
-                                           [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
+                auto it = std::lower_bound(
+                    mByOrigin.begin(), mByOrigin.end(), lowest,
+                    [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
                 for (int dz = -1; dz <= 1; ++dz) {
                     const openvdb::Coord want = lowest.offsetBy(0, 0, (dz + 1) * kLeafDim);
                     const bool found = it != mByOrigin.end() && it->first == want;
@@ -319,8 +339,10 @@ private:
                     const std::int32_t n = b.neighbour[nx * 9 + ny * 3 + nz];
                     if (n < 0) continue;
                     const LeafBits& nb = mBits[n];
-                    const unsigned l = static_cast<unsigned>(nb.label[row >> 6] >> (row & 63)) & 0xFFu;
-                    const unsigned a = static_cast<unsigned>(nb.active[row >> 6] >> (row & 63)) & 0xFFu;
+                    const unsigned l =
+                        static_cast<unsigned>(nb.label[row >> 6] >> (row & 63)) & 0xFFu;
+                    const unsigned a =
+                        static_cast<unsigned>(nb.active[row >> 6] >> (row & 63)) & 0xFFu;
                     // z = -1 is the -z leaf's z = 7; z = 0..7 this leaf's; z = 8, 9 the +z
                     // leaf's z = 0, 1.
                     if (nz == 0) {
@@ -374,7 +396,8 @@ private:
                         const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
                                   ez = z + cornerOffset(c0, 2);
                         // Edges whose lower end lies in another leaf are that leaf's.
-                        if (ex < 0 || ey < 0 || ez < 0 || ex >= kLeafDim || ey >= kLeafDim || ez >= kLeafDim) {
+                        if (ex < 0 || ey < 0 || ez < 0 || ex >= kLeafDim || ey >= kLeafDim ||
+                            ez >= kLeafDim) {
                             continue;
                         }
                         const int bit = edgeBit(e / 4, ex, ey, ez);
@@ -467,7 +490,8 @@ private:
                 const double t = (double(mIso) - v0) / (v1 - v0);
                 openvdb::Vec3d p(o.x() + x, o.y() + y, o.z() + z);
                 p[axis] += t;
-                const openvdb::Vec3d g = gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
+                const openvdb::Vec3d g =
+                    gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
                 openvdb::Vec3d world, n;
                 if (mLinear) {
                     world = (mW0 - mOrigin) + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
@@ -478,9 +502,11 @@ private:
                 }
                 const double len = n.length();
                 if (len > 0.0) n /= len;
-                out.positions[v - out.firstVertex] = {static_cast<float>(world.x()), static_cast<float>(world.y()),
+                out.positions[v - out.firstVertex] = {static_cast<float>(world.x()),
+                                                      static_cast<float>(world.y()),
                                                       static_cast<float>(world.z())};
-                out.normals[v - out.firstVertex] = {static_cast<float>(n.x()), static_cast<float>(n.y()),
+                out.normals[v - out.firstVertex] = {static_cast<float>(n.x()),
+                                                    static_cast<float>(n.y()),
                                                     static_cast<float>(n.z())};
                 ++v;
             }
@@ -510,9 +536,11 @@ private:
                             const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
                                       ez = z + cornerOffset(c0, 2);
                             // The owner exists: the edge's lower end is an active corner.
-                            const std::int32_t n = owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
+                            const std::int32_t n =
+                                owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
                             const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
-                            idx[k] = static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
+                            idx[k] =
+                                static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
                         }
                         if (mFlip) std::swap(idx[1], idx[2]);
                         out.triangles[t++ - out.firstTriangle] = idx;
@@ -541,9 +569,11 @@ private:
 };
 
 template <typename GridT>
-TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings, MeshSink* sink = nullptr) {
+TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings,
+                     MeshSink* sink = nullptr) {
     const bool levelSet = grid.getGridClass() == openvdb::GRID_LEVEL_SET;
-    if (levelSet && !grid.tree().hasActiveTiles()) return Extractor<GridT>(grid, settings).run(sink);
+    if (levelSet && !grid.tree().hasActiveTiles())
+        return Extractor<GridT>(grid, settings).run(sink);
     // Active tiles hold values without leaves: voxelize a copy so every active voxel is in a
     // leaf. In a level set an inactive voxel lies outside the band and has no distance; in
     // any other grid (a fog volume) it holds the background value, a real sample, so the
@@ -565,20 +595,23 @@ TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesS
     return extract(grid, settings);
 }
 
-TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubesSettings& settings) {
+TriangleMesh extractSurface(const openvdb::DoubleGrid& grid,
+                            const MarchingCubesSettings& settings) {
     return extract(grid, settings);
 }
 
-void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink, const MarchingCubesSettings& settings) {
+void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink,
+                    const MarchingCubesSettings& settings) {
     extract(grid, settings, &sink);
 }
 
 BoxMesh extractSurfaceInBox(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& cubes,
                             const MarchingCubesSettings& settings) {
     for (int a = 0; a < 3; ++a) {
-        if ((cubes.min()[a] & (kLeafDim - 1)) != 0 || ((cubes.max()[a] + 1) & (kLeafDim - 1)) != 0 ||
-            cubes.max()[a] < cubes.min()[a]) {
-            throw InputError("marching cubes: the box of cubes must be leaf aligned (multiples of 8)");
+        if ((cubes.min()[a] & (kLeafDim - 1)) != 0 ||
+            ((cubes.max()[a] + 1) & (kLeafDim - 1)) != 0 || cubes.max()[a] < cubes.min()[a]) {
+            throw InputError(
+                "marching cubes: the box of cubes must be leaf aligned (multiples of 8)");
         }
     }
     if (grid.getGridClass() != openvdb::GRID_LEVEL_SET || grid.tree().hasActiveTiles()) {

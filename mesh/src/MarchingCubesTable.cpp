@@ -12,7 +12,9 @@ namespace {
 
 using Rotations = std::array<std::array<std::uint8_t, kCorners>, 24>;
 
-int cornerCoord(int corner, int axis) { return (corner >> axis) & 1; }
+int cornerCoord(int corner, int axis) {
+    return (corner >> axis) & 1;
+}
 
 Rotations makeRotations() {
     // The proper rotations are the signed axis permutations with determinant +1, acting on
@@ -70,14 +72,16 @@ P3 edgeMidpoint(int e) {
 }
 
 bool edgeOnFace(int e, int axis, int side) {
-    return cornerCoord(kEdgeCorners[e][0], axis) == side && cornerCoord(kEdgeCorners[e][1], axis) == side;
+    return cornerCoord(kEdgeCorners[e][0], axis) == side &&
+           cornerCoord(kEdgeCorners[e][1], axis) == side;
 }
 
 // Whether three cube edges lie on one face of the cube.
 bool onOneFace(int a, int b, int c) {
     for (int axis = 0; axis < 3; ++axis) {
         for (int side = 0; side < 2; ++side) {
-            if (edgeOnFace(a, axis, side) && edgeOnFace(b, axis, side) && edgeOnFace(c, axis, side)) {
+            if (edgeOnFace(a, axis, side) && edgeOnFace(b, axis, side) &&
+                edgeOnFace(c, axis, side)) {
                 return true;
             }
         }
@@ -201,7 +205,8 @@ std::array<CubeCase, 256> buildTable() {
                 entry.rotation = static_cast<std::uint8_t>(r);
                 entry.complemented = complemented != 0;
                 entry.triangleCount = static_cast<std::uint8_t>(base.size() / 3);
-                for (std::size_t i = 0; i < base.size(); ++i) entry.triangles[i] = edgeImage[r][base[i]];
+                for (std::size_t i = 0; i < base.size(); ++i)
+                    entry.triangles[i] = edgeImage[r][base[i]];
                 for (int e = 0; e < kEdges; ++e) {
                     const auto& ec = kEdgeCorners[e];
                     if (((c >> ec[0]) & 1) != ((c >> ec[1]) & 1)) entry.edgeMask |= 1u << e;

@@ -8,8 +8,8 @@
 #include <numeric>
 #include <vector>
 
-#include "vdbrecon/base/Memory.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Memory.h"
 
 namespace vdbrecon {
 
@@ -18,7 +18,9 @@ namespace {
 // Union-find with path halving; deterministic given the order of unions.
 class DisjointSets {
 public:
-    explicit DisjointSets(std::size_t n) : mParent(n) { std::iota(mParent.begin(), mParent.end(), 0); }
+    explicit DisjointSets(std::size_t n) : mParent(n) {
+        std::iota(mParent.begin(), mParent.end(), 0);
+    }
     std::size_t find(std::size_t x) {
         while (mParent[x] != x) x = mParent[x] = mParent[mParent[x]];
         return x;
@@ -36,14 +38,24 @@ private:
 struct D3 {
     double x, y, z;
 };
-D3 operator-(const D3& a, const D3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-D3 operator+(const D3& a, const D3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-D3 operator*(const D3& a, double s) { return {a.x * s, a.y * s, a.z * s}; }
-double dot(const D3& a, const D3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+D3 operator-(const D3& a, const D3& b) {
+    return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+D3 operator+(const D3& a, const D3& b) {
+    return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+D3 operator*(const D3& a, double s) {
+    return {a.x * s, a.y * s, a.z * s};
+}
+double dot(const D3& a, const D3& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 D3 cross(const D3& a, const D3& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-double length(const D3& a) { return std::sqrt(dot(a, a)); }
+double length(const D3& a) {
+    return std::sqrt(dot(a, a));
+}
 
 // Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
 D3 closestOnTriangle(const D3& p, const D3& a, const D3& b, const D3& c) {
@@ -78,7 +90,8 @@ public:
             mMax = {std::max(mMax.x, p.x), std::max(mMax.y, p.y), std::max(mMax.z, p.z)};
         }
         const D3 ext = mMax - mMin;
-        const double volume = std::max(ext.x, 1e-12) * std::max(ext.y, 1e-12) * std::max(ext.z, 1e-12);
+        const double volume =
+            std::max(ext.x, 1e-12) * std::max(ext.y, 1e-12) * std::max(ext.z, 1e-12);
         // About two triangles per cell for a surface: cells ~ T, side from the box's volume,
         // but never thinner than the box's largest side over 1024.
         const double cells = std::max<double>(1.0, static_cast<double>(tris.size()));
@@ -90,7 +103,9 @@ public:
         std::partial_sum(count.begin(), count.end(), count.begin());
         mStart = count;
         mItems.resize(count.back());
-        forEachCell([&](std::size_t t, std::size_t cell) { mItems[count[cell]++] = static_cast<std::uint32_t>(t); });
+        forEachCell([&](std::size_t t, std::size_t cell) {
+            mItems[count[cell]++] = static_cast<std::uint32_t>(t);
+        });
     }
 
     /// Distance from p to the nearest triangle (infinity without triangles).
@@ -109,12 +124,17 @@ public:
             for (long x = c[0] - r; x <= c[0] + r; ++x) {
                 for (long y = c[1] - r; y <= c[1] + r; ++y) {
                     for (long z = c[2] - r; z <= c[2] + r; ++z) {
-                        if (std::max({std::labs(x - c[0]), std::labs(y - c[1]), std::labs(z - c[2])}) != r) continue;
-                        if (x < 0 || y < 0 || z < 0 || x >= mDims[0] || y >= mDims[1] || z >= mDims[2]) continue;
+                        if (std::max({std::labs(x - c[0]), std::labs(y - c[1]),
+                                      std::labs(z - c[2])}) != r)
+                            continue;
+                        if (x < 0 || y < 0 || z < 0 || x >= mDims[0] || y >= mDims[1] ||
+                            z >= mDims[2])
+                            continue;
                         const std::size_t cell = index(x, y, z);
                         for (std::uint32_t k = mStart[cell]; k < mStart[cell + 1]; ++k) {
                             const auto& t = mTris[mItems[k]];
-                            const D3 q = closestOnTriangle(p, mPoints[t[0]], mPoints[t[1]], mPoints[t[2]]);
+                            const D3 q =
+                                closestOnTriangle(p, mPoints[t[0]], mPoints[t[1]], mPoints[t[2]]);
                             best = std::min(best, length(p - q));
                         }
                     }
@@ -127,8 +147,12 @@ public:
     }
 
 private:
-    long dim(double extent) const { return std::max<long>(1, static_cast<long>(std::ceil(extent / mCell)) + 1); }
-    std::size_t cellCount() const { return static_cast<std::size_t>(mDims[0] * mDims[1] * mDims[2]); }
+    long dim(double extent) const {
+        return std::max<long>(1, static_cast<long>(std::ceil(extent / mCell)) + 1);
+    }
+    std::size_t cellCount() const {
+        return static_cast<std::size_t>(mDims[0] * mDims[1] * mDims[2]);
+    }
     std::size_t index(long x, long y, long z) const {
         return static_cast<std::size_t>((x * mDims[1] + y) * mDims[2] + z);
     }
@@ -138,10 +162,14 @@ private:
     template <typename F>
     void forEachCell(F f) const {
         for (std::size_t t = 0; t < mTris.size(); ++t) {
-            const D3 &a = mPoints[mTris[t][0]], &b = mPoints[mTris[t][1]], &c = mPoints[mTris[t][2]];
-            const long x0 = clampCell(std::min({a.x, b.x, c.x}), mMin.x, 0), x1 = clampCell(std::max({a.x, b.x, c.x}), mMin.x, 0);
-            const long y0 = clampCell(std::min({a.y, b.y, c.y}), mMin.y, 1), y1 = clampCell(std::max({a.y, b.y, c.y}), mMin.y, 1);
-            const long z0 = clampCell(std::min({a.z, b.z, c.z}), mMin.z, 2), z1 = clampCell(std::max({a.z, b.z, c.z}), mMin.z, 2);
+            const D3 &a = mPoints[mTris[t][0]], &b = mPoints[mTris[t][1]],
+                     &c = mPoints[mTris[t][2]];
+            const long x0 = clampCell(std::min({a.x, b.x, c.x}), mMin.x, 0),
+                       x1 = clampCell(std::max({a.x, b.x, c.x}), mMin.x, 0);
+            const long y0 = clampCell(std::min({a.y, b.y, c.y}), mMin.y, 1),
+                       y1 = clampCell(std::max({a.y, b.y, c.y}), mMin.y, 1);
+            const long z0 = clampCell(std::min({a.z, b.z, c.z}), mMin.z, 2),
+                       z1 = clampCell(std::max({a.z, b.z, c.z}), mMin.z, 2);
             for (long x = x0; x <= x1; ++x)
                 for (long y = y0; y <= y1; ++y)
                     for (long z = z0; z <= z1; ++z) f(t, index(x, y, z));
@@ -200,7 +228,8 @@ std::vector<double> directed(const std::vector<D3>& from, const TriangleGrid& to
     std::vector<double> d(from.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, from.size(), 256),
                       [&](const tbb::blocked_range<std::size_t>& r) {
-                          for (std::size_t i = r.begin(); i != r.end(); ++i) d[i] = to.distance(from[i]);
+                          for (std::size_t i = r.begin(); i != r.end(); ++i)
+                              d[i] = to.distance(from[i]);
                       });
     return d;
 }
@@ -229,7 +258,8 @@ MeshCheck checkMesh(const TriangleMesh& mesh) {
         std::sort(s.begin(), s.end());
         sortedTris.push_back(s);
         const Vec3d a = mesh.world(tri[0]), b = mesh.world(tri[1]), c = mesh.world(tri[2]);
-        const D3 ab{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, ac{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        const D3 ab{b[0] - a[0], b[1] - a[1], b[2] - a[2]},
+            ac{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
         const double area = 0.5 * length(cross(ab, ac));
         r.area += area;
         if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] || area == 0.0) {
@@ -244,7 +274,8 @@ MeshCheck checkMesh(const TriangleMesh& mesh) {
         }
     }
     std::sort(sortedTris.begin(), sortedTris.end());
-    for (std::size_t i = 1; i < sortedTris.size(); ++i) r.duplicateTriangles += sortedTris[i] == sortedTris[i - 1];
+    for (std::size_t i = 1; i < sortedTris.size(); ++i)
+        r.duplicateTriangles += sortedTris[i] == sortedTris[i - 1];
     std::sort(halves.begin(), halves.end(), [](const Half& a, const Half& b) {
         return a.key != b.key ? a.key < b.key : a.tri < b.tri;
     });
@@ -291,13 +322,14 @@ MeshCheck checkMesh(const TriangleMesh& mesh) {
         }
     }
     for (char u : used) (u ? r.vertices : r.unreferencedVertices) += 1;
-    r.eulerCharacteristic = static_cast<std::int64_t>(r.vertices) - static_cast<std::int64_t>(r.edges) +
+    r.eulerCharacteristic = static_cast<std::int64_t>(r.vertices) -
+                            static_cast<std::int64_t>(r.edges) +
                             static_cast<std::int64_t>(r.triangles);
     return r;
 }
 
-MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& reference, double threshold,
-                           std::size_t samplesPerMesh) {
+MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& reference,
+                           double threshold, std::size_t samplesPerMesh) {
     const Vec3d origin = reference.origin;
     const std::vector<D3> a = localPoints(mesh, origin), b = localPoints(reference, origin);
     MeshDistance r;
@@ -310,7 +342,8 @@ MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& referen
     const TriangleGrid gridA(a, mesh.triangles), gridB(b, reference.triangles);
     const std::vector<double> ab = directed(samples(a, mesh, samplesPerMesh), gridB);
     const std::vector<double> ba = directed(samples(b, reference, samplesPerMesh), gridA);
-    auto summarize = [&](const std::vector<double>& d, double& mean, double& within, double& worst) {
+    auto summarize = [&](const std::vector<double>& d, double& mean, double& within,
+                         double& worst) {
         double sum = 0;
         std::size_t close = 0;
         for (double x : d) {
@@ -326,7 +359,8 @@ MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& referen
     summarize(ba, meanBA, r.recall, r.referenceToMesh);
     r.hausdorff = std::max(r.meshToReference, r.referenceToMesh);
     r.chamfer = 0.5 * (meanAB + meanBA);
-    r.fScore = r.precision + r.recall > 0 ? 2 * r.precision * r.recall / (r.precision + r.recall) : 0.0;
+    r.fScore =
+        r.precision + r.recall > 0 ? 2 * r.precision * r.recall / (r.precision + r.recall) : 0.0;
     return r;
 }
 

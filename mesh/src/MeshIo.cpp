@@ -3,12 +3,12 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <optional>
 #include <string>
@@ -18,12 +18,12 @@
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
-#include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Memory.h"
 #include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/BinaryIo.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/LocalFrame.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/mesh/MeshIo.h"
 
 namespace vdbrecon {
 
@@ -31,9 +31,8 @@ bool TriangleMesh::consistent() const {
     if (!normals.empty() && normals.size() != positions.size()) return false;
     if (!segments.empty() && segments.size() != triangles.size()) return false;
     const std::size_t n = positions.size();
-    return std::all_of(triangles.begin(), triangles.end(), [n](const auto& t) {
-        return t[0] < n && t[1] < n && t[2] < n;
-    });
+    return std::all_of(triangles.begin(), triangles.end(),
+                       [n](const auto& t) { return t[0] < n && t[1] < n && t[2] < n; });
 }
 
 BBoxd TriangleMesh::bounds() const {
@@ -46,12 +45,15 @@ void TriangleMesh::append(const TriangleMesh& part, std::int32_t segment) {
     const bool wasEmpty = positions.empty() && triangles.empty();
     if (wasEmpty) origin = part.origin;
     const auto base = static_cast<std::uint32_t>(positions.size());
-    const bool keepNormals = (wasEmpty || !normals.empty()) && part.normals.size() == part.positions.size();
+    const bool keepNormals =
+        (wasEmpty || !normals.empty()) && part.normals.size() == part.positions.size();
     if (!keepNormals) normals.clear();
     // The origins are whole numbers (chooseOrigin), so the shift is exact in double.
-    const Vec3d shift{part.origin[0] - origin[0], part.origin[1] - origin[1], part.origin[2] - origin[2]};
+    const Vec3d shift{part.origin[0] - origin[0], part.origin[1] - origin[1],
+                      part.origin[2] - origin[2]};
     for (const Vec3f& p : part.positions) {
-        positions.push_back({static_cast<float>(p[0] + shift[0]), static_cast<float>(p[1] + shift[1]),
+        positions.push_back({static_cast<float>(p[0] + shift[0]),
+                             static_cast<float>(p[1] + shift[1]),
                              static_cast<float>(p[2] + shift[2])});
     }
     if (keepNormals) normals.insert(normals.end(), part.normals.begin(), part.normals.end());
@@ -90,14 +92,17 @@ std::string segmentGroupName(std::int32_t segment) {
 }
 
 // PLY's header: coordinates in double when the mesh has an origin (world coordinates exact).
-std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useDouble, bool hasNormals,
-                      bool hasSegments) {
+std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useDouble,
+                      bool hasNormals, bool hasSegments) {
     std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
-                         "\nelement vertex " + std::to_string(vertices) + "\n";
+                         "\nelement vertex " +
+                         std::to_string(vertices) + "\n";
     const char* coord = useDouble ? "double" : "float";
-    for (const char* axis : {"x", "y", "z"}) header += std::string("property ") + coord + " " + axis + "\n";
+    for (const char* axis : {"x", "y", "z"})
+        header += std::string("property ") + coord + " " + axis + "\n";
     if (hasNormals) header += "property float nx\nproperty float ny\nproperty float nz\n";
-    header += "element face " + std::to_string(triangles) + "\nproperty list uchar int vertex_indices\n";
+    header +=
+        "element face " + std::to_string(triangles) + "\nproperty list uchar int vertex_indices\n";
     if (hasSegments) header += "property int segment\n";
     header += "end_header\n";
     return header;
@@ -105,7 +110,9 @@ std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useD
 
 // Record sizes of the PLY files written here: x y z as double or float, nx ny nz as float;
 // a face is a uchar count (3) and three int indices.
-std::size_t plyVertexBytes(bool useDouble, bool hasNormals) { return (useDouble ? 24 : 12) + (hasNormals ? 12 : 0); }
+std::size_t plyVertexBytes(bool useDouble, bool hasNormals) {
+    return (useDouble ? 24 : 12) + (hasNormals ? 12 : 0);
+}
 constexpr std::size_t kPlyFaceBytes = 13;
 
 // Little-endian values stored one after another from `at`: the record encoders below write
@@ -123,7 +130,8 @@ struct ByteCursor {
 // origin + p (in double: the same sum as TriangleMesh::world()), then its normal unless
 // `normal` is null (a mesh without normals).
 template <typename Out>
-void writePlyVertex(Out& out, const Vec3d& origin, const Vec3f& p, const Vec3f* normal, bool useDouble) {
+void writePlyVertex(Out& out, const Vec3d& origin, const Vec3f& p, const Vec3f* normal,
+                    bool useDouble) {
     if (useDouble) {
         for (int a = 0; a < 3; ++a) out.put(origin[a] + p[a]);
     } else {
@@ -136,7 +144,8 @@ void writePlyVertex(Out& out, const Vec3d& origin, const Vec3f& p, const Vec3f* 
 
 template <typename Out>
 void writePlyVertex(Out& out, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
-    writePlyVertex(out, mesh.origin, mesh.positions[i], mesh.normals.empty() ? nullptr : &mesh.normals[i], useDouble);
+    writePlyVertex(out, mesh.origin, mesh.positions[i],
+                   mesh.normals.empty() ? nullptr : &mesh.normals[i], useDouble);
 }
 
 template <typename Out, typename Index>
@@ -149,52 +158,59 @@ void writePlyFace(Out& out, const std::array<Index, 3>& t) {
 // of records are encoded in parallel (in the caller's task arena) while earlier ones are
 // written, in order: the bytes are the same for any number of threads.
 template <typename Encode>
-void writeRecords(std::ostream& out, std::size_t count, std::size_t recordBytes, const Encode& encode) {
+void writeRecords(std::ostream& out, std::size_t count, std::size_t recordBytes,
+                  const Encode& encode) {
     if (count == 0) return;
     const std::size_t perBlock = std::max<std::size_t>(1, (std::size_t{1} << 18) / recordBytes);
     const std::size_t blocks = (count + perBlock - 1) / perBlock;
     // Blocks leave the pipeline in order, so block k may reuse the buffer of block k - tokens.
-    const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
+    const std::size_t tokens =
+        2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
     std::vector<std::vector<unsigned char>> buffers(tokens);
     std::size_t next = 0;
     tbb::parallel_pipeline(
-        tokens,
-        tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
-                                            [&](tbb::flow_control& flow) -> std::size_t {
-                                                if (next == blocks) flow.stop();
-                                                return next++;
-                                            }) &
-            tbb::make_filter<std::size_t, std::size_t>(tbb::filter_mode::parallel,
-                                                       [&](std::size_t k) {
-                                                           const std::size_t first = k * perBlock;
-                                                           const std::size_t last = std::min(count, first + perBlock);
-                                                           std::vector<unsigned char>& bytes = buffers[k % tokens];
-                                                           bytes.resize((last - first) * recordBytes);
-                                                           for (std::size_t i = first; i < last; ++i) {
-                                                               encode(i, bytes.data() + (i - first) * recordBytes);
-                                                           }
-                                                           return k;
-                                                       }) &
-            tbb::make_filter<std::size_t, void>(tbb::filter_mode::serial_in_order, [&](std::size_t k) {
-                const std::vector<unsigned char>& bytes = buffers[k % tokens];
-                out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-            }));
+        tokens, tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                                    [&](tbb::flow_control& flow) -> std::size_t {
+                                                        if (next == blocks) flow.stop();
+                                                        return next++;
+                                                    }) &
+                    tbb::make_filter<std::size_t, std::size_t>(
+                        tbb::filter_mode::parallel,
+                        [&](std::size_t k) {
+                            const std::size_t first = k * perBlock;
+                            const std::size_t last = std::min(count, first + perBlock);
+                            std::vector<unsigned char>& bytes = buffers[k % tokens];
+                            bytes.resize((last - first) * recordBytes);
+                            for (std::size_t i = first; i < last; ++i) {
+                                encode(i, bytes.data() + (i - first) * recordBytes);
+                            }
+                            return k;
+                        }) &
+                    tbb::make_filter<std::size_t, void>(
+                        tbb::filter_mode::serial_in_order, [&](std::size_t k) {
+                            const std::vector<unsigned char>& bytes = buffers[k % tokens];
+                            out.write(reinterpret_cast<const char*>(bytes.data()),
+                                      static_cast<std::streamsize>(bytes.size()));
+                        }));
 }
 
 void writePly(const TriangleMesh& mesh, std::ostream& stream) {
     const bool useDouble = !isZeroOrigin(mesh.origin);
     const bool hasNormals = !mesh.normals.empty();
     const bool hasSegments = !mesh.segments.empty();
-    stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, hasNormals, hasSegments);
-    writeRecords(stream, mesh.vertexCount(), plyVertexBytes(useDouble, hasNormals), [&](std::size_t i, unsigned char* p) {
-        ByteCursor out{p};
-        writePlyVertex(out, mesh, i, useDouble);
-    });
-    writeRecords(stream, mesh.triangleCount(), kPlyFaceBytes + (hasSegments ? 4 : 0), [&](std::size_t t, unsigned char* p) {
-        ByteCursor out{p};
-        writePlyFace(out, mesh.triangles[t]);
-        if (hasSegments) out.put(mesh.segments[t]);
-    });
+    stream << plyHeader(mesh.vertexCount(), mesh.triangleCount(), useDouble, hasNormals,
+                        hasSegments);
+    writeRecords(stream, mesh.vertexCount(), plyVertexBytes(useDouble, hasNormals),
+                 [&](std::size_t i, unsigned char* p) {
+                     ByteCursor out{p};
+                     writePlyVertex(out, mesh, i, useDouble);
+                 });
+    writeRecords(stream, mesh.triangleCount(), kPlyFaceBytes + (hasSegments ? 4 : 0),
+                 [&](std::size_t t, unsigned char* p) {
+                     ByteCursor out{p};
+                     writePlyFace(out, mesh.triangles[t]);
+                     if (hasSegments) out.put(mesh.segments[t]);
+                 });
 }
 
 void writeStlHeader(std::ostream& out, std::uint64_t triangles) {
@@ -289,7 +305,8 @@ void writeObj(const TriangleMesh& mesh, std::ostream& out) {
 void writeStl(const TriangleMesh& mesh, std::ostream& stream) {
     writeStlHeader(stream, mesh.triangleCount());
     auto out = std::make_unique<LittleWriter>(stream);
-    for (const auto& tri : mesh.triangles) writeStlTriangle(*out, mesh.world(tri[0]), mesh.world(tri[1]), mesh.world(tri[2]));
+    for (const auto& tri : mesh.triangles)
+        writeStlTriangle(*out, mesh.world(tri[0]), mesh.world(tri[1]), mesh.world(tri[2]));
     out->flush();
 }
 
@@ -300,28 +317,41 @@ void writeMesh(const TriangleMesh& mesh, const std::filesystem::path& path) {
     if (!mesh.consistent()) throw InputError(path, "refusing to write an inconsistent mesh");
     AtomicFile file(path);
     switch (format) {
-        case MeshFormat::Ply: writePly(mesh, file.stream()); break;
-        case MeshFormat::Obj: writeObj(mesh, file.stream()); break;
-        case MeshFormat::Stl: writeStl(mesh, file.stream()); break;
+        case MeshFormat::Ply:
+            writePly(mesh, file.stream());
+            break;
+        case MeshFormat::Obj:
+            writeObj(mesh, file.stream());
+            break;
+        case MeshFormat::Stl:
+            writeStl(mesh, file.stream());
+            break;
     }
     file.commit();
 }
 
 struct MeshStreamWriter::Impl {
-    Impl(std::filesystem::path target, const Vec3d& frame, bool withNormals, std::optional<std::uint64_t> count)
-        : format(meshFormatFromPath(target)), origin(frame), normals(withNormals), useDouble(!isZeroOrigin(frame)),
-          expectedVertices(count), file(target) {
+    Impl(std::filesystem::path target, const Vec3d& frame, bool withNormals,
+         std::optional<std::uint64_t> count)
+        : format(meshFormatFromPath(target)),
+          origin(frame),
+          normals(withNormals),
+          useDouble(!isZeroOrigin(frame)),
+          expectedVertices(count),
+          file(target) {
         if (format == MeshFormat::Ply) {
             // PLY states its counts before the data: vertices follow room for the longest
             // header, and the header, padded to the room with a comment, is written last.
             // Faces go behind the vertices' place when their number is known, else to a
             // side file that commit() appends.
-            headerRoom = plyHeader(UINT64_MAX, UINT64_MAX, useDouble, normals, false).size() + kPadLine.size();
+            headerRoom = plyHeader(UINT64_MAX, UINT64_MAX, useDouble, normals, false).size() +
+                         kPadLine.size();
             file.stream() << std::string(headerRoom, ' ');
             if (expectedVertices) {
                 const std::uint64_t vertexBytes = plyVertexBytes(useDouble, normals);
                 faceStream.open(file.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
-                faceStream.seekp(static_cast<std::streamoff>(headerRoom + *expectedVertices * vertexBytes));
+                faceStream.seekp(
+                    static_cast<std::streamoff>(headerRoom + *expectedVertices * vertexBytes));
                 faces = std::make_unique<LittleWriter>(faceStream);
             } else {
                 faceFile.emplace(target.string() + ".faces");
@@ -353,20 +383,24 @@ struct MeshStreamWriter::Impl {
     std::ofstream faceStream;            ///< PLY with expectedVertices: onto the same file
     std::optional<AtomicFile> faceFile;  ///< PLY otherwise; never committed
     std::unique_ptr<LittleWriter> main, faces;
-    std::size_t headerRoom = 0;          ///< PLY: bytes kept for the header
-    std::string text;                    ///< OBJ output not yet written
+    std::size_t headerRoom = 0;  ///< PLY: bytes kept for the header
+    std::string text;            ///< OBJ output not yet written
     std::uint64_t vertices = 0, triangles = 0;
     bool committed = false;
 };
 
-MeshStreamWriter::MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin, bool normals,
-                                   std::optional<std::uint64_t> vertexCount)
+MeshStreamWriter::MeshStreamWriter(const std::filesystem::path& path, const Vec3d& origin,
+                                   bool normals, std::optional<std::uint64_t> vertexCount)
     : mImpl(std::make_unique<Impl>(path, origin, normals, vertexCount)) {}
 
 MeshStreamWriter::~MeshStreamWriter() = default;
 
-std::uint64_t MeshStreamWriter::vertexCount() const { return mImpl->vertices; }
-std::uint64_t MeshStreamWriter::triangleCount() const { return mImpl->triangles; }
+std::uint64_t MeshStreamWriter::vertexCount() const {
+    return mImpl->vertices;
+}
+std::uint64_t MeshStreamWriter::triangleCount() const {
+    return mImpl->triangles;
+}
 
 void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uint64_t> index) {
     Impl& m = *mImpl;
@@ -382,26 +416,34 @@ void MeshStreamWriter::append(const TriangleMesh& part, std::span<const std::uin
         throw InputError(path, "mesh stream: the parts must have normals");
     }
     for (std::size_t v = 0; v < index.size(); ++v) {
-        if (index[v] > m.vertices) throw InputError(path, "mesh stream: vertices must be numbered in order");
+        if (index[v] > m.vertices)
+            throw InputError(path, "mesh stream: vertices must be numbered in order");
         if (index[v] < m.vertices) continue;
         switch (m.format) {
-            case MeshFormat::Ply: writePlyVertex(*m.main, part, v, m.useDouble); break;
+            case MeshFormat::Ply:
+                writePlyVertex(*m.main, part, v, m.useDouble);
+                break;
             case MeshFormat::Obj:
                 appendObjVertex(m.text, part, v, m.useDouble);
                 if (m.normals) appendObjNormal(m.text, part.normals[v]);
                 m.flushText(false);
                 break;
-            case MeshFormat::Stl: break;
+            case MeshFormat::Stl:
+                break;
         }
         ++m.vertices;
     }
     if (m.format == MeshFormat::Ply && m.vertices > 0x7fffffffu) {
-        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); write .obj, or one mesh per tile");
+        throw ResourceError(
+            "mesh too large for PLY's int vertex indices (2^31 vertices); write .obj, or one mesh "
+            "per tile");
     }
     for (const auto& t : part.triangles) {
         const std::array<std::uint64_t, 3> g = {index[t[0]], index[t[1]], index[t[2]]};
         switch (m.format) {
-            case MeshFormat::Ply: writePlyFace(*m.faces, g); break;
+            case MeshFormat::Ply:
+                writePlyFace(*m.faces, g);
+                break;
             case MeshFormat::Obj:
                 appendObjFace(m.text, g, m.normals);
                 m.flushText(false);
@@ -419,19 +461,22 @@ void MeshStreamWriter::commit() {
     std::ostream& out = m.file.stream();
     if (m.main) m.main->flush();
     if (m.expectedVertices && *m.expectedVertices != m.vertices) {
-        throw InputError(m.file.target(), "mesh stream: " + std::to_string(m.vertices) + " vertices written, " +
+        throw InputError(m.file.target(), "mesh stream: " + std::to_string(m.vertices) +
+                                              " vertices written, " +
                                               std::to_string(*m.expectedVertices) + " announced");
     }
     if (m.format == MeshFormat::Ply) {
         m.faces->flush();
         if (m.faceFile) {
             m.faceFile->stream().flush();
-            if (!m.faceFile->stream()) throw IoError(m.file.target(), "write failed (disk full or device error)");
+            if (!m.faceFile->stream())
+                throw IoError(m.file.target(), "write failed (disk full or device error)");
             std::ifstream in(m.faceFile->tempPath(), std::ios::binary);
             out << in.rdbuf();
         } else {
             m.faceStream.close();
-            if (m.faceStream.fail()) throw IoError(m.file.target(), "write failed (disk full or device error)");
+            if (m.faceStream.fail())
+                throw IoError(m.file.target(), "write failed (disk full or device error)");
         }
         std::string header = plyHeader(m.vertices, m.triangles, m.useDouble, m.normals, false);
         const std::size_t pad = m.headerRoom - header.size();  // >= kPadLine.size()
@@ -441,7 +486,8 @@ void MeshStreamWriter::commit() {
         out << header;
     } else if (m.format == MeshFormat::Stl) {
         out.seekp(80);
-        if (m.triangles > 0xffffffffu) throw InputError(m.file.target(), "mesh too large for STL (2^32 triangles)");
+        if (m.triangles > 0xffffffffu)
+            throw InputError(m.file.target(), "mesh too large for STL (2^32 triangles)");
         writeLittle(out, static_cast<std::uint32_t>(m.triangles));
     } else {
         m.flushText(true);
@@ -459,7 +505,9 @@ struct PlyMeshFile::Impl {
         }
         // Not O_TRUNC: the file is new and empty (AtomicFile.cpp says why it matters).
         fd = ::open(file.tempPath().c_str(), O_WRONLY | O_CLOEXEC);
-        if (fd < 0) throw IoError(target, std::string("cannot open a temporary file for writing: ") + std::strerror(errno));
+        if (fd < 0)
+            throw IoError(target, std::string("cannot open a temporary file for writing: ") +
+                                      std::strerror(errno));
     }
     ~Impl() {
         if (fd >= 0) ::close(fd);
@@ -471,7 +519,8 @@ struct PlyMeshFile::Impl {
             const ssize_t done = ::pwrite(fd, bytes, n, static_cast<off_t>(offset));
             if (done < 0 && errno == EINTR) continue;
             if (done <= 0) {
-                throw IoError(file.target(), std::string("write failed: ") + std::strerror(done < 0 ? errno : ENOSPC));
+                throw IoError(file.target(), std::string("write failed: ") +
+                                                 std::strerror(done < 0 ? errno : ENOSPC));
             }
             bytes += done;
             n -= static_cast<std::size_t>(done);
@@ -486,7 +535,8 @@ struct PlyMeshFile::Impl {
     void allocate(std::uint64_t bytes) const {
         if (bytes == 0 || ::fallocate(fd, 0, 0, static_cast<off_t>(bytes)) == 0) return;
         if (errno == ENOSPC || errno == EFBIG) {
-            throw IoError(file.target(), "no room for the " + std::to_string(bytes) + "-byte mesh: " + std::strerror(errno));
+            throw IoError(file.target(), "no room for the " + std::to_string(bytes) +
+                                             "-byte mesh: " + std::strerror(errno));
         }
     }
 
@@ -504,13 +554,20 @@ PlyMeshFile::PlyMeshFile(const std::filesystem::path& path) : mImpl(std::make_un
 
 PlyMeshFile::~PlyMeshFile() = default;
 
-std::uint64_t PlyMeshFile::vertexCount() const { return mImpl->vertices; }
-std::uint64_t PlyMeshFile::triangleCount() const { return mImpl->triangles; }
+std::uint64_t PlyMeshFile::vertexCount() const {
+    return mImpl->vertices;
+}
+std::uint64_t PlyMeshFile::triangleCount() const {
+    return mImpl->triangles;
+}
 
-void PlyMeshFile::begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) {
+void PlyMeshFile::begin(const Vec3d& origin, std::uint64_t vertexCount,
+                        std::uint64_t triangleCount) {
     Impl& m = *mImpl;
     if (vertexCount > 0x7fffffffu) {
-        throw ResourceError("mesh too large for PLY's int vertex indices (2^31 vertices); write .obj, or one mesh per tile");
+        throw ResourceError(
+            "mesh too large for PLY's int vertex indices (2^31 vertices); write .obj, or one mesh "
+            "per tile");
     }
     m.origin = origin;
     m.useDouble = !isZeroOrigin(origin);
@@ -525,29 +582,38 @@ void PlyMeshFile::begin(const Vec3d& origin, std::uint64_t vertexCount, std::uin
     m.begun = true;
 }
 
-void PlyMeshFile::write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                        std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) {
+void PlyMeshFile::write(std::uint64_t firstVertex, std::span<const Vec3f> positions,
+                        std::span<const Vec3f> normals, std::uint64_t firstTriangle,
+                        std::span<const std::array<std::uint32_t, 3>> triangles) {
     const Impl& m = *mImpl;
-    if (!m.begun || normals.size() != positions.size() || firstVertex + positions.size() > m.vertices ||
+    if (!m.begun || normals.size() != positions.size() ||
+        firstVertex + positions.size() > m.vertices ||
         firstTriangle + triangles.size() > m.triangles) {
-        throw InputError(m.file.target(), "PLY mesh file: a part outside the announced mesh, or without normals");
+        throw InputError(m.file.target(),
+                         "PLY mesh file: a part outside the announced mesh, or without normals");
     }
     // Not zero-filled: every byte written is encoded first.
-    Buffer<unsigned char> bytes(std::max(positions.size() * m.vertexBytes, triangles.size() * kPlyFaceBytes));
+    Buffer<unsigned char> bytes(
+        std::max(positions.size() * m.vertexBytes, triangles.size() * kPlyFaceBytes));
     ByteCursor out{bytes.data()};
-    for (std::size_t v = 0; v < positions.size(); ++v) writePlyVertex(out, m.origin, positions[v], &normals[v], m.useDouble);
-    m.writeAt(bytes.data(), positions.size() * m.vertexBytes, m.vertexOffset + firstVertex * m.vertexBytes);
+    for (std::size_t v = 0; v < positions.size(); ++v)
+        writePlyVertex(out, m.origin, positions[v], &normals[v], m.useDouble);
+    m.writeAt(bytes.data(), positions.size() * m.vertexBytes,
+              m.vertexOffset + firstVertex * m.vertexBytes);
     out.at = bytes.data();
     for (const auto& t : triangles) writePlyFace(out, t);
-    m.writeAt(bytes.data(), triangles.size() * kPlyFaceBytes, m.faceOffset + firstTriangle * kPlyFaceBytes);
+    m.writeAt(bytes.data(), triangles.size() * kPlyFaceBytes,
+              m.faceOffset + firstTriangle * kPlyFaceBytes);
 }
 
 void PlyMeshFile::commit() {
     Impl& m = *mImpl;
-    if (!m.begun || m.fd < 0) throw InputError(m.file.target(), "PLY mesh file: commit before begin, or twice");
+    if (!m.begun || m.fd < 0)
+        throw InputError(m.file.target(), "PLY mesh file: commit before begin, or twice");
     const int fd = m.fd;
     m.fd = -1;
-    if (::close(fd) != 0) throw IoError(m.file.target(), std::string("write failed: ") + std::strerror(errno));
+    if (::close(fd) != 0)
+        throw IoError(m.file.target(), std::string("write failed: ") + std::strerror(errno));
     m.file.commit();
 }
 

@@ -5,13 +5,13 @@
 #include <string>
 #include <unordered_map>
 
-#include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Memory.h"
-#include "vdbrecon/base/PlyFormat.h"
 #include "vdbrecon/base/BinaryIo.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/InputFile.h"
 #include "vdbrecon/base/LocalFrame.h"
+#include "vdbrecon/base/Memory.h"
+#include "vdbrecon/base/PlyFormat.h"
+#include "vdbrecon/mesh/MeshIo.h"
 
 namespace vdbrecon {
 
@@ -39,7 +39,8 @@ TriangleMesh readPlyMesh(const std::filesystem::path& path) {
     const auto vertexElement = header.findElement("vertex");
     const auto faceElement = header.findElement("face");
     if (!vertexElement) throw InputError(path, "PLY has no 'vertex' element");
-    if (!faceElement) throw InputError(path, "PLY has no 'face' element: a point cloud, not a mesh");
+    if (!faceElement)
+        throw InputError(path, "PLY has no 'face' element: a point cloud, not a mesh");
     const PlyElement& ve = header.elements[*vertexElement];
     const PlyElement& fe = header.elements[*faceElement];
     const auto x = ve.find("x"), y = ve.find("y"), z = ve.find("z");
@@ -85,8 +86,7 @@ TriangleMesh readPlyMesh(const std::filesystem::path& path) {
                     }
                     corners.push_back(static_cast<std::uint32_t>(v));
                 }
-                addPolygon(mesh, corners,
-                           segment ? static_cast<std::int32_t>(values[*segment]) : 0,
+                addPolygon(mesh, corners, segment ? static_cast<std::int32_t>(values[*segment]) : 0,
                            segment.has_value());
             }
         } else {
@@ -133,8 +133,8 @@ TriangleMesh readObjMesh(const std::filesystem::path& path) {
         } else if (s.starts_with("vn ")) {
             double c[3];
             if (!parseDoubles(s.substr(3), c, 3)) throw fail("bad normal");
-            fileNormals.push_back({static_cast<float>(c[0]), static_cast<float>(c[1]),
-                                   static_cast<float>(c[2])});
+            fileNormals.push_back(
+                {static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2])});
         } else if (s.starts_with("g ")) {
             const std::string_view name = s.substr(2);
             withSegments = true;
@@ -169,8 +169,9 @@ TriangleMesh readObjMesh(const std::filesystem::path& path) {
                 }
                 const long long count = static_cast<long long>(mesh.positions.size());
                 if (v < 0) v += count + 1;  // negative indices count back from the last vertex
-                if (v < 1 || v > count) throw fail("face uses vertex " + std::to_string(v) +
-                                                   " of " + std::to_string(count));
+                if (v < 1 || v > count)
+                    throw fail("face uses vertex " + std::to_string(v) + " of " +
+                               std::to_string(count));
                 if (haveNormal) {
                     anyNormalRef = true;
                     if (vn < 0) vn += static_cast<long long>(fileNormals.size()) + 1;
@@ -184,7 +185,8 @@ TriangleMesh readObjMesh(const std::filesystem::path& path) {
     }
     if (withSegments && mesh.segments.size() != mesh.triangles.size()) {
         // Faces before the first group belong to segment 0.
-        mesh.segments.insert(mesh.segments.begin(), mesh.triangles.size() - mesh.segments.size(), 0);
+        mesh.segments.insert(mesh.segments.begin(), mesh.triangles.size() - mesh.segments.size(),
+                             0);
     }
     if (anyNormalRef && normalsMatchVertices && fileNormals.size() == mesh.positions.size()) {
         mesh.normals = std::move(fileNormals);
@@ -207,7 +209,8 @@ TriangleMesh readStlMesh(const std::filesystem::path& path) {
     auto corner = [&](const float p[3]) {
         std::array<std::uint32_t, 3> key;
         std::memcpy(key.data(), p, sizeof(key));
-        auto [it, inserted] = weld.try_emplace(key, static_cast<std::uint32_t>(mesh.positions.size()));
+        auto [it, inserted] =
+            weld.try_emplace(key, static_cast<std::uint32_t>(mesh.positions.size()));
         if (inserted) addVertex(mesh, {p[0], p[1], p[2]});
         return it->second;
     };
@@ -229,8 +232,9 @@ TriangleMesh readStlMesh(const std::filesystem::path& path) {
         return mesh;
     }
     if (got < 5 || std::memcmp(head, "solid", 5) != 0) {
-        throw InputError(path, "not an STL file: binary size does not match its triangle count "
-                               "and it does not start with 'solid'");
+        throw InputError(path,
+                         "not an STL file: binary size does not match its triangle count "
+                         "and it does not start with 'solid'");
     }
     file.seek(0);
     std::string line;
@@ -243,7 +247,8 @@ TriangleMesh readStlMesh(const std::filesystem::path& path) {
         if (s.starts_with("vertex")) {
             double c[3];
             if (!parseDoubles(s.substr(6), c, 3)) {
-                throw InputError(path, "line " + std::to_string(file.lineNumber()) + ": bad vertex");
+                throw InputError(path,
+                                 "line " + std::to_string(file.lineNumber()) + ": bad vertex");
             }
             const float p[3] = {static_cast<float>(c[0]), static_cast<float>(c[1]),
                                 static_cast<float>(c[2])};
@@ -264,9 +269,12 @@ TriangleMesh readStlMesh(const std::filesystem::path& path) {
 
 TriangleMesh readMesh(const std::filesystem::path& path) {
     switch (meshFormatFromPath(path)) {
-        case MeshFormat::Ply: return readPlyMesh(path);
-        case MeshFormat::Obj: return readObjMesh(path);
-        case MeshFormat::Stl: return readStlMesh(path);
+        case MeshFormat::Ply:
+            return readPlyMesh(path);
+        case MeshFormat::Obj:
+            return readObjMesh(path);
+        case MeshFormat::Stl:
+            return readStlMesh(path);
     }
     throw InputError(path, "unknown mesh format");
 }

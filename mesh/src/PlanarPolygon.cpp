@@ -21,7 +21,9 @@ double cross(const Point2& o, const Point2& a, const Point2& b) {
 struct Raster {
     int width = 0, height = 0;
     std::vector<std::uint8_t> cells;
-    bool at(int x, int y) const { return x >= 0 && y >= 0 && x < width && y < height && cells[y * width + x]; }
+    bool at(int x, int y) const {
+        return x >= 0 && y >= 0 && x < width && y < height && cells[y * width + x];
+    }
 };
 
 // Square-window max (dilate) or min (erode) of radius r, separably.
@@ -35,7 +37,8 @@ void morph(Raster& r, int radius, bool dilate) {
             for (int i = 0; i < n; ++i) {
                 std::uint8_t v = dilate ? 0 : 1;
                 for (int j = std::max(0, i - radius); j <= std::min(n - 1, i + radius); ++j) {
-                    const std::uint8_t c = rows ? r.cells[line * r.width + j] : r.cells[j * r.width + line];
+                    const std::uint8_t c =
+                        rows ? r.cells[line * r.width + j] : r.cells[j * r.width + line];
                     v = dilate ? std::max(v, c) : std::min(v, c);
                 }
                 // Beyond the raster counts as empty, for erosion too.
@@ -101,13 +104,16 @@ std::vector<std::vector<Point2>> traceRings(const Raster& r) {
         for (int x = 0; x < r.width; ++x) {
             if (!r.at(x, y)) continue;
             if (!r.at(x, y - 1)) edges.push_back({corner(x, y), corner(x + 1, y), 0, false});
-            if (!r.at(x + 1, y)) edges.push_back({corner(x + 1, y), corner(x + 1, y + 1), 1, false});
-            if (!r.at(x, y + 1)) edges.push_back({corner(x + 1, y + 1), corner(x, y + 1), 2, false});
+            if (!r.at(x + 1, y))
+                edges.push_back({corner(x + 1, y), corner(x + 1, y + 1), 1, false});
+            if (!r.at(x, y + 1))
+                edges.push_back({corner(x + 1, y + 1), corner(x, y + 1), 2, false});
             if (!r.at(x - 1, y)) edges.push_back({corner(x, y + 1), corner(x, y), 3, false});
         }
     }
-    std::sort(edges.begin(), edges.end(),
-              [](const Edge& a, const Edge& b) { return a.from != b.from ? a.from < b.from : a.dir < b.dir; });
+    std::sort(edges.begin(), edges.end(), [](const Edge& a, const Edge& b) {
+        return a.from != b.from ? a.from < b.from : a.dir < b.dir;
+    });
     std::vector<std::vector<Point2>> rings;
     for (std::size_t first = 0; first < edges.size(); ++first) {
         if (edges[first].used) continue;
@@ -121,20 +127,22 @@ std::vector<std::vector<Point2>> traceRings(const Raster& r) {
                 ring.push_back({double(edges[e].from % stride), double(edges[e].from / stride)});
             }
             lastDir = edges[e].dir;
-            const auto range = std::equal_range(
-                edges.begin(), edges.end(), Edge{edges[e].to, 0, 0, false},
-                [](const Edge& a, const Edge& b) { return a.from < b.from; });
+            const auto range =
+                std::equal_range(edges.begin(), edges.end(), Edge{edges[e].to, 0, 0, false},
+                                 [](const Edge& a, const Edge& b) { return a.from < b.from; });
             std::size_t next = edges.size();
             for (auto it = range.first; it != range.second; ++it) {
                 if (it->used && static_cast<std::size_t>(it - edges.begin()) != first) continue;
                 const auto k = static_cast<std::size_t>(it - edges.begin());
-                if (next == edges.size() || it->dir == (lastDir + 1) % 4) next = k;  // a left turn wins
+                if (next == edges.size() || it->dir == (lastDir + 1) % 4)
+                    next = k;  // a left turn wins
             }
             if (next == edges.size()) break;
             e = next;
         }
         // The start corner may be mid-edge of a straight run: drop it if so.
-        if (ring.size() >= 3 && std::abs(cross(ring.back(), ring.front(), ring[1])) == 0) ring.erase(ring.begin());
+        if (ring.size() >= 3 && std::abs(cross(ring.back(), ring.front(), ring[1])) == 0)
+            ring.erase(ring.begin());
         if (ring.size() >= 3) rings.push_back(std::move(ring));
     }
     return rings;
@@ -205,8 +213,8 @@ struct CellPoints {
 // by a least-squares line through them (a traced edge runs up to a cell outside the data, and
 // simplification can tilt it by a cell). An edge without such points moves half a cell in,
 // the traced edge's mean bias. Corners are the neighbouring lines' intersections.
-std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<Point2>& uv, const CellPoints& cp,
-                             const Raster& r, const Point2& g0, double cell) {
+std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<Point2>& uv,
+                             const CellPoints& cp, const Raster& r, const Point2& g0, double cell) {
     const std::size_t n = ring.size();
     std::vector<Point2> normal(n);
     std::vector<double> level(n);
@@ -228,9 +236,11 @@ std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<
         const double sliceLength = (len - 2 * margin) / slices;
         std::vector<double> top(slices, -INFINITY), at(slices, 0.0);
         const int x0 = std::max(0, static_cast<int>((std::min(a[0], b[0]) - g0[0]) / cell) - 2);
-        const int x1 = std::min(r.width - 1, static_cast<int>((std::max(a[0], b[0]) - g0[0]) / cell) + 2);
+        const int x1 =
+            std::min(r.width - 1, static_cast<int>((std::max(a[0], b[0]) - g0[0]) / cell) + 2);
         const int y0 = std::max(0, static_cast<int>((std::min(a[1], b[1]) - g0[1]) / cell) - 2);
-        const int y1 = std::min(r.height - 1, static_cast<int>((std::max(a[1], b[1]) - g0[1]) / cell) + 2);
+        const int y1 =
+            std::min(r.height - 1, static_cast<int>((std::max(a[1], b[1]) - g0[1]) / cell) + 2);
         // Visits the points in the cells around the edge, away from its corners, with their
         // position along it and their distance out of the occupied side.
         auto alongEdge = [&](const auto& visit) {
@@ -249,7 +259,8 @@ std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<
         };
         alongEdge([&](double along, double out) {
             if (out < -2 * cell || out > cell) return;
-            const auto slice = std::min(slices - 1, static_cast<std::size_t>((along - margin) / sliceLength));
+            const auto slice =
+                std::min(slices - 1, static_cast<std::size_t>((along - margin) / sliceLength));
             if (out > top[slice]) {
                 top[slice] = out;
                 at[slice] = along;
@@ -282,7 +293,9 @@ std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<
                 const double below = out - (alpha + beta * along);
                 inside += below <= 0 && below > -2 * cell;
             });
-            if (inside > 0) alpha += std::min(cell, 2 * cell * static_cast<double>(slices) / static_cast<double>(inside));
+            if (inside > 0)
+                alpha += std::min(
+                    cell, 2 * cell * static_cast<double>(slices) / static_cast<double>(inside));
         }
         // The fitted line through a + alpha m with direction t + beta m.
         const double tl = std::hypot(1.0, beta);
@@ -309,7 +322,9 @@ bool insideRing(const Point2& p, const std::vector<Point2>& ring) {
     bool in = false;
     for (std::size_t i = 0, j = ring.size() - 1; i < ring.size(); j = i++) {
         const Point2 &a = ring[i], &b = ring[j];
-        if ((a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]) in = !in;
+        if ((a[1] > p[1]) != (b[1] > p[1]) &&
+            p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0])
+            in = !in;
     }
     return in;
 }
@@ -356,7 +371,8 @@ double boxAngle(const std::vector<Point2>& pts) {
         const double area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
         if (area < bestArea * (1 - 1e-12)) {
             bestArea = area;
-            bestAngle = std::atan2(dy, dx) + (hi[0] - lo[0] >= hi[1] - lo[1] ? 0.0 : 0.5 * std::numbers::pi);
+            bestAngle = std::atan2(dy, dx) +
+                        (hi[0] - lo[0] >= hi[1] - lo[1] ? 0.0 : 0.5 * std::numbers::pi);
         }
     }
     return bestAngle;
@@ -399,7 +415,9 @@ std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& pol
     auto rightmost = [&](const std::vector<std::uint32_t>& h) {
         std::size_t m = 0;
         for (std::size_t i = 1; i < h.size(); ++i) {
-            if (pts[h[i]][0] > pts[h[m]][0] || (pts[h[i]][0] == pts[h[m]][0] && pts[h[i]][1] < pts[h[m]][1])) m = i;
+            if (pts[h[i]][0] > pts[h[m]][0] ||
+                (pts[h[i]][0] == pts[h[m]][0] && pts[h[i]][1] < pts[h[m]][1]))
+                m = i;
         }
         return m;
     };
@@ -428,7 +446,8 @@ std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& pol
         for (std::size_t i = 0; i < ring.size(); ++i) {
             const Point2& q = pts[ring[i]];
             if (q == p) continue;
-            const Point2 &prev = pts[ring[(i + ring.size() - 1) % ring.size()]], &next = pts[ring[(i + 1) % ring.size()]];
+            const Point2 &prev = pts[ring[(i + ring.size() - 1) % ring.size()]],
+                         &next = pts[ring[(i + 1) % ring.size()]];
             if (cross(prev, q, next) >= 0) continue;  // convex
             const double d1 = cross(m, hit, q), d2 = cross(hit, p, q), d3 = cross(p, m, q);
             const bool inside = (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
@@ -440,10 +459,13 @@ std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& pol
                 bridge = i;
             }
         }
-        std::vector<std::uint32_t> merged(ring.begin(), ring.begin() + static_cast<std::ptrdiff_t>(bridge) + 1);
-        for (std::size_t k = 0; k <= hole.size(); ++k) merged.push_back(hole[(mi + k) % hole.size()]);
+        std::vector<std::uint32_t> merged(ring.begin(),
+                                          ring.begin() + static_cast<std::ptrdiff_t>(bridge) + 1);
+        for (std::size_t k = 0; k <= hole.size(); ++k)
+            merged.push_back(hole[(mi + k) % hole.size()]);
         merged.push_back(ring[bridge]);
-        merged.insert(merged.end(), ring.begin() + static_cast<std::ptrdiff_t>(bridge) + 1, ring.end());
+        merged.insert(merged.end(), ring.begin() + static_cast<std::ptrdiff_t>(bridge) + 1,
+                      ring.end());
         ring = std::move(merged);
     }
     // Ear clipping.
@@ -451,7 +473,8 @@ std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& pol
         const std::size_t n = ring.size();
         std::size_t ear = n;
         for (std::size_t i = 0; i < n && ear == n; ++i) {
-            const Point2 &a = pts[ring[(i + n - 1) % n]], &b = pts[ring[i]], &c = pts[ring[(i + 1) % n]];
+            const Point2 &a = pts[ring[(i + n - 1) % n]], &b = pts[ring[i]],
+                         &c = pts[ring[(i + 1) % n]];
             if (cross(a, b, c) <= 0) continue;
             bool blocked = false;
             for (std::size_t j = 0; j < n && !blocked; ++j) {
@@ -465,7 +488,8 @@ std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& pol
             // No ear (a degenerate or self-touching ring): drop the flattest vertex.
             double flattest = INFINITY;
             for (std::size_t i = 0; i < n; ++i) {
-                const double c = std::abs(cross(pts[ring[(i + n - 1) % n]], pts[ring[i]], pts[ring[(i + 1) % n]]));
+                const double c = std::abs(
+                    cross(pts[ring[(i + n - 1) % n]], pts[ring[i]], pts[ring[(i + 1) % n]]));
                 if (c < flattest) {
                     flattest = c;
                     ear = i;
@@ -477,12 +501,13 @@ std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& pol
         out.push_back({ring[(ear + n - 1) % n], ring[ear], ring[(ear + 1) % n]});
         ring.erase(ring.begin() + static_cast<std::ptrdiff_t>(ear));
     }
-    if (cross(pts[ring[0]], pts[ring[1]], pts[ring[2]]) > 0) out.push_back({ring[0], ring[1], ring[2]});
+    if (cross(pts[ring[0]], pts[ring[1]], pts[ring[2]]) > 0)
+        out.push_back({ring[0], ring[1], ring[2]});
     return out;
 }
 
-PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d& origin, const Vec3d& normal,
-                                  const OutlineSettings& s) {
+PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d& origin,
+                                  const Vec3d& normal, const OutlineSettings& s) {
     if (!(s.cellSize > 0)) throw InputError("polygons: the cell size must be > 0");
     PlanarOutline out;
     if (positions.empty()) return out;
@@ -499,17 +524,21 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     e1 = {e1[0] - proj * nrm[0], e1[1] - proj * nrm[1], e1[2] - proj * nrm[2]};
     const double l1 = std::hypot(e1[0], e1[1], e1[2]);
     e1 = {e1[0] / l1, e1[1] / l1, e1[2] / l1};
-    Vec3d e2{nrm[1] * e1[2] - nrm[2] * e1[1], nrm[2] * e1[0] - nrm[0] * e1[2], nrm[0] * e1[1] - nrm[1] * e1[0]};
+    Vec3d e2{nrm[1] * e1[2] - nrm[2] * e1[1], nrm[2] * e1[0] - nrm[0] * e1[2],
+             nrm[0] * e1[1] - nrm[1] * e1[0]};
     auto uvOf = [&](const Vec3f& p, const Vec3d& a, const Vec3d& b) {
         const double d[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
-        return Point2{d[0] * a[0] + d[1] * a[1] + d[2] * a[2], d[0] * b[0] + d[1] * b[1] + d[2] * b[2]};
+        return Point2{d[0] * a[0] + d[1] * a[1] + d[2] * a[2],
+                      d[0] * b[0] + d[1] * b[1] + d[2] * b[2]};
     };
     std::vector<Point2> flat(positions.size());
     for (std::size_t i = 0; i < positions.size(); ++i) flat[i] = uvOf(positions[i], e1, e2);
     const double theta = boxAngle(flat);
-    const Vec3d u{std::cos(theta) * e1[0] + std::sin(theta) * e2[0], std::cos(theta) * e1[1] + std::sin(theta) * e2[1],
+    const Vec3d u{std::cos(theta) * e1[0] + std::sin(theta) * e2[0],
+                  std::cos(theta) * e1[1] + std::sin(theta) * e2[1],
                   std::cos(theta) * e1[2] + std::sin(theta) * e2[2]};
-    const Vec3d v{nrm[1] * u[2] - nrm[2] * u[1], nrm[2] * u[0] - nrm[0] * u[2], nrm[0] * u[1] - nrm[1] * u[0]};
+    const Vec3d v{nrm[1] * u[2] - nrm[2] * u[1], nrm[2] * u[0] - nrm[0] * u[2],
+                  nrm[0] * u[1] - nrm[1] * u[0]};
     out.frame = {{origin[0] + c[0], origin[1] + c[1], origin[2] + c[2]}, u, v, nrm};
 
     std::vector<Point2> uv(positions.size());
@@ -524,14 +553,17 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     const double cell = s.cellSize;
     const int margin = std::max(0, s.closeCells) + 2;
     const Point2 g0{lo[0] - 0.5 * cell - margin * cell, lo[1] - 0.5 * cell - margin * cell};
-    const double w = std::ceil((hi[0] - g0[0]) / cell) + margin + 1, h = std::ceil((hi[1] - g0[1]) / cell) + margin + 1;
-    if (w * h > double(1 << 28)) throw InputError("polygons: the raster would exceed 2^28 cells; raise the cell size");
+    const double w = std::ceil((hi[0] - g0[0]) / cell) + margin + 1,
+                 h = std::ceil((hi[1] - g0[1]) / cell) + margin + 1;
+    if (w * h > double(1 << 28))
+        throw InputError("polygons: the raster would exceed 2^28 cells; raise the cell size");
     Raster r;
     r.width = static_cast<int>(w);
     r.height = static_cast<int>(h);
     r.cells.assign(static_cast<std::size_t>(r.width) * static_cast<std::size_t>(r.height), 0);
     for (const Point2& q : uv) {
-        const int x = static_cast<int>((q[0] - g0[0]) / cell), y = static_cast<int>((q[1] - g0[1]) / cell);
+        const int x = static_cast<int>((q[0] - g0[0]) / cell),
+                  y = static_cast<int>((q[1] - g0[1]) / cell);
         r.cells[static_cast<std::size_t>(y) * r.width + x] = 1;
     }
     morph(r, s.closeCells, true);
@@ -539,11 +571,14 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     const Components empty = components(r, 0);
     for (std::size_t k = 0; k < r.cells.size(); ++k) {
         const auto id = static_cast<std::size_t>(empty.label[k]);
-        if (!r.cells[k] && !empty.border[id] && static_cast<double>(empty.size[id]) < s.minHoleCells) r.cells[k] = 1;
+        if (!r.cells[k] && !empty.border[id] &&
+            static_cast<double>(empty.size[id]) < s.minHoleCells)
+            r.cells[k] = 1;
     }
     const Components full = components(r, 1);
     for (std::size_t k = 0; k < r.cells.size(); ++k) {
-        if (r.cells[k] && static_cast<double>(full.size[static_cast<std::size_t>(full.label[k])]) < s.minPartCells) {
+        if (r.cells[k] && static_cast<double>(full.size[static_cast<std::size_t>(full.label[k])]) <
+                              s.minPartCells) {
             r.cells[k] = 0;
         }
     }
@@ -561,7 +596,8 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     cp.ids.resize(uv.size());
     {
         std::vector<std::uint32_t> at(cp.start.begin(), cp.start.end() - 1);
-        for (std::size_t i = 0; i < uv.size(); ++i) cp.ids[at[cellOf[i]]++] = static_cast<std::uint32_t>(i);
+        for (std::size_t i = 0; i < uv.size(); ++i)
+            cp.ids[at[cellOf[i]]++] = static_cast<std::uint32_t>(i);
     }
     const double tol = (s.tolerance > 0 ? s.tolerance : cell) / cell;
     std::vector<std::vector<Point2>> outers, holes;
@@ -571,7 +607,8 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
         simple = fitEdges(simple, uv, cp, r, g0, cell);
         (signedArea(simple) > 0 ? outers : holes).push_back(std::move(simple));
     }
-    std::sort(outers.begin(), outers.end(), [](const auto& a, const auto& b) { return signedArea(a) > signedArea(b); });
+    std::sort(outers.begin(), outers.end(),
+              [](const auto& a, const auto& b) { return signedArea(a) > signedArea(b); });
     out.polygons.resize(outers.size());
     for (std::size_t k = 0; k < outers.size(); ++k) out.polygons[k].outer = std::move(outers[k]);
     for (auto& hole : holes) {
@@ -591,13 +628,15 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
             out.mesh.positions.push_back({static_cast<float>(p[0] * u[0] + p[1] * v[0]),
                                           static_cast<float>(p[0] * u[1] + p[1] * v[1]),
                                           static_cast<float>(p[0] * u[2] + p[1] * v[2])});
-            out.mesh.normals.push_back({static_cast<float>(nrm[0]), static_cast<float>(nrm[1]), static_cast<float>(nrm[2])});
+            out.mesh.normals.push_back({static_cast<float>(nrm[0]), static_cast<float>(nrm[1]),
+                                        static_cast<float>(nrm[2])});
         };
         for (const Point2& p : poly.outer) addVertex(p);
         for (const auto& hole : poly.holes) {
             for (const Point2& p : hole) addVertex(p);
         }
-        for (const auto& t : triangulatePolygon(poly)) out.mesh.triangles.push_back({first + t[0], first + t[1], first + t[2]});
+        for (const auto& t : triangulatePolygon(poly))
+            out.mesh.triangles.push_back({first + t[0], first + t[1], first + t[2]});
     }
     return out;
 }

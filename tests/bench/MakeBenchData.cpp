@@ -25,9 +25,12 @@ int writeCity(std::size_t n, const char* path, bool withNormals) {
         std::perror(path);
         return 1;
     }
-    std::fprintf(f, "ply\nformat binary_little_endian 1.0\nelement vertex %zu\nproperty float x\nproperty float y\n%s",
+    std::fprintf(f,
+                 "ply\nformat binary_little_endian 1.0\nelement vertex %zu\nproperty float "
+                 "x\nproperty float y\n%s",
                  cloud.size(),
-                 withNormals ? "property float z\nproperty float nx\nproperty float ny\nproperty float nz\nend_header\n"
+                 withNormals ? "property float z\nproperty float nx\nproperty float ny\nproperty "
+                               "float nz\nend_header\n"
                              : "property float z\nend_header\n");
     std::vector<float> row(withNormals ? 6 : 3);
     for (std::size_t i = 0; i < cloud.size(); ++i) {

@@ -29,9 +29,15 @@
 namespace {
 
 // Peak resident memory since the last reset (Linux: clear_refs 5 resets VmHWM).
-void resetPeak() { std::ofstream("/proc/self/clear_refs") << "5"; }
-double peakMiB() { return vdbrecon::bench::statusMiB("VmHWM:"); }
-double rssMiB() { return vdbrecon::bench::statusMiB("VmRSS:"); }
+void resetPeak() {
+    std::ofstream("/proc/self/clear_refs") << "5";
+}
+double peakMiB() {
+    return vdbrecon::bench::statusMiB("VmHWM:");
+}
+double rssMiB() {
+    return vdbrecon::bench::statusMiB("VmRSS:");
+}
 
 struct Sample {
     double seconds;
@@ -49,14 +55,16 @@ Sample timeOnce(int threads, const std::function<void()>& work) {
 }
 
 // Memory growth is largest on the first run; later runs reuse what the allocator kept.
-double largest(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
+double largest(const std::vector<double>& v) {
+    return *std::max_element(v.begin(), v.end());
+}
 
 void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats) {
     const double voxels = static_cast<double>(grid.activeVoxelCount());
     std::printf("\n%s: %.1f M active voxels, %zu leaves\n", name.c_str(), voxels / 1e6,
                 static_cast<std::size_t>(grid.tree().leafCount()));
-    std::printf("%-8s %-22s %10s %14s %12s %16s\n", "threads", "extractor", "seconds",
-                "Mvoxels/s", "+peak MiB", "output");
+    std::printf("%-8s %-22s %10s %14s %12s %16s\n", "threads", "extractor", "seconds", "Mvoxels/s",
+                "+peak MiB", "output");
     double ours1 = 0, ours2 = 0;
     for (int threads : {1, 2}) {
         std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak;
@@ -81,11 +89,13 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
             vdbPeak.push_back(b.peakGrowthMiB);
         }
         const double o = vdbrecon::bench::median(ourTimes), v = vdbrecon::bench::median(vdbTimes);
-        std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads, "vdbrecon",
-                    o, voxels / o / 1e6, largest(ourPeak), ourTris);
+        std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads, "vdbrecon", o,
+                    voxels / o / 1e6, largest(ourPeak), ourTris);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu quads, %zu tris\n", threads,
-                    "openvdb volumeToMesh", v, voxels / v / 1e6, largest(vdbPeak), vdbQuads, vdbTris);
-        std::printf("%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx\n", threads, v / o);
+                    "openvdb volumeToMesh", v, voxels / v / 1e6, largest(vdbPeak), vdbQuads,
+                    vdbTris);
+        std::printf("%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx\n", threads,
+                    v / o);
         (threads == 1 ? ours1 : ours2) = o;
     }
     std::printf("vdbrecon speed-up from 1 to 2 threads: %.2fx\n", ours1 / ours2);

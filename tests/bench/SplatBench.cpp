@@ -11,8 +11,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <string>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include <openvdb/tools/ParticlesToLevelSet.h>
@@ -45,12 +45,13 @@ int main(int argc, char** argv) {
     }
     if (sizes.empty()) sizes = {1'000'000, 10'000'000};
     vdbrecon::initializeOpenVdb();
-    std::printf("%-10s %-8s %-5s %-14s %12s %14s %14s %8s\n", "points", "threads", "run", "splat", "seconds",
-                "Mpoints/s", "active voxels", "speed-up");
-    auto row = [](std::uint64_t n, int threads, const char* run, const char* splat, double s, std::uint64_t voxels,
-                  double speedUp) {
-        std::printf("%-10llu %-8d %-5s %-14s %12.3f %14.2f %14llu", static_cast<unsigned long long>(n), threads, run,
-                    splat, s, static_cast<double>(n) / s / 1e6, static_cast<unsigned long long>(voxels));
+    std::printf("%-10s %-8s %-5s %-14s %12s %14s %14s %8s\n", "points", "threads", "run", "splat",
+                "seconds", "Mpoints/s", "active voxels", "speed-up");
+    auto row = [](std::uint64_t n, int threads, const char* run, const char* splat, double s,
+                  std::uint64_t voxels, double speedUp) {
+        std::printf("%-10llu %-8d %-5s %-14s %12.3f %14.2f %14llu",
+                    static_cast<unsigned long long>(n), threads, run, splat, s,
+                    static_cast<double>(n) / s / 1e6, static_cast<unsigned long long>(voxels));
         if (speedUp > 0) std::printf(" %7.2fx", speedUp);
         std::printf("\n");
     };
@@ -75,11 +76,14 @@ int main(int argc, char** argv) {
                 openvdb::FloatGrid::Ptr theirs;
                 const double b = seconds([&] {
                     arena.execute([&] {
-                        theirs = openvdb::FloatGrid::create(static_cast<float>(splat.bandVoxels * splat.voxelSize));
-                        theirs->setTransform(openvdb::math::Transform::createLinearTransform(splat.voxelSize));
+                        theirs = openvdb::FloatGrid::create(
+                            static_cast<float>(splat.bandVoxels * splat.voxelSize));
+                        theirs->setTransform(
+                            openvdb::math::Transform::createLinearTransform(splat.voxelSize));
                         theirs->setGridClass(openvdb::GRID_LEVEL_SET);
                         // 1.6 voxels: ParticlesToLevelSet skips particles under 1.5 voxels.
-                        openvdb::tools::particlesToSdf(vdbrecon::bench::Particles{cloud, 1.6 * splat.voxelSize}, *theirs);
+                        openvdb::tools::particlesToSdf(
+                            vdbrecon::bench::Particles{cloud, 1.6 * splat.voxelSize}, *theirs);
                     });
                 });
                 theirVoxels = theirs->activeVoxelCount();
@@ -91,8 +95,10 @@ int main(int argc, char** argv) {
                     settings.radiusVoxels = radii[k];
                     openvdb::FloatGrid::Ptr ours;
                     const double a = seconds([&] {
-                        arena.execute(
-                            [&] { ours = vdbrecon::splatPoints(cloud.positions, cloud.normals, cloud.origin, settings); });
+                        arena.execute([&] {
+                            ours = vdbrecon::splatPoints(cloud.positions, cloud.normals,
+                                                         cloud.origin, settings);
+                        });
                     });
                     ourVoxels[k] = ours->activeVoxelCount();
                     ourTimes[k].push_back(a);

@@ -8,11 +8,11 @@
 #include <iterator>
 #include <map>
 
-#include "MalformedCases.h"
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetSphere.h>
 #include <openvdb/tools/LevelSetUtil.h>
 #include <openvdb/tools/SignedFloodFill.h>
+#include "MalformedCases.h"
 
 #include "TestData.h"
 #include "vdbrecon/engine/PointCloudIo.h"
@@ -42,7 +42,9 @@ CliRun runCli(const std::string& args, const std::string& env = "") {
     return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), out};
 }
 
-std::string quote(const std::filesystem::path& p) { return "'" + p.string() + "'"; }
+std::string quote(const std::filesystem::path& p) {
+    return "'" + p.string() + "'";
+}
 
 }  // namespace
 
@@ -50,7 +52,8 @@ TEST(Cli, VersionAndHelpSucceed) {
     const CliRun v = runCli("--version");
     EXPECT_EQ(v.code, 0);
     EXPECT_NE(v.output.find("vdbrecon 0."), std::string::npos) << v.output;
-    for (const char* sub : {"", "info ", "convert ", "reconstruct ", "splat ", "mesh ", "check ", "demo "}) {
+    for (const char* sub :
+         {"", "info ", "convert ", "reconstruct ", "splat ", "mesh ", "check ", "demo "}) {
         const CliRun h = runCli(std::string(sub) + "--help");
         EXPECT_EQ(h.code, 0) << sub;
         EXPECT_NE(h.output.find("Usage"), std::string::npos) << h.output;
@@ -89,7 +92,7 @@ TEST(Cli, SkipInvalidTurnsTheErrorIntoACount) {
     EXPECT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("invalid:     1 skipped"), std::string::npos) << r.output;
     const CliRun c = runCli("convert --skip-invalid " + quote(dir / "nan.xyz") + " -o " +
-                           quote(dir / "ok.ply") + " --report " + quote(dir / "r.json"));
+                            quote(dir / "ok.ply") + " --report " + quote(dir / "r.json"));
     EXPECT_EQ(c.code, 0) << c.output;
     EXPECT_NE(c.output.find("warning: 1 points"), std::string::npos) << c.output;
     EXPECT_NE(test::readBytes(dir / "r.json").find("\"points_skipped_invalid\": 1"),
@@ -102,7 +105,8 @@ TEST(Cli, MissingFilesAndFoldersAreIoErrors) {
     EXPECT_EQ(r.code, 3);
     EXPECT_NE(r.output.find("missing.las"), std::string::npos) << r.output;
     test::writeText(dir / "p.xyz", test::randomPoints(10, 1));
-    EXPECT_EQ(runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "no" / "o.ply")).code, 3);
+    EXPECT_EQ(runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "no" / "o.ply")).code,
+              3);
 }
 
 TEST(Cli, ZeroPointsAreFineForInfoButNotForConvert) {
@@ -111,7 +115,8 @@ TEST(Cli, ZeroPointsAreFineForInfoButNotForConvert) {
     const CliRun info = runCli("info " + quote(dir / "zero.ply"));
     EXPECT_EQ(info.code, 0) << info.output;
     EXPECT_NE(info.output.find("points:      0"), std::string::npos) << info.output;
-    const CliRun conv = runCli("convert " + quote(dir / "zero.ply") + " -o " + quote(dir / "o.ply"));
+    const CliRun conv =
+        runCli("convert " + quote(dir / "zero.ply") + " -o " + quote(dir / "o.ply"));
     EXPECT_EQ(conv.code, 2);
     EXPECT_NE(conv.output.find("no points"), std::string::npos) << conv.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "o.ply"));
@@ -159,7 +164,8 @@ TEST(Cli, DemoWritesItsOutputsAndSaysWhere) {
     const CliRun r = runCli("demo --points 20000 -o " + quote(dir / "demo"));
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("points:      20000"), std::string::npos) << r.output;
-    for (const char* f : {"demo_points.ply", "demo_mesh.ply", "demo_surface.vdb", "demo_report.json"}) {
+    for (const char* f :
+         {"demo_points.ply", "demo_mesh.ply", "demo_surface.vdb", "demo_report.json"}) {
         EXPECT_NE(r.output.find((dir / "demo" / f).string()), std::string::npos) << f;
         EXPECT_TRUE(std::filesystem::exists(dir / "demo" / f)) << f;
     }
@@ -169,9 +175,11 @@ namespace {
 
 std::filesystem::path writeSphereVdb(const test::TempDir& dir, const std::string& name) {
     initializeOpenVdb();
-    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0.3f), 0.5f, 3.0f);
+    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0.3f),
+                                                                      0.5f, 3.0f);
     a->setName("surface");
-    auto b = openvdb::tools::createLevelSetSphere<openvdb::DoubleGrid>(5.0f, openvdb::Vec3f(30.0f), 0.5f, 3.0f);
+    auto b = openvdb::tools::createLevelSetSphere<openvdb::DoubleGrid>(5.0f, openvdb::Vec3f(30.0f),
+                                                                       0.5f, 3.0f);
     b->setName("pebble");
     auto v = openvdb::Vec3SGrid::create();
     v->setName("velocity");
@@ -205,10 +213,12 @@ TEST(CliMesh, GridSelectionAndErrors) {
     const CliRun missing = runCli("mesh " + quote(vdb) + " --grid nope -o " + quote(dir / "n.ply"));
     EXPECT_EQ(missing.code, 2);
     EXPECT_NE(missing.output.find("'pebble' (double)"), std::string::npos) << missing.output;
-    const CliRun vector = runCli("mesh " + quote(vdb) + " --grid velocity -o " + quote(dir / "n.ply"));
+    const CliRun vector =
+        runCli("mesh " + quote(vdb) + " --grid velocity -o " + quote(dir / "n.ply"));
     EXPECT_EQ(vector.code, 2);
     EXPECT_NE(vector.output.find("only float and double"), std::string::npos) << vector.output;
-    EXPECT_EQ(runCli("mesh " + quote(vdb) + " --grid surface --all -o " + quote(dir / "n.ply")).code, 1);
+    EXPECT_EQ(
+        runCli("mesh " + quote(vdb) + " --grid surface --all -o " + quote(dir / "n.ply")).code, 1);
     EXPECT_EQ(runCli("mesh " + quote(dir / "none.vdb") + " -o " + quote(dir / "n.ply")).code, 3);
     test::writeBytes(dir / "fake.vdb", "not a vdb file at all");
     const CliRun fake = runCli("mesh " + quote(dir / "fake.vdb") + " -o " + quote(dir / "n.ply"));
@@ -237,7 +247,8 @@ TEST(CliCheck, OpenMeshesExitWithSixAndDistancesAreReported) {
     open.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
     open.triangles = {{0, 1, 2}};
     writeMesh(open, dir / "open.obj");
-    const CliRun c = runCli("check --json " + quote(dir / "open.obj") + " --ref " + quote(dir / "open.obj"));
+    const CliRun c =
+        runCli("check --json " + quote(dir / "open.obj") + " --ref " + quote(dir / "open.obj"));
     EXPECT_EQ(c.code, 6) << c.output;
     EXPECT_NE(c.output.find("\"boundary_edges\": 3"), std::string::npos) << c.output;
     EXPECT_NE(c.output.find("\"f_score\": 1.0"), std::string::npos) << c.output;
@@ -249,16 +260,19 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
     // A sampled box-like cloud: the demo scene's sphere and buildings, small.
     const CliRun demo = runCli("demo --points 60000 -o " + quote(dir / "demo"));
     ASSERT_EQ(demo.code, 0) << demo.output;
-    for (const char* f : {"demo_points.ply", "demo_mesh.ply", "demo_surface.vdb", "demo_report.json"}) {
+    for (const char* f :
+         {"demo_points.ply", "demo_mesh.ply", "demo_surface.vdb", "demo_report.json"}) {
         EXPECT_TRUE(std::filesystem::exists(dir / "demo" / f)) << f;
     }
     const auto points = dir / "demo" / "demo_points.ply";
-    const CliRun r = runCli("reconstruct " + quote(points) + " -o " + quote(dir / "m.obj") + " --vdb " +
-                            quote(dir / "m.vdb") + " --voxel 0.25 --report " + quote(dir / "r.json"));
+    const CliRun r =
+        runCli("reconstruct " + quote(points) + " -o " + quote(dir / "m.obj") + " --vdb " +
+               quote(dir / "m.vdb") + " --voxel 0.25 --report " + quote(dir / "r.json"));
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("voxel 0.25"), std::string::npos) << r.output;
     const std::string report = test::readBytes(dir / "r.json");
-    for (const char* key : {"\"splat\"", "\"extract\"", "\"voxel_size\": 0.25", "\"peak_rss_bytes\""}) {
+    for (const char* key :
+         {"\"splat\"", "\"extract\"", "\"voxel_size\": 0.25", "\"peak_rss_bytes\""}) {
         EXPECT_NE(report.find(key), std::string::npos) << key;
     }
     const TriangleMesh m = readMesh(dir / "m.obj");
@@ -266,8 +280,10 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
     // Georeferenced: the mesh sits at the scene's true coordinates.
     EXPECT_NEAR(m.bounds().min[0], 632000.0, 1.0);
     EXPECT_EQ(runCli("mesh " + quote(dir / "m.vdb") + " -o " + quote(dir / "again.ply")).code, 0);
-    EXPECT_EQ(runCli("splat " + quote(points) + " --voxel 0.25 -o " + quote(dir / "s.vdb")).code, 0);
-    EXPECT_EQ(test::readBytes(dir / "s.vdb").substr(0, 8), test::readBytes(dir / "m.vdb").substr(0, 8));
+    EXPECT_EQ(runCli("splat " + quote(points) + " --voxel 0.25 -o " + quote(dir / "s.vdb")).code,
+              0);
+    EXPECT_EQ(test::readBytes(dir / "s.vdb").substr(0, 8),
+              test::readBytes(dir / "m.vdb").substr(0, 8));
 }
 
 TEST(Cli, TheProcessRestartsOnceWithHugePagesUnlessToldNotTo) {
@@ -278,7 +294,8 @@ TEST(Cli, TheProcessRestartsOnceWithHugePagesUnlessToldNotTo) {
     const std::string reconstruct = "reconstruct " + quote(dir / "a.ply") + " --no-preview -o " +
                                     quote(dir / "m.ply") + " --report " + quote(dir / "r.json");
     ASSERT_EQ(runCli(reconstruct).code, 0);
-    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"huge (glibc.malloc.hugetlb=1)\""), std::string::npos)
+    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"huge (glibc.malloc.hugetlb=1)\""),
+              std::string::npos)
         << test::readBytes(dir / "r.json");
     const std::string mesh = test::readBytes(dir / "m.ply");
     ASSERT_EQ(runCli(reconstruct, "VDBRECON_HUGE_PAGES=0").code, 0);
@@ -292,40 +309,60 @@ TEST(Cli, TheProcessRestartsOnceWithHugePagesUnlessToldNotTo) {
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(100, 1));
-    const CliRun r = runCli("reconstruct " + quote(dir / "p.xyz") + " --orient keep -o " + quote(dir / "m.ply"));
+    const CliRun r =
+        runCli("reconstruct " + quote(dir / "p.xyz") + " --orient keep -o " + quote(dir / "m.ply"));
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.output.find("no normals"), std::string::npos) << r.output;
     test::writeText(dir / "n.xyz", test::randomPoints(100, 1), {' ', false, false, true, false});
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sideways -o " + quote(dir / "m.ply")).code, 2);
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sensor -o " + quote(dir / "m.ply")).code, 2);
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sensor:0,0,50 --voxel 0.5 -o " +
-                     quote(dir / "m.ply")).code, 0);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sideways -o " +
+                     quote(dir / "m.ply"))
+                  .code,
+              2);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --orient sensor -o " +
+                     quote(dir / "m.ply"))
+                  .code,
+              2);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") +
+                     " --orient sensor:0,0,50 --voxel 0.5 -o " + quote(dir / "m.ply"))
+                  .code,
+              0);
     EXPECT_EQ(runCli("splat " + quote(dir / "n.xyz") + " -o " + quote(dir / "s.ply")).code, 2);
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "p.xyz") + " --method spheres --voxel 0.5 --smooth 1 -o " +
-                     quote(dir / "spheres.ply")).code, 0);
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "p.xyz") + " --method blobs -o " + quote(dir / "b.ply")).code, 1);
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " -o " + quote(dir / "m.off")).code, 2);
-    const CliRun holes = runCli("reconstruct " + quote(dir / "p.xyz") + " --method spheres --fill-holes 4 -o " +
-                                quote(dir / "h.ply"));
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "p.xyz") +
+                     " --method spheres --voxel 0.5 --smooth 1 -o " + quote(dir / "spheres.ply"))
+                  .code,
+              0);
+    EXPECT_EQ(
+        runCli("reconstruct " + quote(dir / "p.xyz") + " --method blobs -o " + quote(dir / "b.ply"))
+            .code,
+        1);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " -o " + quote(dir / "m.off")).code,
+              2);
+    const CliRun holes = runCli("reconstruct " + quote(dir / "p.xyz") +
+                                " --method spheres --fill-holes 4 -o " + quote(dir / "h.ply"));
     EXPECT_EQ(holes.code, 2);
     EXPECT_NE(holes.output.find("--fill-holes"), std::string::npos) << holes.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "h.ply"));
-    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --fill-holes -1 -o " + quote(dir / "h.ply")).code, 1);
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --fill-holes -1 -o " +
+                     quote(dir / "h.ply"))
+                  .code,
+              1);
 }
 
 TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
     test::TempDir dir;
     ASSERT_EQ(runCli("demo --points 60000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
     const auto points = dir / "demo" / "demo_points.ply";
-    const CliRun r = runCli("segment " + quote(points) + " -o " + quote(dir / "seg.ply") + " --polygons " +
-                            quote(dir / "poly.obj") + " --report " + quote(dir / "r.json"));
+    const CliRun r =
+        runCli("segment " + quote(points) + " -o " + quote(dir / "seg.ply") + " --polygons " +
+               quote(dir / "poly.obj") + " --report " + quote(dir / "r.json"));
     ASSERT_EQ(r.code, 0) << r.output;
     Report ignored;
     const PointCloud in = readPointCloud(points, {}, ignored);
     const PointCloud out = readPointCloud(dir / "seg.ply", {}, ignored);
     ASSERT_EQ(out.size(), in.size());
     ASSERT_EQ(out.labels.size(), in.size());
-    for (std::size_t i = 0; i < in.size(); i += 997) ASSERT_LT(std::abs(out.world(i)[0] - in.world(i)[0]), 1e-6);
+    for (std::size_t i = 0; i < in.size(); i += 997)
+        ASSERT_LT(std::abs(out.world(i)[0] - in.world(i)[0]), 1e-6);
     // The demo's ground and its four buildings' roofs and walls: each labelled plane of the
     // input (label 0 ground, 1-4 buildings) is mostly one cluster.
     std::map<std::pair<int, int>, std::size_t> overlap;
@@ -341,8 +378,8 @@ TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
     }
     EXPECT_GE(double(best) / double(truthSize[0]), 0.95);
     const std::string report = test::readBytes(dir / "r.json");
-    for (const char* key : {"\"clusters\": [", "\"normal\"", "\"offset\"", "\"rms\"", "\"segment\"", "\"area\"",
-                            "\"polygons\"", "\"outer\""}) {
+    for (const char* key : {"\"clusters\": [", "\"normal\"", "\"offset\"", "\"rms\"", "\"segment\"",
+                            "\"area\"", "\"polygons\"", "\"outer\""}) {
         EXPECT_NE(report.find(key), std::string::npos) << key;
     }
     // The polygons: one planar part per cluster, a few triangles each, at the true coordinates.
@@ -352,15 +389,18 @@ TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {
     EXPECT_NEAR(poly.bounds().min[0], 632000.0, 1.0);
     EXPECT_EQ(runCli("segment " + quote(points) + " -o " + quote(dir / "seg.txt")).code, 2);
     EXPECT_FALSE(std::filesystem::exists(dir / "seg.txt"));
-    EXPECT_EQ(runCli("segment " + quote(dir / "missing.ply") + " -o " + quote(dir / "x.ply")).code, 3);
-    EXPECT_EQ(runCli("segment " + quote(points) + " --angle 95 -o " + quote(dir / "x.ply")).code, 1);
+    EXPECT_EQ(runCli("segment " + quote(dir / "missing.ply") + " -o " + quote(dir / "x.ply")).code,
+              3);
+    EXPECT_EQ(runCli("segment " + quote(points) + " --angle 95 -o " + quote(dir / "x.ply")).code,
+              1);
 }
 
 TEST(CliHull, ConvexIsClosedConcaveIsPlanarAndFlatInputIsRefused) {
     test::TempDir dir;
     ASSERT_EQ(runCli("demo --points 30000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
     const auto points = dir / "demo" / "demo_points.ply";
-    const CliRun convex = runCli("hull " + quote(points) + " --convex -o " + quote(dir / "convex.ply"));
+    const CliRun convex =
+        runCli("hull " + quote(points) + " --convex -o " + quote(dir / "convex.ply"));
     ASSERT_EQ(convex.code, 0) << convex.output;
     const TriangleMesh hull = readMesh(dir / "convex.ply");
     const MeshCheck c = checkMesh(hull);
@@ -368,14 +408,17 @@ TEST(CliHull, ConvexIsClosedConcaveIsPlanarAndFlatInputIsRefused) {
     // The demo block spans 60 x 60 m on the ground; its hull sits at the true coordinates.
     EXPECT_NEAR(hull.bounds().max[0] - hull.bounds().min[0], 60.0, 0.5);
     EXPECT_NEAR(hull.bounds().min[0], 632000.0, 1.0);
-    ASSERT_EQ(runCli("hull " + quote(points) + " --concave -o " + quote(dir / "concave.obj")).code, 0);
+    ASSERT_EQ(runCli("hull " + quote(points) + " --concave -o " + quote(dir / "concave.obj")).code,
+              0);
     EXPECT_GE(readMesh(dir / "concave.obj").triangleCount(), 2u * 15);
     EXPECT_EQ(runCli("hull " + quote(points) + " -o " + quote(dir / "none.ply")).code, 1);
     // A flat patch has no convex volume: exit 2 and no file.
     std::string flat;
-    for (int i = 0; i < 400; ++i) flat += std::to_string(i % 20) + " " + std::to_string(i / 20) + " 0\n";
+    for (int i = 0; i < 400; ++i)
+        flat += std::to_string(i % 20) + " " + std::to_string(i / 20) + " 0\n";
     test::writeBytes(dir / "flat.xyz", flat);
-    const CliRun refused = runCli("hull " + quote(dir / "flat.xyz") + " --convex -o " + quote(dir / "flat.ply"));
+    const CliRun refused =
+        runCli("hull " + quote(dir / "flat.xyz") + " --convex -o " + quote(dir / "flat.ply"));
     EXPECT_EQ(refused.code, 2);
     EXPECT_NE(refused.output.find("flat.xyz"), std::string::npos) << refused.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "flat.ply"));
@@ -385,10 +428,14 @@ TEST(CliVdb, GridsCarryMetadataSitAtTrueCoordinatesAndOpenInOpenVdbTools) {
     test::TempDir dir;
     ASSERT_EQ(runCli("demo --points 40000 --noise 0.002 -o " + quote(dir / "demo")).code, 0);
     const auto points = quote(dir / "demo" / "demo_points.ply");
-    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.25 -o " + quote(dir / "m.ply") + " --vdb " +
-                     quote(dir / "geo.vdb")).code, 0);
-    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.25 -o " + quote(dir / "m.ply") + " --vdb " +
-                     quote(dir / "local.vdb") + " --local --half --vdb-compression zip").code, 0);
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.25 -o " + quote(dir / "m.ply") +
+                     " --vdb " + quote(dir / "geo.vdb"))
+                  .code,
+              0);
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.25 -o " + quote(dir / "m.ply") +
+                     " --vdb " + quote(dir / "local.vdb") + " --local --half --vdb-compression zip")
+                  .code,
+              0);
     auto geo = openvdb::gridPtrCast<openvdb::FloatGrid>(readVdbFile(dir / "geo.vdb").at(0));
     auto local = openvdb::gridPtrCast<openvdb::FloatGrid>(readVdbFile(dir / "local.vdb").at(0));
     ASSERT_TRUE(geo && local);
@@ -404,19 +451,22 @@ TEST(CliVdb, GridsCarryMetadataSitAtTrueCoordinatesAndOpenInOpenVdbTools) {
     EXPECT_LT(std::abs(at.wsSample(ground)), 0.3 * 0.25);
     // --local: the same lattice at the origin, the offset as metadata; both agree within 1 mm.
     const openvdb::Vec3d offset = local->metaValue<openvdb::Vec3d>("world_offset");
-    for (const openvdb::Coord c : {openvdb::Coord(0), openvdb::Coord(100, -40, 7), openvdb::Coord(-200, 300, -5)}) {
+    for (const openvdb::Coord c :
+         {openvdb::Coord(0), openvdb::Coord(100, -40, 7), openvdb::Coord(-200, 300, -5)}) {
         const openvdb::Vec3d a = geo->indexToWorld(c), b = local->indexToWorld(c) + offset;
         EXPECT_LT((a - b).length(), 1e-3) << c;
     }
     EXPECT_TRUE(local->saveFloatAsHalf());
     const CliRun info = runCli("info " + quote(dir / "geo.vdb"));
     ASSERT_EQ(info.code, 0) << info.output;
-    for (const char* key : {"surface (level set, float)", "creator:", "source_file:", "leaf nodes"}) {
+    for (const char* key :
+         {"surface (level set, float)", "creator:", "source_file:", "leaf nodes"}) {
         EXPECT_NE(info.output.find(key), std::string::npos) << key << "\n" << info.output;
     }
     // OpenVDB's own lister, where installed (Debian's libopenvdb-tools).
     if (std::system("command -v vdb_print > /dev/null 2>&1") == 0) {
-        const std::string cmd = "vdb_print -l " + quote(dir / "geo.vdb") + " > " + quote(dir / "print.txt") + " 2>&1";
+        const std::string cmd =
+            "vdb_print -l " + quote(dir / "geo.vdb") + " > " + quote(dir / "print.txt") + " 2>&1";
         ASSERT_EQ(std::system(cmd.c_str()), 0);
         const std::string listed = test::readBytes(dir / "print.txt");
         EXPECT_NE(listed.find("Name: surface"), std::string::npos) << listed;
@@ -429,22 +479,29 @@ TEST(CliRender, PicturesOfMeshesLevelSetsAndFogAndPreviewsBesideMeshes) {
     const CliRun demo = runCli("demo --points 30000 -o " + quote(dir / "demo"));
     ASSERT_EQ(demo.code, 0) << demo.output;
     EXPECT_TRUE(std::filesystem::exists(dir / "demo" / "preview.png"));
-    ASSERT_EQ(runCli("render " + quote(dir / "demo" / "demo_surface.vdb") + " -o " + quote(dir / "ls.exr") +
-                     " --size 320x240 --view top").code, 0);
-    ASSERT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " -o " + quote(dir / "m.png") +
-                     " --color height").code, 0);
+    ASSERT_EQ(runCli("render " + quote(dir / "demo" / "demo_surface.vdb") + " -o " +
+                     quote(dir / "ls.exr") + " --size 320x240 --view top")
+                  .code,
+              0);
+    ASSERT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " -o " +
+                     quote(dir / "m.png") + " --color height")
+                  .code,
+              0);
     EXPECT_GT(std::filesystem::file_size(dir / "m.png"), 1000u);
     EXPECT_GT(std::filesystem::file_size(dir / "ls.exr"), 1000u);
     // A fog volume (1 inside, 0 outside) made by OpenVDB's own tools, at isovalue 0.5.
     initializeOpenVdb();
-    auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.05f, 3.0f);
+    auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f),
+                                                                        0.05f, 3.0f);
     openvdb::tools::sdfToFogVolume(*fog);
     writeVdbFile({fog}, dir / "fog.vdb");
-    const CliRun f = runCli("render " + quote(dir / "fog.vdb") + " --isovalue 0.5 -o " + quote(dir / "fog.png"));
+    const CliRun f =
+        runCli("render " + quote(dir / "fog.vdb") + " --isovalue 0.5 -o " + quote(dir / "fog.png"));
     ASSERT_EQ(f.code, 0) << f.output;
     EXPECT_EQ(f.output.find(" 0 of them"), std::string::npos) << f.output;
     // A double-precision level set, the float sphere's values copied over: meshed, then drawn.
-    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.05f, 3.0f);
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        1.0f, openvdb::Vec3f(0.0f), 0.05f, 3.0f);
     auto dbl = openvdb::DoubleGrid::create(sphere->background());
     dbl->setTransform(sphere->transform().copy());
     dbl->setGridClass(openvdb::GRID_LEVEL_SET);
@@ -452,34 +509,49 @@ TEST(CliRender, PicturesOfMeshesLevelSetsAndFogAndPreviewsBesideMeshes) {
     for (auto it = sphere->cbeginValueOn(); it; ++it) acc.setValue(it.getCoord(), *it);
     openvdb::tools::signedFloodFill(dbl->tree());
     writeVdbFile({dbl}, dir / "double.vdb");
-    const CliRun d = runCli("render " + quote(dir / "double.vdb") + " -o " + quote(dir / "double.png"));
+    const CliRun d =
+        runCli("render " + quote(dir / "double.vdb") + " -o " + quote(dir / "double.png"));
     ASSERT_EQ(d.code, 0) << d.output;
     EXPECT_EQ(d.output.find(" 0 of them"), std::string::npos) << d.output;
     // reconstruct writes preview.png beside the mesh, unless told not to.
     const auto points = quote(dir / "demo" / "demo_points.ply");
     std::filesystem::create_directories(dir / "a");
     std::filesystem::create_directories(dir / "b");
-    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.3 -o " + quote(dir / "a" / "m.ply")).code, 0);
+    ASSERT_EQ(
+        runCli("reconstruct " + points + " --voxel 0.3 -o " + quote(dir / "a" / "m.ply")).code, 0);
     EXPECT_TRUE(std::filesystem::exists(dir / "a" / "preview.png"));
-    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.3 --no-preview -o " + quote(dir / "b" / "m.ply")).code, 0);
+    ASSERT_EQ(runCli("reconstruct " + points + " --voxel 0.3 --no-preview -o " +
+                     quote(dir / "b" / "m.ply"))
+                  .code,
+              0);
     EXPECT_FALSE(std::filesystem::exists(dir / "b" / "preview.png"));
     // Bad requests: exit 2 and no file.
-    EXPECT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " -o " + quote(dir / "x.jpg")).code, 2);
-    EXPECT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " --size 0x5 -o " + quote(dir / "x.png")).code, 2);
+    EXPECT_EQ(
+        runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " -o " + quote(dir / "x.jpg"))
+            .code,
+        2);
+    EXPECT_EQ(runCli("render " + quote(dir / "demo" / "demo_mesh.ply") + " --size 0x5 -o " +
+                     quote(dir / "x.png"))
+                  .code,
+              2);
     EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
-    EXPECT_EQ(runCli("render " + quote(dir / "missing.vdb") + " -o " + quote(dir / "x.png")).code, 3);
+    EXPECT_EQ(runCli("render " + quote(dir / "missing.vdb") + " -o " + quote(dir / "x.png")).code,
+              3);
 }
 
 TEST(CliTiles, StoppedRunsExitSevenAndResumeToTheUninterruptedMesh) {
     test::TempDir dir;
     ASSERT_EQ(runCli("demo --city 60000 --no-preview -o " + quote(dir / "city.ply")).code, 0);
     const std::string in = quote(dir / "city.ply");
-    const CliRun whole = runCli("reconstruct " + in + " -o " + quote(dir / "whole.ply") + " --tile-size 20 --voxel 0.25");
+    const CliRun whole = runCli("reconstruct " + in + " -o " + quote(dir / "whole.ply") +
+                                " --tile-size 20 --voxel 0.25");
     ASSERT_EQ(whole.code, 0) << whole.output;
     EXPECT_NE(whole.output.find("tiles of 20"), std::string::npos) << whole.output;
-    EXPECT_NE(whole.output.find("tiles: "), std::string::npos) << "progress lines on a pipe: " << whole.output;
+    EXPECT_NE(whole.output.find("tiles: "), std::string::npos)
+        << "progress lines on a pipe: " << whole.output;
 
-    const std::string part = "reconstruct " + in + " -o " + quote(dir / "part.ply") + " --tile-size 20 --voxel 0.25";
+    const std::string part =
+        "reconstruct " + in + " -o " + quote(dir / "part.ply") + " --tile-size 20 --voxel 0.25";
     const CliRun stopped = runCli(part + " --max-tiles 2");
     EXPECT_EQ(stopped.code, 7) << stopped.output;
     EXPECT_NE(stopped.output.find("--resume"), std::string::npos) << stopped.output;
@@ -487,7 +559,8 @@ TEST(CliTiles, StoppedRunsExitSevenAndResumeToTheUninterruptedMesh) {
     const CliRun resumed = runCli(part + " --resume");
     ASSERT_EQ(resumed.code, 0) << resumed.output;
     std::ifstream a(dir / "whole.ply", std::ios::binary), b(dir / "part.ply", std::ios::binary);
-    const std::string wa((std::istreambuf_iterator<char>(a)), {}), wb((std::istreambuf_iterator<char>(b)), {});
+    const std::string wa((std::istreambuf_iterator<char>(a)), {}),
+        wb((std::istreambuf_iterator<char>(b)), {});
     EXPECT_EQ(wa, wb);
     EXPECT_FALSE(std::filesystem::exists(dir / "part.ply.tiles"));
 }
@@ -496,19 +569,28 @@ TEST(CliTiles, AMemoryLimitTilesLargeInputsAndBadTileOptionsAreRefused) {
     test::TempDir dir;
     ASSERT_EQ(runCli("demo --city 60000 --no-preview -o " + quote(dir / "city.ply")).code, 0);
     const std::string in = quote(dir / "city.ply");
-    const CliRun limited = runCli("reconstruct " + in + " -o " + quote(dir / "m.ply") + " --memory-limit 4M --voxel 0.25");
+    const CliRun limited = runCli("reconstruct " + in + " -o " + quote(dir / "m.ply") +
+                                  " --memory-limit 4M --voxel 0.25");
     EXPECT_EQ(limited.code, 0) << limited.output;
     EXPECT_NE(limited.output.find("tiles of"), std::string::npos) << limited.output;
-    const CliRun roomy = runCli("reconstruct " + in + " -o " + quote(dir / "r.ply") + " --memory-limit 4G --no-preview");
+    const CliRun roomy = runCli("reconstruct " + in + " -o " + quote(dir / "r.ply") +
+                                " --memory-limit 4G --no-preview");
     EXPECT_EQ(roomy.code, 0) << roomy.output;
     EXPECT_EQ(roomy.output.find("tiles of"), std::string::npos) << roomy.output;
-    EXPECT_EQ(runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --memory-limit lots").code, 2);
-    const CliRun split = runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --split-tiles --no-preview");
+    EXPECT_EQ(
+        runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --memory-limit lots").code,
+        2);
+    const CliRun split =
+        runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --split-tiles --no-preview");
     EXPECT_EQ(split.code, 2) << split.output;
-    const CliRun small = runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --tile-size 1 --voxel 0.25");
+    const CliRun small =
+        runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --tile-size 1 --voxel 0.25");
     EXPECT_EQ(small.code, 2) << small.output;
     EXPECT_NE(small.output.find("halo"), std::string::npos) << small.output;
-    EXPECT_EQ(runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --tile-size 20 --segment").code, 2);
+    EXPECT_EQ(
+        runCli("reconstruct " + in + " -o " + quote(dir / "x.ply") + " --tile-size 20 --segment")
+            .code,
+        2);
     EXPECT_FALSE(std::filesystem::exists(dir / "x.ply"));
     EXPECT_FALSE(std::filesystem::exists(dir / "x.ply.tiles"));
 }

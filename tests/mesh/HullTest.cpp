@@ -5,9 +5,9 @@
 #include <numbers>
 #include <random>
 
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/mesh/Hull.h"
 #include "vdbrecon/mesh/MeshCheck.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 namespace {
@@ -62,7 +62,8 @@ TEST(ConvexHull, FlatOrTooFewPointsAreInputErrors) {
     std::vector<Vec3f> flat;
     for (int i = 0; i < 100; ++i) flat.push_back({float(i % 10), float(i / 10), 0.0f});
     EXPECT_THROW(convexHull(flat, {0, 0, 0}), InputError);
-    EXPECT_THROW(convexHull(std::vector<Vec3f>{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {0, 0, 0}), InputError);
+    EXPECT_THROW(convexHull(std::vector<Vec3f>{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {0, 0, 0}),
+                 InputError);
 }
 
 }  // namespace

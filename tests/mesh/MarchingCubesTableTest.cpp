@@ -10,7 +10,9 @@ using namespace vdbrecon::mc;
 
 namespace {
 
-int coord(int corner, int axis) { return (corner >> axis) & 1; }
+int coord(int corner, int axis) {
+    return (corner >> axis) & 1;
+}
 
 std::array<double, 3> midpoint(int e) {
     const auto& ec = kEdgeCorners[e];
@@ -75,8 +77,8 @@ TEST(MarchingCubesTable, EveryCaseIsARotatedBasePatternOrItsComplement) {
     for (int c = 0; c < 256; ++c) {
         const CubeCase& cc = cubeCases()[c];
         ASSERT_LT(cc.basePattern, kBasePatterns.size());
-        const int base = cc.complemented ? 255 ^ kBasePatterns[cc.basePattern]
-                                         : kBasePatterns[cc.basePattern];
+        const int base =
+            cc.complemented ? 255 ^ kBasePatterns[cc.basePattern] : kBasePatterns[cc.basePattern];
         int image = 0;
         for (int k = 0; k < 8; ++k) {
             if ((base >> k) & 1) image |= 1 << cubeRotations()[cc.rotation][k];
@@ -85,8 +87,8 @@ TEST(MarchingCubesTable, EveryCaseIsARotatedBasePatternOrItsComplement) {
         ++orbitSize[cc.basePattern];
     }
     // Orbit sizes under rotation and complement (Lorensen and Cline's 15 classes).
-    const std::map<int, int> expected = {{0, 2},  {1, 16}, {2, 24}, {3, 24}, {4, 8},
-                                         {5, 48}, {6, 48}, {7, 16}, {8, 6},  {9, 8},
+    const std::map<int, int> expected = {{0, 2},  {1, 16},  {2, 24},  {3, 24}, {4, 8},
+                                         {5, 48}, {6, 48},  {7, 16},  {8, 6},  {9, 8},
                                          {10, 6}, {11, 12}, {12, 24}, {13, 2}, {14, 12}};
     EXPECT_EQ(orbitSize, expected);
 }
@@ -98,7 +100,8 @@ TEST(MarchingCubesTable, BasePatternsAndComplementsHaveTheirTriangleCounts) {
     const int complement[15] = {0, 1, 2, 4, 2, 3, 5, 5, 2, 4, 4, 4, 4, 4, 4};
     for (int b = 0; b < 15; ++b) {
         EXPECT_EQ(cubeCases()[kBasePatterns[b]].triangleCount, base[b]) << "pattern " << b;
-        EXPECT_EQ(cubeCases()[255 ^ kBasePatterns[b]].triangleCount, complement[b]) << "pattern " << b;
+        EXPECT_EQ(cubeCases()[255 ^ kBasePatterns[b]].triangleCount, complement[b])
+            << "pattern " << b;
     }
 }
 
@@ -200,7 +203,8 @@ TEST(MarchingCubesTable, NeighbouringCubesAgreeOnEveryFaceCurve) {
                 for (const auto& [e0, e1] : boundaryEdges(b)) {
                     if (edgeOnFace(e0, axis, 0) && edgeOnFace(e1, axis, 0)) {
                         // Reversed: B must traverse A's curve the other way.
-                        fromB.insert({shifted(midpoint(e1), axis, 1), shifted(midpoint(e0), axis, 1)});
+                        fromB.insert(
+                            {shifted(midpoint(e1), axis, 1), shifted(midpoint(e0), axis, 1)});
                     }
                 }
                 ASSERT_EQ(fromA, fromB) << "cases " << a << " | " << b << " along axis " << axis;

@@ -17,9 +17,9 @@
 
 #include "AnalyticGrids.h"
 #include "TestData.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Error.h"
 
 using namespace vdbrecon;
 
@@ -43,10 +43,12 @@ double windingAgreement(const TriangleMesh& m) {
         const Vec3f &a = m.positions[t[0]], &b = m.positions[t[1]], &c = m.positions[t[2]];
         const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
         const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        const double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+        const double n[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                             u[0] * v[1] - u[1] * v[0]};
         if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
         double s = 0;
-        for (auto i : t) s += n[0] * m.normals[i][0] + n[1] * m.normals[i][1] + n[2] * m.normals[i][2];
+        for (auto i : t)
+            s += n[0] * m.normals[i][0] + n[1] * m.normals[i][1] + n[2] * m.normals[i][2];
         agree += s > 0;
         ++counted;
     }
@@ -173,8 +175,10 @@ TEST(MarchingCubes, BoxIsClosedWithExactFaces) {
 }
 
 TEST(MarchingCubes, SphereMinusSphereIsOneClosedSurface) {
-    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
-    auto b = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(25, 5, 0), 1.0f, 3.0f);
+    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0),
+                                                                      1.0f, 3.0f);
+    auto b = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        20.0f, openvdb::Vec3f(25, 5, 0), 1.0f, 3.0f);
     openvdb::tools::csgDifference(*a, *b);
     const MeshCheck c = checkMesh(extractSurface(*a));
     expectClosedManifoldOriented(c, "bitten sphere");
@@ -192,7 +196,8 @@ TEST(MarchingCubes, ThousandRandomFieldsGiveClosedManifoldOrientedMeshes) {
     for (int run = 0; run < 1000; ++run) {
         for (int x = 1; x < 11; ++x)
             for (int y = 1; y < 11; ++y)
-                for (int z = 1; z < 11; ++z) grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
+                for (int z = 1; z < 11; ++z)
+                    grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
         const TriangleMesh m = extractSurface(*grid);
         const MeshCheck c = checkMesh(m);
         triangles += c.triangles;
@@ -269,10 +274,11 @@ public:
         vertexSeen.assign(vertices, 0);
         triangleSeen.assign(triangles, 0);
     }
-    void write(std::uint64_t v0, std::span<const Vec3f> positions, std::span<const Vec3f> normals, std::uint64_t t0,
-               std::span<const std::array<std::uint32_t, 3>> triangles) override {
+    void write(std::uint64_t v0, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
+               std::uint64_t t0, std::span<const std::array<std::uint32_t, 3>> triangles) override {
         std::lock_guard lock(mutex);
-        if (begun != 1 || normals.size() != positions.size() || v0 + positions.size() > mesh.vertexCount() ||
+        if (begun != 1 || normals.size() != positions.size() ||
+            v0 + positions.size() > mesh.vertexCount() ||
             t0 + triangles.size() > mesh.triangleCount()) {
             ++badParts;
             return;
@@ -298,7 +304,8 @@ public:
 }  // namespace
 
 TEST(MarchingCubes, ASinkGetsEveryVertexAndTriangleOnceAndTheyMakeTheMesh) {
-    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(45.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        45.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
     grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
     const TriangleMesh whole = extractSurface(*grid);
     ASSERT_GT(whole.triangleCount(), 10'000u);
@@ -311,7 +318,8 @@ TEST(MarchingCubes, ASinkGetsEveryVertexAndTriangleOnceAndTheyMakeTheMesh) {
         EXPECT_EQ(sink.begun, 1);
         EXPECT_EQ(sink.badParts, 0);
         EXPECT_GT(sink.parts, 1) << "the mesh comes in parts";
-        EXPECT_EQ(std::count(sink.vertexSeen.begin(), sink.vertexSeen.end(), 1), static_cast<long>(whole.vertexCount()));
+        EXPECT_EQ(std::count(sink.vertexSeen.begin(), sink.vertexSeen.end(), 1),
+                  static_cast<long>(whole.vertexCount()));
         EXPECT_EQ(std::count(sink.triangleSeen.begin(), sink.triangleSeen.end(), 1),
                   static_cast<long>(whole.triangleCount()));
         EXPECT_EQ(sink.mesh.origin, whole.origin);
@@ -328,12 +336,14 @@ TEST(MarchingCubes, ASinkGetsEveryVertexAndTriangleOnceAndTheyMakeTheMesh) {
 }
 
 TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {
-    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::DoubleGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::DoubleGrid>(
+        20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
     const MeshCheck d = checkMesh(extractSurface(*sphere));
     EXPECT_TRUE(d.closed() && d.manifold() && d.oriented());
     EXPECT_EQ(d.eulerCharacteristic, 2);
 
-    auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    auto fog = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0),
+                                                                        1.0f, 3.0f);
     openvdb::tools::sdfToFogVolume(*fog);  // 1 inside, 0 outside, active tiles inside
     MarchingCubesSettings atHalf;
     atHalf.isovalue = 0.5;
@@ -343,7 +353,8 @@ TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {
     // A fog volume increases inward, so its normals point inward: winding still agrees.
     EXPECT_EQ(windingAgreement(f), 1.0);
 
-    auto mirrored = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
+    auto mirrored = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        20.0f, openvdb::Vec3f(0), 1.0f, 3.0f);
     openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
     m.setToScale(openvdb::Vec3d(-1.0, 1.0, 1.0));
     mirrored->setTransform(openvdb::math::Transform::createLinearTransform(m));
@@ -353,7 +364,8 @@ TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {
 }
 
 TEST(MarchingCubes, GeoreferencedTransformKeepsMillimetres) {
-    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(10.0f, openvdb::Vec3f(0), 0.5f, 3.0f);
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(10.0f, openvdb::Vec3f(0),
+                                                                         0.5f, 3.0f);
     grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
     const TriangleMesh m = extractSurface(*grid);
     ASSERT_GT(m.vertexCount(), 0u);
@@ -379,7 +391,8 @@ TriangleMesh stitch(const std::vector<BoxMesh>& parts) {
         if (out.vertexCount() == 0) out.origin = part.mesh.origin;
         std::vector<std::uint32_t> index(part.mesh.vertexCount(), UINT32_MAX);
         for (const BorderVertex& b : part.border) {
-            const auto [it, fresh] = byEdge.try_emplace({b.lower, b.axis}, static_cast<std::uint32_t>(out.vertexCount()));
+            const auto [it, fresh] = byEdge.try_emplace(
+                {b.lower, b.axis}, static_cast<std::uint32_t>(out.vertexCount()));
             if (fresh) {
                 out.positions.push_back(part.mesh.positions[b.vertex]);
                 out.normals.push_back(part.mesh.normals[b.vertex]);
@@ -392,7 +405,8 @@ TriangleMesh stitch(const std::vector<BoxMesh>& parts) {
             out.positions.push_back(part.mesh.positions[v]);
             out.normals.push_back(part.mesh.normals[v]);
         }
-        for (const auto& t : part.mesh.triangles) out.triangles.push_back({index[t[0]], index[t[1]], index[t[2]]});
+        for (const auto& t : part.mesh.triangles)
+            out.triangles.push_back({index[t[0]], index[t[1]], index[t[2]]});
     }
     return out;
 }
@@ -400,8 +414,8 @@ TriangleMesh stitch(const std::vector<BoxMesh>& parts) {
 std::vector<std::array<float, 6>> sortedVertices(const TriangleMesh& m) {
     std::vector<std::array<float, 6>> v;
     for (std::size_t i = 0; i < m.vertexCount(); ++i) {
-        v.push_back({m.positions[i][0], m.positions[i][1], m.positions[i][2], m.normals[i][0], m.normals[i][1],
-                     m.normals[i][2]});
+        v.push_back({m.positions[i][0], m.positions[i][1], m.positions[i][2], m.normals[i][0],
+                     m.normals[i][1], m.normals[i][2]});
     }
     std::sort(v.begin(), v.end());
     return v;
@@ -424,7 +438,9 @@ TEST(MarchingCubes, BoxesThatPartitionTheGridStitchIntoTheWholeMesh) {
         for (int x = down(bounds.min().x() - 8); x <= bounds.max().x(); x += side)
             for (int y = down(bounds.min().y() - 8); y <= bounds.max().y(); y += side)
                 for (int z = down(bounds.min().z() - 8); z <= bounds.max().z(); z += side) {
-                    const openvdb::CoordBBox box(openvdb::Coord(x, y, z), openvdb::Coord(x + side - 1, y + side - 1, z + side - 1));
+                    const openvdb::CoordBBox box(
+                        openvdb::Coord(x, y, z),
+                        openvdb::Coord(x + side - 1, y + side - 1, z + side - 1));
                     parts.push_back(extractSurfaceInBox(*grid, box, settings));
                     triangles += parts.back().mesh.triangleCount();
                     for (const BorderVertex& b : parts.back().border) {
@@ -444,9 +460,15 @@ TEST(MarchingCubes, BoxesThatPartitionTheGridStitchIntoTheWholeMesh) {
 
 TEST(MarchingCubes, BoxesMustBeLeafAlignedOnALevelSet) {
     const auto grid = test::torusLevelSet(1.0, 0.4, openvdb::Vec3d(0.0), 0.05);
-    EXPECT_THROW(extractSurfaceInBox(*grid, openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(9))), InputError);
-    EXPECT_THROW(extractSurfaceInBox(*grid, openvdb::CoordBBox(openvdb::Coord(4), openvdb::Coord(11))), InputError);
+    EXPECT_THROW(
+        extractSurfaceInBox(*grid, openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(9))),
+        InputError);
+    EXPECT_THROW(
+        extractSurfaceInBox(*grid, openvdb::CoordBBox(openvdb::Coord(4), openvdb::Coord(11))),
+        InputError);
     auto fog = grid->deepCopy();
     fog->setGridClass(openvdb::GRID_FOG_VOLUME);
-    EXPECT_THROW(extractSurfaceInBox(*fog, openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(7))), InputError);
+    EXPECT_THROW(
+        extractSurfaceInBox(*fog, openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(7))),
+        InputError);
 }

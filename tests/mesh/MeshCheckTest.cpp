@@ -54,9 +54,9 @@ TEST(MeshCheck, DefectsAreCountedOneByOne) {
 
     TriangleMesh degenerate = tetrahedron();
     degenerate.positions.push_back({2, 2, 2});
-    degenerate.triangles.push_back({4, 4, 1});                    // repeated corner
+    degenerate.triangles.push_back({4, 4, 1});  // repeated corner
     degenerate.positions.push_back({0.5f, 0, 0});
-    degenerate.triangles.push_back({0, 5, 1});                    // collinear: zero area
+    degenerate.triangles.push_back({0, 5, 1});  // collinear: zero area
     EXPECT_EQ(checkMesh(degenerate).degenerateTriangles, 2u);
 
     TriangleMesh twice = tetrahedron();

@@ -9,8 +9,8 @@
 #include <openvdb/tools/LevelSetSphere.h>
 
 #include "TestData.h"
-#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
 
 using namespace vdbrecon;
 
@@ -112,8 +112,9 @@ TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
                      "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
                      "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
     EXPECT_THROW(readMesh(dir / "bad.ply"), InputError);
-    test::writeBytes(dir / "bad.stl", "not an stl at all, just text of the wrong kind........"
-                                      "...............................................");
+    test::writeBytes(dir / "bad.stl",
+                     "not an stl at all, just text of the wrong kind........"
+                     "...............................................");
     EXPECT_THROW(readMesh(dir / "bad.stl"), InputError);
     EXPECT_THROW(readMesh(dir / "m.off"), InputError);
 
@@ -177,8 +178,9 @@ TEST_P(MeshStream, PartsSharingVerticesGiveTheWholeMesh) {
     const auto path = dir / (std::string("s.") + GetParam());
     // The same file whether the vertex count is announced or not.
     const auto announced = dir / (std::string("a.") + GetParam());
-    for (const auto& [target, count] : {std::pair{path, std::optional<std::uint64_t>{}},
-                                        std::pair{announced, std::optional<std::uint64_t>{whole.vertexCount()}}}) {
+    for (const auto& [target, count] :
+         {std::pair{path, std::optional<std::uint64_t>{}},
+          std::pair{announced, std::optional<std::uint64_t>{whole.vertexCount()}}}) {
         MeshStreamWriter writer(target, whole.origin, true, count);
         writer.append(first, firstIndex);
         writer.append(second, secondIndex);
@@ -196,9 +198,11 @@ TEST_P(MeshStream, PartsSharingVerticesGiveTheWholeMesh) {
     } else {
         // PLY pads its header with a comment; OBJ puts each normal after its vertex.
         expectSameMesh(readMesh(path), readMesh(reference), 0.0);
-        EXPECT_EQ(fileBytes(path).size() > fileBytes(reference).size(), std::string(GetParam()) == "ply");
+        EXPECT_EQ(fileBytes(path).size() > fileBytes(reference).size(),
+                  std::string(GetParam()) == "ply");
     }
-    EXPECT_EQ(dir.list(), (std::vector<std::string>{reference.filename().string(), path.filename().string()}));
+    EXPECT_EQ(dir.list(),
+              (std::vector<std::string>{reference.filename().string(), path.filename().string()}));
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, MeshStream, ::testing::Values("ply", "obj", "stl"));
@@ -233,18 +237,23 @@ TEST(MeshStream, BrokenNumberingThrowsAndAnUncommittedStreamLeavesNothing) {
 TEST(PlyMeshFile, WritesTheBytesWriteMeshWritesForTheExtractedMesh) {
     test::TempDir dir;
     for (const bool georeferenced : {false, true}) {
-        auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(30.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
-        if (georeferenced) grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
+        auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+            30.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+        if (georeferenced)
+            grid->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
         const std::string name = georeferenced ? "geo" : "local";
         writeMesh(extractSurface(*grid), dir / (name + "_whole.ply"));
         {
             PlyMeshFile file(dir / (name + "_parts.ply"));
             extractSurface(*grid, file);
-            EXPECT_FALSE(std::filesystem::exists(dir / (name + "_parts.ply"))) << "nothing before commit()";
+            EXPECT_FALSE(std::filesystem::exists(dir / (name + "_parts.ply")))
+                << "nothing before commit()";
             EXPECT_GT(file.triangleCount(), 1000u);
             file.commit();
         }
-        EXPECT_EQ(test::readBytes(dir / (name + "_parts.ply")), test::readBytes(dir / (name + "_whole.ply"))) << name;
+        EXPECT_EQ(test::readBytes(dir / (name + "_parts.ply")),
+                  test::readBytes(dir / (name + "_whole.ply")))
+            << name;
     }
     // A mesh without vertices is a valid, empty PLY.
     {
@@ -267,7 +276,8 @@ TEST(PlyMeshFile, MisuseThrowsAndAnUncommittedFileLeavesNothing) {
         EXPECT_THROW(file.begin({0.0, 0.0, 0.0}, std::uint64_t{1} << 31, 1), ResourceError);
         file.begin({0.0, 0.0, 0.0}, 3, 1);
         EXPECT_THROW(file.write(1, p, p, 0, t), InputError) << "past the announced vertices";
-        EXPECT_THROW(file.write(0, p, std::span(p).first(2), 0, t), InputError) << "a normal per vertex";
+        EXPECT_THROW(file.write(0, p, std::span(p).first(2), 0, t), InputError)
+            << "a normal per vertex";
         file.write(0, p, p, 0, t);
     }
     EXPECT_TRUE(dir.list().empty());

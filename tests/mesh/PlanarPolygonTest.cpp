@@ -6,8 +6,8 @@
 #include <numbers>
 #include <random>
 
-#include "vdbrecon/mesh/PlanarPolygon.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/mesh/PlanarPolygon.h"
 
 namespace vdbrecon {
 namespace {
@@ -22,7 +22,8 @@ struct TiltedPlane {
         return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
     }
     Vec3d at(double s, double t) const {
-        return {base[0] + s * a[0] + t * b[0], base[1] + s * a[1] + t * b[1], base[2] + s * a[2] + t * b[2]};
+        return {base[0] + s * a[0] + t * b[0], base[1] + s * a[1] + t * b[1],
+                base[2] + s * a[2] + t * b[2]};
     }
 };
 
@@ -38,20 +39,24 @@ std::vector<Vec3f> sample(const TiltedPlane& plane, double w, double h, double s
         const double s = w * u(rng), t = h * u(rng);
         if (!inside(s, t)) continue;
         const Vec3d p = plane.at(s, t);
-        pts.push_back({float(p[0] - plane.base[0]), float(p[1] - plane.base[1]), float(p[2] - plane.base[2])});
+        pts.push_back({float(p[0] - plane.base[0]), float(p[1] - plane.base[1]),
+                       float(p[2] - plane.base[2])});
     }
     return pts;
 }
 
-double distance(const Vec3d& p, const Vec3d& q) { return std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]); }
+double distance(const Vec3d& p, const Vec3d& q) {
+    return std::hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+}
 
 // Every true corner has an outline vertex within `tol`, and every vertex a true corner.
-void expectCorners(const PlanarOutline& o, const std::vector<Point2>& ring, const std::vector<Point2>& truth,
-                   const TiltedPlane& plane, double tol) {
+void expectCorners(const PlanarOutline& o, const std::vector<Point2>& ring,
+                   const std::vector<Point2>& truth, const TiltedPlane& plane, double tol) {
     ASSERT_EQ(ring.size(), truth.size());
     for (const Point2& t : truth) {
         double best = INFINITY;
-        for (const Point2& p : ring) best = std::min(best, distance(o.frame.world(p), plane.at(t[0], t[1])));
+        for (const Point2& p : ring)
+            best = std::min(best, distance(o.frame.world(p), plane.at(t[0], t[1])));
         EXPECT_LE(best, tol) << t[0] << ", " << t[1];
     }
 }
@@ -60,8 +65,10 @@ double meshArea(const TriangleMesh& m, const Vec3d& n) {
     double area = 0;
     for (const auto& t : m.triangles) {
         const Vec3f &a = m.positions[t[0]], &b = m.positions[t[1]], &c = m.positions[t[2]];
-        const double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        const double x[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+        const double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]},
+                     e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        const double x[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                             e1[0] * e2[1] - e1[1] * e2[0]};
         const double along = x[0] * n[0] + x[1] * n[1] + x[2] * n[2];
         EXPECT_GT(along, 0.0);  // facing the plane's normal
         area += 0.5 * along;
@@ -78,7 +85,8 @@ OutlineSettings cells(double c) {
 TEST(PlanarPolygon, RectangularRoofHasFourCornersAndItsArea) {
     const TiltedPlane plane;
     const double spacing = 0.1, cell = 0.2;
-    const auto pts = sample(plane, 10, 6, spacing, [](double, double) { return true; }, 1);
+    const auto pts = sample(
+        plane, 10, 6, spacing, [](double, double) { return true; }, 1);
     const PlanarOutline o = outlinePlanarPoints(pts, plane.base, plane.normal(), cells(cell));
     ASSERT_EQ(o.polygons.size(), 1u);
     EXPECT_TRUE(o.polygons[0].holes.empty());
@@ -94,7 +102,8 @@ TEST(PlanarPolygon, LShapedRoofHasSixCorners) {
     const auto pts = sample(plane, 10, 10, 0.1, inside, 2);
     const PlanarOutline o = outlinePlanarPoints(pts, plane.base, plane.normal(), cells(0.2));
     ASSERT_EQ(o.polygons.size(), 1u);
-    expectCorners(o, o.polygons[0].outer, {{0, 0}, {10, 0}, {10, 5}, {5, 5}, {5, 10}, {0, 10}}, plane, 0.2);
+    expectCorners(o, o.polygons[0].outer, {{0, 0}, {10, 0}, {10, 5}, {5, 5}, {5, 10}, {0, 10}},
+                  plane, 0.2);
     EXPECT_NEAR(o.area, 75.0, 0.02 * 75.0);
     EXPECT_NEAR(meshArea(o.mesh, plane.normal()), o.area, 1e-3);
     EXPECT_EQ(o.mesh.triangleCount(), 4u);

@@ -59,7 +59,8 @@ openvdb::FloatGrid::Ptr boxLevelSet(const openvdb::Vec3d& lo, const openvdb::Vec
             const openvdb::Vec3d q(std::abs(p.x() - center.x()) - half.x(),
                                    std::abs(p.y() - center.y()) - half.y(),
                                    std::abs(p.z() - center.z()) - half.z());
-            const openvdb::Vec3d outside(std::max(q.x(), 0.0), std::max(q.y(), 0.0), std::max(q.z(), 0.0));
+            const openvdb::Vec3d outside(std::max(q.x(), 0.0), std::max(q.y(), 0.0),
+                                         std::max(q.z(), 0.0));
             return outside.length() + std::min(std::max({q.x(), q.y(), q.z()}), 0.0);
         },
         openvdb::CoordBBox(a, b), voxelSize, halfWidth);

@@ -39,10 +39,10 @@ std::vector<MalformedCase> makeMalformedCases(const std::filesystem::path& folde
     }
 
     add("PlyTruncatedBody", "truncated.ply", cut(ply, 7), "truncated");
-    add("PlyCountMismatch", "count.ply", replace(plyAscii, "element vertex 50", "element vertex 60"),
-        "truncated");
-    add("PlyNoEndHeader", "noend.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n",
-        "end_header");
+    add("PlyCountMismatch", "count.ply",
+        replace(plyAscii, "element vertex 50", "element vertex 60"), "truncated");
+    add("PlyNoEndHeader", "noend.ply",
+        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", "end_header");
     add("PlyUnknownType", "type.ply", replace(ply, "property float x", "property half x"),
         "unknown property type");
     add("PlyNoCoordinates", "nocoords.ply",

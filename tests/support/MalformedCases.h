@@ -9,9 +9,9 @@
 namespace vdbrecon::test {
 
 struct MalformedCase {
-    std::string name;              // test-friendly identifier
-    std::filesystem::path file;    // written by makeMalformedCases()
-    std::string phrase;            // must appear in the error message
+    std::string name;            // test-friendly identifier
+    std::filesystem::path file;  // written by makeMalformedCases()
+    std::string phrase;          // must appear in the error message
 };
 
 /// Writes every malformed file into @p folder and describes them.

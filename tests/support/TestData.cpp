@@ -39,8 +39,8 @@ TempDir::TempDir() {
     static int counter = 0;
     std::random_device rd;
     mPath = std::filesystem::temp_directory_path() /
-            ("vdbrecon-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) +
-             "-" + std::to_string(rd()));
+            ("vdbrecon-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) + "-" +
+             std::to_string(rd()));
     std::filesystem::create_directories(mPath);
 }
 
@@ -106,10 +106,9 @@ void writePly(const std::filesystem::path& path, const std::vector<TestPoint>& p
         bool list = false;
     };
     const std::string coord = o.doubleCoordinates ? "double" : "float";
-    std::vector<Prop> props = {
-        {coord, "x", [](const TestPoint& p) { return p.position[0]; }},
-        {coord, "y", [](const TestPoint& p) { return p.position[1]; }},
-        {coord, "z", [](const TestPoint& p) { return p.position[2]; }}};
+    std::vector<Prop> props = {{coord, "x", [](const TestPoint& p) { return p.position[0]; }},
+                               {coord, "y", [](const TestPoint& p) { return p.position[1]; }},
+                               {coord, "z", [](const TestPoint& p) { return p.position[2]; }}};
     if (o.normals) {
         for (int a = 0; a < 3; ++a) {
             props.push_back({"float", std::string("n") + "xyz"[a],
@@ -119,11 +118,15 @@ void writePly(const std::filesystem::path& path, const std::vector<TestPoint>& p
     if (o.colors) {
         const char* names[] = {"red", "green", "blue"};
         for (int a = 0; a < 3; ++a) {
-            props.push_back({"uchar", names[a], [a](const TestPoint& p) { return double(p.color[a]); }});
+            props.push_back(
+                {"uchar", names[a], [a](const TestPoint& p) { return double(p.color[a]); }});
         }
     }
-    if (o.intensity) props.push_back({"ushort", "intensity", [](const TestPoint& p) { return double(p.intensity); }});
-    if (o.labels) props.push_back({"int", "segment", [](const TestPoint& p) { return double(p.label); }});
+    if (o.intensity)
+        props.push_back(
+            {"ushort", "intensity", [](const TestPoint& p) { return double(p.intensity); }});
+    if (o.labels)
+        props.push_back({"int", "segment", [](const TestPoint& p) { return double(p.label); }});
     if (o.scrambled) {
         props.push_back({"short", "unknown_a", [](const TestPoint&) { return -7.0; }});
         props.push_back({"uint", "unknown_b", [](const TestPoint&) { return 4000000000.0; }});
@@ -134,7 +137,8 @@ void writePly(const std::filesystem::path& path, const std::vector<TestPoint>& p
     const bool ascii = o.encoding == "ascii";
     const bool big = o.encoding == "binary_big_endian";
     std::string s = "ply\nformat " + o.encoding + " 1.0\ncomment written by the test support\n";
-    if (o.extraElements) s += "element camera 1\nproperty float view_px\nproperty list uchar int ids\n";
+    if (o.extraElements)
+        s += "element camera 1\nproperty float view_px\nproperty list uchar int ids\n";
     s += "element vertex " + std::to_string(pts.size()) + "\n";
     for (const auto& p : props) {
         s += p.list ? "property list uchar " + p.type + " " + p.name + "\n"
@@ -144,20 +148,31 @@ void writePly(const std::filesystem::path& path, const std::vector<TestPoint>& p
     s += "end_header\n";
     auto value = [&](const std::string& type, double v) {
         if (ascii) {
-            if (type == "float") s += num(static_cast<float>(v));
-            else if (type == "double") s += num(v);
-            else s += num(static_cast<long long>(v));
+            if (type == "float")
+                s += num(static_cast<float>(v));
+            else if (type == "double")
+                s += num(v);
+            else
+                s += num(static_cast<long long>(v));
             s += ' ';
             return;
         }
-        if (type == "float") put(s, static_cast<float>(v), big);
-        else if (type == "double") put(s, v, big);
-        else if (type == "uchar") put(s, static_cast<std::uint8_t>(v), big);
-        else if (type == "short") put(s, static_cast<std::int16_t>(v), big);
-        else if (type == "ushort") put(s, static_cast<std::uint16_t>(v), big);
-        else if (type == "int") put(s, static_cast<std::int32_t>(v), big);
-        else if (type == "uint") put(s, static_cast<std::uint32_t>(v), big);
-        else throw std::logic_error("type " + type);
+        if (type == "float")
+            put(s, static_cast<float>(v), big);
+        else if (type == "double")
+            put(s, v, big);
+        else if (type == "uchar")
+            put(s, static_cast<std::uint8_t>(v), big);
+        else if (type == "short")
+            put(s, static_cast<std::int16_t>(v), big);
+        else if (type == "ushort")
+            put(s, static_cast<std::uint16_t>(v), big);
+        else if (type == "int")
+            put(s, static_cast<std::int32_t>(v), big);
+        else if (type == "uint")
+            put(s, static_cast<std::uint32_t>(v), big);
+        else
+            throw std::logic_error("type " + type);
     };
     auto endRecord = [&] {
         if (ascii) s.back() = '\n';
@@ -220,7 +235,8 @@ void writeLas(const std::filesystem::path& path, const std::vector<TestPoint>& p
     static constexpr std::uint16_t kRgb[11] = {0, 0, 20, 28, 0, 28, 0, 30, 30, 0, 30};
     const std::uint16_t headerSize = o.versionMinor >= 4 ? 375 : o.versionMinor == 3 ? 235 : 227;
     const std::string vlrPayload = "test VLR payload";
-    const std::uint32_t vlrBytes = o.withVlr ? 54 + static_cast<std::uint32_t>(vlrPayload.size()) : 0;
+    const std::uint32_t vlrBytes =
+        o.withVlr ? 54 + static_cast<std::uint32_t>(vlrPayload.size()) : 0;
     const std::uint16_t recLen = kBase[o.pointFormat] + o.extraBytes;
     const bool extended = o.pointFormat >= 6;
 
@@ -232,9 +248,9 @@ void writeLas(const std::filesystem::path& path, const std::vector<TestPoint>& p
         }
     }
     std::string s = "LASF";
-    put<std::uint16_t>(s, 0);            // file source id
-    put<std::uint16_t>(s, 0);            // global encoding
-    s.append(16, '\0');                  // GUID
+    put<std::uint16_t>(s, 0);  // file source id
+    put<std::uint16_t>(s, 0);  // global encoding
+    s.append(16, '\0');        // GUID
     s += char(1);
     s += char(o.versionMinor);
     std::string sys = "vdbrecon tests";
@@ -283,7 +299,8 @@ void writeLas(const std::filesystem::path& path, const std::vector<TestPoint>& p
         s.append(recLen, '\0');
         auto* r = reinterpret_cast<unsigned char*>(s.data() + start);
         for (int a = 0; a < 3; ++a) {
-            const auto q = static_cast<std::int32_t>(std::llround((p.position[a] - o.offset[a]) / o.scale[a]));
+            const auto q =
+                static_cast<std::int32_t>(std::llround((p.position[a] - o.offset[a]) / o.scale[a]));
             std::memcpy(r + 4 * a, &q, 4);
         }
         std::memcpy(r + 12, &p.intensity, 2);
@@ -336,7 +353,8 @@ void writePcd(const std::filesystem::path& path, const std::vector<TestPoint>& p
     const float nan = std::numeric_limits<float>::quiet_NaN();
     auto fieldValues = [&](const Entry& e) {
         std::vector<float> v;
-        for (int a = 0; a < 3; ++a) v.push_back(e.point ? static_cast<float>(e.point->position[a]) : nan);
+        for (int a = 0; a < 3; ++a)
+            v.push_back(e.point ? static_cast<float>(e.point->position[a]) : nan);
         if (o.normals) {
             for (int a = 0; a < 3; ++a) v.push_back(e.point ? e.point->normal[a] : nan);
         }

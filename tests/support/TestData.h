@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "vdbrecon/mesh/TriangleMesh.h"
 #include "vdbrecon/base/Types.h"
+#include "vdbrecon/mesh/TriangleMesh.h"
 
 namespace vdbrecon::test {
 
@@ -39,8 +39,8 @@ struct TestPoint {
 
 /// @p n points uniformly in a cube of side @p extent around @p center, unit normals,
 /// every attribute random; the same seed gives the same points.
-std::vector<TestPoint> randomPoints(std::size_t n, std::uint64_t seed, const Vec3d& center = {0, 0, 0},
-                                    double extent = 10.0);
+std::vector<TestPoint> randomPoints(std::size_t n, std::uint64_t seed,
+                                    const Vec3d& center = {0, 0, 0}, double extent = 10.0);
 
 /// A random indexed mesh (geometry arbitrary; for format round trips).
 TriangleMesh randomMesh(std::size_t vertices, std::size_t triangles, std::uint64_t seed,
@@ -51,8 +51,8 @@ struct PlyOptions {
     std::string encoding = "binary_little_endian";  // or "ascii", "binary_big_endian"
     bool doubleCoordinates = false;
     bool normals = true, colors = true, intensity = true, labels = true;
-    bool scrambled = false;     // properties in a shuffled order, plus unknown and list ones
-    bool extraElements = false; // an element before "vertex" and a face element after it
+    bool scrambled = false;      // properties in a shuffled order, plus unknown and list ones
+    bool extraElements = false;  // an element before "vertex" and a face element after it
 };
 void writePly(const std::filesystem::path& path, const std::vector<TestPoint>& points,
               const PlyOptions& options = {});
@@ -85,7 +85,7 @@ struct PcdOptions {
     std::string data = "binary";  // "ascii", "binary", "binary_compressed"
     bool normals = true;
     bool colors = true;
-    std::size_t width = 0;  // organized when > 0: height = ceil(points with gaps / width)
+    std::size_t width = 0;     // organized when > 0: height = ceil(points with gaps / width)
     std::size_t nanEvery = 0;  // insert a NaN "no return" point after every k points
     Vec3d viewpoint{0, 0, 0};
 };

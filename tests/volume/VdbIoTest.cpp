@@ -14,10 +14,12 @@ namespace {
 
 openvdb::FloatGrid::Ptr sphere() {
     initializeOpenVdb();
-    auto g = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.02f, 3.0f);
+    auto g = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f),
+                                                                      0.02f, 3.0f);
     g->setName("surface");
     g->insertMeta("source_file", openvdb::StringMetadata("sphere.ply"));
-    g->insertMeta("world_offset", openvdb::Vec3DMetadata(openvdb::Vec3d(632000.125, 4908000.5, 120.0)));
+    g->insertMeta("world_offset",
+                  openvdb::Vec3DMetadata(openvdb::Vec3d(632000.125, 4908000.5, 120.0)));
     return g;
 }
 
@@ -29,7 +31,8 @@ TEST(VdbIo, RoundTripKeepsValuesAndMetadataAndBloscIsSmaller) {
     writeVdbFile({g, other}, dir / "blosc.vdb");
     writeVdbFile({g, other}, dir / "zip.vdb", {VdbCompression::Zip, false});
     writeVdbFile({g, other}, dir / "none.vdb", {VdbCompression::None, false});
-    const auto blosc = std::filesystem::file_size(dir / "blosc.vdb"), none = std::filesystem::file_size(dir / "none.vdb");
+    const auto blosc = std::filesystem::file_size(dir / "blosc.vdb"),
+               none = std::filesystem::file_size(dir / "none.vdb");
     EXPECT_LT(blosc, none);
     EXPECT_LT(std::filesystem::file_size(dir / "zip.vdb"), none);
     for (const char* name : {"blosc.vdb", "zip.vdb", "none.vdb"}) {
@@ -41,10 +44,12 @@ TEST(VdbIo, RoundTripKeepsValuesAndMetadataAndBloscIsSmaller) {
         EXPECT_EQ(f->getName(), "surface");
         EXPECT_EQ(f->getGridClass(), openvdb::GRID_LEVEL_SET);
         EXPECT_EQ(f->metaValue<std::string>("source_file"), "sphere.ply");
-        EXPECT_EQ(f->metaValue<openvdb::Vec3d>("world_offset"), openvdb::Vec3d(632000.125, 4908000.5, 120.0));
+        EXPECT_EQ(f->metaValue<openvdb::Vec3d>("world_offset"),
+                  openvdb::Vec3d(632000.125, 4908000.5, 120.0));
         EXPECT_EQ(f->activeVoxelCount(), g->activeVoxelCount());
         auto acc = g->getConstAccessor();
-        for (auto it = f->cbeginValueOn(); it; ++it) ASSERT_EQ(*it, acc.getValue(it.getCoord())) << name;
+        for (auto it = f->cbeginValueOn(); it; ++it)
+            ASSERT_EQ(*it, acc.getValue(it.getCoord())) << name;
     }
 }
 
@@ -54,7 +59,8 @@ TEST(VdbIo, HalfStorageHalvesTheFileAndKeepsThreeDigits) {
     writeVdbFile({g}, dir / "full.vdb", {VdbCompression::None, false});
     writeVdbFile({g}, dir / "half.vdb", {VdbCompression::None, true});
     EXPECT_FALSE(g->saveFloatAsHalf());  // the caller's grid is left as it was
-    EXPECT_LT(std::filesystem::file_size(dir / "half.vdb"), 0.7 * std::filesystem::file_size(dir / "full.vdb"));
+    EXPECT_LT(std::filesystem::file_size(dir / "half.vdb"),
+              0.7 * std::filesystem::file_size(dir / "full.vdb"));
     auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(readVdbFile(dir / "half.vdb").at(0));
     auto acc = g->getConstAccessor();
     for (auto it = f->cbeginValueOn(); it; ++it) {
@@ -76,7 +82,8 @@ TEST(VdbIo, DescriptionListsEveryGrid) {
     EXPECT_NEAR(info[0].voxelSize[0], 0.02, 1e-9);  // createLevelSetSphere takes a float voxel size
     EXPECT_NEAR(info[0].worldBounds.max()[0], 1.06, 0.03);  // radius plus the band
     bool offset = false;
-    for (const auto& [k, v] : info[0].metadata) offset |= k == "world_offset" && v == "[632000.125, 4908000.5, 120]";
+    for (const auto& [k, v] : info[0].metadata)
+        offset |= k == "world_offset" && v == "[632000.125, 4908000.5, 120]";
     EXPECT_TRUE(offset);
     EXPECT_THROW(describeVdbFile(dir / "missing.vdb"), IoError);
 }

@@ -32,20 +32,24 @@ struct Spheres {
 void smoothLevelSet(openvdb::FloatGrid& grid, int steps) {
     if (steps < 0) throw InputError("smoothing steps must be >= 0");
     if (steps == 0) return;
-    if (grid.getGridClass() != openvdb::GRID_LEVEL_SET) throw InputError("smoothing needs a level set");
+    if (grid.getGridClass() != openvdb::GRID_LEVEL_SET)
+        throw InputError("smoothing needs a level set");
     openvdb::tools::LevelSetFilter<openvdb::FloatGrid> filter(grid);
     for (int i = 0; i < steps; ++i) filter.meanCurvature();
 }
 
-openvdb::FloatGrid::Ptr splatSpheres(std::span<const Vec3f> positions, const Vec3d& origin, double voxelSize,
-                                     double radiusVoxels, double bandVoxels) {
+openvdb::FloatGrid::Ptr splatSpheres(std::span<const Vec3f> positions, const Vec3d& origin,
+                                     double voxelSize, double radiusVoxels, double bandVoxels) {
     initializeOpenVdb();
-    if (!(voxelSize > 0) || !(bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
+    if (!(voxelSize > 0) || !(bandVoxels >= 1))
+        throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
     if (!(radiusVoxels >= 1.5)) {
-        throw InputError("sphere splat: the radius must be at least 1.5 voxels (smaller spheres are dropped)");
+        throw InputError(
+            "sphere splat: the radius must be at least 1.5 voxels (smaller spheres are dropped)");
     }
     auto grid = openvdb::FloatGrid::create(static_cast<float>(bandVoxels * voxelSize));
-    openvdb::math::Transform::Ptr xform = openvdb::math::Transform::createLinearTransform(voxelSize);
+    openvdb::math::Transform::Ptr xform =
+        openvdb::math::Transform::createLinearTransform(voxelSize);
     xform->postTranslate(openvdb::Vec3d(origin[0], origin[1], origin[2]));
     grid->setTransform(xform);
     grid->setGridClass(openvdb::GRID_LEVEL_SET);
@@ -53,7 +57,8 @@ openvdb::FloatGrid::Ptr splatSpheres(std::span<const Vec3f> positions, const Vec
     if (positions.empty()) return grid;
     // A hair over the requested radius: ParticlesToLevelSet drops spheres under 1.5 voxels
     // and the world-to-index division can round 1.5 down.
-    openvdb::tools::particlesToSdf(Spheres{positions, origin, radiusVoxels * voxelSize * (1 + 1e-9)}, *grid);
+    openvdb::tools::particlesToSdf(
+        Spheres{positions, origin, radiusVoxels * voxelSize * (1 + 1e-9)}, *grid);
     return grid;
 }
 

@@ -154,9 +154,11 @@ SplatSettings wideSettings(const SplatSettings& s) {
 // Checks the settings and the sizes, for both overloads of splatPoints.
 void checkSplat(std::size_t positions, std::size_t normals, const SplatSettings& s) {
     if (positions != normals) throw InputError("splat: one normal per point is required");
-    if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1)) throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
+    if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1))
+        throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
     if (!(s.fillHolesVoxels >= 0)) throw InputError("splat: the hole size must be >= 0 voxels");
-    if (s.simdLanes != 0 && s.simdLanes != 8 && s.simdLanes != 16) throw InputError("splat: SIMD lanes must be 0, 8 or 16");
+    if (s.simdLanes != 0 && s.simdLanes != 8 && s.simdLanes != 16)
+        throw InputError("splat: SIMD lanes must be 0, 8 or 16");
     if (positions > 0xffffffffu) throw InputError("splat: more than 2^32 points");
     // Each leaf looks up the cells within reach of it: a reach of thousands of voxels would
     // need billions of them.
@@ -169,11 +171,12 @@ void checkSplat(std::size_t positions, std::size_t normals, const SplatSettings&
 // Holes: a second splat whose band and support are wider by half the hole size reaches
 // across a hole from its rim, where the rim's tangent planes agree on a surface. It is
 // used only where the fine splat has no value; its band holds every fine band voxel.
-openvdb::FloatGrid::Ptr fillHoles(const openvdb::FloatGrid& fine, openvdb::FloatGrid::Ptr wide, const SplatSettings& s) {
+openvdb::FloatGrid::Ptr fillHoles(const openvdb::FloatGrid& fine, openvdb::FloatGrid::Ptr wide,
+                                  const SplatSettings& s) {
     const float limit = static_cast<float>(s.bandVoxels * s.voxelSize);
     openvdb::tree::LeafManager<openvdb::FloatTree> leaves(wide->tree());
     const openvdb::FloatTree& fineTree = fine.tree();
-    leaves.foreach(
+    leaves.foreach (
         [&](Leaf& leaf, std::size_t) {
             const Leaf* f = fineTree.probeConstLeaf(leaf.origin());
             for (auto it = leaf.beginValueOn(); it; ++it) {
@@ -189,28 +192,29 @@ openvdb::FloatGrid::Ptr fillHoles(const openvdb::FloatGrid& fine, openvdb::Float
     return wide;
 }
 
-
 // splatPoints for either overload: `release` (when set) is called once the last splat no
 // longer reads the points.
-openvdb::FloatGrid::Ptr splatChecked(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                                     const Vec3d& origin, const SplatSettings& s,
-                                     const std::function<void()>& release) {
+openvdb::FloatGrid::Ptr splatChecked(std::span<const Vec3f> positions,
+                                     std::span<const Vec3f> normals, const Vec3d& origin,
+                                     const SplatSettings& s, const std::function<void()>& release) {
     initializeOpenVdb();
     checkSplat(positions.size(), normals.size(), s);
-    if (s.fillHolesVoxels == 0 || positions.empty()) return splatOnce(positions, normals, origin, s, release);
+    if (s.fillHolesVoxels == 0 || positions.empty())
+        return splatOnce(positions, normals, origin, s, release);
     openvdb::FloatGrid::Ptr fine = splatOnce(positions, normals, origin, s);
     return fillHoles(*fine, splatOnce(positions, normals, origin, wideSettings(s), release), s);
 }
 
 }  // namespace
 
-openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                                    const Vec3d& origin, const SplatSettings& s) {
+openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions,
+                                    std::span<const Vec3f> normals, const Vec3d& origin,
+                                    const SplatSettings& s) {
     return splatChecked(positions, normals, origin, s, {});
 }
 
-openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
-                                    const SplatSettings& s) {
+openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals,
+                                    const Vec3d& origin, const SplatSettings& s) {
     std::vector<Vec3f> p = std::move(positions), n = std::move(normals);
     return splatChecked(p, n, origin, s, [&] {
         p = std::vector<Vec3f>();

@@ -52,7 +52,7 @@ void writeVdbFile(const openvdb::GridCPtrVec& grids, const std::filesystem::path
     std::uint32_t compression = openvdb::io::COMPRESS_ACTIVE_MASK;
     if (options.compression == VdbCompression::Blosc) {
         compression |= openvdb::io::Archive::hasBloscCompression() ? openvdb::io::COMPRESS_BLOSC
-                                                                    : openvdb::io::COMPRESS_ZIP;
+                                                                   : openvdb::io::COMPRESS_ZIP;
     } else if (options.compression == VdbCompression::Zip) {
         compression |= openvdb::io::COMPRESS_ZIP;
     } else {
@@ -84,7 +84,8 @@ std::vector<VdbGridInfo> describeVdbFile(const std::filesystem::path& path) {
         const openvdb::CoordBBox box = g->evalActiveVoxelBoundingBox();
         if (!box.empty()) {
             info.worldBounds = g->transform().indexToWorld(
-                openvdb::BBoxd(box.min().asVec3d() - openvdb::Vec3d(0.5), box.max().asVec3d() + openvdb::Vec3d(0.5)));
+                openvdb::BBoxd(box.min().asVec3d() - openvdb::Vec3d(0.5),
+                               box.max().asVec3d() + openvdb::Vec3d(0.5)));
         }
         for (auto it = g->beginMeta(); it != g->endMeta(); ++it) {
             if (it->first.rfind("file_", 0) == 0) continue;  // OpenVDB's own bookkeeping
@@ -94,8 +95,10 @@ std::vector<VdbGridInfo> describeVdbFile(const std::filesystem::path& path) {
             if (const auto* d = dynamic_cast<const openvdb::DoubleMetadata*>(it->second.get())) {
                 std::snprintf(buf, sizeof buf, "%.17g", d->value());
                 text = buf;
-            } else if (const auto* v = dynamic_cast<const openvdb::Vec3DMetadata*>(it->second.get())) {
-                std::snprintf(buf, sizeof buf, "[%.17g, %.17g, %.17g]", v->value()[0], v->value()[1], v->value()[2]);
+            } else if (const auto* v =
+                           dynamic_cast<const openvdb::Vec3DMetadata*>(it->second.get())) {
+                std::snprintf(buf, sizeof buf, "[%.17g, %.17g, %.17g]", v->value()[0],
+                              v->value()[1], v->value()[2]);
                 text = buf;
             }
             info.metadata.emplace_back(it->first, text);

@@ -46,7 +46,8 @@ struct Rect {
     Vec3f n;
     std::int32_t label;
     double area() const {
-        const Vec3d c{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+        const Vec3d c{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                      u[0] * v[1] - u[1] * v[0]};
         return std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
     }
 };
@@ -147,7 +148,8 @@ PointCloud generateDemoScene(const DemoSceneSettings& settings) {
 
 std::uint64_t writeDemoCity(const std::filesystem::path& path, const DemoCitySettings& s,
                             const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
-    if (s.pointCount == 0 || s.pointsPerBlock == 0) throw InputError(path, "a city needs points and blocks");
+    if (s.pointCount == 0 || s.pointsPerBlock == 0)
+        throw InputError(path, "a city needs points and blocks");
     const std::uint64_t blocks = (s.pointCount + s.pointsPerBlock - 1) / s.pointsPerBlock;
     const auto side = static_cast<std::uint64_t>(std::ceil(std::sqrt(static_cast<double>(blocks))));
     constexpr double kBlock = 60.0;  // the demo block's extent
@@ -155,10 +157,12 @@ std::uint64_t writeDemoCity(const std::filesystem::path& path, const DemoCitySet
     std::ostream& out = file.stream();
     // The bounds comment is written when the points are: room for it is kept here.
     const std::string boundsRoom(6 * 25, ' ');
-    out << "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION " demo city\ncomment bounds ";
+    out << "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
+           " demo city\ncomment bounds ";
     const auto boundsAt = out.tellp();
     out << boundsRoom << "\nelement vertex " << s.pointCount
-        << "\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty float ny\n"
+        << "\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty "
+           "float ny\n"
            "property float nz\nproperty int segment\nend_header\n";
     BBoxd bounds;
     auto values = std::make_unique<LittleWriter>(out);
@@ -187,8 +191,8 @@ std::uint64_t writeDemoCity(const std::filesystem::path& path, const DemoCitySet
         if (progress) progress(b + 1, blocks);
     }
     char text[6 * 25 + 1];
-    std::snprintf(text, sizeof text, "%.17g %.17g %.17g %.17g %.17g %.17g", bounds.min[0], bounds.min[1], bounds.min[2],
-                  bounds.max[0], bounds.max[1], bounds.max[2]);
+    std::snprintf(text, sizeof text, "%.17g %.17g %.17g %.17g %.17g %.17g", bounds.min[0],
+                  bounds.min[1], bounds.min[2], bounds.max[0], bounds.max[1], bounds.max[2]);
     values->flush();
     out.seekp(boundsAt);
     out << text;

@@ -4,9 +4,9 @@
 #include <cctype>
 #include <chrono>
 
-#include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/PlyFormat.h"
 #include "vdbrecon/base/InputFile.h"
+#include "vdbrecon/base/PlyFormat.h"
+#include "vdbrecon/mesh/MeshIo.h"
 
 namespace vdbrecon {
 
@@ -51,8 +51,7 @@ FileSummary summarizeFile(const std::filesystem::path& path, const ReadOptions& 
         s.format = std::string(pointFormatName(s.points->format)) + " " + s.points->encoding;
     }
     s.fileBytes = std::filesystem::file_size(path);
-    s.readSeconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    s.readSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return s;
 }
 

@@ -164,16 +164,14 @@ std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
         const std::uint64_t need = hd.pointOffset + hd.pointCount * hd.recordLength;
         throw InputError(path, "truncated: header declares " + std::to_string(hd.pointCount) +
                                    " points ending at byte offset " + std::to_string(need) +
-                                   " but the file has " + std::to_string(file->size()) +
-                                   " bytes");
+                                   " but the file has " + std::to_string(file->size()) + " bytes");
     }
 
     PointFileInfo info;
     info.path = path;
     info.format = PointFormat::Las;
-    info.encoding = std::to_string(hd.versionMajor) + "." +
-                    std::to_string(hd.versionMinor) + ", point format " +
-                    std::to_string(hd.pointFormat);
+    info.encoding = std::to_string(hd.versionMajor) + "." + std::to_string(hd.versionMinor) +
+                    ", point format " + std::to_string(hd.pointFormat);
     info.declaredPoints = hd.pointCount;
     info.attributes.intensity = true;
     info.attributes.classification = true;

@@ -60,20 +60,29 @@ bool parseWord(std::string_view w, T& v) {
 
 double decodeValue(const unsigned char* p, char type, std::size_t size) {
     switch (type) {
-        case 'F': return size == 8 ? loadLittle<double>(p) : loadLittle<float>(p);
+        case 'F':
+            return size == 8 ? loadLittle<double>(p) : loadLittle<float>(p);
         case 'U':
             switch (size) {
-                case 1: return p[0];
-                case 2: return loadLittle<std::uint16_t>(p);
-                case 4: return loadLittle<std::uint32_t>(p);
-                default: return static_cast<double>(loadLittle<std::uint64_t>(p));
+                case 1:
+                    return p[0];
+                case 2:
+                    return loadLittle<std::uint16_t>(p);
+                case 4:
+                    return loadLittle<std::uint32_t>(p);
+                default:
+                    return static_cast<double>(loadLittle<std::uint64_t>(p));
             }
         default:
             switch (size) {
-                case 1: return static_cast<std::int8_t>(p[0]);
-                case 2: return loadLittle<std::int16_t>(p);
-                case 4: return loadLittle<std::int32_t>(p);
-                default: return static_cast<double>(loadLittle<std::int64_t>(p));
+                case 1:
+                    return static_cast<std::int8_t>(p[0]);
+                case 2:
+                    return loadLittle<std::int16_t>(p);
+                case 4:
+                    return loadLittle<std::int32_t>(p);
+                default:
+                    return static_cast<double>(loadLittle<std::int64_t>(p));
             }
     }
 }
@@ -97,9 +106,15 @@ public:
         batch.clear();
         while (batch.size() < maxPoints && mNext < mHeader.points) {
             switch (mHeader.data) {
-                case Data::Ascii: readAscii(batch, maxPoints); break;
-                case Data::Binary: readBinary(batch, maxPoints); break;
-                case Data::BinaryCompressed: readCompressed(batch, maxPoints); break;
+                case Data::Ascii:
+                    readAscii(batch, maxPoints);
+                    break;
+                case Data::Binary:
+                    readBinary(batch, maxPoints);
+                    break;
+                case Data::BinaryCompressed:
+                    readCompressed(batch, maxPoints);
+                    break;
             }
         }
         return batch.size();
@@ -146,10 +161,9 @@ private:
     void readAscii(PointBatch& batch, std::size_t maxPoints) {
         while (batch.size() < maxPoints && mNext < mHeader.points) {
             if (!mFile->readLine(mLine)) {
-                throw InputError(mInfo.path, "truncated: POINTS says " +
-                                                 std::to_string(mHeader.points) +
-                                                 " but the data ends after " +
-                                                 std::to_string(mNext));
+                throw InputError(mInfo.path,
+                                 "truncated: POINTS says " + std::to_string(mHeader.points) +
+                                     " but the data ends after " + std::to_string(mNext));
             }
             const auto w = words(mLine);
             if (w.empty()) continue;
@@ -161,8 +175,7 @@ private:
             }
             auto fail = [&](std::string_view token) {
                 return InputError(mInfo.path, "line " + std::to_string(mFile->lineNumber()) +
-                                                  ": '" + std::string(token) +
-                                                  "' is not a number");
+                                                  ": '" + std::string(token) + "' is not a number");
             };
             auto value = [&](int f) {
                 const std::string_view t = w[mHeader.fields[f].token];
@@ -198,7 +211,9 @@ private:
                 const PcdField& field = mHeader.fields[f];
                 return decodeValue(r + field.offset, field.type, field.size);
             };
-            auto bits = [&](int f) { return loadLittle<std::uint32_t>(r + mHeader.fields[f].offset); };
+            auto bits = [&](int f) {
+                return loadLittle<std::uint32_t>(r + mHeader.fields[f].offset);
+            };
             emit(batch, value, bits, "record " + std::to_string(mNext));
         }
     }
@@ -263,7 +278,8 @@ PcdHeader parseHeader(InputFile& file) {
                     }
                     f.type = v[0];
                 } else if (key == "SIZE") {
-                    if (!parseWord(v, f.size) || (f.size != 1 && f.size != 2 && f.size != 4 && f.size != 8)) {
+                    if (!parseWord(v, f.size) ||
+                        (f.size != 1 && f.size != 2 && f.size != 4 && f.size != 8)) {
                         throw fail("SIZE must be 1, 2, 4 or 8, not '" + std::string(v) + "'");
                     }
                 } else if (!parseWord(v, f.count) || f.count == 0 || f.count > 4096) {
@@ -329,10 +345,16 @@ std::unique_ptr<PointReader> openPcdPoints(const std::filesystem::path& path,
     for (std::size_t i = 0; i < h.fields.size(); ++i) {
         const std::string& n = h.fields[i].name;
         const int f = static_cast<int>(i);
-        int* slot = n == "x" ? &m.x : n == "y" ? &m.y : n == "z" ? &m.z
-                  : n == "normal_x" ? &m.nx : n == "normal_y" ? &m.ny : n == "normal_z" ? &m.nz
-                  : (n == "rgb" || n == "rgba") ? &m.rgb : n == "intensity" ? &m.intensity
-                  : n == "label" ? &m.label : nullptr;
+        int* slot = n == "x"                      ? &m.x
+                    : n == "y"                    ? &m.y
+                    : n == "z"                    ? &m.z
+                    : n == "normal_x"             ? &m.nx
+                    : n == "normal_y"             ? &m.ny
+                    : n == "normal_z"             ? &m.nz
+                    : (n == "rgb" || n == "rgba") ? &m.rgb
+                    : n == "intensity"            ? &m.intensity
+                    : n == "label"                ? &m.label
+                                                  : nullptr;
         if (slot && *slot < 0) *slot = f;
     }
     if (m.x < 0 || m.y < 0 || m.z < 0) throw InputError(path, "PCD has no x, y and z fields");
@@ -379,8 +401,9 @@ std::unique_ptr<PointReader> openPcdPoints(const std::filesystem::path& path,
     PointFileInfo info;
     info.path = path;
     info.format = PointFormat::Pcd;
-    info.encoding = h.data == Data::Ascii ? "ascii" : h.data == Data::Binary ? "binary"
-                                                                             : "binary_compressed";
+    info.encoding = h.data == Data::Ascii    ? "ascii"
+                    : h.data == Data::Binary ? "binary"
+                                             : "binary_compressed";
     info.declaredPoints = h.points;
     info.sensorOrigin = h.viewpoint;
     info.attributes.normals = m.nx >= 0 && m.ny >= 0 && m.nz >= 0;
@@ -401,8 +424,8 @@ std::unique_ptr<PointReader> openPcdPoints(const std::filesystem::path& path,
         info.facts.emplace_back("viewpoint", std::to_string(v[0]) + " " + std::to_string(v[1]) +
                                                  " " + std::to_string(v[2]));
     }
-    return std::make_unique<PcdPointReader>(std::move(info), options, std::move(file),
-                                            std::move(h), m, std::move(block));
+    return std::make_unique<PcdPointReader>(std::move(info), options, std::move(file), std::move(h),
+                                            m, std::move(block));
 }
 
 bool lzfDecompress(const unsigned char* in, std::size_t inSize, unsigned char* out,

@@ -8,9 +8,9 @@
 
 #include "io/FormatReaders.h"
 #include "io/KeepMarked.h"
-#include "vdbrecon/base/PlyFormat.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/InputFile.h"
+#include "vdbrecon/base/PlyFormat.h"
 
 namespace vdbrecon::detail {
 
@@ -142,7 +142,8 @@ private:
     void assign(PointBatch& batch, std::size_t i, const Value& v) const {
         batch.positions[i] = position(v);
         if (mMap.hasNormals) {
-            batch.normals[i] = {static_cast<float>(v(*mMap.normal[0])), static_cast<float>(v(*mMap.normal[1])),
+            batch.normals[i] = {static_cast<float>(v(*mMap.normal[0])),
+                                static_cast<float>(v(*mMap.normal[1])),
                                 static_cast<float>(v(*mMap.normal[2]))};
         }
         if (mMap.hasColors) {
@@ -154,10 +155,12 @@ private:
             batch.colors[i] = c;
         }
         if (mMap.intensity) {
-            batch.intensities[i] = static_cast<std::uint16_t>(std::clamp(v(*mMap.intensity) + 0.5, 0.0, 65535.0));
+            batch.intensities[i] =
+                static_cast<std::uint16_t>(std::clamp(v(*mMap.intensity) + 0.5, 0.0, 65535.0));
         }
         if (mMap.classification) {
-            batch.classifications[i] = static_cast<std::uint8_t>(std::clamp(v(*mMap.classification), 0.0, 255.0));
+            batch.classifications[i] =
+                static_cast<std::uint8_t>(std::clamp(v(*mMap.classification), 0.0, 255.0));
         }
         if (mMap.label) batch.labels[i] = static_cast<std::int32_t>(v(*mMap.label));
     }
@@ -168,23 +171,26 @@ private:
     // 10 M-point city's read stage: 0.73 s record by record, 0.22 s so (two threads).
     void readBlock(PointBatch& batch, std::size_t maxPoints) {
         const std::uint64_t first = mElement.count - mRecords->remaining();
-        const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(maxPoints, mRecords->remaining()));
+        const auto n =
+            static_cast<std::size_t>(std::min<std::uint64_t>(maxPoints, mRecords->remaining()));
         mBytes.resize(n * mRecordBytes);
         mRecords->readRaw(mBytes.data(), n);
         grow(batch, mMap, n);
         std::atomic<bool> nonFinite{false};
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-            bool bad = false;
-            for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                const unsigned char* record = mBytes.data() + i * mRecordBytes;
-                auto value = [&](std::size_t p) {
-                    return decodePly(record + mOffsets[p], mElement.properties[p].type, mBigEndian);
-                };
-                assign(batch, i, value);
-                bad |= !finite(batch.positions[i]);
-            }
-            if (bad) nonFinite.store(true, std::memory_order_relaxed);
-        });
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                              bool bad = false;
+                              for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                                  const unsigned char* record = mBytes.data() + i * mRecordBytes;
+                                  auto value = [&](std::size_t p) {
+                                      return decodePly(record + mOffsets[p],
+                                                       mElement.properties[p].type, mBigEndian);
+                                  };
+                                  assign(batch, i, value);
+                                  bad |= !finite(batch.positions[i]);
+                              }
+                              if (bad) nonFinite.store(true, std::memory_order_relaxed);
+                          });
         if (nonFinite.load()) dropNonFinite(batch, first);
     }
 
@@ -236,8 +242,8 @@ std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
         if (file->size() < need) {
             throw InputError(path, "truncated: header declares " + std::to_string(el.count) +
                                        " vertices (" + std::to_string(need) +
-                                       " bytes) but the file has " +
-                                       std::to_string(file->size()) + " bytes");
+                                       " bytes) but the file has " + std::to_string(file->size()) +
+                                       " bytes");
         }
     }
 
@@ -270,8 +276,8 @@ std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
         if (c.rfind("bounds ", 0) != 0) continue;
         std::istringstream in(c.substr(7));
         Vec3d lo, hi;
-        if (in >> lo[0] >> lo[1] >> lo[2] >> hi[0] >> hi[1] >> hi[2] && lo[0] <= hi[0] && lo[1] <= hi[1] &&
-            lo[2] <= hi[2]) {
+        if (in >> lo[0] >> lo[1] >> lo[2] >> hi[0] >> hi[1] >> hi[2] && lo[0] <= hi[0] &&
+            lo[1] <= hi[1] && lo[2] <= hi[2]) {
             BBoxd box;
             box.expand(lo);
             box.expand(hi);

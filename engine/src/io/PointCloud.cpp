@@ -7,8 +7,8 @@
 #include <cmath>
 #include <utility>
 
-#include "vdbrecon/engine/PointReader.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon {
 
@@ -83,7 +83,8 @@ template <typename T>
 void permute(std::vector<T>& values, const std::vector<std::uint32_t>& order) {
     if (values.empty()) return;
     std::vector<T> out(values.size());
-    tbb::parallel_for(std::size_t(0), order.size(), [&](std::size_t i) { out[i] = values[order[i]]; });
+    tbb::parallel_for(std::size_t(0), order.size(),
+                      [&](std::size_t i) { out[i] = values[order[i]]; });
     values = std::move(out);
 }
 
@@ -125,10 +126,12 @@ std::vector<std::uint32_t> sortSpatially(PointCloud& cloud, const Vec3f& lo, con
                                          std::span<const std::uint64_t> rank) {
     const std::size_t n = cloud.size();
     if (n > 0xffffffffu) throw InputError("more than 2^32 points in one cloud; tile the input");
-    if (!rank.empty() && rank.size() != n) throw InputError("sortSpatially: one rank per point is required");
+    if (!rank.empty() && rank.size() != n)
+        throw InputError("sortSpatially: one rank per point is required");
     std::vector<std::uint32_t> order(n);
     if (n == 0) return order;
-    const double extent = std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2], 1e-30});
+    const double extent =
+        std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2], 1e-30});
     const double scale = double((1u << 21) - 1) / extent;
     auto mortonKey = [&](std::size_t i) {
         const Vec3f& p = cloud.positions[i];
@@ -140,9 +143,13 @@ std::vector<std::uint32_t> sortSpatially(PointCloud& cloud, const Vec3f& lo, con
     };
     if (rank.empty()) {
         // Ties by index: 16-byte records sort faster than the 24 bytes that ranks need.
-        sortedOrder<ByIndex>(n, order, [&](std::size_t i) { return ByIndex{mortonKey(i), static_cast<std::uint32_t>(i)}; });
+        sortedOrder<ByIndex>(n, order, [&](std::size_t i) {
+            return ByIndex{mortonKey(i), static_cast<std::uint32_t>(i)};
+        });
     } else {
-        sortedOrder<ByRank>(n, order, [&](std::size_t i) { return ByRank{mortonKey(i), rank[i], static_cast<std::uint32_t>(i)}; });
+        sortedOrder<ByRank>(n, order, [&](std::size_t i) {
+            return ByRank{mortonKey(i), rank[i], static_cast<std::uint32_t>(i)};
+        });
     }
     cloud.forEachArray([&](auto& values) { permute(values, order); });
     return order;

@@ -61,23 +61,26 @@ Vec3d cloudOrigin(const PointFileInfo& info, const Vec3d& first) {
 void warnBeyondFloatRange(Report& report, double extent) {
     if (extent < kFloatSafeMagnitude) return;
     char msg[240];
-    std::snprintf(msg, sizeof(msg),
-                  "points reach %.0f units from the local origin; beyond %.0f float offsets lose millimetre "
-                  "precision (tiles share that frame; give the file an origin, e.g. a PLY comment offset_xyz)",
-                  extent, kFloatSafeMagnitude);
+    std::snprintf(
+        msg, sizeof(msg),
+        "points reach %.0f units from the local origin; beyond %.0f float offsets lose millimetre "
+        "precision (tiles share that frame; give the file an origin, e.g. a PLY comment "
+        "offset_xyz)",
+        extent, kFloatSafeMagnitude);
     report.warn(msg);
 }
 
 void writePointCloudPly(const PointCloud& cloud, const std::filesystem::path& path) {
     if (!cloud.consistent()) throw InputError(path, "refusing to write an inconsistent cloud");
     const bool useDouble = !isZeroOrigin(cloud.origin);
-    std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION "\n";
+    std::string header =
+        "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION "\n";
     if (!cloud.empty()) {
         // The bounds, as the PLY reader takes them back (declaredBounds).
         const BBoxd box = cloud.bounds();
         char text[200];
-        std::snprintf(text, sizeof text, "comment bounds %.17g %.17g %.17g %.17g %.17g %.17g\n", box.min[0],
-                      box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
+        std::snprintf(text, sizeof text, "comment bounds %.17g %.17g %.17g %.17g %.17g %.17g\n",
+                      box.min[0], box.min[1], box.min[2], box.max[0], box.max[1], box.max[2]);
         header += text;
     }
     header += "element vertex " + std::to_string(cloud.size()) + "\n";

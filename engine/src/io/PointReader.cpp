@@ -14,10 +14,14 @@ namespace vdbrecon {
 
 const char* pointFormatName(PointFormat format) {
     switch (format) {
-        case PointFormat::Ply: return "PLY";
-        case PointFormat::Text: return "XYZ text";
-        case PointFormat::Las: return "LAS";
-        case PointFormat::Pcd: return "PCD";
+        case PointFormat::Ply:
+            return "PLY";
+        case PointFormat::Text:
+            return "XYZ text";
+        case PointFormat::Las:
+            return "LAS";
+        case PointFormat::Pcd:
+            return "PCD";
     }
     return "?";
 }
@@ -54,10 +58,11 @@ constexpr std::size_t kLasFormatByte = 104;
 constexpr std::size_t kLasHeaderSizeField = 94;
 
 [[noreturn]] void refuseLaz(const std::filesystem::path& path, bool copc) {
-    throw InputError(path, std::string(copc ? "COPC (cloud-optimized LAZ)" : "LAZ (LASzip-compressed LAS)") +
-                               " is not supported: vdbrecon has no LASzip decoder yet; "
-                               "decompress it first, e.g. 'pdal translate in.laz out.las' or "
-                               "'laszip -i in.laz -o out.las'");
+    throw InputError(
+        path, std::string(copc ? "COPC (cloud-optimized LAZ)" : "LAZ (LASzip-compressed LAS)") +
+                  " is not supported: vdbrecon has no LASzip decoder yet; "
+                  "decompress it first, e.g. 'pdal translate in.laz out.las' or "
+                  "'laszip -i in.laz -o out.las'");
 }
 
 }  // namespace
@@ -106,10 +111,14 @@ PointFormat detectPointFormat(const std::filesystem::path& path) {
 std::unique_ptr<PointReader> openPointReader(const std::filesystem::path& path,
                                              const ReadOptions& options) {
     switch (detectPointFormat(path)) {
-        case PointFormat::Ply: return detail::openPlyPoints(path, options);
-        case PointFormat::Text: return detail::openTextPoints(path, options);
-        case PointFormat::Las: return detail::openLasPoints(path, options);
-        case PointFormat::Pcd: return detail::openPcdPoints(path, options);
+        case PointFormat::Ply:
+            return detail::openPlyPoints(path, options);
+        case PointFormat::Text:
+            return detail::openTextPoints(path, options);
+        case PointFormat::Las:
+            return detail::openLasPoints(path, options);
+        case PointFormat::Pcd:
+            return detail::openPcdPoints(path, options);
     }
     throw InputError(path, "unknown point format");
 }

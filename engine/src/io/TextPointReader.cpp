@@ -23,7 +23,9 @@ namespace {
 
 enum Column : int { kX, kY, kZ, kNx, kNy, kNz, kR, kG, kB, kIntensity, kClass, kLabel, kColumns };
 
-bool isSeparator(char c) { return c == ' ' || c == '\t' || c == ',' || c == ';'; }
+bool isSeparator(char c) {
+    return c == ' ' || c == '\t' || c == ',' || c == ';';
+}
 
 // Splits a line into fields; empty fields between separators are not kept.
 void splitFields(std::string_view line, std::vector<std::string_view>& fields) {
@@ -52,12 +54,28 @@ std::optional<Column> columnForName(std::string name) {
         const char* name;
         Column column;
     };
-    static constexpr Alias kAliases[] = {
-        {"x", kX}, {"y", kY}, {"z", kZ}, {"nx", kNx}, {"ny", kNy}, {"nz", kNz},
-        {"normal_x", kNx}, {"normal_y", kNy}, {"normal_z", kNz}, {"r", kR}, {"g", kG},
-        {"b", kB}, {"red", kR}, {"green", kG}, {"blue", kB}, {"i", kIntensity},
-        {"intensity", kIntensity}, {"scalar_intensity", kIntensity},
-        {"classification", kClass}, {"class", kClass}, {"label", kLabel}, {"segment", kLabel}};
+    static constexpr Alias kAliases[] = {{"x", kX},
+                                         {"y", kY},
+                                         {"z", kZ},
+                                         {"nx", kNx},
+                                         {"ny", kNy},
+                                         {"nz", kNz},
+                                         {"normal_x", kNx},
+                                         {"normal_y", kNy},
+                                         {"normal_z", kNz},
+                                         {"r", kR},
+                                         {"g", kG},
+                                         {"b", kB},
+                                         {"red", kR},
+                                         {"green", kG},
+                                         {"blue", kB},
+                                         {"i", kIntensity},
+                                         {"intensity", kIntensity},
+                                         {"scalar_intensity", kIntensity},
+                                         {"classification", kClass},
+                                         {"class", kClass},
+                                         {"label", kLabel},
+                                         {"segment", kLabel}};
     for (const auto& a : kAliases) {
         if (name == a.name) return a.column;
     }
@@ -66,10 +84,9 @@ std::optional<Column> columnForName(std::string name) {
 
 class TextPointReader final : public PointReader {
 public:
-    TextPointReader(PointFileInfo info, const ReadOptions& options,
-                    std::unique_ptr<InputFile> file, std::array<int, kColumns> columns,
-                    std::size_t fieldCount, std::optional<std::string> firstDataLine,
-                    bool ptsIntensity)
+    TextPointReader(PointFileInfo info, const ReadOptions& options, std::unique_ptr<InputFile> file,
+                    std::array<int, kColumns> columns, std::size_t fieldCount,
+                    std::optional<std::string> firstDataLine, bool ptsIntensity)
         : PointReader(std::move(info), options),
           mFile(std::move(file)),
           mColumns(columns),
@@ -149,8 +166,7 @@ private:
         if (mInfo.declaredPoints && *mInfo.declaredPoints != mSeen) {
             throw InputError(mInfo.path, "count line says " +
                                              std::to_string(*mInfo.declaredPoints) +
-                                             " points but the file has " +
-                                             std::to_string(mSeen));
+                                             " points but the file has " + std::to_string(mSeen));
         }
     }
 
@@ -243,7 +259,8 @@ std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
         if (fields.size() == 1 && !info.declaredPoints && !haveHeader) {
             // A lone integer before the data is a PTS-style count line.
             std::uint64_t count = 0;
-            auto [ptr, ec] = std::from_chars(fields[0].data(), fields[0].data() + fields[0].size(), count);
+            auto [ptr, ec] =
+                std::from_chars(fields[0].data(), fields[0].data() + fields[0].size(), count);
             if (ec == std::errc() && ptr == fields[0].data() + fields[0].size()) {
                 info.declaredPoints = count;
                 continue;
@@ -273,8 +290,9 @@ std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
                                    " points but the file has none");
     }
 
-    const char* kNames[kColumns] = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue",
-                                    "intensity", "classification", "segment"};
+    const char* kNames[kColumns] = {
+        "x",      "y", "z", "nx", "ny", "nz", "red", "green", "blue", "intensity", "classification",
+        "segment"};
     for (int c = 0; c < kColumns; ++c) {
         if (columns[c] >= 0) info.properties.emplace_back(kNames[c]);
     }

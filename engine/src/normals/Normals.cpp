@@ -10,8 +10,8 @@
 #include <nanoflann.hpp>
 #include <vector>
 
-#include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Parallel.h"
 
 namespace vdbrecon {
 
@@ -28,8 +28,9 @@ struct CloudAdaptor {
     }
 };
 
-using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, CloudAdaptor>,
-                                                   CloudAdaptor, 3, std::uint32_t>;
+using KdTree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, CloudAdaptor>,
+                                        CloudAdaptor, 3, std::uint32_t>;
 
 }  // namespace
 
@@ -39,7 +40,8 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
     const std::size_t n = cloud.size();
     if (n == 0) return g;
     g.k = std::min<std::size_t>(static_cast<std::size_t>(neighbours), n);
-    if (n * g.k > 0xffffffffu) throw InputError("more than 2^32 neighbour entries (points x k); tile the input");
+    if (n * g.k > 0xffffffffu)
+        throw InputError("more than 2^32 neighbour entries (points x k); tile the input");
     g.index.resize(n * g.k);
     const CloudAdaptor adaptor{cloud};
     // Leaves of 16 points: measured faster than the default 10 for k = 16 queries.
@@ -52,7 +54,8 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
         for (std::size_t t = r.begin(); t != r.end(); ++t) {
             const std::size_t i = tree.vAcc[t];
             std::uint32_t* row = &g.index[i * g.k];
-            const std::size_t found = tree.knnSearch(cloud.positions[i].data(), g.k, row, dist.data());
+            const std::size_t found =
+                tree.knnSearch(cloud.positions[i].data(), g.k, row, dist.data());
             for (std::size_t j = found; j < g.k; ++j) row[j] = static_cast<std::uint32_t>(i);
         }
     });
@@ -61,12 +64,15 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
 
 std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings) {
     if (settings.neighbours < 3) throw InputError("normal estimation needs at least 3 neighbours");
-    return estimateNormals(cloud, findNeighbours(cloud, settings.neighbours, settings.threaded), settings);
+    return estimateNormals(cloud, findNeighbours(cloud, settings.neighbours, settings.threaded),
+                           settings);
 }
 
-std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, const NormalSettings& settings) {
+std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
+                            const NormalSettings& settings) {
     const std::size_t n = cloud.size();
-    if (graph.index.size() != n * graph.k) throw InputError("normal estimation: the neighbour graph is not this cloud's");
+    if (graph.index.size() != n * graph.k)
+        throw InputError("normal estimation: the neighbour graph is not this cloud's");
     cloud.normals.assign(n, {0.0f, 0.0f, 0.0f});
     if (n == 0) return 0;
     const std::size_t k = graph.k;
@@ -93,7 +99,8 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, cons
             Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
             for (std::size_t j = 0; j < found; ++j) {
                 const Vec3f& p = cloud.positions[row[j]];
-                const Eigen::Vector3d d = Eigen::Vector3d(p[0] - q[0], p[1] - q[1], p[2] - q[2]) - mean;
+                const Eigen::Vector3d d =
+                    Eigen::Vector3d(p[0] - q[0], p[1] - q[1], p[2] - q[2]) - mean;
                 cov += d * d.transpose();
             }
             // The closed-form 3x3 solver: several times faster than the iterative one, and
@@ -114,8 +121,9 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, cons
 }
 
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings) {
-    return propagateOrientation(cloud, findNeighbours(cloud, std::max(settings.neighbours, 2), settings.threaded),
-                                settings);
+    return propagateOrientation(
+        cloud, findNeighbours(cloud, std::max(settings.neighbours, 2), settings.threaded),
+        settings);
 }
 
 namespace {
@@ -125,7 +133,8 @@ namespace {
 constexpr std::size_t kCostBuckets = 1 << 16;
 std::uint32_t costBucket(const Vec3f& a, const Vec3f& b) {
     const float c = std::max(0.0f, 1.0f - std::abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]));
-    return std::min<std::uint32_t>(kCostBuckets - 1, static_cast<std::uint32_t>(std::sqrt(c) * kCostBuckets));
+    return std::min<std::uint32_t>(kCostBuckets - 1,
+                                   static_cast<std::uint32_t>(std::sqrt(c) * kCostBuckets));
 }
 
 // Union-find over points with, per point, the parity of its sign relative to its parent.
@@ -173,10 +182,12 @@ private:
 
 }  // namespace
 
-std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph, const NormalSettings& settings) {
+std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
+                                 const NormalSettings& settings) {
     const std::size_t n = cloud.size();
     if (n == 0 || cloud.normals.size() != n) return 0;
-    if (graph.index.size() != n * graph.k) throw InputError("orientation: the neighbour graph is not this cloud's");
+    if (graph.index.size() != n * graph.k)
+        throw InputError("orientation: the neighbour graph is not this cloud's");
     const std::size_t k = graph.k;
     auto valid = [&](std::size_t i) {
         const Vec3f& v = cloud.normals[i];
@@ -198,17 +209,20 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
     const std::size_t chunk = (n + kChunks - 1) / kChunks;
     std::vector<std::uint32_t> offsets(kChunks * kCostBuckets, 0);
     auto perChunk = [&](const auto& body) {
-        detail::forRange(settings.threaded, kChunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t c = r.begin(); c != r.end(); ++c) {
-                std::uint32_t* at = &offsets[c * kCostBuckets];
-                for (std::size_t i = c * chunk; i < std::min(n, (c + 1) * chunk); ++i) {
-                    for (std::size_t slot = 0; slot < k; ++slot) {
-                        if (!kept(i, slot)) continue;
-                        body(at, i, slot, costBucket(cloud.normals[i], cloud.normals[graph.index[i * k + slot]]));
+        detail::forRange(
+            settings.threaded, kChunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t c = r.begin(); c != r.end(); ++c) {
+                    std::uint32_t* at = &offsets[c * kCostBuckets];
+                    for (std::size_t i = c * chunk; i < std::min(n, (c + 1) * chunk); ++i) {
+                        for (std::size_t slot = 0; slot < k; ++slot) {
+                            if (!kept(i, slot)) continue;
+                            body(at, i, slot,
+                                 costBucket(cloud.normals[i],
+                                            cloud.normals[graph.index[i * k + slot]]));
+                        }
                     }
                 }
-            }
-        });
+            });
     };
     perChunk([](std::uint32_t* at, std::size_t, std::size_t, std::uint32_t b) { ++at[b]; });
     std::uint32_t total = 0;

@@ -14,20 +14,23 @@ namespace {
 
 // Flips normals per settings.orientation (Keep and Auto leave them) and normalizes them.
 // Propagation uses @p graph when given (the lists normal estimation found), else its own.
-void orientNormals(PointCloud& cloud, const ReconstructSettings& s, const NeighbourGraph* graph, Report& report) {
+void orientNormals(PointCloud& cloud, const ReconstructSettings& s, const NeighbourGraph* graph,
+                   Report& report) {
     std::size_t flipped = 0;
     if (s.orientation == Orientation::Sensor) {
         const auto sensor = s.sensor ? s.sensor : cloud.sensorOrigin;
         if (!sensor) {
-            throw InputError::ofSetting(
-                "orientation", "orienting toward the sensor needs its position (a sensor setting or a PCD VIEWPOINT)");
+            throw InputError::ofSetting("orientation",
+                                        "orienting toward the sensor needs its position (a sensor "
+                                        "setting or a PCD VIEWPOINT)");
         }
         const Vec3d local{(*sensor)[0] - cloud.origin[0], (*sensor)[1] - cloud.origin[1],
                           (*sensor)[2] - cloud.origin[2]};
         for (std::size_t i = 0; i < cloud.size(); ++i) {
             Vec3f& n = cloud.normals[i];
             const Vec3f& p = cloud.positions[i];
-            const double d = n[0] * (local[0] - p[0]) + n[1] * (local[1] - p[1]) + n[2] * (local[2] - p[2]);
+            const double d =
+                n[0] * (local[0] - p[0]) + n[1] * (local[1] - p[1]) + n[2] * (local[2] - p[2]);
             if (d < 0) {
                 n = {-n[0], -n[1], -n[2]};
                 ++flipped;
@@ -58,7 +61,8 @@ void orientNormals(PointCloud& cloud, const ReconstructSettings& s, const Neighb
     }
     report.setCount("normals_flipped", static_cast<std::int64_t>(flipped));
     if (zero > 0) {
-        report.warn(std::to_string(zero) + " points have a zero or invalid normal and do not shape the surface");
+        report.warn(std::to_string(zero) +
+                    " points have a zero or invalid normal and do not shape the surface");
     }
 }
 
@@ -68,11 +72,12 @@ void cleanCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report)
     if (s.outlierStd <= 0 && s.downsampleCellSize <= 0) return;
     ScopedStage stage(report, "cleanup");
     if (s.outlierStd > 0) {
-        report.setCount("outliers_removed",
-                        static_cast<std::int64_t>(removeStatisticalOutliers(cloud, s.neighbours, s.outlierStd)));
+        report.setCount("outliers_removed", static_cast<std::int64_t>(removeStatisticalOutliers(
+                                                cloud, s.neighbours, s.outlierStd)));
     }
     if (s.downsampleCellSize > 0) {
-        report.setCount("downsampled_away", static_cast<std::int64_t>(voxelDownsample(cloud, s.downsampleCellSize)));
+        report.setCount("downsampled_away",
+                        static_cast<std::int64_t>(voxelDownsample(cloud, s.downsampleCellSize)));
     }
     if (cloud.empty()) throw InputError("no points left after clean-up");
 }
@@ -82,18 +87,22 @@ void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report
     NeighbourGraph graph;
     if (cloud.normals.size() != cloud.size()) {
         if (how == Orientation::Keep) {
-            throw InputError::ofSetting("orientation",
-                                        "keeping the file's normals: the points have no normals (nx ny nz) to keep");
+            throw InputError::ofSetting(
+                "orientation",
+                "keeping the file's normals: the points have no normals (nx ny nz) to keep");
         }
         NormalSettings ns;
         ns.neighbours = s.neighbours;
         const auto start = std::chrono::steady_clock::now();
         graph = findNeighbours(cloud, ns.neighbours);
         const std::size_t degenerate = estimateNormals(cloud, graph, ns);
-        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         report.addStage("normals", seconds);
         report.setCount("normals_degenerate", static_cast<std::int64_t>(degenerate));
-        if (seconds > 0) report.setValue("normals_points_per_second", static_cast<double>(cloud.size()) / seconds);
+        if (seconds > 0)
+            report.setValue("normals_points_per_second",
+                            static_cast<double>(cloud.size()) / seconds);
         if (how == Orientation::Auto) {
             how = s.sensor || cloud.sensorOrigin ? Orientation::Sensor : Orientation::Propagate;
         }

@@ -176,9 +176,9 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         grid->insertMeta("point_count",
                          openvdb::Int64Metadata(static_cast<std::int64_t>(part.size())));
         if (plane) {
-            grid->insertMeta("plane_normal", openvdb::Vec3DMetadata({plane->normal[0],
-                                                                     plane->normal[1],
-                                                                     plane->normal[2]}));
+            grid->insertMeta(
+                "plane_normal",
+                openvdb::Vec3DMetadata({plane->normal[0], plane->normal[1], plane->normal[2]}));
             grid->insertMeta("plane_offset", openvdb::DoubleMetadata(plane->offset));
             grid->insertMeta("plane_rms", openvdb::DoubleMetadata(plane->rms));
         }
@@ -281,13 +281,13 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
     // (in an arena of s.threads too: OpenVDB frees a tree's nodes in parallel).
     std::jthread release;
     if (outputs.vdb.empty()) {
-        release = std::jthread([threads = s.threads, grid = std::move(r.grid),
-                                grids = std::move(r.grids)]() mutable {
-            detail::runWithThreads(threads, [&] {
-                grid.reset();
-                grids.clear();
+        release = std::jthread(
+            [threads = s.threads, grid = std::move(r.grid), grids = std::move(r.grids)]() mutable {
+                detail::runWithThreads(threads, [&] {
+                    grid.reset();
+                    grids.clear();
+                });
             });
-        });
     }
     ScopedStage stage(report, "write");
     // The writers encode in parallel too: in the arena of s.threads.

@@ -29,22 +29,28 @@ void Report::setCount(const std::string& name, std::int64_t value) {
     setNamed(mCounts, name, value);
 }
 
-void Report::setValue(const std::string& name, double value) { setNamed(mValues, name, value); }
+void Report::setValue(const std::string& name, double value) {
+    setNamed(mValues, name, value);
+}
 
 void Report::setText(const std::string& name, std::string value) {
     setNamed(mTexts, name, std::move(value));
 }
 
-void Report::warn(std::string message) { mWarnings.push_back(std::move(message)); }
+void Report::warn(std::string message) {
+    mWarnings.push_back(std::move(message));
+}
 
 void Report::setSection(const std::string& name, std::string json) {
-    if (!nlohmann::json::accept(json)) throw std::invalid_argument("report section '" + name + "' is not JSON");
+    if (!nlohmann::json::accept(json))
+        throw std::invalid_argument("report section '" + name + "' is not JSON");
     setNamed(mSections, name, std::move(json));
 }
 
 namespace {
 template <typename T>
-T findNamed(const std::vector<std::pair<std::string, T>>& list, const std::string& name, T fallback) {
+T findNamed(const std::vector<std::pair<std::string, T>>& list, const std::string& name,
+            T fallback) {
     for (const auto& [key, v] : list) {
         if (key == name) return v;
     }
@@ -69,7 +75,8 @@ std::string Report::toJson() const {
     nlohmann::ordered_json j;
     j["stages"] = nlohmann::ordered_json::array();
     for (const auto& s : mStages) {
-        j["stages"].push_back({{"name", s.name}, {"seconds", s.seconds}, {"peak_rss_bytes", s.peakRssBytes}});
+        j["stages"].push_back(
+            {{"name", s.name}, {"seconds", s.seconds}, {"peak_rss_bytes", s.peakRssBytes}});
     }
     j["counts"] = nlohmann::ordered_json::object();
     for (const auto& [k, v] : mCounts) j["counts"][k] = v;

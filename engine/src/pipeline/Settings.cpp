@@ -24,11 +24,12 @@ double estimateSpacing(const PointCloud& cloud) {
 
 namespace detail {
 
-double deriveVoxelSize(const ReconstructSettings& s, const std::function<double()>& measureSpacing) {
+double deriveVoxelSize(const ReconstructSettings& s,
+                       const std::function<double()>& measureSpacing) {
     const double voxel = s.voxelSize > 0 ? s.voxelSize : measureSpacing();
     if (!(voxel > 0)) {
-        throw InputError::ofSetting(
-            "voxelSize", "cannot derive a voxel size (all points coincide); give one");
+        throw InputError::ofSetting("voxelSize",
+                                    "cannot derive a voxel size (all points coincide); give one");
     }
     return voxel;
 }

@@ -16,7 +16,8 @@ namespace vdbrecon::detail {
 class SpacingEstimator {
 public:
     SpacingEstimator(const Vec3f& lo, const Vec3f& hi) : mLo(lo) {
-        const double diag = std::hypot(double(hi[0] - lo[0]), double(hi[1] - lo[1]), double(hi[2] - lo[2]));
+        const double diag =
+            std::hypot(double(hi[0] - lo[0]), double(hi[1] - lo[1]), double(hi[2] - lo[2]));
         mCell = diag / 256.0;
     }
 

@@ -40,7 +40,7 @@ Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& settin
 
 /// @brief reconstructSurface() of a cloud whose normals are already oriented (the parts of
 /// a segmented cloud): splat, smoothing and extraction only.
-Surface splatAndExtract(PointCloud&& cloud, const ReconstructSettings& settings,
-                        double voxelSize, const SurfaceTarget& target, Report& report);
+Surface splatAndExtract(PointCloud&& cloud, const ReconstructSettings& settings, double voxelSize,
+                        const SurfaceTarget& target, Report& report);
 
 }  // namespace vdbrecon::detail

@@ -19,14 +19,16 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
 /// Writes @p grids to @p path with the run's metadata ("creator", "source_file",
 /// "voxel_size", "band_width_voxels"; "world_offset" with outputs.vdbLocal) and storage
 /// (outputs.vdbCompression, vdbHalf).
-void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& input,
-                            double voxelSize, const ReconstructSettings& settings, const ReconstructOutputs& outputs,
+void writeReconstructionVdb(const std::vector<openvdb::FloatGrid::Ptr>& grids,
+                            const std::filesystem::path& input, double voxelSize,
+                            const ReconstructSettings& settings, const ReconstructOutputs& outputs,
                             const std::filesystem::path& path);
 
 /// The preview of a reconstruction whose mesh is not held (it went straight to its file):
 /// @p grids ray-cast as writePreview() frames and colours a mesh (800 x 600, iso view,
 /// segment colours for several grids, else normals), the camera fitted to the grids' active
 /// voxels. Writes nothing for grids without active voxels.
-void writeLevelSetPreview(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& output);
+void writeLevelSetPreview(const std::vector<openvdb::FloatGrid::Ptr>& grids,
+                          const std::filesystem::path& output);
 
 }  // namespace vdbrecon

@@ -1,9 +1,9 @@
 #include "vdbrecon/engine/VolumeMeshing.h"
 
-#include "vdbrecon/base/Parallel.h"
 #include "pipeline/VolumeGrids.h"
-#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Parallel.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -44,7 +44,8 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     // The grids to mesh, with their segment ids.
     std::vector<std::pair<openvdb::GridBase::Ptr, std::int32_t>> chosen;
     if (settings.allGrids) {
-        for (std::size_t i = 0; i < scalar.size(); ++i) chosen.emplace_back(scalar[i], static_cast<std::int32_t>(i));
+        for (std::size_t i = 0; i < scalar.size(); ++i)
+            chosen.emplace_back(scalar[i], static_cast<std::int32_t>(i));
     } else if (!settings.gridName.empty()) {
         for (const auto& g : grids) {
             if (g->getName() != settings.gridName) continue;
@@ -56,7 +57,8 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
             break;
         }
         if (chosen.empty()) {
-            throw InputError(path, "no grid named '" + settings.gridName + "'; the file has " + describe(grids));
+            throw InputError(
+                path, "no grid named '" + settings.gridName + "'; the file has " + describe(grids));
         }
     } else if (!scalar.empty()) {
         auto pick = scalar.front();
@@ -65,7 +67,8 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
         }
         chosen.emplace_back(pick, 0);
     }
-    if (chosen.empty()) throw InputError(path, "no float or double grid to mesh; the file has " + describe(grids));
+    if (chosen.empty())
+        throw InputError(path, "no float or double grid to mesh; the file has " + describe(grids));
 
     TriangleMesh mesh;
     std::int64_t activeVoxels = 0, leaves = 0;
@@ -95,8 +98,11 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
                 names += (names.empty() ? "" : ",") + grid->getName();
             }
         });
-        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        if (seconds > 0) report.setValue("active_voxels_per_second", static_cast<double>(activeVoxels) / seconds);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        if (seconds > 0)
+            report.setValue("active_voxels_per_second",
+                            static_cast<double>(activeVoxels) / seconds);
     }
     report.setText("input", path.string());
     report.setText("grids", names);
@@ -105,7 +111,8 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     report.setCount("leaf_nodes", leaves);
     report.setCount("vertices", static_cast<std::int64_t>(mesh.vertexCount()));
     report.setCount("triangles", static_cast<std::int64_t>(mesh.triangleCount()));
-    if (mesh.triangleCount() == 0) report.warn("the isosurface is empty at isovalue " + std::to_string(settings.isovalue));
+    if (mesh.triangleCount() == 0)
+        report.warn("the isosurface is empty at isovalue " + std::to_string(settings.isovalue));
     return mesh;
 }
 

@@ -1,10 +1,10 @@
 #include "vdbrecon/engine/Preview.h"
 
-#include "vdbrecon/base/Parallel.h"
 #include "pipeline/VolumeGrids.h"
-#include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/engine/Render.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Parallel.h"
+#include "vdbrecon/engine/Render.h"
+#include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -13,7 +13,8 @@ namespace {
 
 void checkPictureName(const std::filesystem::path& output) {
     const std::string ext = output.extension().string();
-    if (ext != ".png" && ext != ".exr") throw InputError(output, "pictures are written as .png or .exr");
+    if (ext != ".png" && ext != ".exr")
+        throw InputError(output, "pictures are written as .png or .exr");
 }
 
 ColorMode colorFor(const TriangleMesh& mesh, const std::optional<ColorMode>& chosen) {
@@ -34,30 +35,34 @@ BBoxd activeBounds(const std::vector<openvdb::FloatGrid::ConstPtr>& grids) {
     return box;
 }
 
-ColorMode colorFor(const std::vector<openvdb::FloatGrid::ConstPtr>& levelSets, const std::optional<ColorMode>& chosen) {
+ColorMode colorFor(const std::vector<openvdb::FloatGrid::ConstPtr>& levelSets,
+                   const std::optional<ColorMode>& chosen) {
     return chosen.value_or(levelSets.size() > 1 ? ColorMode::Segment : ColorMode::Normal);
 }
 
 }  // namespace
 
-void writeLevelSetPreview(const std::vector<openvdb::FloatGrid::Ptr>& grids, const std::filesystem::path& output) {
+void writeLevelSetPreview(const std::vector<openvdb::FloatGrid::Ptr>& grids,
+                          const std::filesystem::path& output) {
     checkPictureName(output);
     const std::vector<openvdb::FloatGrid::ConstPtr> levelSets(grids.begin(), grids.end());
     const BBoxd box = activeBounds(levelSets);
     if (box.empty()) return;
-    writeImage(renderLevelSets(levelSets, fitCamera(box, View::Iso, 800, 600), colorFor(levelSets, std::nullopt), box),
+    writeImage(renderLevelSets(levelSets, fitCamera(box, View::Iso, 800, 600),
+                               colorFor(levelSets, std::nullopt), box),
                output);
 }
 
 void writePreview(const TriangleMesh& mesh, const std::filesystem::path& output) {
     checkPictureName(output);
     const BBoxd box = mesh.bounds();
-    const Image img = renderMesh(mesh, fitCamera(box, View::Iso, 800, 600), colorFor(mesh, std::nullopt), box);
+    const Image img =
+        renderMesh(mesh, fitCamera(box, View::Iso, 800, 600), colorFor(mesh, std::nullopt), box);
     writeImage(img, output);
 }
 
-void renderToFile(const std::filesystem::path& input, const RenderSettings& s, const std::filesystem::path& output,
-                  Report& report) {
+void renderToFile(const std::filesystem::path& input, const RenderSettings& s,
+                  const std::filesystem::path& output, Report& report) {
     checkPictureName(output);
     if (s.width <= 0 || s.height <= 0) throw InputError("render: the size must be positive");
     Image img;
@@ -71,7 +76,8 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
                 grids = readVdbFile(input);
                 for (const auto& g : grids) {
                     auto f = openvdb::gridConstPtrCast<openvdb::FloatGrid>(g);
-                    if (f && f->getGridClass() == openvdb::GRID_LEVEL_SET && f->hasUniformVoxels()) {
+                    if (f && f->getGridClass() == openvdb::GRID_LEVEL_SET &&
+                        f->hasUniformVoxels()) {
                         levelSets.push_back(f);
                     } else if (f || openvdb::gridConstPtrCast<openvdb::DoubleGrid>(g)) {
                         allLevelSets = false;
@@ -80,10 +86,11 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
             }
             if (allLevelSets && !levelSets.empty()) {
                 const BBoxd box = activeBounds(levelSets);
-                if (box.empty()) throw InputError(input, "the level sets are empty: nothing to render");
+                if (box.empty())
+                    throw InputError(input, "the level sets are empty: nothing to render");
                 ScopedStage stage(report, "render");
-                img = renderLevelSets(levelSets, fitCamera(box, s.view, s.width, s.height), colorFor(levelSets, s.color),
-                                      box);
+                img = renderLevelSets(levelSets, fitCamera(box, s.view, s.width, s.height),
+                                      colorFor(levelSets, s.color), box);
                 return;
             }
             VolumeMeshSettings ms;
@@ -91,10 +98,12 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
             ms.isovalue = s.isovalue;
             ms.threads = s.threads;
             const TriangleMesh mesh = meshVolumeGrids(grids, input, ms, report);
-            if (mesh.triangleCount() == 0) throw InputError(input, "no surface at this isovalue: nothing to render");
+            if (mesh.triangleCount() == 0)
+                throw InputError(input, "no surface at this isovalue: nothing to render");
             ScopedStage stage(report, "render");
             const BBoxd box = mesh.bounds();
-            img = renderMesh(mesh, fitCamera(box, s.view, s.width, s.height), colorFor(mesh, s.color), box);
+            img = renderMesh(mesh, fitCamera(box, s.view, s.width, s.height),
+                             colorFor(mesh, s.color), box);
             return;
         }
         TriangleMesh mesh;
@@ -102,10 +111,12 @@ void renderToFile(const std::filesystem::path& input, const RenderSettings& s, c
             ScopedStage stage(report, "read");
             mesh = readMesh(input);
         }
-        if (mesh.triangleCount() == 0) throw InputError(input, "the mesh has no triangles: nothing to render");
+        if (mesh.triangleCount() == 0)
+            throw InputError(input, "the mesh has no triangles: nothing to render");
         ScopedStage stage(report, "render");
         const BBoxd box = mesh.bounds();
-        img = renderMesh(mesh, fitCamera(box, s.view, s.width, s.height), colorFor(mesh, s.color), box);
+        img = renderMesh(mesh, fitCamera(box, s.view, s.width, s.height), colorFor(mesh, s.color),
+                         box);
     });
     report.setCount("covered_pixels", static_cast<std::int64_t>(img.covered()));
     ScopedStage stage(report, "write");

@@ -19,16 +19,28 @@ namespace {
 struct V3 {
     double x = 0, y = 0, z = 0;
 };
-V3 operator-(const V3& a, const V3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-V3 operator+(const V3& a, const V3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-V3 operator*(double s, const V3& a) { return {s * a.x, s * a.y, s * a.z}; }
-double dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+V3 operator-(const V3& a, const V3& b) {
+    return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+V3 operator+(const V3& a, const V3& b) {
+    return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+V3 operator*(double s, const V3& a) {
+    return {s * a.x, s * a.y, s * a.z};
+}
+double dot(const V3& a, const V3& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+V3 cross(const V3& a, const V3& b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 V3 unit(const V3& a) {
     const double l = std::sqrt(dot(a, a));
     return l > 0 ? (1.0 / l) * a : a;
 }
-V3 v3(const Vec3d& a) { return {a[0], a[1], a[2]}; }
+V3 v3(const Vec3d& a) {
+    return {a[0], a[1], a[2]};
+}
 
 // The camera's orthonormal frame and its image-plane scale.
 struct Frame {
@@ -45,27 +57,31 @@ struct Frame {
         light = unit((-1.0) * forward + 0.6 * up + (-0.4) * right);
     }
     V3 ray(double px, double py) const {
-        const double sx = (2.0 * (px + 0.5) / width - 1.0) * tanX, sy = (1.0 - 2.0 * (py + 0.5) / height) * tanY;
+        const double sx = (2.0 * (px + 0.5) / width - 1.0) * tanX,
+                     sy = (1.0 - 2.0 * (py + 0.5) / height) * tanY;
         return unit(forward + sx * right + sy * up);
     }
 };
 
 V3 hueColor(double h) {
     // Hue h in [0, 1) at full saturation, value 0.9.
-    const double r = std::clamp(std::abs(h * 6 - 3) - 1, 0.0, 1.0), g = std::clamp(2 - std::abs(h * 6 - 2), 0.0, 1.0),
+    const double r = std::clamp(std::abs(h * 6 - 3) - 1, 0.0, 1.0),
+                 g = std::clamp(2 - std::abs(h * 6 - 2), 0.0, 1.0),
                  b = std::clamp(2 - std::abs(h * 6 - 4), 0.0, 1.0);
     return {0.15 + 0.75 * r, 0.15 + 0.75 * g, 0.15 + 0.75 * b};
 }
 
 // Shaded colour of a surface point: two-sided key light plus ambient over the mode's base.
-V3 shade(const Frame& f, V3 n, const V3& world, std::int32_t segment, ColorMode mode, const BBoxd& bounds) {
+V3 shade(const Frame& f, V3 n, const V3& world, std::int32_t segment, ColorMode mode,
+         const BBoxd& bounds) {
     n = unit(n);
     if (dot(n, world - f.eye) > 0) n = (-1.0) * n;  // seen from behind
     V3 base{0.8, 0.8, 0.8};
     if (mode == ColorMode::Normal) {
         base = {0.5 + 0.5 * n.x, 0.5 + 0.5 * n.y, 0.5 + 0.5 * n.z};
     } else if (mode == ColorMode::Segment) {
-        base = segment < 0 ? V3{0.6, 0.6, 0.6} : hueColor(std::fmod(0.618033988749895 * segment, 1.0));
+        base =
+            segment < 0 ? V3{0.6, 0.6, 0.6} : hueColor(std::fmod(0.618033988749895 * segment, 1.0));
     } else {
         const double span = bounds.max[2] - bounds.min[2];
         const double t = span > 0 ? std::clamp((world.z - bounds.min[2]) / span, 0.0, 1.0) : 0.5;
@@ -76,14 +92,16 @@ V3 shade(const Frame& f, V3 n, const V3& world, std::int32_t segment, ColorMode 
 }
 
 Image blank(const Camera& c) {
-    if (c.width <= 0 || c.height <= 0 || static_cast<double>(c.width) * c.height > double(1 << 28)) {
+    if (c.width <= 0 || c.height <= 0 ||
+        static_cast<double>(c.width) * c.height > double(1 << 28)) {
         throw InputError("render: the image size must be positive and at most 2^28 pixels");
     }
     Image img;
     img.width = c.width;
     img.height = c.height;
     img.rgba.assign(static_cast<std::size_t>(c.width) * c.height * 4, 0.0f);
-    img.depth.assign(static_cast<std::size_t>(c.width) * c.height, std::numeric_limits<float>::infinity());
+    img.depth.assign(static_cast<std::size_t>(c.width) * c.height,
+                     std::numeric_limits<float>::infinity());
     return img;
 }
 
@@ -103,8 +121,9 @@ Camera fitCamera(const BBoxd& bounds, View view, int width, int height) {
     c.height = height;
     const Vec3d centre{0.5 * (bounds.min[0] + bounds.max[0]), 0.5 * (bounds.min[1] + bounds.max[1]),
                        0.5 * (bounds.min[2] + bounds.max[2])};
-    const double radius = 0.5 * std::hypot(bounds.max[0] - bounds.min[0], bounds.max[1] - bounds.min[1],
-                                           bounds.max[2] - bounds.min[2]);
+    const double radius =
+        0.5 * std::hypot(bounds.max[0] - bounds.min[0], bounds.max[1] - bounds.min[1],
+                         bounds.max[2] - bounds.min[2]);
     Vec3d dir{1, -1, 0.8}, up{0, 0, 1};  // from the scene towards the eye
     if (view == View::Top) {
         dir = {0, 0, 1};
@@ -126,7 +145,8 @@ Camera fitCamera(const BBoxd& bounds, View view, int width, int height) {
     return c;
 }
 
-Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color, const BBoxd& colorBounds) {
+Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color,
+                 const BBoxd& colorBounds) {
     Image img = blank(camera);
     const Frame f(camera);
     const V3 origin = v3(mesh.origin);
@@ -152,14 +172,18 @@ Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color
         const double area = (pb[0] - pa[0]) * (pc[1] - pa[1]) - (pb[1] - pa[1]) * (pc[0] - pa[0]);
         if (area == 0) continue;
         const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({pa[0], pb[0], pc[0]}))));
-        const int x1 = std::min(f.width - 1, static_cast<int>(std::floor(std::max({pa[0], pb[0], pc[0]}))));
+        const int x1 =
+            std::min(f.width - 1, static_cast<int>(std::floor(std::max({pa[0], pb[0], pc[0]}))));
         const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({pa[1], pb[1], pc[1]}))));
-        const int y1 = std::min(f.height - 1, static_cast<int>(std::floor(std::max({pa[1], pb[1], pc[1]}))));
+        const int y1 =
+            std::min(f.height - 1, static_cast<int>(std::floor(std::max({pa[1], pb[1], pc[1]}))));
         const std::int32_t segment = mesh.segments.empty() ? 0 : mesh.segments[t];
         V3 faceNormal{0, 0, 1};
         if (!smooth) {
-            const Vec3f &p0 = mesh.positions[tri[0]], &p1 = mesh.positions[tri[1]], &p2 = mesh.positions[tri[2]];
-            faceNormal = cross(V3{p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]}, V3{p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]});
+            const Vec3f &p0 = mesh.positions[tri[0]], &p1 = mesh.positions[tri[1]],
+                        &p2 = mesh.positions[tri[2]];
+            faceNormal = cross(V3{p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]},
+                               V3{p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]});
         }
         for (int y = y0; y <= y1; ++y) {
             for (int x = x0; x <= x1; ++x) {
@@ -182,8 +206,10 @@ Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color
                 const V3 world = f.eye + local.x * f.right + local.y * f.up + local.z * f.forward;
                 V3 n = faceNormal;
                 if (smooth) {
-                    const Vec3f &n0 = mesh.normals[tri[0]], &n1 = mesh.normals[tri[1]], &n2 = mesh.normals[tri[2]];
-                    n = w0 * V3{n0[0], n0[1], n0[2]} + w1 * V3{n1[0], n1[1], n1[2]} + w2 * V3{n2[0], n2[1], n2[2]};
+                    const Vec3f &n0 = mesh.normals[tri[0]], &n1 = mesh.normals[tri[1]],
+                                &n2 = mesh.normals[tri[2]];
+                    n = w0 * V3{n0[0], n0[1], n0[2]} + w1 * V3{n1[0], n1[1], n1[2]} +
+                        w2 * V3{n2[0], n2[1], n2[2]};
                 }
                 put(img, pixel, shade(f, n, world, segment, color, colorBounds), depth);
             }
@@ -192,8 +218,8 @@ Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color
     return img;
 }
 
-Image renderLevelSets(const std::vector<openvdb::FloatGrid::ConstPtr>& grids, const Camera& camera, ColorMode color,
-                      const BBoxd& colorBounds) {
+Image renderLevelSets(const std::vector<openvdb::FloatGrid::ConstPtr>& grids, const Camera& camera,
+                      ColorMode color, const BBoxd& colorBounds) {
     Image img = blank(camera);
     const Frame f(camera);
     using Intersector = openvdb::tools::LevelSetRayIntersector<openvdb::FloatGrid>;
@@ -201,33 +227,39 @@ Image renderLevelSets(const std::vector<openvdb::FloatGrid::ConstPtr>& grids, co
     std::vector<std::int32_t> ids;
     for (std::size_t g = 0; g < grids.size(); ++g) {
         if (grids[g]->getGridClass() != openvdb::GRID_LEVEL_SET || !grids[g]->hasUniformVoxels()) {
-            throw InputError("render: grid '" + grids[g]->getName() + "' is not a level set with uniform voxels");
+            throw InputError("render: grid '" + grids[g]->getName() +
+                             "' is not a level set with uniform voxels");
         }
         if (grids[g]->activeVoxelCount() == 0) continue;
         intersectors.emplace_back(*grids[g]);
         const auto meta = grids[g]->getMetadata<openvdb::Int32Metadata>("segment_id");
         ids.push_back(meta ? meta->value() : static_cast<std::int32_t>(g));
     }
-    tbb::parallel_for(tbb::blocked_range<int>(0, f.height), [&](const tbb::blocked_range<int>& rows) {
-        std::vector<Intersector> local(intersectors);  // the intersectors keep per-ray state
-        for (int y = rows.begin(); y != rows.end(); ++y) {
-            for (int x = 0; x < f.width; ++x) {
-                const V3 d = f.ray(x, y);
-                const openvdb::math::Ray<double> ray(openvdb::Vec3d(f.eye.x, f.eye.y, f.eye.z), openvdb::Vec3d(d.x, d.y, d.z));
-                const std::size_t pixel = static_cast<std::size_t>(y) * f.width + x;
-                double best = INFINITY;
-                for (std::size_t g = 0; g < local.size(); ++g) {
-                    openvdb::Vec3d hit, normal;
-                    if (!local[g].intersectsWS(ray, hit, normal)) continue;
-                    const V3 w{hit[0], hit[1], hit[2]};
-                    const double depth = std::sqrt(dot(w - f.eye, w - f.eye));
-                    if (depth >= best) continue;
-                    best = depth;
-                    put(img, pixel, shade(f, {normal[0], normal[1], normal[2]}, w, ids[g], color, colorBounds), depth);
+    tbb::parallel_for(
+        tbb::blocked_range<int>(0, f.height), [&](const tbb::blocked_range<int>& rows) {
+            std::vector<Intersector> local(intersectors);  // the intersectors keep per-ray state
+            for (int y = rows.begin(); y != rows.end(); ++y) {
+                for (int x = 0; x < f.width; ++x) {
+                    const V3 d = f.ray(x, y);
+                    const openvdb::math::Ray<double> ray(openvdb::Vec3d(f.eye.x, f.eye.y, f.eye.z),
+                                                         openvdb::Vec3d(d.x, d.y, d.z));
+                    const std::size_t pixel = static_cast<std::size_t>(y) * f.width + x;
+                    double best = INFINITY;
+                    for (std::size_t g = 0; g < local.size(); ++g) {
+                        openvdb::Vec3d hit, normal;
+                        if (!local[g].intersectsWS(ray, hit, normal)) continue;
+                        const V3 w{hit[0], hit[1], hit[2]};
+                        const double depth = std::sqrt(dot(w - f.eye, w - f.eye));
+                        if (depth >= best) continue;
+                        best = depth;
+                        put(img, pixel,
+                            shade(f, {normal[0], normal[1], normal[2]}, w, ids[g], color,
+                                  colorBounds),
+                            depth);
+                    }
                 }
             }
-        }
-    });
+        });
     return img;
 }
 

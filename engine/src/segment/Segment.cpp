@@ -11,9 +11,9 @@
 #include <numbers>
 #include <numeric>
 
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/Reconstruct.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 
@@ -21,7 +21,9 @@ namespace {
 
 constexpr std::int32_t kFree = -1;
 
-double dot(const Vec3f& a, const Eigen::Vector3d& b) { return a[0] * b.x() + a[1] * b.y() + a[2] * b.z(); }
+double dot(const Vec3f& a, const Eigen::Vector3d& b) {
+    return a[0] * b.x() + a[1] * b.y() + a[2] * b.z();
+}
 
 // Unit directions binned on the six faces of a cube, B x B cells per face.
 class CubeMap {
@@ -38,7 +40,9 @@ public:
         }
         const float m = std::abs(n[axis]);
         const int face = axis * 2 + (n[axis] < 0 ? 1 : 0);
-        auto cell = [&](float c) { return std::clamp(static_cast<int>((c / m + 1.0f) * 0.5f * mB), 0, mB - 1); };
+        auto cell = [&](float c) {
+            return std::clamp(static_cast<int>((c / m + 1.0f) * 0.5f * mB), 0, mB - 1);
+        };
         return (face * mB + cell(n[(axis + 1) % 3])) * mB + cell(n[(axis + 2) % 3]);
     }
     Eigen::Vector3d centre(int b) const {
@@ -78,12 +82,14 @@ public:
     }
     std::uint64_t key(const Vec3f& p) const {
         std::uint64_t k = 0;
-        for (int a = 0; a < 3; ++a) k = k << 21 | static_cast<std::uint64_t>((p[a] - mLo[a]) * mInv);
+        for (int a = 0; a < 3; ++a)
+            k = k << 21 | static_cast<std::uint64_t>((p[a] - mLo[a]) * mInv);
         return k;
     }
     // The key of the cell offset by (dx, dy, dz) from `key`.
     static std::uint64_t neighbour(std::uint64_t key, int dx, int dy, int dz) {
-        const std::int64_t d = (static_cast<std::int64_t>(dx) << 42) + (static_cast<std::int64_t>(dy) << 21) + dz;
+        const std::int64_t d =
+            (static_cast<std::int64_t>(dx) << 42) + (static_cast<std::int64_t>(dy) << 21) + dz;
         return static_cast<std::uint64_t>(static_cast<std::int64_t>(key) + d);
     }
 
@@ -164,18 +170,24 @@ struct Cluster {
 class Segmenter {
 public:
     Segmenter(const PointCloud& cloud, const SegmentSettings& s, double distance, double tolerance)
-        : mCloud(cloud), mS(s), mCells(cloud, distance), mTolerance(tolerance),
+        : mCloud(cloud),
+          mS(s),
+          mCells(cloud, distance),
+          mTolerance(tolerance),
           mCosAngle(std::cos(s.angleDegrees * std::numbers::pi / 180.0)),
-          mMap(std::max(1, static_cast<int>(std::ceil(4.0 / (s.angleDegrees * std::numbers::pi / 180.0))))),
+          mMap(std::max(
+              1, static_cast<int>(std::ceil(4.0 / (s.angleDegrees * std::numbers::pi / 180.0))))),
           mLabels(cloud.size(), kFree) {}
 
     // One round of steps 1-3; returns the number of new clusters.
     std::size_t round() {
         const std::vector<std::vector<std::uint32_t>> groups = normalGroups();
         std::vector<std::vector<Cluster>> found(groups.size());
-        detail::forRange(mS.threaded, groups.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t g = r.begin(); g != r.end(); ++g) found[g] = planesOf(groups[g]);
-        });
+        detail::forRange(mS.threaded, groups.size(), 1,
+                         [&](const tbb::blocked_range<std::size_t>& r) {
+                             for (std::size_t g = r.begin(); g != r.end(); ++g)
+                                 found[g] = planesOf(groups[g]);
+                         });
         std::size_t added = 0;
         for (auto& list : found) {
             for (Cluster& c : list) {
@@ -193,7 +205,8 @@ public:
         // Final points per cluster, refitted; ids by size, then by first point.
         for (Cluster& c : mClusters) c.points.clear();
         for (std::uint32_t i = 0; i < mLabels.size(); ++i) {
-            if (mLabels[i] != kFree) mClusters[static_cast<std::size_t>(mLabels[i])].points.push_back(i);
+            if (mLabels[i] != kFree)
+                mClusters[static_cast<std::size_t>(mLabels[i])].points.push_back(i);
         }
         std::vector<std::size_t> order(mClusters.size());
         std::iota(order.begin(), order.end(), 0);
@@ -204,26 +217,30 @@ public:
         Segmentation out;
         out.labels.assign(mLabels.size(), kFree);
         out.clusters.resize(order.size());
-        detail::forRange(mS.threaded, order.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t k = r.begin(); k != r.end(); ++k) {
-                const Cluster& c = mClusters[order[k]];
-                const Plane p = fitPlane(mCloud, c.points);
-                PlaneCluster& pc = out.clusters[k];
-                pc.id = static_cast<std::int32_t>(k + 1);
-                pc.normal = {p.normal.x(), p.normal.y(), p.normal.z()};
-                pc.centroid = {mCloud.origin[0] + p.centroid.x(), mCloud.origin[1] + p.centroid.y(),
-                               mCloud.origin[2] + p.centroid.z()};
-                pc.offset = pc.normal[0] * pc.centroid[0] + pc.normal[1] * pc.centroid[1] + pc.normal[2] * pc.centroid[2];
-                pc.points = c.points.size();
-                pc.rms = p.rms;
-                for (std::uint32_t i : c.points) out.labels[i] = pc.id;
-            }
-        });
+        detail::forRange(
+            mS.threaded, order.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t k = r.begin(); k != r.end(); ++k) {
+                    const Cluster& c = mClusters[order[k]];
+                    const Plane p = fitPlane(mCloud, c.points);
+                    PlaneCluster& pc = out.clusters[k];
+                    pc.id = static_cast<std::int32_t>(k + 1);
+                    pc.normal = {p.normal.x(), p.normal.y(), p.normal.z()};
+                    pc.centroid = {mCloud.origin[0] + p.centroid.x(),
+                                   mCloud.origin[1] + p.centroid.y(),
+                                   mCloud.origin[2] + p.centroid.z()};
+                    pc.offset = pc.normal[0] * pc.centroid[0] + pc.normal[1] * pc.centroid[1] +
+                                pc.normal[2] * pc.centroid[2];
+                    pc.points = c.points.size();
+                    pc.rms = p.rms;
+                    for (std::uint32_t i : c.points) out.labels[i] = pc.id;
+                }
+            });
         out.spacing = spacing;
         out.distance = distance;
         out.tolerance = mTolerance;
         out.rounds = rounds;
-        out.unclustered = static_cast<std::size_t>(std::count(out.labels.begin(), out.labels.end(), kFree));
+        out.unclustered =
+            static_cast<std::size_t>(std::count(out.labels.begin(), out.labels.end(), kFree));
         return out;
     }
 
@@ -312,7 +329,8 @@ private:
     // Step 2: the group's spatially connected pieces, each tested for a plane.
     std::vector<Cluster> planesOf(const std::vector<std::uint32_t>& group) const {
         std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(group.size());
-        for (std::size_t e = 0; e < group.size(); ++e) keyed[e] = {mCells.key(mCloud.positions[group[e]]), group[e]};
+        for (std::size_t e = 0; e < group.size(); ++e)
+            keyed[e] = {mCells.key(mCloud.positions[group[e]]), group[e]};
         std::sort(keyed.begin(), keyed.end());
         std::vector<std::uint64_t> cells;
         std::vector<std::uint32_t> cellStart;
@@ -338,7 +356,8 @@ private:
                         if (k <= cells[c]) continue;  // each pair once, from its lower cell
                         const auto it = std::lower_bound(cells.begin(), cells.end(), k);
                         if (it == cells.end() || *it != k) continue;
-                        const std::uint32_t a = find(c), b = find(static_cast<std::uint32_t>(it - cells.begin()));
+                        const std::uint32_t a = find(c), b = find(static_cast<std::uint32_t>(
+                                                             it - cells.begin()));
                         if (a != b) parent[std::max(a, b)] = std::min(a, b);
                     }
         }
@@ -352,7 +371,8 @@ private:
                 pieces.emplace_back();
             }
             auto& piece = pieces[static_cast<std::size_t>(pieceOf[root])];
-            for (std::uint32_t e = cellStart[c]; e < cellStart[c + 1]; ++e) piece.push_back(keyed[e].second);
+            for (std::uint32_t e = cellStart[c]; e < cellStart[c + 1]; ++e)
+                piece.push_back(keyed[e].second);
         }
         std::vector<Cluster> out;
         const double maxBend = 0.5 * std::acos(mCosAngle);
@@ -374,7 +394,8 @@ private:
                 }
                 c.points = std::move(inliers);
             }
-            if (c.points.size() < mS.minPoints || bend(mCloud, c.points, c.plane) > maxBend) continue;
+            if (c.points.size() < mS.minPoints || bend(mCloud, c.points, c.plane) > maxBend)
+                continue;
             c.plane.tolerance = std::max(mTolerance, 3.0 * c.plane.rms);
             out.push_back(std::move(c));
         }
@@ -386,41 +407,48 @@ private:
     void reassign() {
         std::vector<std::pair<std::uint64_t, std::int32_t>> cellClusters;
         for (std::uint32_t i = 0; i < mLabels.size(); ++i) {
-            if (mLabels[i] != kFree) cellClusters.emplace_back(mCells.key(mCloud.positions[i]), mLabels[i]);
+            if (mLabels[i] != kFree)
+                cellClusters.emplace_back(mCells.key(mCloud.positions[i]), mLabels[i]);
         }
         if (mS.threaded) {
             tbb::parallel_sort(cellClusters.begin(), cellClusters.end());
         } else {
             std::sort(cellClusters.begin(), cellClusters.end());
         }
-        cellClusters.erase(std::unique(cellClusters.begin(), cellClusters.end()), cellClusters.end());
+        cellClusters.erase(std::unique(cellClusters.begin(), cellClusters.end()),
+                           cellClusters.end());
         std::vector<std::int32_t> joins(mLabels.size(), kFree);
-        detail::forRange(mS.threaded, mLabels.size(), 4096, [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                if (!isFree(i)) continue;
-                const Vec3f& p = mCloud.positions[i];
-                const std::uint64_t key = mCells.key(p);
-                double best = INFINITY;
-                std::int32_t pick = kFree;
-                for (int dx = -1; dx <= 1; ++dx)
-                    for (int dy = -1; dy <= 1; ++dy)
-                        for (int dz = -1; dz <= 1; ++dz) {
-                            const std::uint64_t k = CellGrid::neighbour(key, dx, dy, dz);
-                            auto it = std::lower_bound(cellClusters.begin(), cellClusters.end(),
-                                                       std::make_pair(k, std::numeric_limits<std::int32_t>::min()));
-                            for (; it != cellClusters.end() && it->first == k; ++it) {
-                                const Plane& plane = mClusters[static_cast<std::size_t>(it->second)].plane;
-                                const double d = std::abs(plane.distance(p));
-                                if (d > plane.tolerance || dot(mCloud.normals[i], plane.normal) < mCosAngle) continue;
-                                if (d < best || (d == best && it->second < pick)) {
-                                    best = d;
-                                    pick = it->second;
+        detail::forRange(
+            mS.threaded, mLabels.size(), 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                    if (!isFree(i)) continue;
+                    const Vec3f& p = mCloud.positions[i];
+                    const std::uint64_t key = mCells.key(p);
+                    double best = INFINITY;
+                    std::int32_t pick = kFree;
+                    for (int dx = -1; dx <= 1; ++dx)
+                        for (int dy = -1; dy <= 1; ++dy)
+                            for (int dz = -1; dz <= 1; ++dz) {
+                                const std::uint64_t k = CellGrid::neighbour(key, dx, dy, dz);
+                                auto it = std::lower_bound(
+                                    cellClusters.begin(), cellClusters.end(),
+                                    std::make_pair(k, std::numeric_limits<std::int32_t>::min()));
+                                for (; it != cellClusters.end() && it->first == k; ++it) {
+                                    const Plane& plane =
+                                        mClusters[static_cast<std::size_t>(it->second)].plane;
+                                    const double d = std::abs(plane.distance(p));
+                                    if (d > plane.tolerance ||
+                                        dot(mCloud.normals[i], plane.normal) < mCosAngle)
+                                        continue;
+                                    if (d < best || (d == best && it->second < pick)) {
+                                        best = d;
+                                        pick = it->second;
+                                    }
                                 }
                             }
-                        }
-                joins[i] = pick;
-            }
-        });
+                    joins[i] = pick;
+                }
+            });
         for (std::size_t i = 0; i < mLabels.size(); ++i) {
             if (joins[i] != kFree) mLabels[i] = joins[i];
         }
@@ -440,10 +468,13 @@ private:
 
 Segmentation segmentPlanes(const PointCloud& cloud, const SegmentSettings& s) {
     if (cloud.normals.size() != cloud.size()) throw InputError("segment: the points need normals");
-    if (!(s.angleDegrees > 0 && s.angleDegrees < 90)) throw InputError("segment: the angle must be in (0, 90) degrees");
-    if (!(s.distance >= 0) || !(s.tolerance >= 0)) throw InputError("segment: distances must be >= 0");
+    if (!(s.angleDegrees > 0 && s.angleDegrees < 90))
+        throw InputError("segment: the angle must be in (0, 90) degrees");
+    if (!(s.distance >= 0) || !(s.tolerance >= 0))
+        throw InputError("segment: distances must be >= 0");
     if (s.minPoints < 3) throw InputError("segment: a cluster needs at least 3 points");
-    if (cloud.size() > 0x7fffffffu) throw InputError("segment: more than 2^31 points; tile the input");
+    if (cloud.size() > 0x7fffffffu)
+        throw InputError("segment: more than 2^31 points; tile the input");
     const double spacing = estimateSpacing(cloud);
     Segmentation none;
     none.labels.assign(cloud.size(), kFree);

@@ -4,13 +4,13 @@
 #include <nlohmann/json.hpp>
 
 #include "segment/SegmentReport.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/mesh/Hull.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 
@@ -33,24 +33,25 @@ nlohmann::ordered_json worldRing(const PlaneFrame& frame, const std::vector<Poin
     return out;
 }
 
-std::string clustersJson(const Segmentation& seg, const std::vector<PlanarOutline>& outlines, bool polygons) {
+std::string clustersJson(const Segmentation& seg, const std::vector<PlanarOutline>& outlines,
+                         bool polygons) {
     nlohmann::ordered_json list = nlohmann::ordered_json::array();
     for (std::size_t k = 0; k < seg.clusters.size(); ++k) {
         const PlaneCluster& c = seg.clusters[k];
-        nlohmann::ordered_json j = {{"id", c.id},
-                                    {"normal", {c.normal[0], c.normal[1], c.normal[2]}},
-                                    {"offset", c.offset},
-                                    {"centroid", {c.centroid[0], c.centroid[1], c.centroid[2]}},
-                                    {"points", c.points},
-                                    {"rms", c.rms}};
+        nlohmann::ordered_json j = {
+            {"id", c.id},         {"normal", {c.normal[0], c.normal[1], c.normal[2]}},
+            {"offset", c.offset}, {"centroid", {c.centroid[0], c.centroid[1], c.centroid[2]}},
+            {"points", c.points}, {"rms", c.rms}};
         if (k < outlines.size()) {
             j["area"] = outlines[k].area;
             if (polygons) {
                 j["polygons"] = nlohmann::ordered_json::array();
                 for (const Polygon2& poly : outlines[k].polygons) {
                     nlohmann::ordered_json holes = nlohmann::ordered_json::array();
-                    for (const auto& h : poly.holes) holes.push_back(worldRing(outlines[k].frame, h));
-                    j["polygons"].push_back({{"outer", worldRing(outlines[k].frame, poly.outer)}, {"holes", holes}});
+                    for (const auto& h : poly.holes)
+                        holes.push_back(worldRing(outlines[k].frame, h));
+                    j["polygons"].push_back(
+                        {{"outer", worldRing(outlines[k].frame, poly.outer)}, {"holes", holes}});
                 }
             }
         }
@@ -61,7 +62,8 @@ std::string clustersJson(const Segmentation& seg, const std::vector<PlanarOutlin
 
 }  // namespace
 
-std::vector<PlanarOutline> outlineClusters(const PointCloud& cloud, const Segmentation& seg, double cellSize) {
+std::vector<PlanarOutline> outlineClusters(const PointCloud& cloud, const Segmentation& seg,
+                                           double cellSize) {
     const std::vector<std::vector<std::uint32_t>> members = pointsByCluster(seg);
     OutlineSettings settings;
     settings.cellSize = cellSize;
@@ -88,7 +90,8 @@ void recordSegmentation(const Segmentation& seg, const SegmentSettings& settings
 
 void segmentToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
                     const SegmentOutputs& outputs, Report& report) {
-    if (outputs.points.extension() != ".ply") throw InputError(outputs.points, "segment writes a .ply point file");
+    if (outputs.points.extension() != ".ply")
+        throw InputError(outputs.points, "segment writes a .ply point file");
     if (!outputs.polygons.empty()) meshFormatFromPath(outputs.polygons);  // refuse before the work
     PointCloud cloud = readPointCloud(input, settings.read, report);
     if (cloud.empty()) throw InputError(input, "no points to segment");
@@ -115,9 +118,11 @@ void segmentToFiles(const std::filesystem::path& input, const ReconstructSetting
                 const double cell = outputs.cellSize > 0 ? outputs.cellSize : 2.0 * seg.spacing;
                 report.setValue("polygon_cell", cell);
                 outlines = outlineClusters(cloud, seg, cell);
-                for (std::size_t k = 0; k < outlines.size(); ++k) polygonMesh.append(outlines[k].mesh, seg.clusters[k].id);
+                for (std::size_t k = 0; k < outlines.size(); ++k)
+                    polygonMesh.append(outlines[k].mesh, seg.clusters[k].id);
             }
-            recordSegmentation(seg, settings.segmentation, report, outlines, !outputs.polygons.empty());
+            recordSegmentation(seg, settings.segmentation, report, outlines,
+                               !outputs.polygons.empty());
             cloud.labels = std::move(seg.labels);
         } catch (const InputError& e) {
             throw InputError(input, e);
@@ -131,8 +136,9 @@ void segmentToFiles(const std::filesystem::path& input, const ReconstructSetting
     if (!outputs.polygons.empty()) writeMesh(polygonMesh, outputs.polygons);
 }
 
-void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings, HullKind kind,
-                 const std::filesystem::path& output, double cellSize, Report& report) {
+void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                 HullKind kind, const std::filesystem::path& output, double cellSize,
+                 Report& report) {
     meshFormatFromPath(output);  // refuse before the work
     PointCloud cloud = readPointCloud(input, settings.read, report);
     if (cloud.empty()) throw InputError(input, "no points");
@@ -165,7 +171,8 @@ void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& 
             const double cell = cellSize > 0 ? cellSize : 2.0 * seg.spacing;
             report.setValue("polygon_cell", cell);
             const std::vector<PlanarOutline> outlines = outlineClusters(cloud, seg, cell);
-            for (std::size_t k = 0; k < outlines.size(); ++k) mesh.append(outlines[k].mesh, seg.clusters[k].id);
+            for (std::size_t k = 0; k < outlines.size(); ++k)
+                mesh.append(outlines[k].mesh, seg.clusters[k].id);
             recordSegmentation(seg, settings.segmentation, report, outlines, true);
         } catch (const InputError& e) {
             throw InputError(input, e);

@@ -12,7 +12,8 @@
 namespace vdbrecon {
 
 /// The planar outline of each cluster (clusters[k] -> result[k]) at @p cellSize, in parallel.
-std::vector<PlanarOutline> outlineClusters(const PointCloud& cloud, const Segmentation& seg, double cellSize);
+std::vector<PlanarOutline> outlineClusters(const PointCloud& cloud, const Segmentation& seg,
+                                           double cellSize);
 
 /// Counts "clusters", "unclustered", "segment_rounds"; values "spacing", "distance",
 /// "tolerance", "angle_degrees"; section "clusters" (id, normal, offset, centroid, points, rms,

@@ -21,7 +21,9 @@ namespace vdbrecon::detail {
 inline constexpr std::size_t kBatchPoints = 1 << 16;
 
 /// Bytes of one point record: rank (8), local position (12), normal (12, when present).
-inline std::size_t recordBytes(bool normals) { return 8 + 12 + (normals ? 12 : 0); }
+inline std::size_t recordBytes(bool normals) {
+    return 8 + 12 + (normals ? 12 : 0);
+}
 
 /// Appends @p n bytes at @p data to @p out.
 inline void appendBytes(std::vector<char>& out, const void* data, std::size_t n) {

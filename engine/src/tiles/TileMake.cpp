@@ -18,7 +18,8 @@ namespace {
 // The index-space box of a tile's cubes: its columns over every z.
 openvdb::CoordBBox cubeBox(const CubeColumns& c) {
     constexpr int kLimit = 1 << 30;
-    return {openvdb::Coord(c.lo[0], c.lo[1], -kLimit), openvdb::Coord(c.hi[0], c.hi[1], kLimit - 1)};
+    return {openvdb::Coord(c.lo[0], c.lo[1], -kLimit),
+            openvdb::Coord(c.hi[0], c.hi[1], kLimit - 1)};
 }
 
 }  // namespace

@@ -20,8 +20,8 @@ using TileIndex = std::array<std::int32_t, 2>;
 
 struct PlannedTile {
     TileIndex index{};
-    std::uint64_t points = 0;  ///< its own points (without the halo); 0 for a tile planned
-                               ///< only because its neighbours' band reaches into it
+    std::uint64_t points = 0;         ///< its own points (without the halo); 0 for a tile planned
+                                      ///< only because its neighbours' band reaches into it
     std::array<float, 2> lo{}, hi{};  ///< x, y bounds of its own points (local)
 };
 

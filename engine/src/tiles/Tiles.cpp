@@ -61,8 +61,7 @@ TileGrid chooseTileGrid(const std::filesystem::path& input, const ReconstructSet
     const double ex = box.max[0] - box.min[0], ey = box.max[1] - box.min[1];
     grid.tileSize = std::sqrt(ex * ey / tilesNeeded);
     // A strip (one extent near zero): tiles along it.
-    if (!(grid.tileSize > 0.05 * std::min(ex, ey)))
-        grid.tileSize = std::max(ex, ey) / tilesNeeded;
+    if (!(grid.tileSize > 0.05 * std::min(ex, ey))) grid.tileSize = std::max(ex, ey) / tilesNeeded;
     if (!(grid.tileSize > 0)) {
         throw InputError::ofSetting(
             "tileSize", input,

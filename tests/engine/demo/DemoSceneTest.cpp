@@ -6,8 +6,8 @@
 #include <filesystem>
 
 #include "TestData.h"
-#include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 
 using namespace vdbrecon;
 
@@ -72,7 +72,7 @@ TEST(DemoCity, StreamsBlocksOnAGridWithExactlyThePointsAsked) {
     ASSERT_EQ(c.size(), 90'001u);
     const BBoxd box = c.bounds();
     EXPECT_NEAR(box.min[0], 632000.0, 0.1);
-    EXPECT_NEAR(box.max[0], 632180.0, 0.1);  // three blocks along x
+    EXPECT_NEAR(box.max[0], 632180.0, 0.1);   // three blocks along x
     EXPECT_NEAR(box.max[1], 4908120.0, 0.1);  // two rows
     // The header states the points' exact world bounds (so tiled runs need not scan).
     auto reader = openPointReader(dir / "a.ply");

@@ -5,8 +5,8 @@
 #include "MalformedCases.h"
 #include "ReadAll.h"
 #include "TestData.h"
-#include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 
 using namespace vdbrecon;
 

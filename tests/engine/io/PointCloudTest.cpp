@@ -7,9 +7,9 @@
 #include <numeric>
 #include <random>
 
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/Cleanup.h"
 #include "vdbrecon/engine/PointCloud.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 namespace {
@@ -84,7 +84,8 @@ TEST(Cleanup, StatisticalOutliersGoAndTheSurfaceStays) {
         c.labels.push_back(1);
     }
     const std::size_t removed = removeStatisticalOutliers(c, 16, 2.0);
-    const auto outliersLeft = static_cast<std::size_t>(std::count(c.labels.begin(), c.labels.end(), 1));
+    const auto outliersLeft =
+        static_cast<std::size_t>(std::count(c.labels.begin(), c.labels.end(), 1));
     const std::size_t planeLeft = c.size() - outliersLeft;
     EXPECT_LE(outliersLeft, 1u);
     EXPECT_GE(planeLeft, 9900u);
@@ -100,7 +101,8 @@ TEST(Cleanup, VoxelDownsamplingKeepsOneMeasuredPointPerCell) {
         for (int y = 0; y < 8; ++y)
             for (int z = 0; z < 8; ++z)
                 for (int d = 0; d < 27; ++d) {
-                    c.positions.push_back({x + 0.5f + 0.2f * (d % 3 - 1), y + 0.5f + 0.2f * (d / 3 % 3 - 1),
+                    c.positions.push_back({x + 0.5f + 0.2f * (d % 3 - 1),
+                                           y + 0.5f + 0.2f * (d / 3 % 3 - 1),
                                            z + 0.5f + 0.2f * (d / 9 - 1)});
                     c.normals.push_back({0, 0, float(d)});
                 }

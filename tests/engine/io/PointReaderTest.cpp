@@ -6,11 +6,11 @@
 #include <cmath>
 #include <limits>
 
-#include "io/FormatReaders.h"
 #include "ReadAll.h"
 #include "TestData.h"
-#include "vdbrecon/engine/PointCloudIo.h"
+#include "io/FormatReaders.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 
 using namespace vdbrecon;
 using test::TestPoint;
@@ -74,10 +74,10 @@ TEST_P(PlyRoundTrip, EveryEncodingAndLayoutReadsBackEqual) {
     }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Encodings, PlyRoundTrip,
-    ::testing::Combine(::testing::Values("ascii", "binary_little_endian", "binary_big_endian"),
-                       ::testing::Bool(), ::testing::Bool()));
+INSTANTIATE_TEST_SUITE_P(Encodings, PlyRoundTrip,
+                         ::testing::Combine(::testing::Values("ascii", "binary_little_endian",
+                                                              "binary_big_endian"),
+                                            ::testing::Bool(), ::testing::Bool()));
 
 TEST(PlyPoints, BinaryBlocksReadInFileOrderAndDropNonFinitePointsInPlace) {
     test::TempDir dir;
@@ -85,7 +85,8 @@ TEST(PlyPoints, BinaryBlocksReadInFileOrderAndDropNonFinitePointsInPlace) {
     // Scattered bad points, and a run longer than a small batch.
     auto bad = [](std::size_t i) { return i % 997 == 996 || (i >= 10'000 && i < 12'500); };
     for (std::size_t i = 0; i < pts.size(); ++i) {
-        if (bad(i)) pts[i].position[i % 3] = i % 2 ? std::numeric_limits<double>::quiet_NaN() : HUGE_VAL;
+        if (bad(i))
+            pts[i].position[i % 3] = i % 2 ? std::numeric_limits<double>::quiet_NaN() : HUGE_VAL;
     }
     std::vector<TestPoint> good;
     for (std::size_t i = 0; i < pts.size(); ++i) {
@@ -107,7 +108,8 @@ TEST(PlyPoints, BinaryBlocksReadInFileOrderAndDropNonFinitePointsInPlace) {
             expectNormals(r, good);
             expectColors(r, good);
             ASSERT_EQ(r.points.labels.size(), good.size());
-            for (std::size_t i = 0; i < good.size(); ++i) ASSERT_EQ(r.points.labels[i], good[i].label) << i;
+            for (std::size_t i = 0; i < good.size(); ++i)
+                ASSERT_EQ(r.points.labels[i], good[i].label) << i;
         }
         try {
             four.execute([&] { test::readAll(dir / "p.ply", {}, 20'000); });
@@ -123,7 +125,8 @@ TEST(PointCloudPly, WriterOutputReadsBackWithEveryAttribute) {
     const auto pts = test::randomPoints(5000, 12, {0, 0, 0}, 100.0);
     PointCloud cloud;
     for (const auto& p : pts) {
-        cloud.positions.push_back({float(p.position[0]), float(p.position[1]), float(p.position[2])});
+        cloud.positions.push_back(
+            {float(p.position[0]), float(p.position[1]), float(p.position[2])});
         cloud.normals.push_back(p.normal);
         cloud.colors.push_back(p.color);
         cloud.intensities.push_back(p.intensity);
@@ -191,7 +194,8 @@ class LasRoundTrip : public ::testing::TestWithParam<std::tuple<int, int>> {};
 std::vector<std::tuple<int, int>> lasVersionsAndFormats() {
     std::vector<std::tuple<int, int>> combos;
     for (int minor = 0; minor <= 4; ++minor) {
-        for (int format = 0; format <= (minor == 4 ? 10 : 5); ++format) combos.emplace_back(minor, format);
+        for (int format = 0; format <= (minor == 4 ? 10 : 5); ++format)
+            combos.emplace_back(minor, format);
     }
     return combos;
 }
@@ -216,8 +220,8 @@ TEST_P(LasRoundTrip, EveryVersionAndPointFormatReadsBackEqual) {
         ASSERT_EQ(r.points.intensities[i], pts[i].intensity);
         ASSERT_EQ(r.points.classifications[i], pts[i].classification);
     }
-    const bool rgb = format == 2 || format == 3 || format == 5 || format == 7 || format == 8 ||
-                     format == 10;
+    const bool rgb =
+        format == 2 || format == 3 || format == 5 || format == 7 || format == 8 || format == 10;
     EXPECT_EQ(r.info.attributes.colors, rgb);
     if (rgb) expectColors(r, pts);
 }
@@ -257,7 +261,8 @@ INSTANTIATE_TEST_SUITE_P(DataKinds, PcdRoundTrip,
 
 TEST(Lzf, DecodesWhatTheIndependentEncoderWrote) {
     std::vector<unsigned char> data;
-    for (int i = 0; i < 100000; ++i) data.push_back(static_cast<unsigned char>((i / 7) % 13 + (i % 300 == 0)));
+    for (int i = 0; i < 100000; ++i)
+        data.push_back(static_cast<unsigned char>((i / 7) % 13 + (i % 300 == 0)));
     const auto packed = test::lzfCompress(data);
     EXPECT_LT(packed.size(), data.size() / 4);  // back-references were used
     std::vector<unsigned char> out(data.size());

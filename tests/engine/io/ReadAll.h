@@ -18,7 +18,9 @@ inline ReadResult readAll(const std::filesystem::path& path, const ReadOptions& 
     ReadResult r;
     PointBatch b;
     while (reader->read(b, batchSize) > 0) {
-        auto add = [](auto& to, const auto& from) { to.insert(to.end(), from.begin(), from.end()); };
+        auto add = [](auto& to, const auto& from) {
+            to.insert(to.end(), from.begin(), from.end());
+        };
         add(r.points.positions, b.positions);
         add(r.points.normals, b.normals);
         add(r.points.colors, b.colors);

@@ -5,8 +5,8 @@
 
 #include "../io/ReadAll.h"
 #include "TestData.h"
-#include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/base/LocalFrame.h"
+#include "vdbrecon/engine/PointCloudIo.h"
 
 using namespace vdbrecon;
 

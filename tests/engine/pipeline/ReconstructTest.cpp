@@ -17,12 +17,12 @@
 #include <utility>
 
 #include "TestData.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Error.h"
 #include "vdbrecon/volume/Splat.h"
 
 using namespace vdbrecon;
@@ -90,7 +90,8 @@ SphereError sphereError(const TriangleMesh& m, double r, const Vec3d& center = {
     SphereError e;
     for (std::size_t i = 0; i < m.vertexCount(); ++i) {
         const Vec3d w = m.world(i);
-        const double d = std::abs(std::hypot(w[0] - center[0], w[1] - center[1], w[2] - center[2]) - r);
+        const double d =
+            std::abs(std::hypot(w[0] - center[0], w[1] - center[1], w[2] - center[2]) - r);
         e.mean += d;
         e.worst = std::max(e.worst, d);
     }
@@ -127,8 +128,10 @@ PointCloud torusPoints(std::size_t n, double major, double minor, std::uint64_t 
         const double a = 2 * std::numbers::pi * u(rng), v = 2 * std::numbers::pi * u(rng);
         if (u(rng) * (major + minor) > major + minor * std::cos(v)) continue;
         const double ring = major + minor * std::cos(v);
-        c.positions.push_back({float(ring * std::cos(a)), float(ring * std::sin(a)), float(minor * std::sin(v))});
-        c.normals.push_back({float(std::cos(v) * std::cos(a)), float(std::cos(v) * std::sin(a)), float(std::sin(v))});
+        c.positions.push_back(
+            {float(ring * std::cos(a)), float(ring * std::sin(a)), float(minor * std::sin(v))});
+        c.normals.push_back({float(std::cos(v) * std::cos(a)), float(std::cos(v) * std::sin(a)),
+                             float(std::sin(v))});
     }
     return c;
 }
@@ -137,7 +140,8 @@ PointCloud torusPoints(std::size_t n, double major, double minor, std::uint64_t 
 
 TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
     Report report;
-    const Reconstruction r = reconstructCloud(spherePoints(200'000, 1.0, 0.0, 1), voxel(0.01), report);
+    const Reconstruction r =
+        reconstructCloud(spherePoints(200'000, 1.0, 0.0, 1), voxel(0.01), report);
     const MeshCheck c = checkMesh(r.mesh);
     EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
     EXPECT_EQ(c.components, 1u);
@@ -150,7 +154,8 @@ TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
 
 TEST(Reconstruct, NoisySphereStaysWithinAThirdOfAVoxel) {
     Report report;
-    const TriangleMesh m = reconstructCloud(spherePoints(200'000, 1.0, 0.005, 2), voxel(0.01), report).mesh;
+    const TriangleMesh m =
+        reconstructCloud(spherePoints(200'000, 1.0, 0.005, 2), voxel(0.01), report).mesh;
     EXPECT_TRUE(checkMesh(m).closed());
     EXPECT_LE(sphereError(m, 1.0).mean, 0.3 * 0.01);
 }
@@ -205,7 +210,8 @@ TEST(Reconstruct, HalfSphereIsOneSheetEndingAtItsRim) {
     for (std::size_t i = 0; i < m.vertexCount(); ++i) {
         const Vec3d v = m.world(i);
         const double rho = std::hypot(v[0], v[1]);
-        const double d = v[2] >= 0 ? std::abs(std::hypot(rho, v[2]) - 1.0) : std::hypot(rho - 1.0, v[2]);
+        const double d =
+            v[2] >= 0 ? std::abs(std::hypot(rho, v[2]) - 1.0) : std::hypot(rho - 1.0, v[2]);
         worst = std::max(worst, d);
         // Above the rim's band the sheet is the sphere itself: a second wall would sit about
         // a band inside it.
@@ -313,7 +319,8 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     ASSERT_EQ(a.triangles, b.triangles);
     double worst = 0;
     for (std::size_t i = 0; i < a.vertexCount(); ++i) {
-        for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(b.world(i)[k] - geo.origin[k] - a.world(i)[k]));
+        for (int k = 0; k < 3; ++k)
+            worst = std::max(worst, std::abs(b.world(i)[k] - geo.origin[k] - a.world(i)[k]));
     }
     EXPECT_LT(worst, 1e-3);
 }
@@ -326,7 +333,8 @@ namespace {
 // groups of the points within reach of it; per voxel, sums over every point.
 class SplatOracle {
 public:
-    SplatOracle(const PointCloud& c, double h, double R, double W) : mCloud(c), mH(h), mR(R), mW(W) {}
+    SplatOracle(const PointCloud& c, double h, double R, double W)
+        : mCloud(c), mH(h), mR(R), mW(W) {}
 
     struct Value {
         bool active = false, sure = false;  // sure: not within rounding of the band's rim
@@ -349,7 +357,8 @@ public:
             const double w = std::pow(1 - r2 / (mR * mR), 2);
             const int k = g.ofPoint.at(i);
             sw[k] += w;
-            swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] + mCloud.normals[i][2] * d[2]);
+            swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
+                           mCloud.normals[i][2] * d[2]);
         }
         const double limit = std::min(mR, mW);
         Value v;
@@ -367,7 +376,8 @@ public:
             if (sw[a] == 0) continue;
             M[a] = D[a];
             for (int b = 0; b < g.count; ++b) {
-                if (b != a && sw[b] > 0 && g.convex[a][b]) M[a] = std::max(M[a], D[a] + S[b] * (D[b] - D[a]));
+                if (b != a && sw[b] > 0 && g.convex[a][b])
+                    M[a] = std::max(M[a], D[a] + S[b] * (D[b] - D[a]));
             }
             U = std::max(U, M[a]);
         }
@@ -429,7 +439,9 @@ private:
             const double len = std::hypot(m[0], m[1], m[2]);
             return Vec3d{m[0] / len, m[1] / len, m[2] / len};
         };
-        auto dot = [](const Vec3d& a, const Vec3d& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
+        auto dot = [](const Vec3d& a, const Vec3d& b) {
+            return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        };
         // Large bins, then their groups: connected components under "within 30 degrees".
         std::vector<int> large;
         std::map<int, Vec3d> mean;
@@ -447,7 +459,8 @@ private:
                 const int c = stack.back();
                 stack.pop_back();
                 for (int o : large) {
-                    if (!groupOfBin.count(o) && dot(mean[c], mean[o]) >= std::cos(std::numbers::pi / 6)) {
+                    if (!groupOfBin.count(o) &&
+                        dot(mean[c], mean[o]) >= std::cos(std::numbers::pi / 6)) {
                         groupOfBin[o] = groups;
                         stack.push_back(o);
                     }
@@ -486,16 +499,19 @@ private:
             }
             double rms = 0;
             for (std::size_t i : members[k]) {
-                const Vec3d off{mCloud.positions[i][0] - centroid[k][0], mCloud.positions[i][1] - centroid[k][1],
+                const Vec3d off{mCloud.positions[i][0] - centroid[k][0],
+                                mCloud.positions[i][1] - centroid[k][1],
                                 mCloud.positions[i][2] - centroid[k][2]};
                 rms += std::pow(dot(normal[k], off) / mH, 2) / members[k].size();
             }
-            if (std::hypot(sum[0], sum[1], sum[2]) < std::cos(std::numbers::pi / 12) * members[k].size() ||
+            if (std::hypot(sum[0], sum[1], sum[2]) <
+                    std::cos(std::numbers::pi / 12) * members[k].size() ||
                 std::sqrt(rms) > 0.5) {
                 return oneGroup(bins);
             }
             for (int o = 0; o < k; ++o) {
-                if (dot(normal[k], normal[o]) < std::cos(0.75 * std::numbers::pi)) return oneGroup(bins);
+                if (dot(normal[k], normal[o]) < std::cos(0.75 * std::numbers::pi))
+                    return oneGroup(bins);
             }
         }
         // Convex: no point of either group more than 1.5 voxels in front of the other's plane.
@@ -503,7 +519,8 @@ private:
         for (int k = 0; k < groups; ++k) {
             for (std::size_t i : members[k]) {
                 for (int a = 0; a < groups; ++a) {
-                    const Vec3d off{mCloud.positions[i][0] - centroid[a][0], mCloud.positions[i][1] - centroid[a][1],
+                    const Vec3d off{mCloud.positions[i][0] - centroid[a][0],
+                                    mCloud.positions[i][1] - centroid[a][1],
                                     mCloud.positions[i][2] - centroid[a][2]};
                     front[k][a] = std::max(front[k][a], dot(normal[a], off) / mH);
                 }
@@ -512,7 +529,8 @@ private:
         g.count = groups;
         g.convex.assign(groups, std::vector<bool>(groups, false));
         for (int a = 0; a < groups; ++a) {
-            for (int b = 0; b < groups; ++b) g.convex[a][b] = a != b && front[a][b] <= 1.5 && front[b][a] <= 1.5;
+            for (int b = 0; b < groups; ++b)
+                g.convex[a][b] = a != b && front[a][b] <= 1.5 && front[b][a] <= 1.5;
         }
         return g;
     }
@@ -560,7 +578,8 @@ void expectSameVoxels(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b) 
     for (auto it = a.cbeginValueOn(); it; ++it) {
         ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
         const float x = *it, y = acc.getValue(it.getCoord());
-        ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << it.getCoord() << ": " << x << " against " << y;
+        ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0)
+            << it.getCoord() << ": " << x << " against " << y;
     }
 }
 
@@ -646,7 +665,8 @@ TEST(Splat, AFarClusterLeavesTheOthersVoxelsBitForBit) {
         const auto together = splatPoints(both.positions, both.normals, {0, 0, 0}, s);
         // The far copy differs from the near sphere by float rounding, so it has its own count.
         ASSERT_GT(farAlone->activeVoxelCount(), 10'000u);
-        EXPECT_EQ(together->activeVoxelCount(), alone->activeVoxelCount() + farAlone->activeVoxelCount());
+        EXPECT_EQ(together->activeVoxelCount(),
+                  alone->activeVoxelCount() + farAlone->activeVoxelCount());
         expectSameVoxels(*alone, *together);
         expectSameVoxels(*farAlone, *together);
     }
@@ -675,7 +695,8 @@ TEST(Splat, PointsTheKeysCannotHoldAreRefusedByIndex) {
     // Just inside the limit (41,900 m is 4,190,000 voxels): splatted.
     PointCloud inside = c;
     for (Vec3f& p : inside.positions) p[0] += 41'900.0f;
-    EXPECT_GT(splatPoints(inside.positions, inside.normals, {0, 0, 0}, s)->activeVoxelCount(), 1'000u);
+    EXPECT_GT(splatPoints(inside.positions, inside.normals, {0, 0, 0}, s)->activeVoxelCount(),
+              1'000u);
     // A reach of thousands of voxels is refused too.
     SplatSettings wide = s;
     wide.fillHolesVoxels = 600;
@@ -730,7 +751,8 @@ TEST(Splat, TakingThePointsGivesTheSameGridBitForBit) {
         EXPECT_EQ(kept->background(), taken->background());
     }
     std::vector<Vec3f> positions = c.positions, fewer(c.normals.begin(), c.normals.end() - 1);
-    EXPECT_THROW(splatPoints(std::move(positions), std::move(fewer), {0, 0, 0}, SplatSettings{}), InputError);
+    EXPECT_THROW(splatPoints(std::move(positions), std::move(fewer), {0, 0, 0}, SplatSettings{}),
+                 InputError);
 }
 
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
@@ -758,7 +780,8 @@ TEST(Reconstruct, ToFilesWritesThePlyMeshAsItIsMadeWithTheSameBytes) {
     c.origin = {632000.0, 4908000.0, 120.0};
     writePointCloudPly(c, dir / "in.ply");
     Report held, streamed, obj;
-    writeMesh(reconstructCloud(readPointCloud(dir / "in.ply", {}, held), voxel(0.02), held).mesh, dir / "held.ply");
+    writeMesh(reconstructCloud(readPointCloud(dir / "in.ply", {}, held), voxel(0.02), held).mesh,
+              dir / "held.ply");
     ReconstructOutputs out;
     out.mesh = dir / "streamed.ply";
     out.preview = dir / "preview.png";
@@ -767,7 +790,8 @@ TEST(Reconstruct, ToFilesWritesThePlyMeshAsItIsMadeWithTheSameBytes) {
     EXPECT_EQ(streamed.count("vertices"), held.count("vertices"));
     EXPECT_EQ(streamed.count("triangles"), held.count("triangles"));
     EXPECT_GT(held.count("triangles"), 10'000);
-    EXPECT_GT(std::filesystem::file_size(dir / "preview.png"), 1000u) << "ray-cast from the level set";
+    EXPECT_GT(std::filesystem::file_size(dir / "preview.png"), 1000u)
+        << "ray-cast from the level set";
     // Other formats hold the mesh and write it afterwards: the same mesh.
     ReconstructOutputs other;
     other.mesh = dir / "held.obj";
@@ -834,7 +858,8 @@ TEST(Reconstruct, FilesWithoutNormalsGetEstimatedOrientedNormals) {
     // Terrain-like: a gently sloped plane sampled on a grid; estimated normals, oriented up.
     PointCloud c;
     for (int i = 0; i < 150; ++i) {
-        for (int j = 0; j < 150; ++j) c.positions.push_back({i * 0.02f, j * 0.02f, 0.1f * i * 0.02f});
+        for (int j = 0; j < 150; ++j)
+            c.positions.push_back({i * 0.02f, j * 0.02f, 0.1f * i * 0.02f});
     }
     Report report;
     const TriangleMesh m = reconstructCloud(c, voxel(0.02), report).mesh;
@@ -848,10 +873,10 @@ TEST(Reconstruct, FilesWithoutNormalsGetEstimatedOrientedNormals) {
     EXPECT_EQ(up, m.normals.size());
 }
 
-
 TEST(Normals, PropagationOrientsSphereAndTorusOutwardEverywhere) {
     for (int shape = 0; shape < 2; ++shape) {
-        const PointCloud exact = shape == 0 ? spherePoints(100'000, 1.0, 0.0, 9) : torusPoints(100'000, 1.0, 0.35, 10);
+        const PointCloud exact =
+            shape == 0 ? spherePoints(100'000, 1.0, 0.0, 9) : torusPoints(100'000, 1.0, 0.35, 10);
         PointCloud c = exact;
         ASSERT_EQ(estimateNormals(c), 0u);
         propagateOrientation(c);
@@ -940,7 +965,8 @@ TEST(Reconstruct, SmoothingReducesNoise) {
     EXPECT_TRUE(checkMesh(smoothed).closed());
     EXPECT_LT(sphereError(smoothed, 1.0).worst, sphereError(rough, 1.0).worst);
     const auto& stages = report.stages();
-    EXPECT_TRUE(std::any_of(stages.begin(), stages.end(), [](const Report::Stage& st) { return st.name == "smooth"; }));
+    EXPECT_TRUE(std::any_of(stages.begin(), stages.end(),
+                            [](const Report::Stage& st) { return st.name == "smooth"; }));
 }
 
 TEST(Reconstruct, SphereUnionNeedsNoNormalsButGivesTwoWalls) {

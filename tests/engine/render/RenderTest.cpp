@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 #include <png.h>
 
-#include <ImfHeader.h>
-#include <ImfInputFile.h>
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
 #include <half.h>
 
 #include <cmath>
@@ -15,9 +15,9 @@
 #include <openvdb/tools/LevelSetSphere.h>
 
 #include "TestData.h"
-#include "vdbrecon/mesh/MarchingCubes.h"
-#include "vdbrecon/engine/Render.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/Render.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -30,7 +30,8 @@ struct Scene {
     Camera camera;
     Scene() {
         initializeOpenVdb();
-        grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.01f, 3.0f);
+        grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f),
+                                                                        0.01f, 3.0f);
         grid->transform().postTranslate(openvdb::Vec3d(centre[0], centre[1], centre[2]));
         camera.eye = {centre[0], centre[1] - 5.0, centre[2]};
         camera.target = centre;
@@ -57,7 +58,8 @@ double discPixels(const Camera& c, double r, double d) {
 TEST(Render, LevelSetSphereHasTheProjectedDiscAndTrueDepth) {
     const Scene s;
     const Image img = renderLevelSets({s.grid}, s.camera, ColorMode::Normal, s.bounds());
-    EXPECT_NEAR(static_cast<double>(img.covered()), discPixels(s.camera, 1.0, 5.0), 0.02 * discPixels(s.camera, 1.0, 5.0));
+    EXPECT_NEAR(static_cast<double>(img.covered()), discPixels(s.camera, 1.0, 5.0),
+                0.02 * discPixels(s.camera, 1.0, 5.0));
     // The centre pixel sees the sphere's nearest point, 4 away; a corner sees nothing.
     const double centreDepth = 0.25 * (img.depth[149 * 400 + 199] + img.depth[149 * 400 + 200] +
                                        img.depth[150 * 400 + 199] + img.depth[150 * 400 + 200]);
@@ -80,7 +82,8 @@ TEST(Render, MeshAndLevelSetViewsOfOneSphereAgree) {
     }
     EXPECT_LT(static_cast<double>(differ), 0.01 * static_cast<double>(a.covered()));
     EXPECT_LT(depthError, 0.02);  // two voxels, at the silhouette's grazing rays
-    EXPECT_NEAR(static_cast<double>(b.covered()), discPixels(s.camera, 1.0, 5.0), 0.02 * discPixels(s.camera, 1.0, 5.0));
+    EXPECT_NEAR(static_cast<double>(b.covered()), discPixels(s.camera, 1.0, 5.0),
+                0.02 * discPixels(s.camera, 1.0, 5.0));
 }
 
 TEST(Render, FittedCamerasSeeTheWholeBox) {
@@ -126,8 +129,10 @@ TEST(Render, PngAndExrDecode) {
     std::vector<half> red(static_cast<std::size_t>(w * h));
     std::vector<float> z(static_cast<std::size_t>(w * h));
     Imf::FrameBuffer fb;
-    fb.insert("R", Imf::Slice(Imf::HALF, reinterpret_cast<char*>(red.data()), sizeof(half), sizeof(half) * w));
-    fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(z.data()), sizeof(float), sizeof(float) * w));
+    fb.insert("R", Imf::Slice(Imf::HALF, reinterpret_cast<char*>(red.data()), sizeof(half),
+                              sizeof(half) * w));
+    fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(z.data()), sizeof(float),
+                              sizeof(float) * w));
     exr.setFrameBuffer(fb);
     exr.readPixels(win.min.y, win.max.y);
     for (std::size_t i = 0; i < z.size(); i += 89) {

@@ -8,10 +8,10 @@
 #include <numbers>
 #include <random>
 
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/ReconstructVolume.h"
 #include "vdbrecon/engine/Segment.h"
 #include "vdbrecon/mesh/MeshCheck.h"
-#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 namespace {
@@ -19,8 +19,8 @@ namespace {
 constexpr int kSphere = -2, kOutlier = -3;
 
 // Ground, boxes (4 walls and a roof each), and as clutter a sphere on the ground and uniform
-// outliers; exact normals plus noise along them. truth[i]: the plane (0 ground, then 5 per box), kSphere or
-// kOutlier.
+// outliers; exact normals plus noise along them. truth[i]: the plane (0 ground, then 5 per box),
+// kSphere or kOutlier.
 struct Scene {
     PointCloud cloud;
     std::vector<int> truth;
@@ -40,7 +40,9 @@ Scene makeScene(double spacing, double noise, std::uint64_t seed, bool clutter =
         s.truth.push_back(label);
     };
     const double density = 1.0 / (spacing * spacing);
-    struct Box { double x, y, w, d, h; };
+    struct Box {
+        double x, y, w, d, h;
+    };
     const Box boxes[] = {{5, 5, 8, 6, 6}, {20, 4, 5, 5, 12}, {8, 22, 12, 7, 4}, {26, 24, 6, 9, 9}};
     auto inBox = [&](double x, double y) {
         for (const Box& b : boxes) {
@@ -63,27 +65,34 @@ Scene makeScene(double spacing, double noise, std::uint64_t seed, bool clutter =
             for (std::size_t i = 0; i < count; ++i) {
                 const double t = u(rng), z = b.h * u(rng);
                 if (w < 2) {
-                    add(w == 0 ? b.x : b.x + b.w, b.y + t * b.d, z, w == 0 ? -1 : 1, 0, 0, s.planes + w);
+                    add(w == 0 ? b.x : b.x + b.w, b.y + t * b.d, z, w == 0 ? -1 : 1, 0, 0,
+                        s.planes + w);
                 } else {
-                    add(b.x + t * b.w, w == 2 ? b.y : b.y + b.d, z, 0, w == 2 ? -1 : 1, 0, s.planes + w);
+                    add(b.x + t * b.w, w == 2 ? b.y : b.y + b.d, z, 0, w == 2 ? -1 : 1, 0,
+                        s.planes + w);
                 }
             }
         }
         const auto roof = static_cast<std::size_t>(b.w * b.d * density);
-        for (std::size_t i = 0; i < roof; ++i) add(b.x + b.w * u(rng), b.y + b.d * u(rng), b.h, 0, 0, 1, s.planes + 4);
+        for (std::size_t i = 0; i < roof; ++i)
+            add(b.x + b.w * u(rng), b.y + b.d * u(rng), b.h, 0, 0, 1, s.planes + 4);
         s.planes += 5;
     }
     // A sphere of radius 2 resting on the ground.
     const double r = 2.0, cx = 32, cy = 8;
-    const auto spherePoints = clutter ? static_cast<std::size_t>(4 * std::numbers::pi * r * r * density) : 0;
+    const auto spherePoints =
+        clutter ? static_cast<std::size_t>(4 * std::numbers::pi * r * r * density) : 0;
     for (std::size_t i = 0; i < spherePoints; ++i) {
-        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng), q = std::sqrt(1 - z * z);
-        add(cx + r * q * std::cos(a), cy + r * q * std::sin(a), r + r * z, q * std::cos(a), q * std::sin(a), z, kSphere);
+        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng),
+                     q = std::sqrt(1 - z * z);
+        add(cx + r * q * std::cos(a), cy + r * q * std::sin(a), r + r * z, q * std::cos(a),
+            q * std::sin(a), z, kSphere);
     }
     // Outliers: 0.5 % of the points, anywhere in the scene's box, random normals.
     const std::size_t outliers = clutter ? s.cloud.size() / 200 : 0;
     for (std::size_t i = 0; i < outliers; ++i) {
-        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng), q = std::sqrt(1 - z * z);
+        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng),
+                     q = std::sqrt(1 - z * z);
         add(40 * u(rng), 40 * u(rng), 14 * u(rng), q * std::cos(a), q * std::sin(a), z, kOutlier);
     }
     return s;
@@ -142,7 +151,8 @@ TEST(Segment, EveryPlaneOfTheSceneIsOneClusterAndTheRestStaysUnclustered) {
     EXPECT_NEAR(ground.normal[2], 1.0, 1e-4);
     // (The offset itself is large and tilts with the normal: check a point of the plane.)
     const Vec3d onGround{5.0e5 + 20, 4.2e6 + 20, 80.0};
-    EXPECT_NEAR(ground.normal[0] * onGround[0] + ground.normal[1] * onGround[1] + ground.normal[2] * onGround[2],
+    EXPECT_NEAR(ground.normal[0] * onGround[0] + ground.normal[1] * onGround[1] +
+                    ground.normal[2] * onGround[2],
                 ground.offset, 1e-3);
     EXPECT_NEAR(ground.centroid[2], 80.0, 1e-3);
     EXPECT_LE(ground.rms, 0.01);
@@ -173,7 +183,8 @@ TEST(Segment, PerClusterMeshesMeetWhereTheirPlanesDo) {
     EXPECT_NEAR(split.grids.front()->metaValue<openvdb::Vec3d>("plane_normal")[2], 1.0, 1e-3);
     ASSERT_EQ(split.mesh.segments.size(), split.mesh.triangleCount());
     EXPECT_EQ(*std::min_element(split.mesh.segments.begin(), split.mesh.segments.end()), 1);
-    EXPECT_EQ(*std::max_element(split.mesh.segments.begin(), split.mesh.segments.end()), scene.planes);
+    EXPECT_EQ(*std::max_element(split.mesh.segments.begin(), split.mesh.segments.end()),
+              scene.planes);
     const MeshDistance d = compareMeshes(whole.mesh, split.mesh, single.voxelSize);
     EXPECT_GE(d.precision, 0.999);
     EXPECT_LE(d.meshToReference, 1.0 * single.voxelSize);
@@ -202,7 +213,8 @@ TEST(Segment, LabelsDoNotDependOnThreads) {
     tbb::task_arena(2).execute([&] { b = segmentPlanes(scene.cloud); });
     EXPECT_EQ(a.labels, b.labels);
     ASSERT_EQ(a.clusters.size(), b.clusters.size());
-    for (std::size_t i = 0; i < a.clusters.size(); ++i) EXPECT_EQ(a.clusters[i].normal, b.clusters[i].normal);
+    for (std::size_t i = 0; i < a.clusters.size(); ++i)
+        EXPECT_EQ(a.clusters[i].normal, b.clusters[i].normal);
 }
 
 TEST(Segment, ASphereAloneHasNoPlanes) {
@@ -211,8 +223,10 @@ TEST(Segment, ASphereAloneHasNoPlanes) {
     std::mt19937_64 rng(23);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     for (int i = 0; i < 60'000; ++i) {
-        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng), q = std::sqrt(1 - z * z);
-        s.cloud.positions.push_back({float(5 * q * std::cos(a)), float(5 * q * std::sin(a)), float(5 * z)});
+        const double z = 2 * u(rng) - 1, a = 2 * std::numbers::pi * u(rng),
+                     q = std::sqrt(1 - z * z);
+        s.cloud.positions.push_back(
+            {float(5 * q * std::cos(a)), float(5 * q * std::sin(a)), float(5 * z)});
         s.cloud.normals.push_back({float(q * std::cos(a)), float(q * std::sin(a)), float(z)});
     }
     const Segmentation seg = segmentPlanes(s.cloud);

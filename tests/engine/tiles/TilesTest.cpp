@@ -12,11 +12,11 @@
 #include <nlohmann/json.hpp>
 
 #include "TestData.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
-#include "vdbrecon/base/Error.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 using namespace vdbrecon;

@@ -27,8 +27,8 @@ AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::m
     std::string pattern = (folder / ("." + mTarget.filename().string() + ".tmp-XXXXXX")).string();
     int fd = ::mkstemp(pattern.data());
     if (fd < 0) {
-        throw IoError(mTarget, std::string("cannot create a temporary file: ") +
-                                   std::strerror(errno));
+        throw IoError(mTarget,
+                      std::string("cannot create a temporary file: ") + std::strerror(errno));
     }
     ::close(fd);
     mTemp = pattern;
@@ -63,12 +63,11 @@ void AtomicFile::commit() {
     }
     // Files from mkstemp are private (0600); give the result the usual permissions.
     std::error_code ec;
-    std::filesystem::permissions(mTemp,
-                                 std::filesystem::perms::owner_read |
-                                     std::filesystem::perms::owner_write |
-                                     std::filesystem::perms::group_read |
-                                     std::filesystem::perms::others_read,
-                                 ec);
+    std::filesystem::permissions(
+        mTemp,
+        std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
+            std::filesystem::perms::group_read | std::filesystem::perms::others_read,
+        ec);
     std::filesystem::rename(mTemp, mTarget, ec);
     if (ec) throw IoError(mTarget, "cannot rename the finished file into place: " + ec.message());
     mCommitted = true;

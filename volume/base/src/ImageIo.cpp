@@ -20,10 +20,12 @@ namespace vdbrecon {
 
 namespace {
 
-void writePng(const Image& img, const std::filesystem::path& path, const std::filesystem::path& temp) {
+void writePng(const Image& img, const std::filesystem::path& path,
+              const std::filesystem::path& temp) {
     std::vector<std::uint8_t> bytes(img.rgba.size());
     for (std::size_t i = 0; i < bytes.size(); ++i) {
-        bytes[i] = static_cast<std::uint8_t>(std::lround(std::clamp(img.rgba[i], 0.0f, 1.0f) * 255.0f));
+        bytes[i] =
+            static_cast<std::uint8_t>(std::lround(std::clamp(img.rgba[i], 0.0f, 1.0f) * 255.0f));
     }
     png_image png{};
     png.version = PNG_IMAGE_VERSION;
@@ -37,7 +39,8 @@ void writePng(const Image& img, const std::filesystem::path& path, const std::fi
     }
 }
 
-void writeExr(const Image& img, const std::filesystem::path& path, const std::filesystem::path& temp) {
+void writeExr(const Image& img, const std::filesystem::path& path,
+              const std::filesystem::path& temp) {
     const std::size_t n = static_cast<std::size_t>(img.width) * img.height;
     std::vector<half> channel[4];
     for (int c = 0; c < 4; ++c) {
@@ -51,10 +54,11 @@ void writeExr(const Image& img, const std::filesystem::path& path, const std::fi
         header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
         Imf::FrameBuffer frame;
         for (int c = 0; c < 4; ++c) {
-            frame.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(channel[c].data()), sizeof(half),
-                                              sizeof(half) * img.width));
+            frame.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(channel[c].data()),
+                                              sizeof(half), sizeof(half) * img.width));
         }
-        frame.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(img.depth.data())),
+        frame.insert("Z", Imf::Slice(Imf::FLOAT,
+                                     reinterpret_cast<char*>(const_cast<float*>(img.depth.data())),
                                      sizeof(float), sizeof(float) * img.width));
         Imf::OutputFile file(temp.c_str(), header);
         file.setFrameBuffer(frame);
@@ -74,7 +78,8 @@ std::size_t Image::covered() const {
 
 void writeImage(const Image& image, const std::filesystem::path& path) {
     const std::string ext = path.extension().string();
-    if (ext != ".png" && ext != ".exr") throw InputError(path, "pictures are written as .png or .exr");
+    if (ext != ".png" && ext != ".exr")
+        throw InputError(path, "pictures are written as .png or .exr");
     if (image.width <= 0 || image.height <= 0) throw InputError(path, "empty image");
     AtomicFile out(path, AtomicFile::Mode::ByName);
     if (ext == ".png") {

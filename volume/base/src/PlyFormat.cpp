@@ -14,11 +14,11 @@ struct TypeName {
 };
 // Both the original names and the sized aliases that many writers use.
 constexpr TypeName kTypeNames[] = {
-    {"char", PlyType::Int8},      {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
-    {"uint8", PlyType::UInt8},    {"short", PlyType::Int16},     {"int16", PlyType::Int16},
-    {"ushort", PlyType::UInt16},  {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
-    {"int32", PlyType::Int32},    {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
-    {"float", PlyType::Float32},  {"float32", PlyType::Float32}, {"double", PlyType::Float64},
+    {"char", PlyType::Int8},       {"int8", PlyType::Int8},       {"uchar", PlyType::UInt8},
+    {"uint8", PlyType::UInt8},     {"short", PlyType::Int16},     {"int16", PlyType::Int16},
+    {"ushort", PlyType::UInt16},   {"uint16", PlyType::UInt16},   {"int", PlyType::Int32},
+    {"int32", PlyType::Int32},     {"uint", PlyType::UInt32},     {"uint32", PlyType::UInt32},
+    {"float", PlyType::Float32},   {"float32", PlyType::Float32}, {"double", PlyType::Float64},
     {"float64", PlyType::Float64},
 };
 
@@ -45,23 +45,34 @@ std::vector<std::string_view> splitWords(std::string_view line) {
 
 const char* plyTypeName(PlyType type) {
     switch (type) {
-        case PlyType::Int8: return "char";
-        case PlyType::UInt8: return "uchar";
-        case PlyType::Int16: return "short";
-        case PlyType::UInt16: return "ushort";
-        case PlyType::Int32: return "int";
-        case PlyType::UInt32: return "uint";
-        case PlyType::Float32: return "float";
-        case PlyType::Float64: return "double";
+        case PlyType::Int8:
+            return "char";
+        case PlyType::UInt8:
+            return "uchar";
+        case PlyType::Int16:
+            return "short";
+        case PlyType::UInt16:
+            return "ushort";
+        case PlyType::Int32:
+            return "int";
+        case PlyType::UInt32:
+            return "uint";
+        case PlyType::Float32:
+            return "float";
+        case PlyType::Float64:
+            return "double";
     }
     return "?";
 }
 
 const char* plyEncodingName(PlyEncoding encoding) {
     switch (encoding) {
-        case PlyEncoding::Ascii: return "ascii";
-        case PlyEncoding::BinaryLittleEndian: return "binary_little_endian";
-        case PlyEncoding::BinaryBigEndian: return "binary_big_endian";
+        case PlyEncoding::Ascii:
+            return "ascii";
+        case PlyEncoding::BinaryLittleEndian:
+            return "binary_little_endian";
+        case PlyEncoding::BinaryBigEndian:
+            return "binary_big_endian";
     }
     return "?";
 }
@@ -121,7 +132,8 @@ PlyHeader readPlyHeader(InputFile& file) {
             } else {
                 throw fail("unknown encoding '" + std::string(words[1]) + "'");
             }
-            if (words[2] != "1.0") throw fail("unsupported version '" + std::string(words[2]) + "'");
+            if (words[2] != "1.0")
+                throw fail("unsupported version '" + std::string(words[2]) + "'");
             haveFormat = true;
         } else if (key == "element") {
             if (words.size() != 3) throw fail("expected 'element NAME COUNT'");
@@ -225,8 +237,7 @@ void PlyRecordReader::nextAscii(std::span<double> values, std::vector<std::vecto
             throw InputError(mFile.path(), "truncated: PLY element '" + mElement.name +
                                                "' ends after line " +
                                                std::to_string(mFile.lineNumber()) + " with " +
-                                               std::to_string(mRemaining + 1) +
-                                               " records missing");
+                                               std::to_string(mRemaining + 1) + " records missing");
         }
     } while (mLine.find_first_not_of(" \t") == std::string::npos);
     const char* at = mLine.data();

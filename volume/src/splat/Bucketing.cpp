@@ -37,8 +37,12 @@ void sortKeys(bool threaded, It first, It last) {
 }
 
 // The cell of index coordinate v = floor(p / h), which must fit an int; and of p itself.
-int cellOfIndex(double v) { return static_cast<int>(v) >> kCellShift; }
-int cellOf(float p, double invH) { return cellOfIndex(std::floor(p * invH)); }
+int cellOfIndex(double v) {
+    return static_cast<int>(v) >> kCellShift;
+}
+int cellOf(float p, double invH) {
+    return cellOfIndex(std::floor(p * invH));
+}
 
 // The points' cells relative to the lowest cell along each axis, packed tight into keyBits()
 // bits (x, then y, then z, as in gridKey): the radix sort's passes cover only these bits.
@@ -48,12 +52,15 @@ struct CellFrame {
     int keyBits() const { return bits[0] + bits[1] + bits[2]; }
     std::uint64_t key(const int cell[3]) const {
         return static_cast<std::uint64_t>(cell[0] - lo[0]) << (bits[1] + bits[2]) |
-               static_cast<std::uint64_t>(cell[1] - lo[1]) << bits[2] | static_cast<std::uint64_t>(cell[2] - lo[2]);
+               static_cast<std::uint64_t>(cell[1] - lo[1]) << bits[2] |
+               static_cast<std::uint64_t>(cell[2] - lo[2]);
     }
     std::uint64_t gridKeyOf(std::uint64_t key) const {
-        const auto low = [&](std::uint64_t k, int b) { return static_cast<int>(k & ((std::uint64_t(1) << b) - 1)); };
-        return gridKey(static_cast<int>(key >> (bits[1] + bits[2])) + lo[0], low(key >> bits[2], bits[1]) + lo[1],
-                       low(key, bits[2]) + lo[2]);
+        const auto low = [&](std::uint64_t k, int b) {
+            return static_cast<int>(k & ((std::uint64_t(1) << b) - 1));
+        };
+        return gridKey(static_cast<int>(key >> (bits[1] + bits[2])) + lo[0],
+                       low(key >> bits[2], bits[1]) + lo[1], low(key, bits[2]) + lo[2]);
     }
 };
 
@@ -93,11 +100,12 @@ CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH
         for (const Bounds& b : chunks) {
             if (b.bad != SIZE_MAX) {
                 const Vec3f& p = positions[b.bad];
-                throw InputError("splat: point " + std::to_string(b.bad) + " at (" + std::to_string(p[0]) + ", " +
-                                 std::to_string(p[1]) + ", " + std::to_string(p[2]) +
-                                 ") from the origin is not finite or too far: points must lie within " +
-                                 std::to_string(static_cast<long long>(limit)) +
-                                 " voxels of the origin along each axis; use a larger voxel size");
+                throw InputError(
+                    "splat: point " + std::to_string(b.bad) + " at (" + std::to_string(p[0]) +
+                    ", " + std::to_string(p[1]) + ", " + std::to_string(p[2]) +
+                    ") from the origin is not finite or too far: points must lie within " +
+                    std::to_string(static_cast<long long>(limit)) +
+                    " voxels of the origin along each axis; use a larger voxel size");
             }
             f.lo[a] = std::min(f.lo[a], b.lo[a]);
             hi = std::max(hi, b.hi[a]);
@@ -115,7 +123,9 @@ struct PackedLayout {
     int pointBits;
     Entry make(std::uint64_t key, std::uint32_t point) const { return key << pointBits | point; }
     std::uint64_t key(Entry e) const { return e >> pointBits; }
-    std::uint32_t point(Entry e) const { return static_cast<std::uint32_t>(e & ((std::uint64_t(1) << pointBits) - 1)); }
+    std::uint32_t point(Entry e) const {
+        return static_cast<std::uint32_t>(e & ((std::uint64_t(1) << pointBits) - 1));
+    }
 };
 struct WideLayout {
     struct Entry {
@@ -132,13 +142,16 @@ struct WideLayout {
 // bits instead of n log n comparisons. A stable sort has one result, so it does not depend on
 // the threads.
 template <typename Layout>
-void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entry>& entries, int keyBits) {
+void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entry>& entries,
+               int keyBits) {
     if (keyBits == 0) return;  // one cell: already in point order
     using Entry = typename Layout::Entry;
     const std::size_t n = entries.size();
     constexpr std::size_t kChunk = std::size_t(1) << 16;
     const std::size_t chunks = (n + kChunk - 1) / kChunk;
-    auto chunkOf = [&](std::size_t c) { return std::pair(c * kChunk, std::min(n, (c + 1) * kChunk)); };
+    auto chunkOf = [&](std::size_t c) {
+        return std::pair(c * kChunk, std::min(n, (c + 1) * kChunk));
+    };
     // An even number of passes leaves the result in `entries`.
     const int passes = 2 * ((keyBits + 21) / 22), digit = (keyBits + passes - 1) / passes;
     const std::size_t radix = std::size_t(1) << digit;
@@ -148,7 +161,9 @@ void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entr
     std::vector<std::uint32_t> offsets(chunks * radix);
     for (int pass = 0; pass < passes; ++pass) {
         const int shift = pass * digit;
-        auto digitOf = [&](const Entry& e) { return static_cast<std::size_t>(layout.key(e) >> shift) & (radix - 1); };
+        auto digitOf = [&](const Entry& e) {
+            return static_cast<std::size_t>(layout.key(e) >> shift) & (radix - 1);
+        };
         std::fill(offsets.begin(), offsets.end(), 0u);
         detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
@@ -167,7 +182,8 @@ void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entr
         detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
                 const auto [first, last] = chunkOf(c);
-                for (std::size_t i = first; i < last; ++i) to[offsets[c * radix + digitOf(from[i])]++] = from[i];
+                for (std::size_t i = first; i < last; ++i)
+                    to[offsets[c * radix + digitOf(from[i])]++] = from[i];
             }
         });
         std::swap(from, to);
@@ -177,8 +193,8 @@ void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entr
 // The first bucket in [first, last) whose key is not below `key`, searched outward from
 // `first` (exponentially, then by halves): cheap when it lies near, as the next column of
 // cells near a leaf does; a search over all buckets would touch a score of distant ones.
-Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first, Buffer<Bucket>::const_iterator last,
-                                      std::uint64_t key) {
+Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first,
+                                      Buffer<Bucket>::const_iterator last, std::uint64_t key) {
     std::ptrdiff_t step = 1;
     while (step < last - first && first[step - 1].key < key) {
         first += step;
@@ -193,7 +209,8 @@ Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first, Buff
 // reads in step 3. Buffers (no zero-filling): every element is written by the parallel passes.
 template <typename Layout>
 void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<const Vec3f> positions,
-                  std::span<const Vec3f> normals, double invH, float reach, bool threaded, BucketedPoints& out) {
+                    std::span<const Vec3f> normals, double invH, float reach, bool threaded,
+                    BucketedPoints& out) {
     using Entry = typename Layout::Entry;
     const std::size_t n = positions.size();
     Buffer<Entry> entries(n);
@@ -208,7 +225,8 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
     for (std::size_t e = 0; e < n; ++e) {
         const std::uint64_t key = layout.key(entries[e]);
         if (e == 0 || key != layout.key(entries[e - 1])) {
-            out.buckets.push_back({frame.gridKeyOf(key), static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
+            out.buckets.push_back(
+                {frame.gridKeyOf(key), static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
         }
         out.buckets.back().end = static_cast<std::uint32_t>(e + 1);
     }
@@ -217,7 +235,8 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
     // this step). place[i]: point i's position in bucket order.
     Buffer<std::uint32_t> place(n);
     detail::forRange(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t e = r.begin(); e != r.end(); ++e) place[layout.point(entries[e])] = static_cast<std::uint32_t>(e);
+        for (std::size_t e = r.begin(); e != r.end(); ++e)
+            place[layout.point(entries[e])] = static_cast<std::uint32_t>(e);
     });
     entries = Buffer<Entry>();  // frees it (assigning {} would keep the capacity)
     out.points = Buffer<LocalPoint>(n);
@@ -247,38 +266,41 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
         std::memcpy(y.data(), &b, sizeof b);
         return x < y;
     };
-    detail::forRange(threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
-            Bucket& b = out.buckets[bi];
-            const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
-            std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
-            std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
-            for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                for (int a = 0; a < 3; ++a) {
-                    b.lo[a] = std::min(b.lo[a], out.points[e].q[a]);
-                    b.hi[a] = std::max(b.hi[a], out.points[e].q[a]);
+    detail::forRange(
+        threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+                Bucket& b = out.buckets[bi];
+                const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
+                std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
+                std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
+                for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                    for (int a = 0; a < 3; ++a) {
+                        b.lo[a] = std::min(b.lo[a], out.points[e].q[a]);
+                        b.hi[a] = std::max(b.hi[a], out.points[e].q[a]);
+                    }
                 }
+                std::sort(out.points.begin() + b.begin, out.points.begin() + b.end, byBits);
+                bool mixed = false;
+                for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                    const LocalPoint& p = out.points[e];
+                    out.bins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
+                    mixed |= out.bins[e] != out.bins[b.begin];
+                }
+                b.bin = mixed ? kMixedBins : out.bins[b.begin];
+                // Step 2: the leaves this bucket's points reach.
+                std::uint32_t c = 1;
+                for (int a = 0; a < 3; ++a) {
+                    out.reachBox[bi][2 * a] =
+                        (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
+                    out.reachBox[bi][2 * a + 1] =
+                        (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
+                    c *= static_cast<std::uint32_t>(out.reachBox[bi][2 * a + 1] -
+                                                    out.reachBox[bi][2 * a] + 1);
+                }
+                out.reachCount[bi + 1] = c;
             }
-            std::sort(out.points.begin() + b.begin, out.points.begin() + b.end, byBits);
-            bool mixed = false;
-            for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                const LocalPoint& p = out.points[e];
-                out.bins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
-                mixed |= out.bins[e] != out.bins[b.begin];
-            }
-            b.bin = mixed ? kMixedBins : out.bins[b.begin];
-            // Step 2: the leaves this bucket's points reach.
-            std::uint32_t c = 1;
-            for (int a = 0; a < 3; ++a) {
-                out.reachBox[bi][2 * a] = (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
-                out.reachBox[bi][2 * a + 1] = (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
-                c *= static_cast<std::uint32_t>(out.reachBox[bi][2 * a + 1] - out.reachBox[bi][2 * a] + 1);
-            }
-            out.reachCount[bi + 1] = c;
-        }
-    });
+        });
 }
-
 
 }  // namespace
 
@@ -287,7 +309,8 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
     const CellFrame frame = cellFrame(threaded, positions, invH, reach);
     const int pointBits = std::bit_width(positions.size() - 1);
     if (pointBits + frame.keyBits() <= 64) {
-        bucketInLayout(PackedLayout{pointBits}, frame, positions, normals, invH, reach, threaded, out);
+        bucketInLayout(PackedLayout{pointBits}, frame, positions, normals, invH, reach, threaded,
+                       out);
     } else {
         bucketInLayout(WideLayout{}, frame, positions, normals, invH, reach, threaded, out);
     }
@@ -373,8 +396,9 @@ inline bool reachesLeaf(const float q[3], float reach) {
     return true;
 }
 
-void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, const LocalPoint* points,
-                      const std::uint8_t* pointBins, float reach, LeafPoints& out) {
+void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
+                      const LocalPoint* points, const std::uint8_t* pointBins, float reach,
+                      LeafPoints& out) {
     std::size_t most = 0;
     for (int c = 0; c < count; ++c) most += near[c]->end - near[c]->begin;
     // Written by index; the vectors only grow, so a leaf allocates nothing.
@@ -389,7 +413,8 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
         float shift[3];
         const BucketReach reached = bucketShift(*near[c], leaf, reach, shift);
         if (reached == BucketReach::None) continue;
-        out.oneBin = out.oneBin && near[c]->bin != kMixedBins && (only == kMixedBins || near[c]->bin == only);
+        out.oneBin = out.oneBin && near[c]->bin != kMixedBins &&
+                     (only == kMixedBins || near[c]->bin == only);
         only = near[c]->bin;
         const bool all = reached == BucketReach::All;
         for (std::uint32_t i = near[c]->begin; i < near[c]->end; ++i) {
@@ -404,6 +429,5 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count, c
     }
     out.size = k;
 }
-
 
 }  // namespace vdbrecon::detail::splat

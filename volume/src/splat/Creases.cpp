@@ -10,9 +10,11 @@ namespace vdbrecon::detail::splat {
 namespace {
 
 constexpr std::uint32_t kMinGroupPoints = 8;
-inline float dot3(const float a[3], const float b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline float dot3(const float a[3], const float b[3]) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 constexpr float kMergeCos = 0.866025f;      // cos 30 degrees
-constexpr double kCoherentCos = 0.965926;  // cos 15 degrees
+constexpr double kCoherentCos = 0.965926;   // cos 15 degrees
 constexpr double kPlanarRms = 0.5;          // voxels
 constexpr float kBehindSlack = 1.5f;        // voxels
 constexpr float kOppositeCos = -0.707107f;  // cos 135 degrees
@@ -90,7 +92,8 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
     // a plane: the mean of its unit normals at least kCoherentCos long and the points' RMS
     // distance to the mean plane at most kPlanarRms voxel. Else (curved or noisy surfaces,
     // where the max or min of the groups could dig pits) the leaf is one group.
-    double n[kMaxGroups][3] = {}, c[kMaxGroups][3] = {}, cc[kMaxGroups][6] = {}, total[kMaxGroups] = {};
+    double n[kMaxGroups][3] = {}, c[kMaxGroups][3] = {}, cc[kMaxGroups][6] = {},
+           total[kMaxGroups] = {};
     for (int b = 0; b < kBins; ++b) {
         const int k = g.ofBin[b];
         total[k] += bins[b].points;

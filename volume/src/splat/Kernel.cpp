@@ -25,8 +25,8 @@ using Row16 = float __attribute__((vector_size(64)));
 // The points of normal group `group` that reach each slab half: within `reach` of one of its
 // voxels, given how far the point lies outside the half along y and outside the leaf along z.
 // lists holds 16 lists, `stride` apart (at least reaching.size); counts their lengths.
-void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach, std::uint32_t* lists,
-               std::size_t stride, int counts[kLists]) {
+void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach,
+               std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
     const std::size_t n = reaching.size;
     for (int half = 0; half < kHalves; ++half) {
         const float lowY = static_cast<float>(4 * half), highY = lowY + 3;
@@ -46,7 +46,8 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
                 own[static_cast<std::size_t>(x) * stride + static_cast<std::size_t>(count)] = index;
                 count += dx * dx <= limit;
             };
-            add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6), add(7, c7);
+            add(0, c0), add(1, c1), add(2, c2), add(3, c3), add(4, c4), add(5, c5), add(6, c6),
+                add(7, c7);
         }
         const int lengths[kLeafDim] = {c0, c1, c2, c3, c4, c5, c6, c7};
         std::copy(std::begin(lengths), std::end(lengths), counts + half * kLeafDim);
@@ -61,8 +62,9 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
 // are the same as slabLists', with one store per list and 16 points instead of one per point
 // (slabLists took a seventh of the splat's time). The stores write 16 lanes wherever fewer
 // pass: `stride` must leave 16 entries of room past reaching.size.
-__attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, float reach, std::uint32_t* lists,
-                                                     std::size_t stride, int counts[kLists]) {
+__attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, float reach,
+                                                    std::uint32_t* lists, std::size_t stride,
+                                                    int counts[kLists]) {
     const std::size_t n = reaching.size;
     const float* base = reaching.points.data()->q;
     constexpr int kFloats = sizeof(LocalPoint) / sizeof(float);
@@ -82,7 +84,8 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
         const __m512 outZ = aboveZ < belowZ ? belowZ : aboveZ;
         const __m512 gapZ = outZ < zero ? zero : outZ;
         for (int half = 0; half < kHalves; ++half) {
-            const __m512 lowY = _mm512_set1_ps(static_cast<float>(4 * half)), highY = _mm512_set1_ps(4.0f * half + 3);
+            const __m512 lowY = _mm512_set1_ps(static_cast<float>(4 * half)),
+                         highY = _mm512_set1_ps(4.0f * half + 3);
             const __m512 aboveY = qy - highY, belowY = lowY - qy;
             const __m512 outY = aboveY < belowY ? belowY : aboveY;
             const __m512 gapY = outY < zero ? zero : outY;
@@ -105,8 +108,8 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
 
 // slabLists, or slabLists16 where it is built, `compress` asks for it and the leaf has one
 // normal group: the same lists either way.
-void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group, float reach,
-                    std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
+void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group,
+                    float reach, std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
 #ifdef VDBRECON_SPLAT_AVX512
     if (compress && groups.count == 1) {
         slabLists16(reaching, reach, lists, stride, counts);
@@ -124,8 +127,9 @@ namespace {
 // point's plane, near = min(near, r^2). dy is the rows' y offsets (a vector, or one float for
 // a whole row); both kernels use this, so they round alike.
 template <bool TrackNearest, typename V, typename Y>
-[[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2, float ndx, Y dy,
-                                            const V& dz2, const V& ndz, float invR2) {
+[[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2,
+                                            float ndx, Y dy, const V& dz2, const V& ndz,
+                                            float invR2) {
     const V zero = {};
     const V r2 = (dx2 + dy * dy) + dz2;
     V t = 1.0f - r2 * invR2;
@@ -139,9 +143,10 @@ template <bool TrackNearest, typename V, typename Y>
 // Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
 // voxels per vector) or a Row16 (two rows).
 template <typename V, bool TrackNearest>
-[[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2, const LocalPoint* points,
-                                            const std::uint32_t* lists, std::size_t capacity,
-                                            const int counts[kLists], float invR2) {
+[[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2,
+                                            const LocalPoint* points, const std::uint32_t* lists,
+                                            std::size_t capacity, const int counts[kLists],
+                                            float invR2) {
     constexpr int kLanes = sizeof(V) / sizeof(float), kRowsPerVector = kLanes / kLeafDim;
     constexpr int kVectors = 4 / kRowsPerVector;  // per half slab
     V z, rowY;  // each lane's z, and its row's y within the vector
@@ -169,10 +174,12 @@ template <typename V, bool TrackNearest>
                 for (int k = 0; k < kVectors; ++k) {
                     const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
                     if constexpr (kRowsPerVector == 1) {
-                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, y - p.q[1], dz2, ndz, invR2);
+                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, y - p.q[1], dz2,
+                                               ndz, invR2);
                     } else {
                         const V dy = (rowY + y) - p.q[1];
-                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz, invR2);
+                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz,
+                                               invR2);
                     }
                 }
             }
@@ -199,7 +206,8 @@ template <typename V, bool TrackNearest>
 
 VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                      float invR2) {
     if (trackNearest) {
         addSlabs<Row, true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
@@ -209,7 +217,8 @@ void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const L
 
 VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists], float invR2) {
+                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                       float invR2) {
     if (trackNearest) {
         addSlabs<Row16, true>(sums, nearest2, points, lists, capacity, counts, invR2);
     } else {
@@ -237,13 +246,14 @@ namespace {
 // its planes and a concave one their min. A group enters by its share s_g = w_g / (w_max / 2),
 // capped at 1, so the value is continuous as groups come into reach. `present`: some weight.
 // (Rows pass by reference: the default x86-64 ABI has no 32-byte vector registers.)
-[[gnu::always_inline]] inline void combineGroups(const LeafSums& sums, const LeafGroups& groups, int row,
-                                                 const Mask& present, Row& out) {
+[[gnu::always_inline]] inline void combineGroups(const LeafSums& sums, const LeafGroups& groups,
+                                                 int row, const Mask& present, Row& out) {
     const Row zero = {}, one = zero + 1.0f;
     Row D[kMaxGroups], S[kMaxGroups], M[kMaxGroups];
     Mask has[kMaxGroups];
     Row wmax = zero;
-    for (int a = 0; a < groups.count; ++a) wmax = sums.group[a].w[row] > wmax ? sums.group[a].w[row] : wmax;
+    for (int a = 0; a < groups.count; ++a)
+        wmax = sums.group[a].w[row] > wmax ? sums.group[a].w[row] : wmax;
     const Row half = present ? 0.5f * wmax : one;
     for (int a = 0; a < groups.count; ++a) {
         const Row w = sums.group[a].w[row];
@@ -277,8 +287,8 @@ namespace {
 // 64-bit word per x) from its sums; false when no voxel is active. Built for each target like
 // the kernel, since every step is a Row operation.
 VDBRECON_SPLAT_CLONES
-bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W, float W2, float h,
-                float background, float* values, std::uint64_t words[kLeafDim]) {
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W,
+                float W2, float h, float background, float* values, std::uint64_t words[kLeafDim]) {
     const Row zero = {}, one = zero + 1.0f, Wf = zero + W;
     std::uint64_t any = 0;
     for (int x = 0; x < kLeafDim; ++x) {
@@ -299,7 +309,8 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
             d = d > Wf ? Wf : d;
             const Row v = on ? d * h : zero + background;
             std::memcpy(values + row * kLeafDim, &v, sizeof v);
-            for (int z = 0; z < kLeafDim; ++z) word |= static_cast<std::uint64_t>(on[z] & 1) << (y * kLeafDim + z);
+            for (int z = 0; z < kLeafDim; ++z)
+                word |= static_cast<std::uint64_t>(on[z] & 1) << (y * kLeafDim + z);
         }
         words[x] = word;
         any |= word;

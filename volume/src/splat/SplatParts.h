@@ -31,11 +31,13 @@ constexpr int kCellShift = 2;
 // to be non-negative: sorting by key orders them by x, then y, then z.
 constexpr std::int64_t kKeyBias = 1 << 20;
 inline std::uint64_t gridKey(int lx, int ly, int lz) {
-    return (static_cast<std::uint64_t>(lx + kKeyBias) << 42) | (static_cast<std::uint64_t>(ly + kKeyBias) << 21) |
+    return (static_cast<std::uint64_t>(lx + kKeyBias) << 42) |
+           (static_cast<std::uint64_t>(ly + kKeyBias) << 21) |
            static_cast<std::uint64_t>(lz + kKeyBias);
 }
 inline int keyAxis(std::uint64_t key, int shift) {
-    return static_cast<int>(static_cast<std::int64_t>((key >> shift) & ((1u << 21) - 1)) - kKeyBias);
+    return static_cast<int>(static_cast<std::int64_t>((key >> shift) & ((1u << 21) - 1)) -
+                            kKeyBias);
 }
 
 // The points whose own cell (the cell holding floor(p / h)) is `key`: points[begin, end), with
@@ -69,7 +71,8 @@ constexpr double kMaxReachVoxels = 256;
 // Eight floats, one leaf row along z, as a GCC/Clang vector: the compilers turn the row
 // arithmetic into SIMD instructions of whatever width the target has.
 using Row = float __attribute__((vector_size(32)));
-using Mask = std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
+using Mask =
+    std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
 
 // At most this many normal groups per leaf; a leaf whose points fall in more (vegetation,
 // clutter) is summed as one group.
@@ -91,7 +94,7 @@ struct LeafSums {
 // (its cells in `near` order, each in its bucket's order), with their direction bins. Reused
 // from leaf to leaf by one thread.
 struct LeafPoints {
-    Buffer<LocalPoint> points;    // the first `size` hold the leaf's points
+    Buffer<LocalPoint> points;  // the first `size` hold the leaf's points
     Buffer<std::uint8_t> bins;
     Buffer<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
     std::size_t size = 0;
@@ -168,7 +171,7 @@ void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const 
                        float invR2);
 // A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
 // x) from its sums; false when no voxel is active.
-bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W, float W2,
-                float h, float background, float* values, std::uint64_t words[kLeafDim]);
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W,
+                float W2, float h, float background, float* values, std::uint64_t words[kLeafDim]);
 
 }  // namespace vdbrecon::detail::splat

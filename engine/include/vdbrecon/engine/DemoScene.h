@@ -29,8 +29,8 @@ struct DemoSceneSettings {
 PointCloud generateDemoScene(const DemoSceneSettings& settings = {});
 
 struct DemoCitySettings {
-    std::uint64_t pointCount = 10'000'000;      ///< points in total
-    std::uint64_t pointsPerBlock = 1'000'000;   ///< the most points generated at once
+    std::uint64_t pointCount = 10'000'000;     ///< points in total
+    std::uint64_t pointsPerBlock = 1'000'000;  ///< the most points generated at once
     std::uint64_t seed = 1;
     double noise = 0.01;
     Vec3d origin{632000.0, 4908000.0, 120.0};  ///< world position of the city's south-west corner

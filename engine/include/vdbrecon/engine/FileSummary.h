@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <optional>
 
-#include "vdbrecon/engine/PointReader.h"
 #include "vdbrecon/base/Types.h"
+#include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon {
 

@@ -13,8 +13,8 @@
 namespace vdbrecon {
 
 struct NormalSettings {
-    int neighbours = 16;  ///< k, including the point itself; must be >= 3
-    bool threaded = true; ///< in the caller's task arena; results are identical either way
+    int neighbours = 16;   ///< k, including the point itself; must be >= 3
+    bool threaded = true;  ///< in the caller's task arena; results are identical either way
 };
 
 /// The k nearest neighbours of every point (the point itself first), k per point: point i's
@@ -39,7 +39,8 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
 /// @return the number of points left with a zero (degenerate) normal.
 std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings = {});
 /// @brief The same over neighbour lists already found for this cloud (k >= 3 to get normals).
-std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, const NormalSettings& settings = {});
+std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
+                            const NormalSettings& settings = {});
 
 /// @brief Makes the normals' signs consistent by propagation over the k-nearest-neighbour
 /// graph (Hoppe et al. 1992): a minimum spanning tree with edge cost 1 - |n_i . n_j|, so the
@@ -59,6 +60,7 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph, cons
 /// @return the number of normals flipped.
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings = {});
 /// @brief The same over neighbour lists already found for this cloud.
-std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph, const NormalSettings& settings = {});
+std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
+                                 const NormalSettings& settings = {});
 
 }  // namespace vdbrecon

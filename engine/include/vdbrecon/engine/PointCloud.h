@@ -35,12 +35,12 @@ inline Vec3f toLocal(const Vec3d& w, const Vec3d& origin) {
 struct PointCloud {
     Vec3d origin{0.0, 0.0, 0.0};
     std::vector<Vec3f> positions;
-    std::vector<Vec3f> normals;            ///< unit length where known
+    std::vector<Vec3f> normals;  ///< unit length where known
     std::vector<Rgb8> colors;
     std::vector<std::uint16_t> intensities;
     std::vector<std::uint8_t> classifications;  ///< ASPRS classes for LAS data
-    std::vector<std::int32_t> labels;      ///< segment id per point, -1 for none
-    std::optional<Vec3d> sensorOrigin;     ///< world coordinates of the scanner, when known
+    std::vector<std::int32_t> labels;           ///< segment id per point, -1 for none
+    std::optional<Vec3d> sensorOrigin;          ///< world coordinates of the scanner, when known
 
     std::size_t size() const { return positions.size(); }
     bool empty() const { return positions.empty(); }

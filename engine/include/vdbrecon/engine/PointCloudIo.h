@@ -15,8 +15,8 @@ namespace vdbrecon {
 ///
 /// Adds to @p report the stage "read", the counts "points_read", "bytes_per_point",
 /// "points_skipped_invalid" and "points_skipped_no_return", and a warning when the cloud is
-/// too large for millimetre precision in one local frame. An empty result is not an error here: commands that need
-/// points check for it.
+/// too large for millimetre precision in one local frame. An empty result is not an error here:
+/// commands that need points check for it.
 /// @throw InputError, IoError as openPointReader() and PointReader::read().
 PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& options,
                           Report& report);

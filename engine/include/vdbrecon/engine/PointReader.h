@@ -42,13 +42,13 @@ struct PointAttributes {
 struct PointFileInfo {
     std::filesystem::path path;
     PointFormat format = PointFormat::Ply;
-    std::string encoding;                     ///< e.g. "binary_little_endian", "ascii"
+    std::string encoding;                         ///< e.g. "binary_little_endian", "ascii"
     std::optional<std::uint64_t> declaredPoints;  ///< count stated by the header, if any
     PointAttributes attributes;
-    std::vector<std::string> properties;      ///< per-point fields in file order
-    std::optional<Vec3d> sensorOrigin;        ///< e.g. a PCD VIEWPOINT's translation
-    std::optional<Vec3d> originHint;          ///< a good local origin (LAS minimum, PLY offset)
-    std::optional<BBoxd> declaredBounds;      ///< world bounds the header states (LAS)
+    std::vector<std::string> properties;  ///< per-point fields in file order
+    std::optional<Vec3d> sensorOrigin;    ///< e.g. a PCD VIEWPOINT's translation
+    std::optional<Vec3d> originHint;      ///< a good local origin (LAS minimum, PLY offset)
+    std::optional<BBoxd> declaredBounds;  ///< world bounds the header states (LAS)
     std::vector<std::pair<std::string, std::string>> facts;  ///< header facts for `info`
 };
 

@@ -5,8 +5,8 @@
 #include <filesystem>
 #include <optional>
 
-#include "vdbrecon/engine/Report.h"
 #include "vdbrecon/engine/RenderOptions.h"
+#include "vdbrecon/engine/Report.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 
 namespace vdbrecon {
@@ -14,9 +14,10 @@ namespace vdbrecon {
 struct RenderSettings {
     int width = 800, height = 600;
     View view = View::Iso;
-    std::optional<ColorMode> color;  ///< unset: segment colours where there are segments, else normals
-    double isovalue = 0.0;       ///< for .vdb input: 0 ray-casts level sets; other values mesh first
-    int threads = 0;             ///< 0: every core
+    std::optional<ColorMode>
+        color;              ///< unset: segment colours where there are segments, else normals
+    double isovalue = 0.0;  ///< for .vdb input: 0 ray-casts level sets; other values mesh first
+    int threads = 0;        ///< 0: every core
 };
 
 /// @brief Renders @p input (a mesh: PLY, OBJ, STL; or a .vdb file from any tool) to @p output

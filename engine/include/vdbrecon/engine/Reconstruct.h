@@ -22,11 +22,11 @@ namespace vdbrecon {
 /// How normals are made to point out of the surface. Points without normals in the file get
 /// PCA normals (estimateNormals) first.
 enum class Orientation {
-    Auto,       ///< the file's normals as they are; else estimated, toward the sensor when
-                ///< one is known (a PCD VIEWPOINT), else by propagation
-    Keep,       ///< the file's normals as they are (the file must have them)
-    Sensor,     ///< flip each normal to face the sensor (ReconstructSettings::sensor, else the file's)
-    Up,         ///< flip each normal to have a non-negative z (terrain, roofs seen from above)
+    Auto,    ///< the file's normals as they are; else estimated, toward the sensor when
+             ///< one is known (a PCD VIEWPOINT), else by propagation
+    Keep,    ///< the file's normals as they are (the file must have them)
+    Sensor,  ///< flip each normal to face the sensor (ReconstructSettings::sensor, else the file's)
+    Up,      ///< flip each normal to have a non-negative z (terrain, roofs seen from above)
     Propagate,  ///< consistent signs over the neighbour graph (propagateOrientation)
 };
 
@@ -37,11 +37,11 @@ enum class SplatMethod {
 };
 
 struct ReconstructSettings {
-    double voxelSize = 0.0;     ///< world units; 0 derives it with estimateSpacing()
-    double bandVoxels = 3.0;    ///< narrow-band half-width W, voxels
-    double radiusVoxels = 0.0;  ///< splat support radius, voxels; 0: W + 1 (spheres: 1.5)
+    double voxelSize = 0.0;        ///< world units; 0 derives it with estimateSpacing()
+    double bandVoxels = 3.0;       ///< narrow-band half-width W, voxels
+    double radiusVoxels = 0.0;     ///< splat support radius, voxels; 0: W + 1 (spheres: 1.5)
     double fillHolesVoxels = 0.0;  ///< close holes up to this size, voxels (SplatSettings)
-    int neighbours = 16;        ///< k for normal estimation, when the file has no normals
+    int neighbours = 16;           ///< k for normal estimation, when the file has no normals
     /// Clean-up, off by default: statistical outlier removal (points whose mean distance to
     /// their `neighbours` nearest is over the cloud's mean by more than this many standard
     /// deviations; 0: off), then down-sampling to one point per cell of this size (world
@@ -49,7 +49,7 @@ struct ReconstructSettings {
     double outlierStd = 0.0;
     double downsampleCellSize = 0.0;
     SplatMethod method = SplatMethod::Oriented;
-    int smoothSteps = 0;        ///< mean-curvature smoothing steps on the level set
+    int smoothSteps = 0;  ///< mean-curvature smoothing steps on the level set
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count
@@ -156,9 +156,10 @@ ReconstructRun reconstructToFiles(const std::filesystem::path& input,
 
 /// Files that segmentToFiles() writes.
 struct SegmentOutputs {
-    std::filesystem::path points;    ///< .ply: the points with their cluster id
-    std::filesystem::path polygons;  ///< .ply/.obj/.stl: each cluster's planar polygons; empty: none
-    double cellSize = 0.0;           ///< polygon raster cell, world units; 0: 2 x the point spacing
+    std::filesystem::path points;  ///< .ply: the points with their cluster id
+    std::filesystem::path
+        polygons;           ///< .ply/.obj/.stl: each cluster's planar polygons; empty: none
+    double cellSize = 0.0;  ///< polygon raster cell, world units; 0: 2 x the point spacing
 };
 
 /// @brief Reads @p input, orients its normals (settings.orientation), segments it into planar
@@ -186,7 +187,8 @@ enum class HullKind {
 /// input is one cluster.
 /// @throw InputError for flat input to the convex hull, no planar cluster for the concave one;
 /// IoError as reconstructToFiles().
-void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings, HullKind kind,
-                 const std::filesystem::path& output, double cellSize, Report& report);
+void hullToFiles(const std::filesystem::path& input, const ReconstructSettings& settings,
+                 HullKind kind, const std::filesystem::path& output, double cellSize,
+                 Report& report);
 
 }  // namespace vdbrecon

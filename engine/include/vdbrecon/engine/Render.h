@@ -23,7 +23,6 @@ struct Camera {
     int width = 800, height = 600;
 };
 
-
 /// @brief A camera that frames @p bounds from @p view (iso: from the south-east, above;
 /// top: straight down with north up; front: from the south; side: from the east) at the
 /// given size, the whole box in view.
@@ -32,7 +31,8 @@ Camera fitCamera(const BBoxd& bounds, View view, int width, int height);
 /// @brief Rasterizes @p mesh (z-buffered, vertex normals interpolated where present, else
 /// face normals), shaded with a key light from over the camera's left shoulder plus
 /// ambient. Pixel centres are sampled; parallel over triangles' rows, deterministic.
-Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color, const BBoxd& colorBounds);
+Image renderMesh(const TriangleMesh& mesh, const Camera& camera, ColorMode color,
+                 const BBoxd& colorBounds);
 
 /// @brief Ray-casts the zero crossings of level-set grids (each grid's index is its segment
 /// id for ColorMode::Segment, or its "segment_id" metadata when it has one): one ray per

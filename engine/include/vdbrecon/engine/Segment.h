@@ -12,31 +12,32 @@
 namespace vdbrecon {
 
 struct SegmentSettings {
-    double angleDegrees = 10.0;  ///< normals agree when within this angle (clustering, re-assignment)
-    double distance = 0.0;       ///< spatial link, world units; 0: 3 x the point spacing
-    double tolerance = 0.0;      ///< distance to a plane that counts as on it; 0: the spacing
-    std::size_t minPoints = 100; ///< smallest cluster
-    int maxRounds = 8;           ///< rounds of steps 1-3 at most
-    bool threaded = true;        ///< in the caller's task arena; results are identical either way
+    double angleDegrees =
+        10.0;                ///< normals agree when within this angle (clustering, re-assignment)
+    double distance = 0.0;   ///< spatial link, world units; 0: 3 x the point spacing
+    double tolerance = 0.0;  ///< distance to a plane that counts as on it; 0: the spacing
+    std::size_t minPoints = 100;  ///< smallest cluster
+    int maxRounds = 8;            ///< rounds of steps 1-3 at most
+    bool threaded = true;         ///< in the caller's task arena; results are identical either way
 };
 
 /// One planar cluster. Its plane is normal . x = offset for world points x.
 struct PlaneCluster {
-    std::int32_t id = 0;        ///< label of its points: 1, 2, ... (largest cluster first)
-    Vec3d normal{0, 0, 1};      ///< unit, on the side the points' normals face
-    double offset = 0.0;        ///< world units
-    Vec3d centroid{0, 0, 0};    ///< world coordinates
+    std::int32_t id = 0;      ///< label of its points: 1, 2, ... (largest cluster first)
+    Vec3d normal{0, 0, 1};    ///< unit, on the side the points' normals face
+    double offset = 0.0;      ///< world units
+    Vec3d centroid{0, 0, 0};  ///< world coordinates
     std::size_t points = 0;
-    double rms = 0.0;           ///< RMS distance of its points to the plane, world units
+    double rms = 0.0;  ///< RMS distance of its points to the plane, world units
 };
 
 struct Segmentation {
-    std::vector<std::int32_t> labels;   ///< per point: a cluster id, or -1 (unclustered)
-    std::vector<PlaneCluster> clusters; ///< by id: clusters[i].id == i + 1
-    double spacing = 0.0;               ///< the point spacing the defaults came from
-    double distance = 0.0;              ///< the thresholds used, world units
+    std::vector<std::int32_t> labels;    ///< per point: a cluster id, or -1 (unclustered)
+    std::vector<PlaneCluster> clusters;  ///< by id: clusters[i].id == i + 1
+    double spacing = 0.0;                ///< the point spacing the defaults came from
+    double distance = 0.0;               ///< the thresholds used, world units
     double tolerance = 0.0;
-    int rounds = 0;                     ///< rounds run
+    int rounds = 0;  ///< rounds run
     std::size_t unclustered = 0;
 };
 

@@ -42,18 +42,22 @@ struct MarchingCubesSettings {
 /// fog volumes alike. In a level set (grid class `level set`) an inactive voxel is outside the
 /// band and a cube touching it produces nothing; in other grids inactive voxels hold the
 /// background value and count as samples. Grids with active tiles, and grids that are not
-/// level sets, are processed on a voxelized (and, for the latter, one-voxel dilated) copy. The mesh is in world space
-/// (its origin chosen by chooseOrigin() from the first leaf), with one normal per vertex.
+/// level sets, are processed on a voxelized (and, for the latter, one-voxel dilated) copy. The mesh
+/// is in world space (its origin chosen by chooseOrigin() from the first leaf), with one normal per
+/// vertex.
 /// @throw ResourceError when the mesh would exceed 2^32 vertices.
-TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesSettings& settings = {});
-TriangleMesh extractSurface(const openvdb::DoubleGrid& grid, const MarchingCubesSettings& settings = {});
+TriangleMesh extractSurface(const openvdb::FloatGrid& grid,
+                            const MarchingCubesSettings& settings = {});
+TriangleMesh extractSurface(const openvdb::DoubleGrid& grid,
+                            const MarchingCubesSettings& settings = {});
 
 /// @brief extractSurface() of a float grid into @p sink instead of a mesh: the same vertices,
 /// normals and triangles at the same indices, handed over in parts as they are made (from
 /// the worker threads when settings.threaded), so that the whole mesh is never held. The
 /// sink's begin() comes after the count pass, before any part.
 /// @throw ResourceError as extractSurface(); whatever the sink throws.
-void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink, const MarchingCubesSettings& settings = {});
+void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink,
+                    const MarchingCubesSettings& settings = {});
 
 /// The part of a surface that a box of cubes makes, with the vertices it shares with its
 /// neighbours.

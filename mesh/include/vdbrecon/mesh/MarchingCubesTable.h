@@ -32,9 +32,18 @@ inline constexpr int kMaxTriangles = 5;
 
 /// Corners joined by each edge, lower corner first.
 inline constexpr std::array<std::array<std::uint8_t, 2>, kEdges> kEdgeCorners = {{
-    {0, 1}, {2, 3}, {4, 5}, {6, 7},  // along x
-    {0, 2}, {1, 3}, {4, 6}, {5, 7},  // along y
-    {0, 4}, {1, 5}, {2, 6}, {3, 7},  // along z
+    {0, 1},
+    {2, 3},
+    {4, 5},
+    {6, 7},  // along x
+    {0, 2},
+    {1, 3},
+    {4, 6},
+    {5, 7},  // along y
+    {0, 4},
+    {1, 5},
+    {2, 6},
+    {3, 7},  // along z
 }};
 
 /// The 14 base patterns of Lorensen and Cline (index 0 is the empty cube), as case indices
@@ -59,11 +68,11 @@ inline constexpr std::array<std::uint8_t, 15> kBasePatterns = {
 };
 
 struct CubeCase {
-    std::uint16_t edgeMask = 0;      ///< bit e set when edge e changes label
+    std::uint16_t edgeMask = 0;  ///< bit e set when edge e changes label
     std::uint8_t triangleCount = 0;
-    std::uint8_t basePattern = 0;    ///< index into kBasePatterns
-    std::uint8_t rotation = 0;       ///< index of the rotation taking the base pattern here
-    bool complemented = false;       ///< whether the base pattern's labels were complemented
+    std::uint8_t basePattern = 0;  ///< index into kBasePatterns
+    std::uint8_t rotation = 0;     ///< index of the rotation taking the base pattern here
+    bool complemented = false;     ///< whether the base pattern's labels were complemented
     /// Edge indices, three per triangle, triangleCount triangles.
     std::array<std::uint8_t, 3 * kMaxTriangles> triangles{};
 };

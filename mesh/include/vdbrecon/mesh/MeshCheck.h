@@ -11,9 +11,9 @@
 namespace vdbrecon {
 
 struct MeshCheck {
-    std::uint64_t vertices = 0;             ///< referenced by at least one triangle
+    std::uint64_t vertices = 0;  ///< referenced by at least one triangle
     std::uint64_t unreferencedVertices = 0;
-    std::uint64_t edges = 0;                ///< distinct undirected edges
+    std::uint64_t edges = 0;  ///< distinct undirected edges
     std::uint64_t triangles = 0;
     std::uint64_t boundaryEdges = 0;        ///< used by exactly one triangle
     std::uint64_t nonManifoldEdges = 0;     ///< used by three or more triangles
@@ -35,11 +35,11 @@ struct MeshCheck {
 MeshCheck checkMesh(const TriangleMesh& mesh);
 
 struct MeshDistance {
-    double chamfer = 0.0;    ///< mean of the two directed mean distances
-    double hausdorff = 0.0;  ///< largest distance either way
+    double chamfer = 0.0;          ///< mean of the two directed mean distances
+    double hausdorff = 0.0;        ///< largest distance either way
     double meshToReference = 0.0;  ///< largest distance from the mesh's samples to the reference
     double referenceToMesh = 0.0;  ///< largest distance from the reference's samples to the mesh
-    double fScore = 0.0;     ///< harmonic mean of precision and recall within threshold
+    double fScore = 0.0;           ///< harmonic mean of precision and recall within threshold
     double precision = 0.0;  ///< fraction of the mesh's samples within threshold of the reference
     double recall = 0.0;     ///< fraction of the reference's samples within threshold of the mesh
     double threshold = 0.0;

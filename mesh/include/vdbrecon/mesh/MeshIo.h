@@ -93,12 +93,14 @@ public:
 
     /// @brief Writes the header. Must come once, before any write().
     /// @throw ResourceError past PLY's int indices (2^31 vertices); IoError when writing fails.
-    void begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) override;
+    void begin(const Vec3d& origin, std::uint64_t vertexCount,
+               std::uint64_t triangleCount) override;
     /// @brief Writes a part at its place; safe to call from several threads at once.
     /// @throw InputError for a part outside the announced counts or without a normal per
     /// vertex; IoError when writing fails (disk full, for example).
-    void write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-               std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) override;
+    void write(std::uint64_t firstVertex, std::span<const Vec3f> positions,
+               std::span<const Vec3f> normals, std::uint64_t firstTriangle,
+               std::span<const std::array<std::uint32_t, 3>> triangles) override;
 
     /// Counts announced by begin() (0 before).
     std::uint64_t vertexCount() const;

@@ -28,17 +28,18 @@ struct PlaneFrame {
     Vec3d origin{0, 0, 0};
     Vec3d axisU{1, 0, 0}, axisV{0, 1, 0}, normal{0, 0, 1};
     Vec3d world(const Point2& p) const {
-        return {origin[0] + p[0] * axisU[0] + p[1] * axisV[0], origin[1] + p[0] * axisU[1] + p[1] * axisV[1],
+        return {origin[0] + p[0] * axisU[0] + p[1] * axisV[0],
+                origin[1] + p[0] * axisU[1] + p[1] * axisV[1],
                 origin[2] + p[0] * axisU[2] + p[1] * axisV[2]};
     }
 };
 
 struct OutlineSettings {
-    double cellSize = 0.0;        ///< raster cell, world units; must be > 0
-    int closeCells = 1;           ///< morphological closing radius, cells: gaps up to twice this close
-    double minHoleCells = 16.0;   ///< enclosed holes smaller than this many cells are filled
-    double minPartCells = 4.0;    ///< occupied parts smaller than this many cells are dropped
-    double tolerance = 0.0;       ///< simplification (Douglas-Peucker), world units; 0: one cell
+    double cellSize = 0.0;  ///< raster cell, world units; must be > 0
+    int closeCells = 1;     ///< morphological closing radius, cells: gaps up to twice this close
+    double minHoleCells = 16.0;  ///< enclosed holes smaller than this many cells are filled
+    double minPartCells = 4.0;   ///< occupied parts smaller than this many cells are dropped
+    double tolerance = 0.0;      ///< simplification (Douglas-Peucker), world units; 0: one cell
 };
 
 struct PlanarOutline {
@@ -59,8 +60,8 @@ struct PlanarOutline {
 /// @param positions points relative to @p origin (world units), all near the plane
 /// @param normal the plane's unit normal (the outline's front side)
 /// @throw InputError when cellSize <= 0 or the raster would exceed 2^28 cells.
-PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d& origin, const Vec3d& normal,
-                                  const OutlineSettings& settings);
+PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d& origin,
+                                  const Vec3d& normal, const OutlineSettings& settings);
 
 /// @brief Triangulates a polygon with holes by ear clipping (holes bridged to the outer ring
 /// first). Returns triangles as indices into the concatenation outer, holes[0], holes[1], ...

@@ -58,21 +58,23 @@ public:
     virtual ~MeshSink() = default;
 
     /// @brief The mesh's frame and size: vertex i is at origin + positions[i].
-    virtual void begin(const Vec3d& origin, std::uint64_t vertexCount, std::uint64_t triangleCount) = 0;
+    virtual void begin(const Vec3d& origin, std::uint64_t vertexCount,
+                       std::uint64_t triangleCount) = 0;
 
     /// @brief Vertices [firstVertex, firstVertex + positions.size()), with one normal each
     /// (normals.size() == positions.size()), and triangles [firstTriangle, firstTriangle +
     /// triangles.size()); triangle indices number the whole mesh's vertices.
-    virtual void write(std::uint64_t firstVertex, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                       std::uint64_t firstTriangle, std::span<const std::array<std::uint32_t, 3>> triangles) = 0;
+    virtual void write(std::uint64_t firstVertex, std::span<const Vec3f> positions,
+                       std::span<const Vec3f> normals, std::uint64_t firstTriangle,
+                       std::span<const std::array<std::uint32_t, 3>> triangles) = 0;
 };
 
 /// A vertex of a box's mesh that lies on the box's boundary: the mesh of the adjacent box
 /// (extracted from the same values) has the same vertex, with the same edge.
 struct BorderVertex {
-    std::uint32_t vertex = 0;               ///< index in the box's mesh
-    std::array<std::int32_t, 3> lower{};    ///< index-space lower end of the vertex's cube edge
-    std::uint8_t axis = 0;                  ///< the edge's direction: 0 x, 1 y, 2 z
+    std::uint32_t vertex = 0;             ///< index in the box's mesh
+    std::array<std::int32_t, 3> lower{};  ///< index-space lower end of the vertex's cube edge
+    std::uint8_t axis = 0;                ///< the edge's direction: 0 x, 1 y, 2 z
 };
 
 }  // namespace vdbrecon

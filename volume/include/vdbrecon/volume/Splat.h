@@ -56,13 +56,14 @@ namespace vdbrecon {
 /// @throw InputError when the sizes differ, the settings are out of range (band, radius and
 /// half the hole size together at most 256 voxels), or a point is not finite or lies 2^22
 /// voxels or more (less that reach and a leaf) from the origin along an axis.
-openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                                    const Vec3d& origin, const SplatSettings& settings);
+openvdb::FloatGrid::Ptr splatPoints(std::span<const Vec3f> positions,
+                                    std::span<const Vec3f> normals, const Vec3d& origin,
+                                    const SplatSettings& settings);
 
 /// @brief As above (the same grid, bit for bit), but takes the points and frees them as soon
 /// as the splat has its own copy, before the grid's leaves are made: the peak memory is 24
 /// bytes per point lower.
-openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals, const Vec3d& origin,
-                                    const SplatSettings& settings);
+openvdb::FloatGrid::Ptr splatPoints(std::vector<Vec3f>&& positions, std::vector<Vec3f>&& normals,
+                                    const Vec3d& origin, const SplatSettings& settings);
 
 }  // namespace vdbrecon

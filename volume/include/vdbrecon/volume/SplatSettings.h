@@ -8,8 +8,8 @@
 namespace vdbrecon {
 
 struct SplatSettings {
-    double voxelSize = 0.01;   ///< world units; must be > 0
-    double bandVoxels = 3.0;   ///< band half-width W, voxels; must be >= 1
+    double voxelSize = 0.01;  ///< world units; must be > 0
+    double bandVoxels = 3.0;  ///< band half-width W, voxels; must be >= 1
     /// Support radius R in voxels; 0 picks W + 1, so every band voxel sees the points that
     /// decide its value.
     double radiusVoxels = 0.0;
@@ -19,7 +19,7 @@ struct SplatSettings {
     /// the data grow by up to half this size too, and faces may then lie up to W plus half
     /// this size from the data.
     double fillHolesVoxels = 0.0;
-    bool threaded = true;      ///< run in the caller's task arena; false: serially
+    bool threaded = true;  ///< run in the caller's task arena; false: serially
     /// The kernel's SIMD width: 8 or 16 floats, or 0 (the default) for 16 where the CPU has
     /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
     int simdLanes = 0;

@@ -5,7 +5,8 @@
 namespace vdbrecon {
 
 enum class VdbCompression {
-    Blosc,  ///< the default: fast, and what Houdini and Blender write (zip where OpenVDB lacks Blosc)
+    Blosc,  ///< the default: fast, and what Houdini and Blender write (zip where OpenVDB lacks
+            ///< Blosc)
     Zip,
     None,
 };

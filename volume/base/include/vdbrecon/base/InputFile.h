@@ -59,8 +59,8 @@ private:
     std::FILE* mFile = nullptr;
     std::uint64_t mSize = 0;
     std::unique_ptr<char[]> mBuffer;
-    std::size_t mPos = 0;          ///< next unread byte in mBuffer
-    std::size_t mLen = 0;          ///< valid bytes in mBuffer
+    std::size_t mPos = 0;            ///< next unread byte in mBuffer
+    std::size_t mLen = 0;            ///< valid bytes in mBuffer
     std::uint64_t mBufferStart = 0;  ///< file offset of mBuffer[0]
     std::uint64_t mLine = 0;
 };

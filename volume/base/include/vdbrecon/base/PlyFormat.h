@@ -22,13 +22,17 @@ enum class PlyType { Int8, UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64
 inline std::size_t plySize(PlyType type) {
     switch (type) {
         case PlyType::Int8:
-        case PlyType::UInt8: return 1;
+        case PlyType::UInt8:
+            return 1;
         case PlyType::Int16:
-        case PlyType::UInt16: return 2;
+        case PlyType::UInt16:
+            return 2;
         case PlyType::Int32:
         case PlyType::UInt32:
-        case PlyType::Float32: return 4;
-        case PlyType::Float64: return 8;
+        case PlyType::Float32:
+            return 4;
+        case PlyType::Float64:
+            return 8;
     }
     return 0;
 }
@@ -112,14 +116,22 @@ private:
 /// value of every record.
 inline double decodePly(const unsigned char* bytes, PlyType type, bool bigEndian) {
     switch (type) {
-        case PlyType::Int8: return static_cast<std::int8_t>(bytes[0]);
-        case PlyType::UInt8: return bytes[0];
-        case PlyType::Int16: return loadEndian<std::int16_t>(bytes, bigEndian);
-        case PlyType::UInt16: return loadEndian<std::uint16_t>(bytes, bigEndian);
-        case PlyType::Int32: return loadEndian<std::int32_t>(bytes, bigEndian);
-        case PlyType::UInt32: return loadEndian<std::uint32_t>(bytes, bigEndian);
-        case PlyType::Float32: return loadEndian<float>(bytes, bigEndian);
-        case PlyType::Float64: return loadEndian<double>(bytes, bigEndian);
+        case PlyType::Int8:
+            return static_cast<std::int8_t>(bytes[0]);
+        case PlyType::UInt8:
+            return bytes[0];
+        case PlyType::Int16:
+            return loadEndian<std::int16_t>(bytes, bigEndian);
+        case PlyType::UInt16:
+            return loadEndian<std::uint16_t>(bytes, bigEndian);
+        case PlyType::Int32:
+            return loadEndian<std::int32_t>(bytes, bigEndian);
+        case PlyType::UInt32:
+            return loadEndian<std::uint32_t>(bytes, bigEndian);
+        case PlyType::Float32:
+            return loadEndian<float>(bytes, bigEndian);
+        case PlyType::Float64:
+            return loadEndian<double>(bytes, bigEndian);
     }
     return 0.0;
 }
