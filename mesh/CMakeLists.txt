@@ -7,7 +7,8 @@ vdbrecon_add_module(mesh SOURCES
     src/MeshCheck.cpp
     src/MeshIo.cpp
     src/MeshReaders.cpp
-    src/PlanarPolygon.cpp)
+    src/PlanarPolygon.cpp
+    src/Triangulate.cpp)
 target_link_libraries(vdbrecon_mesh
     PUBLIC vdbrecon::volume
     PRIVATE TBB::tbb Qhull::qhull_r $<BUILD_INTERFACE:vdbrecon_warnings>)

@@ -7,15 +7,14 @@
 #include <numbers>
 #include <numeric>
 
+#include "PolygonMath.h"
 #include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 
 namespace {
 
-double cross(const Point2& o, const Point2& a, const Point2& b) {
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-}
+using detail::cross;
 
 // An occupancy raster, row-major, y up.
 struct Raster {
@@ -380,144 +379,29 @@ double boxAngle(const std::vector<Point2>& pts) {
 
 }  // namespace
 
-double signedArea(const std::vector<Point2>& ring) {
-    double a = 0;
-    for (std::size_t i = 0, j = ring.size() - 1; i < ring.size(); j = i++) {
-        a += ring[j][0] * ring[i][1] - ring[i][0] * ring[j][1];
-    }
-    return 0.5 * a;
-}
+namespace {
 
-std::vector<std::array<std::uint32_t, 3>> triangulatePolygon(const Polygon2& polygon) {
-    std::vector<Point2> pts(polygon.outer);
-    for (const auto& h : polygon.holes) pts.insert(pts.end(), h.begin(), h.end());
-    std::vector<std::uint32_t> ring(polygon.outer.size());
-    std::iota(ring.begin(), ring.end(), 0u);
-    std::vector<std::array<std::uint32_t, 3>> out;
-    if (ring.size() < 3) return out;
-    auto ringArea = [&](const std::vector<std::uint32_t>& r) {
-        std::vector<Point2> p;
-        for (auto i : r) p.push_back(pts[i]);
-        return signedArea(p);
-    };
-    if (ringArea(ring) < 0) std::reverse(ring.begin(), ring.end());
-    // Holes, rightmost first, are bridged to a visible vertex of the ring so far.
-    std::vector<std::vector<std::uint32_t>> holes;
-    std::uint32_t base = static_cast<std::uint32_t>(polygon.outer.size());
-    for (const auto& h : polygon.holes) {
-        std::vector<std::uint32_t> idx(h.size());
-        std::iota(idx.begin(), idx.end(), base);
-        base += static_cast<std::uint32_t>(h.size());
-        if (idx.size() < 3) continue;
-        if (ringArea(idx) > 0) std::reverse(idx.begin(), idx.end());
-        holes.push_back(std::move(idx));
+// The plane's frame: the points' centroid c (local), the unit normal, and in-plane axes u, v
+// along the longer side of the points' smallest enclosing rectangle.
+struct PlaneAxes {
+    double c[3] = {0, 0, 0};
+    Vec3d u, v, nrm;
+    Point2 uv(const Vec3f& p) const {
+        const double d[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
+        return Point2{d[0] * u[0] + d[1] * u[1] + d[2] * u[2],
+                      d[0] * v[0] + d[1] * v[1] + d[2] * v[2]};
     }
-    auto rightmost = [&](const std::vector<std::uint32_t>& h) {
-        std::size_t m = 0;
-        for (std::size_t i = 1; i < h.size(); ++i) {
-            if (pts[h[i]][0] > pts[h[m]][0] ||
-                (pts[h[i]][0] == pts[h[m]][0] && pts[h[i]][1] < pts[h[m]][1]))
-                m = i;
-        }
-        return m;
-    };
-    std::sort(holes.begin(), holes.end(), [&](const auto& a, const auto& b) {
-        return pts[a[rightmost(a)]][0] > pts[b[rightmost(b)]][0];
-    });
-    for (const auto& hole : holes) {
-        const std::size_t mi = rightmost(hole);
-        const Point2 m = pts[hole[mi]];
-        // The nearest ring edge hit by the ray from m towards +x.
-        double bestX = INFINITY;
-        std::size_t bridge = ring.size();
-        for (std::size_t i = 0; i < ring.size(); ++i) {
-            const Point2 &a = pts[ring[i]], &b = pts[ring[(i + 1) % ring.size()]];
-            if ((a[1] > m[1]) == (b[1] > m[1])) continue;
-            const double x = a[0] + (m[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
-            if (x < m[0] || x >= bestX) continue;
-            bestX = x;
-            bridge = a[0] > b[0] ? i : (i + 1) % ring.size();
-        }
-        if (bridge == ring.size()) continue;  // not inside the ring: ignored
-        // A reflex ring vertex inside the triangle (m, hit, bridge) would block the view: take
-        // the one closest in angle to the ray instead.
-        const Point2 hit{bestX, m[1]}, p = pts[ring[bridge]];
-        double bestCos = -2;
-        for (std::size_t i = 0; i < ring.size(); ++i) {
-            const Point2& q = pts[ring[i]];
-            if (q == p) continue;
-            const Point2 &prev = pts[ring[(i + ring.size() - 1) % ring.size()]],
-                         &next = pts[ring[(i + 1) % ring.size()]];
-            if (cross(prev, q, next) >= 0) continue;  // convex
-            const double d1 = cross(m, hit, q), d2 = cross(hit, p, q), d3 = cross(p, m, q);
-            const bool inside = (d1 >= 0 && d2 >= 0 && d3 >= 0) || (d1 <= 0 && d2 <= 0 && d3 <= 0);
-            if (!inside) continue;
-            const double len = std::hypot(q[0] - m[0], q[1] - m[1]);
-            const double c = len > 0 ? (q[0] - m[0]) / len : -2;
-            if (c > bestCos) {
-                bestCos = c;
-                bridge = i;
-            }
-        }
-        std::vector<std::uint32_t> merged(ring.begin(),
-                                          ring.begin() + static_cast<std::ptrdiff_t>(bridge) + 1);
-        for (std::size_t k = 0; k <= hole.size(); ++k)
-            merged.push_back(hole[(mi + k) % hole.size()]);
-        merged.push_back(ring[bridge]);
-        merged.insert(merged.end(), ring.begin() + static_cast<std::ptrdiff_t>(bridge) + 1,
-                      ring.end());
-        ring = std::move(merged);
-    }
-    // Ear clipping.
-    while (ring.size() > 3) {
-        const std::size_t n = ring.size();
-        std::size_t ear = n;
-        for (std::size_t i = 0; i < n && ear == n; ++i) {
-            const Point2 &a = pts[ring[(i + n - 1) % n]], &b = pts[ring[i]],
-                         &c = pts[ring[(i + 1) % n]];
-            if (cross(a, b, c) <= 0) continue;
-            bool blocked = false;
-            for (std::size_t j = 0; j < n && !blocked; ++j) {
-                const Point2& q = pts[ring[j]];
-                if (q == a || q == b || q == c) continue;
-                blocked = cross(a, b, q) >= 0 && cross(b, c, q) >= 0 && cross(c, a, q) >= 0;
-            }
-            if (!blocked) ear = i;
-        }
-        if (ear == n) {
-            // No ear (a degenerate or self-touching ring): drop the flattest vertex.
-            double flattest = INFINITY;
-            for (std::size_t i = 0; i < n; ++i) {
-                const double c = std::abs(
-                    cross(pts[ring[(i + n - 1) % n]], pts[ring[i]], pts[ring[(i + 1) % n]]));
-                if (c < flattest) {
-                    flattest = c;
-                    ear = i;
-                }
-            }
-            ring.erase(ring.begin() + static_cast<std::ptrdiff_t>(ear));
-            continue;
-        }
-        out.push_back({ring[(ear + n - 1) % n], ring[ear], ring[(ear + 1) % n]});
-        ring.erase(ring.begin() + static_cast<std::ptrdiff_t>(ear));
-    }
-    if (cross(pts[ring[0]], pts[ring[1]], pts[ring[2]]) > 0)
-        out.push_back({ring[0], ring[1], ring[2]});
-    return out;
-}
+};
 
-PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d& origin,
-                                  const Vec3d& normal, const OutlineSettings& s) {
-    if (!(s.cellSize > 0)) throw InputError("polygons: the cell size must be > 0");
-    PlanarOutline out;
-    if (positions.empty()) return out;
+PlaneAxes planeAxes(std::span<const Vec3f> positions, const Vec3d& normal) {
+    PlaneAxes ax;
     const double nl = std::hypot(normal[0], normal[1], normal[2]);
     const Vec3d nrm{normal[0] / nl, normal[1] / nl, normal[2] / nl};
-    double c[3] = {0, 0, 0};
+    double* c = ax.c;
     for (const Vec3f& p : positions) {
         for (int a = 0; a < 3; ++a) c[a] += p[a];
     }
-    for (double& v : c) v /= static_cast<double>(positions.size());
+    for (int a = 0; a < 3; ++a) c[a] /= static_cast<double>(positions.size());
     // Any in-plane pair, then turned to the points' principal in-plane axis.
     Vec3d e1 = std::abs(nrm[0]) < 0.9 ? Vec3d{1, 0, 0} : Vec3d{0, 1, 0};
     const double proj = e1[0] * nrm[0] + e1[1] * nrm[1] + e1[2] * nrm[2];
@@ -526,33 +410,34 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     e1 = {e1[0] / l1, e1[1] / l1, e1[2] / l1};
     Vec3d e2{nrm[1] * e1[2] - nrm[2] * e1[1], nrm[2] * e1[0] - nrm[0] * e1[2],
              nrm[0] * e1[1] - nrm[1] * e1[0]};
-    auto uvOf = [&](const Vec3f& p, const Vec3d& a, const Vec3d& b) {
-        const double d[3] = {p[0] - c[0], p[1] - c[1], p[2] - c[2]};
-        return Point2{d[0] * a[0] + d[1] * a[1] + d[2] * a[2],
-                      d[0] * b[0] + d[1] * b[1] + d[2] * b[2]};
-    };
+    ax.u = e1;
+    ax.v = e2;
     std::vector<Point2> flat(positions.size());
-    for (std::size_t i = 0; i < positions.size(); ++i) flat[i] = uvOf(positions[i], e1, e2);
+    for (std::size_t i = 0; i < positions.size(); ++i) flat[i] = ax.uv(positions[i]);
     const double theta = boxAngle(flat);
-    const Vec3d u{std::cos(theta) * e1[0] + std::sin(theta) * e2[0],
-                  std::cos(theta) * e1[1] + std::sin(theta) * e2[1],
-                  std::cos(theta) * e1[2] + std::sin(theta) * e2[2]};
-    const Vec3d v{nrm[1] * u[2] - nrm[2] * u[1], nrm[2] * u[0] - nrm[0] * u[2],
-                  nrm[0] * u[1] - nrm[1] * u[0]};
-    out.frame = {{origin[0] + c[0], origin[1] + c[1], origin[2] + c[2]}, u, v, nrm};
+    ax.u = {std::cos(theta) * e1[0] + std::sin(theta) * e2[0],
+            std::cos(theta) * e1[1] + std::sin(theta) * e2[1],
+            std::cos(theta) * e1[2] + std::sin(theta) * e2[2]};
+    ax.v = {nrm[1] * ax.u[2] - nrm[2] * ax.u[1], nrm[2] * ax.u[0] - nrm[0] * ax.u[2],
+            nrm[0] * ax.u[1] - nrm[1] * ax.u[0]};
+    ax.nrm = nrm;
+    return ax;
+}
 
-    std::vector<Point2> uv(positions.size());
+// The occupancy raster of the points' plane coordinates, cells of s.cellSize with its lower
+// corner at g0: closed by s.closeCells, holes under s.minHoleCells filled, parts under
+// s.minPartCells dropped.
+Raster rasterize(const std::vector<Point2>& uv, const OutlineSettings& s, Point2& g0) {
     Point2 lo{INFINITY, INFINITY}, hi{-INFINITY, -INFINITY};
-    for (std::size_t i = 0; i < positions.size(); ++i) {
-        uv[i] = uvOf(positions[i], u, v);
+    for (const Point2& q : uv) {
         for (int a = 0; a < 2; ++a) {
-            lo[a] = std::min(lo[a], uv[i][a]);
-            hi[a] = std::max(hi[a], uv[i][a]);
+            lo[a] = std::min(lo[a], q[a]);
+            hi[a] = std::max(hi[a], q[a]);
         }
     }
     const double cell = s.cellSize;
     const int margin = std::max(0, s.closeCells) + 2;
-    const Point2 g0{lo[0] - 0.5 * cell - margin * cell, lo[1] - 0.5 * cell - margin * cell};
+    g0 = {lo[0] - 0.5 * cell - margin * cell, lo[1] - 0.5 * cell - margin * cell};
     const double w = std::ceil((hi[0] - g0[0]) / cell) + margin + 1,
                  h = std::ceil((hi[1] - g0[1]) / cell) + margin + 1;
     if (w * h > double(1 << 28))
@@ -582,8 +467,12 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
             r.cells[k] = 0;
         }
     }
+    return r;
+}
 
-    // Rings in cells, simplified, in plane units, then fitted to the data.
+// The points of each raster cell.
+CellPoints cellPoints(const std::vector<Point2>& uv, const Raster& r, const Point2& g0,
+                      double cell) {
     CellPoints cp;
     cp.start.assign(r.cells.size() + 1, 0);
     std::vector<std::size_t> cellOf(uv.size());
@@ -594,11 +483,18 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     }
     for (std::size_t k = 0; k < r.cells.size(); ++k) cp.start[k + 1] += cp.start[k];
     cp.ids.resize(uv.size());
-    {
-        std::vector<std::uint32_t> at(cp.start.begin(), cp.start.end() - 1);
-        for (std::size_t i = 0; i < uv.size(); ++i)
-            cp.ids[at[cellOf[i]]++] = static_cast<std::uint32_t>(i);
-    }
+    std::vector<std::uint32_t> at(cp.start.begin(), cp.start.end() - 1);
+    for (std::size_t i = 0; i < uv.size(); ++i)
+        cp.ids[at[cellOf[i]]++] = static_cast<std::uint32_t>(i);
+    return cp;
+}
+
+// The raster's rings, simplified, in plane units, fitted to the data, as polygons: outer
+// rings largest first, each hole in the smallest outer ring around it.
+std::vector<Polygon2> tracePolygons(const Raster& r, const std::vector<Point2>& uv,
+                                    const Point2& g0, const OutlineSettings& s) {
+    const double cell = s.cellSize;
+    const CellPoints cp = cellPoints(uv, r, g0, cell);
     const double tol = (s.tolerance > 0 ? s.tolerance : cell) / cell;
     std::vector<std::vector<Point2>> outers, holes;
     for (auto& ring : traceRings(r)) {
@@ -609,16 +505,21 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
     }
     std::sort(outers.begin(), outers.end(),
               [](const auto& a, const auto& b) { return signedArea(a) > signedArea(b); });
-    out.polygons.resize(outers.size());
-    for (std::size_t k = 0; k < outers.size(); ++k) out.polygons[k].outer = std::move(outers[k]);
+    std::vector<Polygon2> polygons(outers.size());
+    for (std::size_t k = 0; k < outers.size(); ++k) polygons[k].outer = std::move(outers[k]);
     for (auto& hole : holes) {
-        // The smallest outer ring around the hole holds it.
-        std::size_t owner = out.polygons.size();
-        for (std::size_t k = 0; k < out.polygons.size(); ++k) {
-            if (insideRing(hole.front(), out.polygons[k].outer)) owner = k;
+        std::size_t owner = polygons.size();
+        for (std::size_t k = 0; k < polygons.size(); ++k) {
+            if (insideRing(hole.front(), polygons[k].outer)) owner = k;
         }
-        if (owner < out.polygons.size()) out.polygons[owner].holes.push_back(std::move(hole));
+        if (owner < polygons.size()) polygons[owner].holes.push_back(std::move(hole));
     }
+    return polygons;
+}
+
+// The outline's area and its polygons as triangles, in the frame's axes.
+void meshPolygons(PlanarOutline& out, const PlaneAxes& ax) {
+    const Vec3d &u = ax.u, &v = ax.v, &nrm = ax.nrm;
     out.mesh.origin = out.frame.origin;
     for (const Polygon2& poly : out.polygons) {
         out.area += signedArea(poly.outer);
@@ -638,6 +539,24 @@ PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d&
         for (const auto& t : triangulatePolygon(poly))
             out.mesh.triangles.push_back({first + t[0], first + t[1], first + t[2]});
     }
+}
+
+}  // namespace
+
+PlanarOutline outlinePlanarPoints(std::span<const Vec3f> positions, const Vec3d& origin,
+                                  const Vec3d& normal, const OutlineSettings& s) {
+    if (!(s.cellSize > 0)) throw InputError("polygons: the cell size must be > 0");
+    PlanarOutline out;
+    if (positions.empty()) return out;
+    const PlaneAxes ax = planeAxes(positions, normal);
+    out.frame = {
+        {origin[0] + ax.c[0], origin[1] + ax.c[1], origin[2] + ax.c[2]}, ax.u, ax.v, ax.nrm};
+    std::vector<Point2> uv(positions.size());
+    for (std::size_t i = 0; i < positions.size(); ++i) uv[i] = ax.uv(positions[i]);
+    Point2 g0;
+    const Raster r = rasterize(uv, s, g0);
+    out.polygons = tracePolygons(r, uv, g0, s);
+    meshPolygons(out, ax);
     return out;
 }
 

@@ -95,18 +95,11 @@ private:
 
 }  // namespace
 
-std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
-                                           const ReadOptions& options) {
-    auto file = std::make_unique<InputFile>(path);
-    unsigned char h[kHeader14Bytes] = {};
-    const std::size_t got = file->read(h, sizeof(h));
-    if (got < 4 || std::string_view(reinterpret_cast<char*>(h), 4) != "LASF") {
-        throw InputError(path, "not a LAS file (bad signature, expected 'LASF')");
-    }
-    if (got < kHeader12Bytes) {
-        throw InputError(path, "truncated LAS header: " + std::to_string(got) + " bytes, need " +
-                                   std::to_string(kHeader12Bytes));
-    }
+namespace {
+
+// The header's fields, checked against each other and against the file's @p size.
+LasHeader parseLasHeader(const unsigned char* h, std::size_t got, std::uint64_t size,
+                         const std::filesystem::path& path) {
     LasHeader hd;
     hd.versionMajor = h[24];
     hd.versionMinor = h[25];
@@ -159,14 +152,20 @@ std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
         }
     }
     // Compare by division first so that a hostile count cannot overflow the product.
-    const std::uint64_t room = file->size() > hd.pointOffset ? file->size() - hd.pointOffset : 0;
+    const std::uint64_t room = size > hd.pointOffset ? size - hd.pointOffset : 0;
     if (hd.pointCount > room / hd.recordLength) {
         const std::uint64_t need = hd.pointOffset + hd.pointCount * hd.recordLength;
         throw InputError(path, "truncated: header declares " + std::to_string(hd.pointCount) +
                                    " points ending at byte offset " + std::to_string(need) +
-                                   " but the file has " + std::to_string(file->size()) + " bytes");
+                                   " but the file has " + std::to_string(size) + " bytes");
     }
 
+    return hd;
+}
+
+// What the header tells of the file, for info and the readers' callers.
+PointFileInfo lasInfo(const std::filesystem::path& path, const LasHeader& hd,
+                      const unsigned char* h) {
     PointFileInfo info;
     info.path = path;
     info.format = PointFormat::Las;
@@ -210,7 +209,25 @@ std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
         {"VLRs", std::to_string(hd.vlrCount)},
         {"global encoding", std::to_string(loadLittle<std::uint16_t>(h + 6))},
     };
-    return std::make_unique<LasPointReader>(std::move(info), options, std::move(file), hd);
+    return info;
+}
+
+}  // namespace
+
+std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
+                                           const ReadOptions& options) {
+    auto file = std::make_unique<InputFile>(path);
+    unsigned char h[kHeader14Bytes] = {};
+    const std::size_t got = file->read(h, sizeof(h));
+    if (got < 4 || std::string_view(reinterpret_cast<char*>(h), 4) != "LASF") {
+        throw InputError(path, "not a LAS file (bad signature, expected 'LASF')");
+    }
+    if (got < kHeader12Bytes) {
+        throw InputError(path, "truncated LAS header: " + std::to_string(got) + " bytes, need " +
+                                   std::to_string(kHeader12Bytes));
+    }
+    const LasHeader hd = parseLasHeader(h, got, file->size(), path);
+    return std::make_unique<LasPointReader>(lasInfo(path, hd, h), options, std::move(file), hd);
 }
 
 }  // namespace vdbrecon::detail

@@ -201,26 +201,27 @@ std::array<int, kColumns> columnsByCount(std::size_t n, bool pts) {
 
 }  // namespace
 
-std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
-                                            const ReadOptions& options) {
-    auto file = std::make_unique<InputFile>(path);
-    std::string ext = path.extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(),
-                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    const bool pts = ext == ".pts";
+namespace {
 
-    PointFileInfo info;
-    info.path = path;
-    info.format = PointFormat::Text;
-    info.encoding = ext.empty() ? "text" : ext.substr(1);
-
+// What precedes the records of a text file: the columns a header names (when it has one),
+// and the first data line, read already.
+struct Preamble {
     std::array<int, kColumns> columns;
-    columns.fill(-1);
     bool haveHeader = false;
-    std::vector<std::string_view> fields;
     std::vector<std::string> names;
-    std::string line;
     std::optional<std::string> firstData;
+};
+
+// Scans comments, an optional count line (into info.declaredPoints) and an optional header up
+// to the first data line.
+Preamble scanPreamble(InputFile& file, const std::filesystem::path& path, PointFileInfo& info) {
+    Preamble pre;
+    pre.columns.fill(-1);
+    auto& columns = pre.columns;
+    auto& haveHeader = pre.haveHeader;
+    auto& names = pre.names;
+    std::vector<std::string_view> fields;
+    std::string line;
     auto takeHeader = [&](std::string_view text) {
         splitFields(text, fields);
         std::array<int, kColumns> c;
@@ -235,8 +236,7 @@ std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
         haveHeader = true;
         return true;
     };
-    // Scan comments, an optional count line and an optional header up to the first data line.
-    while (file->readLine(line)) {
+    while (file.readLine(line)) {
         const auto start = line.find_first_not_of(" \t");
         if (start == std::string::npos) continue;
         const std::string_view s = std::string_view(line).substr(start);
@@ -250,7 +250,7 @@ std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
                                          [&](std::string_view f) { return parseNumber(f, v); });
         if (!numeric) {
             if (haveHeader || !takeHeader(s)) {
-                throw InputError(path, "line " + std::to_string(file->lineNumber()) +
+                throw InputError(path, "line " + std::to_string(file.lineNumber()) +
                                            ": not numbers, and not a header naming x, y and z "
                                            "columns");
             }
@@ -266,30 +266,60 @@ std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
                 continue;
             }
         }
-        firstData = line;
+        pre.firstData = line;
         break;
     }
+    return pre;
+}
+
+// The number of values per line, from the first data line, and the columns they hold.
+std::size_t dataColumns(InputFile& file, const std::filesystem::path& path,
+                        const PointFileInfo& info, bool pts, Preamble& pre) {
+    auto& columns = pre.columns;
+    const auto& names = pre.names;
+    std::vector<std::string_view> fields;
     std::size_t fieldCount = 0;
-    if (firstData) {
-        splitFields(*firstData, fields);
+    if (pre.firstData) {
+        splitFields(*pre.firstData, fields);
         fieldCount = fields.size();
         if (fieldCount < 3 || fieldCount > 64) {
-            throw InputError(path, "line " + std::to_string(file->lineNumber()) + ": " +
+            throw InputError(path, "line " + std::to_string(file.lineNumber()) + ": " +
                                        std::to_string(fieldCount) +
                                        " values per line; expected between 3 and 64");
         }
-        if (!haveHeader) {
+        if (!pre.haveHeader) {
             columns = columnsByCount(fieldCount, pts);
         } else if (fieldCount != names.size()) {
-            throw InputError(path, "line " + std::to_string(file->lineNumber()) +
-                                       ": header names " + std::to_string(names.size()) +
-                                       " columns but the data has " + std::to_string(fieldCount));
+            throw InputError(path, "line " + std::to_string(file.lineNumber()) + ": header names " +
+                                       std::to_string(names.size()) + " columns but the data has " +
+                                       std::to_string(fieldCount));
         }
     } else if (info.declaredPoints.value_or(0) > 0) {
         throw InputError(path, "count line says " + std::to_string(*info.declaredPoints) +
                                    " points but the file has none");
     }
 
+    return fieldCount;
+}
+
+}  // namespace
+
+std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
+                                            const ReadOptions& options) {
+    auto file = std::make_unique<InputFile>(path);
+    std::string ext = path.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    const bool pts = ext == ".pts";
+
+    PointFileInfo info;
+    info.path = path;
+    info.format = PointFormat::Text;
+    info.encoding = ext.empty() ? "text" : ext.substr(1);
+    Preamble pre = scanPreamble(*file, path, info);
+    const std::size_t fieldCount = dataColumns(*file, path, info, pts, pre);
+    const auto& columns = pre.columns;
+    const bool haveHeader = pre.haveHeader;
     const char* kNames[kColumns] = {
         "x",      "y", "z", "nx", "ny", "nz", "red", "green", "blue", "intensity", "classification",
         "segment"};
@@ -304,7 +334,7 @@ std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
     info.facts.emplace_back("columns", std::to_string(fieldCount));
     info.facts.emplace_back("header line", haveHeader ? "yes" : "no");
     return std::make_unique<TextPointReader>(std::move(info), options, std::move(file), columns,
-                                             fieldCount, std::move(firstData), pts);
+                                             fieldCount, std::move(pre.firstData), pts);
 }
 
 }  // namespace vdbrecon::detail

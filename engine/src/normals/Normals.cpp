@@ -182,17 +182,21 @@ private:
 
 }  // namespace
 
-std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
-                                 const NormalSettings& settings) {
+namespace {
+
+// Whether point i has a normal to orient (zero normals: degenerate neighbourhoods).
+bool hasNormal(const PointCloud& cloud, std::size_t i) {
+    const Vec3f& v = cloud.normals[i];
+    return v[0] != 0.0f || v[1] != 0.0f || v[2] != 0.0f;
+}
+
+// The graph's undirected edges between points with normals, as entry numbers (i * k + slot),
+// sorted by cost bucket.
+std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourGraph& graph,
+                                       const NormalSettings& settings) {
     const std::size_t n = cloud.size();
-    if (n == 0 || cloud.normals.size() != n) return 0;
-    if (graph.index.size() != n * graph.k)
-        throw InputError("orientation: the neighbour graph is not this cloud's");
     const std::size_t k = graph.k;
-    auto valid = [&](std::size_t i) {
-        const Vec3f& v = cloud.normals[i];
-        return v[0] != 0.0f || v[1] != 0.0f || v[2] != 0.0f;
-    };
+    auto valid = [&](std::size_t i) { return hasNormal(cloud, i); };
     // Each undirected edge once: entry (i, slot) stands for {i, j} unless j is i, a normal is
     // missing, or j lists i too and j < i (then j's entry stands for it).
     auto kept = [&](std::size_t i, std::size_t slot) {
@@ -237,20 +241,18 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
     perChunk([&](std::uint32_t* at, std::size_t i, std::size_t slot, std::uint32_t b) {
         edges[at[b]++] = static_cast<std::uint32_t>(i * k + slot);
     });
-    offsets = {};
+    return edges;
+}
 
-    SignForest forest(n);
-    for (const std::uint32_t e : edges) {
-        const std::uint32_t i = e / static_cast<std::uint32_t>(k), j = graph.index[e];
-        const Vec3f &a = cloud.normals[i], &b = cloud.normals[j];
-        forest.join(i, j, a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0);
-    }
-    edges = {};
-    // Each part's sign: its points vote with their normals' z, weighted by 1 + their height
-    // within the part (0 at its lowest point, 1 at its highest); the part flips when the vote
-    // is negative. A scene faces up on balance (ground, roofs), so it turns toward open air.
-    // On a closed surface sum n_z is 0 and sum n_z z is its volume (divergence theorem), so
-    // outward normals win.
+// Each part's sign, by its points' vote; flips the normals the forest's parities and
+// the parts' signs say. Returns how many flipped.
+std::size_t signParts(PointCloud& cloud, SignForest& forest) {
+    const std::size_t n = cloud.size();
+    auto valid = [&](std::size_t i) { return hasNormal(cloud, i); };
+    // Its points vote with their normals' z, weighted by 1 + their height within the part (0
+    // at its lowest point, 1 at its highest); the part flips when the vote is negative. A scene
+    // faces up on balance (ground, roofs), so it turns toward open air. On a closed surface sum n_z
+    // is 0 and sum n_z z is its volume (divergence theorem), so outward normals win.
     std::vector<std::pair<std::uint32_t, std::uint8_t>> rootOf(n);
     std::vector<std::uint32_t> partOf(n, 0xffffffffu);
     std::vector<float> zLo, zHi;
@@ -287,6 +289,26 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
         ++flipped;
     }
     return flipped;
+}
+
+}  // namespace
+
+std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
+                                 const NormalSettings& settings) {
+    const std::size_t n = cloud.size();
+    if (n == 0 || cloud.normals.size() != n) return 0;
+    if (graph.index.size() != n * graph.k)
+        throw InputError("orientation: the neighbour graph is not this cloud's");
+    const std::size_t k = graph.k;
+    std::vector<std::uint32_t> edges = sortedEdges(cloud, graph, settings);
+    SignForest forest(n);
+    for (const std::uint32_t e : edges) {
+        const std::uint32_t i = e / static_cast<std::uint32_t>(k), j = graph.index[e];
+        const Vec3f &a = cloud.normals[i], &b = cloud.normals[j];
+        forest.join(i, j, a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0);
+    }
+    edges = {};
+    return signParts(cloud, forest);
 }
 
 }  // namespace vdbrecon

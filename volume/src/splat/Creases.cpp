@@ -19,18 +19,14 @@ constexpr double kPlanarRms = 0.5;          // voxels
 constexpr float kBehindSlack = 1.5f;        // voxels
 constexpr float kOppositeCos = -0.707107f;  // cos 135 degrees
 
-}  // namespace
+// One direction bin's sums over a leaf's points.
+struct BinSums {
+    std::uint32_t points = 0;
+    float n[3] = {}, q[3] = {}, qq[6] = {};  // qq: xx, xy, xz, yy, yz, zz
+};
 
-LeafGroups leafGroups(const LeafPoints& reaching) {
-    // Most leaves see one bin only: then their buckets say so.
-    if (reaching.oneBin) return LeafGroups{};
-    struct BinSums {
-        std::uint32_t points = 0;
-        float n[3] = {}, q[3] = {}, qq[6] = {};  // qq: xx, xy, xz, yy, yz, zz
-    };
-    const std::size_t reached = reaching.size;
-    BinSums bins[kBins];
-    for (std::size_t i = 0; i < reached; ++i) {
+void sumBins(const LeafPoints& reaching, BinSums bins[kBins]) {
+    for (std::size_t i = 0; i < reaching.size; ++i) {
         const LocalPoint& p = reaching.points[i];
         BinSums& b = bins[reaching.bins[i]];
         ++b.points;
@@ -42,7 +38,13 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
             for (int e = a; e < 3; ++e) b.qq[k++] += p.q[a] * p.q[e];
         }
     }
-    LeafGroups g;
+}
+
+// Groups the bins into g.ofBin: bins of at least kMinGroupPoints merge (transitively) while
+// their mean normals lie within 30 degrees; smaller bins join the group of the bin with the
+// nearest mean normal. Returns the number of groups, or 0 when the leaf is one group (fewer
+// than two major bins, or more than kMaxGroups groups).
+int groupBins(const BinSums bins[kBins], LeafGroups& g) {
     float mean[kBins][3];
     int root[kBins];
     int major = 0;
@@ -52,7 +54,7 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
         root[b] = bins[b].points >= kMinGroupPoints && len > 0 ? b : -1;
         major += root[b] >= 0;
     }
-    if (major < 2) return LeafGroups{};
+    if (major < 2) return 0;
     auto dot = [&](int a, int b) { return dot3(mean[a], mean[b]); };
     auto find = [&](int b) {
         while (root[b] != b) b = root[b];
@@ -74,12 +76,12 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
         if (root[b] < 0) continue;
         const int r = find(b);
         if (groupOfRoot[r] < 0) {
-            if (groups == kMaxGroups) return LeafGroups{};
+            if (groups == kMaxGroups) return 0;
             groupOfRoot[r] = groups++;
         }
         g.ofBin[b] = static_cast<std::uint8_t>(groupOfRoot[r]);
     }
-    if (groups < 2) return LeafGroups{};
+    if (groups < 2) return 0;
     for (int b = 0; b < kBins; ++b) {
         if (root[b] >= 0 || bins[b].points == 0) continue;
         int best = -1;
@@ -88,10 +90,15 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
         }
         g.ofBin[b] = g.ofBin[best];
     }
-    // Each group's centroid, mean normal and second moments, from all its bins. A group must be
-    // a plane: the mean of its unit normals at least kCoherentCos long and the points' RMS
-    // distance to the mean plane at most kPlanarRms voxel. Else (curved or noisy surfaces,
-    // where the max or min of the groups could dig pits) the leaf is one group.
+    return groups;
+}
+
+// Each group's plane (unit mean normal through its centroid), from all its bins; false when a
+// group is not a plane: the mean of its unit normals under kCoherentCos long, or the points'
+// RMS distance to the mean plane over kPlanarRms voxel (curved or noisy surfaces, where the
+// max or min of the groups could dig pits).
+bool groupPlanes(const BinSums bins[kBins], const LeafGroups& g, int groups,
+                 float unit[kMaxGroups][3], float centre[kMaxGroups][3]) {
     double n[kMaxGroups][3] = {}, c[kMaxGroups][3] = {}, cc[kMaxGroups][6] = {},
            total[kMaxGroups] = {};
     for (int b = 0; b < kBins; ++b) {
@@ -103,10 +110,9 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
         }
         for (int a = 0; a < 6; ++a) cc[k][a] += bins[b].qq[a];
     }
-    float unit[kMaxGroups][3], centre[kMaxGroups][3];
     for (int k = 0; k < groups; ++k) {
         const double len = std::sqrt(n[k][0] * n[k][0] + n[k][1] * n[k][1] + n[k][2] * n[k][2]);
-        if (len < kCoherentCos * total[k]) return LeafGroups{};
+        if (len < kCoherentCos * total[k]) return false;
         const double u[3] = {n[k][0] / len, n[k][1] / len, n[k][2] / len};
         const double m[3] = {c[k][0] / total[k], c[k][1] / total[k], c[k][2] / total[k]};
         double variance = 0;
@@ -116,26 +122,24 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
                 variance += (a == b ? 1.0 : 2.0) * u[a] * u[b] * cov;
             }
         }
-        if (variance > kPlanarRms * kPlanarRms) return LeafGroups{};
+        if (variance > kPlanarRms * kPlanarRms) return false;
         for (int a = 0; a < 3; ++a) {
             unit[k][a] = static_cast<float>(u[a]);
             centre[k][a] = static_cast<float>(m[a]);
         }
     }
-    // Groups facing nearly opposite ways are the two sides of a thin sheet, or normals
-    // flipped by noise: the plain average handles both.
-    for (int a = 0; a < groups; ++a) {
-        for (int b = a + 1; b < groups; ++b) {
-            if (dot3(unit[a], unit[b]) < kOppositeCos) return LeafGroups{};
-        }
-    }
-    // front[k][a]: how far group k's frontmost point lies in front of group a's plane. Two
-    // groups meet in a convex crease when each lies behind the other's plane (but for
-    // kBehindSlack voxels of noise); else they meet in a concave one, or one overhangs the
-    // other, and the max of their planes would carve one with the other.
+    return true;
+}
+
+// g.convex[a][b]: groups a and b meet in a convex crease, each behind the other's plane (but
+// for kBehindSlack voxels of noise); else they meet in a concave one, or one overhangs the
+// other, and the max of their planes would carve one with the other.
+void markConvexPairs(const LeafPoints& reaching, int groups, const float unit[kMaxGroups][3],
+                     const float centre[kMaxGroups][3], LeafGroups& g) {
+    // front[k][a]: how far group k's frontmost point lies in front of group a's plane.
     float front[kMaxGroups][kMaxGroups];
     std::fill(&front[0][0], &front[0][0] + kMaxGroups * kMaxGroups, -INFINITY);
-    for (std::size_t i = 0; i < reached; ++i) {
+    for (std::size_t i = 0; i < reaching.size; ++i) {
         const float* q = reaching.points[i].q;
         const int own = g.ofBin[reaching.bins[i]];
         for (int a = 0; a < groups; ++a) {
@@ -148,6 +152,28 @@ LeafGroups leafGroups(const LeafPoints& reaching) {
             g.convex[a][b] = a != b && front[b][a] <= kBehindSlack && front[a][b] <= kBehindSlack;
         }
     }
+}
+
+}  // namespace
+
+LeafGroups leafGroups(const LeafPoints& reaching) {
+    // Most leaves see one bin only: then their buckets say so.
+    if (reaching.oneBin) return LeafGroups{};
+    BinSums bins[kBins];
+    sumBins(reaching, bins);
+    LeafGroups g;
+    const int groups = groupBins(bins, g);
+    if (groups == 0) return LeafGroups{};
+    float unit[kMaxGroups][3], centre[kMaxGroups][3];
+    if (!groupPlanes(bins, g, groups, unit, centre)) return LeafGroups{};
+    // Groups facing nearly opposite ways are the two sides of a thin sheet, or normals
+    // flipped by noise: the plain average handles both.
+    for (int a = 0; a < groups; ++a) {
+        for (int b = a + 1; b < groups; ++b) {
+            if (dot3(unit[a], unit[b]) < kOppositeCos) return LeafGroups{};
+        }
+    }
+    markConvexPairs(reaching, groups, unit, centre, g);
     g.count = groups;
     return g;
 }
