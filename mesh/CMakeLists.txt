@@ -7,6 +7,7 @@ vdbrecon_add_module(mesh SOURCES
     src/MeshCheck.cpp
     src/MeshIo.cpp
     src/MeshReaders.cpp
+    src/MeshStreams.cpp
     src/PlanarPolygon.cpp
     src/Triangulate.cpp)
 target_link_libraries(vdbrecon_mesh

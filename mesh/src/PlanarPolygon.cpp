@@ -6,6 +6,8 @@
 #include <deque>
 #include <numbers>
 #include <numeric>
+#include <tuple>
+#include <utility>
 
 #include "PolygonMath.h"
 #include "vdbrecon/base/Error.h"
@@ -206,6 +208,95 @@ struct CellPoints {
     std::vector<std::uint32_t> start, ids;
 };
 
+// The line that the edge from a to b moves to (see fitEdges), as its unit normal (away from
+// the occupied side) and its level along that normal.
+std::pair<Point2, double> fitEdge(const Point2& a, const Point2& b, const std::vector<Point2>& uv,
+                                  const CellPoints& cp, const Raster& r, const Point2& g0,
+                                  double cell) {
+    const double len = std::hypot(b[0] - a[0], b[1] - a[1]);
+    Point2 t{(b[0] - a[0]) / len, (b[1] - a[1]) / len};
+    // An edge within a cell and a half of a raster axis over its length runs along it:
+    // the tilt is the trace's staircase, not the data's.
+    const double snap = std::sin(std::atan2(1.5 * cell, len));
+    const bool axial = std::abs(t[0]) < snap || std::abs(t[1]) < snap;
+    if (std::abs(t[0]) < snap) t = {0.0, t[1] > 0 ? 1.0 : -1.0};
+    if (std::abs(t[1]) < snap) t = {t[0] > 0 ? 1.0 : -1.0, 0.0};
+    const Point2 m{t[1], -t[0]};  // right of the edge: away from the occupied side
+    const double margin = len > 3 * cell ? 0.15 * len : 0.0;
+    // Eight slices: long ones put their outermost point close to the true edge (the gap
+    // shrinks with the slice's length), and eight tops still fit a line.
+    const std::size_t slices = 8;
+    const double sliceLength = (len - 2 * margin) / slices;
+    std::vector<double> top(slices, -INFINITY), at(slices, 0.0);
+    const int x0 = std::max(0, static_cast<int>((std::min(a[0], b[0]) - g0[0]) / cell) - 2);
+    const int x1 =
+        std::min(r.width - 1, static_cast<int>((std::max(a[0], b[0]) - g0[0]) / cell) + 2);
+    const int y0 = std::max(0, static_cast<int>((std::min(a[1], b[1]) - g0[1]) / cell) - 2);
+    const int y1 =
+        std::min(r.height - 1, static_cast<int>((std::max(a[1], b[1]) - g0[1]) / cell) + 2);
+    // Visits the points in the cells around the edge, away from its corners, with their
+    // position along it and their distance out of the occupied side.
+    auto alongEdge = [&](const auto& visit) {
+        for (int y = y0; y <= y1; ++y) {
+            for (int x = x0; x <= x1; ++x) {
+                const std::size_t k = static_cast<std::size_t>(y) * r.width + x;
+                for (std::uint32_t e = cp.start[k]; e < cp.start[k + 1]; ++e) {
+                    const Point2& p = uv[cp.ids[e]];
+                    const double along = (p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1];
+                    if (along >= margin && along <= len - margin) {
+                        visit(along, (p[0] - a[0]) * m[0] + (p[1] - a[1]) * m[1]);
+                    }
+                }
+            }
+        }
+    };
+    alongEdge([&](double along, double out) {
+        if (out < -2 * cell || out > cell) return;
+        const auto slice =
+            std::min(slices - 1, static_cast<std::size_t>((along - margin) / sliceLength));
+        if (out > top[slice]) {
+            top[slice] = out;
+            at[slice] = along;
+        }
+    });
+    // out = alpha + beta * along through the slices' tops.
+    double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (std::size_t k = 0; k < slices; ++k) {
+        if (!std::isfinite(top[k])) continue;
+        sw += 1;
+        sx += at[k];
+        sy += top[k];
+        sxx += at[k] * at[k];
+        sxy += at[k] * top[k];
+    }
+    double alpha = -0.5 * cell, beta = 0.0;
+    const double varX = sw * sxx - sx * sx;
+    if (!axial && sw >= 2 && varX > 1e-12 * sw * sw * cell * cell) {
+        beta = std::clamp((sw * sxy - sx * sy) / varX, -0.2, 0.2);
+        alpha = (sy - beta * sx) / sw;
+    } else if (sw >= 1) {
+        alpha = sy / sw;
+    }
+    // The outermost point of a slice falls short of the true edge by 1 / (density x slice
+    // length) on average (uniform samples): add that, with the density of the two cells
+    // inside the fitted line.
+    if (sw > 0) {
+        std::size_t inside = 0;
+        alongEdge([&](double along, double out) {
+            const double below = out - (alpha + beta * along);
+            inside += below <= 0 && below > -2 * cell;
+        });
+        if (inside > 0)
+            alpha += std::min(cell,
+                              2 * cell * static_cast<double>(slices) / static_cast<double>(inside));
+    }
+    // The fitted line through a + alpha m with direction t + beta m.
+    const double tl = std::hypot(1.0, beta);
+    const Point2 dir{(t[0] + beta * m[0]) / tl, (t[1] + beta * m[1]) / tl};
+    const Point2 normal{dir[1], -dir[0]};
+    return {normal, normal[0] * (a[0] + alpha * m[0]) + normal[1] * (a[1] + alpha * m[1])};
+}
+
 // Moves each edge of a traced ring (plane units) onto the data: along the edge, away from its
 // corners, the outermost point of each of eight slices within two cells inside to one cell
 // outside of the edge. An edge along a raster axis moves to their mean; any other is replaced
@@ -217,91 +308,8 @@ std::vector<Point2> fitEdges(const std::vector<Point2>& ring, const std::vector<
     const std::size_t n = ring.size();
     std::vector<Point2> normal(n);
     std::vector<double> level(n);
-    for (std::size_t i = 0; i < n; ++i) {
-        const Point2 &a = ring[i], &b = ring[(i + 1) % n];
-        const double len = std::hypot(b[0] - a[0], b[1] - a[1]);
-        Point2 t{(b[0] - a[0]) / len, (b[1] - a[1]) / len};
-        // An edge within a cell and a half of a raster axis over its length runs along it:
-        // the tilt is the trace's staircase, not the data's.
-        const double snap = std::sin(std::atan2(1.5 * cell, len));
-        const bool axial = std::abs(t[0]) < snap || std::abs(t[1]) < snap;
-        if (std::abs(t[0]) < snap) t = {0.0, t[1] > 0 ? 1.0 : -1.0};
-        if (std::abs(t[1]) < snap) t = {t[0] > 0 ? 1.0 : -1.0, 0.0};
-        const Point2 m{t[1], -t[0]};  // right of the edge: away from the occupied side
-        const double margin = len > 3 * cell ? 0.15 * len : 0.0;
-        // Eight slices: long ones put their outermost point close to the true edge (the gap
-        // shrinks with the slice's length), and eight tops still fit a line.
-        const std::size_t slices = 8;
-        const double sliceLength = (len - 2 * margin) / slices;
-        std::vector<double> top(slices, -INFINITY), at(slices, 0.0);
-        const int x0 = std::max(0, static_cast<int>((std::min(a[0], b[0]) - g0[0]) / cell) - 2);
-        const int x1 =
-            std::min(r.width - 1, static_cast<int>((std::max(a[0], b[0]) - g0[0]) / cell) + 2);
-        const int y0 = std::max(0, static_cast<int>((std::min(a[1], b[1]) - g0[1]) / cell) - 2);
-        const int y1 =
-            std::min(r.height - 1, static_cast<int>((std::max(a[1], b[1]) - g0[1]) / cell) + 2);
-        // Visits the points in the cells around the edge, away from its corners, with their
-        // position along it and their distance out of the occupied side.
-        auto alongEdge = [&](const auto& visit) {
-            for (int y = y0; y <= y1; ++y) {
-                for (int x = x0; x <= x1; ++x) {
-                    const std::size_t k = static_cast<std::size_t>(y) * r.width + x;
-                    for (std::uint32_t e = cp.start[k]; e < cp.start[k + 1]; ++e) {
-                        const Point2& p = uv[cp.ids[e]];
-                        const double along = (p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1];
-                        if (along >= margin && along <= len - margin) {
-                            visit(along, (p[0] - a[0]) * m[0] + (p[1] - a[1]) * m[1]);
-                        }
-                    }
-                }
-            }
-        };
-        alongEdge([&](double along, double out) {
-            if (out < -2 * cell || out > cell) return;
-            const auto slice =
-                std::min(slices - 1, static_cast<std::size_t>((along - margin) / sliceLength));
-            if (out > top[slice]) {
-                top[slice] = out;
-                at[slice] = along;
-            }
-        });
-        // out = alpha + beta * along through the slices' tops.
-        double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
-        for (std::size_t k = 0; k < slices; ++k) {
-            if (!std::isfinite(top[k])) continue;
-            sw += 1;
-            sx += at[k];
-            sy += top[k];
-            sxx += at[k] * at[k];
-            sxy += at[k] * top[k];
-        }
-        double alpha = -0.5 * cell, beta = 0.0;
-        const double varX = sw * sxx - sx * sx;
-        if (!axial && sw >= 2 && varX > 1e-12 * sw * sw * cell * cell) {
-            beta = std::clamp((sw * sxy - sx * sy) / varX, -0.2, 0.2);
-            alpha = (sy - beta * sx) / sw;
-        } else if (sw >= 1) {
-            alpha = sy / sw;
-        }
-        // The outermost point of a slice falls short of the true edge by 1 / (density x slice
-        // length) on average (uniform samples): add that, with the density of the two cells
-        // inside the fitted line.
-        if (sw > 0) {
-            std::size_t inside = 0;
-            alongEdge([&](double along, double out) {
-                const double below = out - (alpha + beta * along);
-                inside += below <= 0 && below > -2 * cell;
-            });
-            if (inside > 0)
-                alpha += std::min(
-                    cell, 2 * cell * static_cast<double>(slices) / static_cast<double>(inside));
-        }
-        // The fitted line through a + alpha m with direction t + beta m.
-        const double tl = std::hypot(1.0, beta);
-        const Point2 dir{(t[0] + beta * m[0]) / tl, (t[1] + beta * m[1]) / tl};
-        normal[i] = {dir[1], -dir[0]};
-        level[i] = normal[i][0] * (a[0] + alpha * m[0]) + normal[i][1] * (a[1] + alpha * m[1]);
-    }
+    for (std::size_t i = 0; i < n; ++i)
+        std::tie(normal[i], level[i]) = fitEdge(ring[i], ring[(i + 1) % n], uv, cp, r, g0, cell);
     std::vector<Point2> out(n);
     for (std::size_t i = 0; i < n; ++i) {
         const std::size_t j = (i + n - 1) % n;  // the edge ending at corner i
