@@ -10,7 +10,8 @@
 namespace vdbrecon::cli {
 
 namespace {
-// Exit code of a successful check whose mesh is not closed or not manifold (README).
+// Exit code of a successful check whose mesh is not closed or not manifold (main.cpp lists every
+// exit code; the README documents them).
 constexpr int kExitOpenOrNonManifold = 6;
 }  // namespace
 

@@ -19,9 +19,10 @@ vdbrecon_add_suite(vdbrecon_base_tests
     SOURCES base/AtomicFileTest.cpp base/InputFileTest.cpp base/PlyFormatTest.cpp
     LIBS vdbrecon::base)
 
+# The splat's tests draw their clouds with the engine's test helpers (engine/Clouds.h).
 vdbrecon_add_suite(vdbrecon_volume_tests
-    SOURCES volume/VdbIoTest.cpp
-    LIBS vdbrecon::volume)
+    SOURCES volume/SplatTest.cpp volume/VdbIoTest.cpp engine/Clouds.cpp
+    LIBS vdbrecon::volume vdbrecon::engine TBB::tbb)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp
@@ -30,8 +31,9 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
 
 # Mirrors engine/src: one folder per stage.
 vdbrecon_add_suite(vdbrecon_engine_tests
-    SOURCES engine/demo/DemoSceneTest.cpp engine/io/MalformedInputTest.cpp
+    SOURCES engine/Clouds.cpp engine/demo/DemoSceneTest.cpp engine/io/MalformedInputTest.cpp
             engine/io/PointCloudTest.cpp engine/io/PointReaderTest.cpp
+            engine/normals/NormalsTest.cpp
             engine/pipeline/GeoreferenceTest.cpp engine/pipeline/ReconstructTest.cpp
             engine/render/RenderTest.cpp engine/segment/SegmentTest.cpp
             engine/tiles/TilesTest.cpp

@@ -164,8 +164,8 @@ private:
     };
 
     // Pass 2 into a sink: each run of kSinkLeaves leaves fills a part of its own, which then
-    // goes to the sink whole. The part stays small enough for the cache (about 2,400 vertices
-    // and 4,800 triangles a run on the 10 M-point city), and the mesh is never held.
+    // goes to the sink whole. The part stays small enough for the cache (a run's leaves make a
+    // few thousand vertices), and the mesh is never held.
     void fillInto(MeshSink& sink, std::uint64_t vertices, std::uint64_t triangles) {
         constexpr std::size_t kSinkLeaves = 64;
         const std::size_t leaves = mLeaves.size();

@@ -37,7 +37,7 @@ inline std::string segmentGroupName(std::int32_t segment) {
 
 // PLY's header: coordinates in double when the mesh has an origin (world coordinates exact).
 inline std::string plyHeader(std::uint64_t vertices, std::uint64_t triangles, bool useDouble,
-                      bool hasNormals, bool hasSegments) {
+                             bool hasNormals, bool hasSegments) {
     std::string header = "ply\nformat binary_little_endian 1.0\ncomment vdbrecon " VDBRECON_VERSION
                          "\nelement vertex " +
                          std::to_string(vertices) + "\n";
@@ -75,7 +75,7 @@ struct ByteCursor {
 // `normal` is null (a mesh without normals).
 template <typename Out>
 inline void writePlyVertex(Out& out, const Vec3d& origin, const Vec3f& p, const Vec3f* normal,
-                    bool useDouble) {
+                           bool useDouble) {
     if (useDouble) {
         for (int a = 0; a < 3; ++a) out.put(origin[a] + p[a]);
     } else {
@@ -103,7 +103,7 @@ inline void writePlyFace(Out& out, const std::array<Index, 3>& t) {
 // written, in order: the bytes are the same for any number of threads.
 template <typename Encode>
 inline void writeRecords(std::ostream& out, std::size_t count, std::size_t recordBytes,
-                  const Encode& encode) {
+                         const Encode& encode) {
     if (count == 0) return;
     const std::size_t perBlock = std::max<std::size_t>(1, (std::size_t{1} << 18) / recordBytes);
     const std::size_t blocks = (count + perBlock - 1) / perBlock;
@@ -138,7 +138,6 @@ inline void writeRecords(std::ostream& out, std::size_t count, std::size_t recor
                         }));
 }
 
-
 inline void writeStlHeader(std::ostream& out, std::uint64_t triangles) {
     char header[80] = {};
     std::snprintf(header, sizeof(header), "vdbrecon " VDBRECON_VERSION " binary STL");
@@ -160,7 +159,8 @@ inline void writeStlTriangle(LittleWriter& out, const Vec3d& a, const Vec3d& b, 
     out.put(std::uint16_t{0});
 }
 
-inline void appendObjVertex(std::string& text, const TriangleMesh& mesh, std::size_t i, bool useDouble) {
+inline void appendObjVertex(std::string& text, const TriangleMesh& mesh, std::size_t i,
+                            bool useDouble) {
     text += "v";
     for (int a = 0; a < 3; ++a) {
         text += ' ';
@@ -196,7 +196,5 @@ inline void appendObjFace(std::string& text, const std::array<Index, 3>& t, bool
     }
     text += '\n';
 }
-
-
 
 }  // namespace vdbrecon::detail

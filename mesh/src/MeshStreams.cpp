@@ -19,12 +19,12 @@
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
+#include "MeshRecords.h"
 #include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/BinaryIo.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/LocalFrame.h"
 #include "vdbrecon/base/Memory.h"
-#include "MeshRecords.h"
 #include "vdbrecon/mesh/MeshIo.h"
 
 namespace vdbrecon {
@@ -231,7 +231,7 @@ struct PlyMeshFile::Impl {
 
     // Reserves the file's blocks: a full disk shows now, before the parts, and ext4 then has
     // no delayed allocation to do when the file is renamed over an existing one (which
-    // otherwise writes the whole file back first: 0.4 s for the 10 M city's 496 MB mesh).
+    // otherwise writes the whole file back first).
     // Filesystems without fallocate() allocate as the parts come.
     void allocate(std::uint64_t bytes) const {
         if (bytes == 0 || ::fallocate(fd, 0, 0, static_cast<off_t>(bytes)) == 0) return;

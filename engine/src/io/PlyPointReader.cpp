@@ -167,8 +167,7 @@ private:
 
     // Appends the next block of up to maxPoints fixed-size binary records. Each record
     // decodes alone, so a block goes in parallel (in the caller's task arena), and only the
-    // properties that feed an attribute are decoded; points keep their file order. The
-    // 10 M-point city's read stage: 0.73 s record by record, 0.22 s so (two threads).
+    // properties that feed an attribute are decoded; points keep their file order.
     void readBlock(PointBatch& batch, std::size_t maxPoints) {
         const std::uint64_t first = mElement.count - mRecords->remaining();
         const auto n =

@@ -44,11 +44,10 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
         throw InputError("more than 2^32 neighbour entries (points x k); tile the input");
     g.index.resize(n * g.k);
     const CloudAdaptor adaptor{cloud};
-    // Leaves of 16 points: measured faster than the default 10 for k = 16 queries.
+    // Leaves of 16 points suit k = 16 queries better than nanoflann's default of 10.
     const KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
     // Queries go in the tree's leaf order (its index permutation), so that consecutive queries
-    // walk the same nodes and points: on a file in random order, measured 2x faster than
-    // the file's order.
+    // walk the same nodes and points from cache, whatever the file's order.
     detail::forRange(threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
         std::vector<float> dist(g.k);
         for (std::size_t t = r.begin(); t != r.end(); ++t) {

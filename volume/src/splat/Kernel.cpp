@@ -59,8 +59,8 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
 // slabLists for a leaf of one normal group, 16 points at a time: the same test in the same
 // float operations (this file is built without contraction), and each list takes the indices
 // of the points that pass, packed in order (vpcompressd), in one 16-lane store. So the lists
-// are the same as slabLists', with one store per list and 16 points instead of one per point
-// (slabLists took a seventh of the splat's time). The stores write 16 lanes wherever fewer
+// are the same as slabLists', with one store per list and 16 points instead of one per
+// point. The stores write 16 lanes wherever fewer
 // pass: `stride` must leave 16 entries of room past reaching.size.
 __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, float reach,
                                                     std::uint32_t* lists, std::size_t stride,

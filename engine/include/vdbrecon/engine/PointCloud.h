@@ -22,9 +22,10 @@ inline Vec3f toLocal(const Vec3d& w, const Vec3d& origin) {
 
 /// @brief Points stored as float offsets from a double origin, structure-of-arrays.
 ///
-/// World position of point i is origin + positions[i]. Float offsets keep 1 mm while the
-/// cloud (or tile) stays within ±8 km of its origin (kFloatSafeMagnitude); readers warn when a
-/// cloud is larger, and tiling keeps each tile well inside.
+/// World position of point i is origin + positions[i]. Within kFloatSafeMagnitude (8,192
+/// units) of the origin a float offset lies within 0.49 mm of the double position
+/// (LocalFrame.h); readers warn when a cloud reaches farther. Tiles share the whole input's
+/// frame, so the same range holds for a tiled run.
 ///
 /// Memory per point: 12 bytes for the position, plus 12 (normals), 3 (colors), 2 (intensity),
 /// 1 (classification), 4 (labels) for each attribute present: 12 to 34 bytes. At city scale,
@@ -88,8 +89,8 @@ struct PointCloud {
 
 /// @brief Reorders the points (every attribute with them) along a Morton curve over their
 /// bounds, 2^21 cells per axis, ties in the current order. Points near in space become near
-/// in memory: neighbour searches, orientation and splatting then run from cache (measured
-/// 2x to 4x faster on a 10 M point file in random order). Deterministic; parallel.
+/// in memory: neighbour searches, orientation and splatting then run from cache.
+/// Deterministic; parallel.
 /// @return the permutation applied: new point i was old point order[i].
 std::vector<std::uint32_t> sortSpatially(PointCloud& cloud);
 

@@ -13,8 +13,9 @@
 namespace vdbrecon {
 
 /// @brief Indexed triangles. World position of vertex i is origin + positions[i]; keeping the
-/// georeferenced offset in double and the vertices in float costs 12 bytes per vertex and
-/// keeps 1 mm while the mesh's extent stays within ±16 km of the origin.
+/// georeferenced offset in double and the vertices in float costs 12 bytes per vertex, and
+/// within kFloatSafeMagnitude (8,192 units) of the origin a vertex lies within 0.49 mm of
+/// its double position (LocalFrame.h).
 ///
 /// Invariants (checked by consistent()): normals is empty or has one entry per vertex;
 /// segments is empty or has one entry per triangle; every index is < positions.size().

@@ -10,8 +10,10 @@
 
 namespace vdbrecon {
 
-/// @brief Largest coordinate magnitude at which float keeps 1 mm: at 8192 the spacing of
-/// floats is 2^-10 ≈ 0.98 mm, so rounding moves a value by at most 0.49 mm.
+/// @brief The largest offset from the origin within which a float offset lies within 2^-11
+/// units of its double value (0.49 mm in metres): below 8,192 = 2^13 floats are 2^-10 units
+/// (0.98 mm) apart or closer, and rounding moves a value by at most half of that. The one
+/// precision rule of the project: clouds, meshes and tiles all keep to it.
 constexpr double kFloatSafeMagnitude = 8192.0;
 
 /// @brief Origin for data whose first point is @p first: zero when the point is already near

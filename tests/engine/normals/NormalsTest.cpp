@@ -1,0 +1,129 @@
+// PCA normals and their orientation by propagation: accuracy on analytic shapes, degenerate
+// neighbourhoods, outward and upward signs, independence of the thread count.
+#include "vdbrecon/engine/Normals.h"
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <random>
+#include <string>
+#include <utility>
+
+#include "../Clouds.h"
+#include "TestData.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/DemoScene.h"
+#include "vdbrecon/engine/Normals.h"
+#include "vdbrecon/engine/PointCloudIo.h"
+
+using namespace vdbrecon;
+using namespace vdbrecon::test;
+
+TEST(Normals, PcaNormalsOnASphereAreWithinTwoDegrees) {
+    PointCloud c = spherePoints(200'000, 1.0, 0.0, 8);
+    const PointCloud exact = c;
+    EXPECT_EQ(estimateNormals(c), 0u);
+    double sum = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        const Vec3f &a = c.normals[i], &b = exact.normals[i];
+        const double d = std::abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]);  // unoriented
+        sum += std::acos(std::min(1.0, d)) * 180.0 / std::numbers::pi;
+    }
+    EXPECT_LE(sum / static_cast<double>(c.size()), 2.0);
+}
+
+TEST(Normals, CollinearNeighbourhoodsAreFlaggedNotGuessed) {
+    PointCloud line;
+    for (int i = 0; i < 100; ++i) line.positions.push_back({i * 0.1f, 0.0f, 0.0f});
+    EXPECT_EQ(estimateNormals(line), 100u);
+    for (const Vec3f& n : line.normals) EXPECT_EQ(n, (Vec3f{0, 0, 0}));
+}
+
+TEST(Normals, PropagationOrientsSphereAndTorusOutwardEverywhere) {
+    for (int shape = 0; shape < 2; ++shape) {
+        const PointCloud exact =
+            shape == 0 ? spherePoints(100'000, 1.0, 0.0, 9) : torusPoints(100'000, 1.0, 0.35, 10);
+        PointCloud c = exact;
+        ASSERT_EQ(estimateNormals(c), 0u);
+        propagateOrientation(c);
+        EXPECT_EQ(agreement(c, exact), 1.0) << (shape == 0 ? "sphere" : "torus");
+    }
+}
+
+TEST(Normals, PropagationOnACityBlockPointsToOpenAir) {
+    DemoSceneSettings s;
+    s.pointCount = 100'000;
+    s.noise = 0.0;
+    const PointCloud exact = generateDemoScene(s);
+    PointCloud c = exact;
+    estimateNormals(c);
+    propagateOrientation(c);
+    // Ground and buildings (labels 0-4). The scene's sphere (label 5) rests tangentially on
+    // the ground, where no local rule tells one surface from the other; it is left out.
+    std::size_t same = 0, counted = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        if (exact.labels[i] == 5) continue;
+        const Vec3f &a = c.normals[i], &b = exact.normals[i];
+        same += a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > 0;
+        ++counted;
+    }
+    EXPECT_GE(static_cast<double>(same) / static_cast<double>(counted), 0.999);
+}
+
+TEST(Normals, PropagationTurnsGroundWithAWallUpEvenWhenTheWallIsHighest) {
+    // The highest points are the wall's top edge, whose normals are horizontal: the part's
+    // sign must come from the whole part, not from them.
+    PointCloud c;
+    for (int i = 0; i < 200; ++i) {
+        for (int j = 0; j < 200; ++j) c.positions.push_back({i * 0.05f, j * 0.05f, 0.0f});
+    }
+    for (int i = 0; i < 200; ++i) {
+        for (int k = 1; k <= 60; ++k) c.positions.push_back({i * 0.05f, 5.0f, k * 0.05f});
+    }
+    ASSERT_EQ(estimateNormals(c), 0u);
+    for (int flipFirst = 0; flipFirst < 2; ++flipFirst) {
+        // Either starting sign of the PCA normals ends up the same way.
+        if (flipFirst) {
+            for (Vec3f& n : c.normals) n = {-n[0], -n[1], -n[2]};
+        }
+        PointCloud o = c;
+        propagateOrientation(o);
+        std::size_t up = 0;
+        for (int e = 0; e < 200 * 200; ++e) up += o.normals[e][2] > 0;
+        EXPECT_GE(up, std::size_t(200 * 200 * 0.99)) << flipFirst;
+    }
+}
+
+TEST(Normals, EstimationAndPropagationDoNotDependOnThreads) {
+    DemoSceneSettings s;
+    s.pointCount = 50'000;
+    PointCloud one = generateDemoScene(s), two = one;
+    NormalSettings serial;
+    serial.threaded = false;
+    estimateNormals(one, serial);
+    const std::size_t flippedOne = propagateOrientation(one, serial);
+    std::size_t flippedTwo = 0;
+    tbb::task_arena(2).execute([&] {
+        estimateNormals(two);
+        flippedTwo = propagateOrientation(two);
+    });
+    EXPECT_EQ(flippedOne, flippedTwo);
+    EXPECT_TRUE(one.normals == two.normals);
+}
+
+TEST(Normals, CloudsSmallerThanKStillGetNormals) {
+    PointCloud square;
+    square.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+    const NeighbourGraph g = findNeighbours(square, 16);
+    EXPECT_EQ(g.k, 4u);
+    EXPECT_EQ(estimateNormals(square, g), 0u);
+    propagateOrientation(square, g);
+    for (const Vec3f& n : square.normals) EXPECT_EQ(n, (Vec3f{0, 0, 1}));
+}

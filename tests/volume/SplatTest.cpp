@@ -1,0 +1,456 @@
+// The splat against a brute-force oracle of its formula (Splat.h), and its invariances: SIMD
+// width, far clusters, point order, taking the points; its refusals.
+#include "vdbrecon/volume/Splat.h"
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <random>
+#include <string>
+#include <utility>
+
+#include "../engine/Clouds.h"
+#include "TestData.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/engine/DemoScene.h"
+#include "vdbrecon/engine/Normals.h"
+#include "vdbrecon/engine/PointCloudIo.h"
+
+using namespace vdbrecon;
+using namespace vdbrecon::test;
+
+namespace {
+
+// The splat's formula (Splat.h), evaluated directly in double precision: per leaf, the normal
+// groups of the points within reach of it; per voxel, sums over every point.
+class SplatOracle {
+public:
+    SplatOracle(const PointCloud& c, double h, double R, double W)
+        : mCloud(c), mH(h), mR(R), mW(W) {}
+
+    struct Value {
+        bool active = false, sure = false;  // sure: not within rounding of the band's rim
+        double d = 0;
+    };
+    Value at(const openvdb::Coord& ijk) {
+        const openvdb::Coord leaf(ijk.x() >> 3, ijk.y() >> 3, ijk.z() >> 3);
+        auto it = mGroups.find(leaf);
+        if (it == mGroups.end()) it = mGroups.emplace(leaf, groupsOf(leaf)).first;
+        const Groups& g = it->second;
+        const double x[3] = {ijk.x() * mH, ijk.y() * mH, ijk.z() * mH};
+        std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0);
+        double nearest = 1e300;
+        for (std::size_t i = 0; i < mCloud.size(); ++i) {
+            const Vec3f& p = mCloud.positions[i];
+            const double d[3] = {x[0] - p[0], x[1] - p[1], x[2] - p[2]};
+            const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            nearest = std::min(nearest, r2);
+            if (r2 >= mR * mR) continue;
+            const double w = std::pow(1 - r2 / (mR * mR), 2);
+            const int k = g.ofPoint.at(i);
+            sw[k] += w;
+            swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
+                           mCloud.normals[i][2] * d[2]);
+        }
+        const double limit = std::min(mR, mW);
+        Value v;
+        v.active = nearest <= limit * limit;
+        v.sure = std::abs(std::sqrt(nearest) - limit) > 1e-6;
+        if (!v.active) return v;
+        const double wmax = *std::max_element(sw.begin(), sw.end());
+        std::vector<double> D(g.count), S(g.count), M(g.count);
+        for (int a = 0; a < g.count; ++a) {
+            D[a] = sw[a] > 0 ? swd[a] / sw[a] : 0;
+            S[a] = std::min(1.0, 2 * sw[a] / wmax);
+        }
+        double U = -1e300;
+        for (int a = 0; a < g.count; ++a) {
+            if (sw[a] == 0) continue;
+            M[a] = D[a];
+            for (int b = 0; b < g.count; ++b) {
+                if (b != a && sw[b] > 0 && g.convex[a][b])
+                    M[a] = std::max(M[a], D[a] + S[b] * (D[b] - D[a]));
+            }
+            U = std::max(U, M[a]);
+        }
+        mCreaseVoxels += std::count_if(sw.begin(), sw.end(), [](double w) { return w > 0; }) > 1;
+        v.d = U;
+        for (int a = 0; a < g.count; ++a) {
+            if (sw[a] > 0) v.d = std::min(v.d, M[a] + (1 - S[a]) * (U - M[a]));
+        }
+        v.d = std::clamp(v.d, -mW, mW);
+        return v;
+    }
+
+    // How many active voxels had more than one group present.
+    std::size_t creaseVoxels() const { return mCreaseVoxels; }
+
+private:
+    struct Groups {
+        int count = 1;
+        std::map<std::size_t, int> ofPoint;
+        std::vector<std::vector<bool>> convex;
+    };
+
+    static int bin(const Vec3f& n) {
+        int axis = 0;
+        for (int a = 1; a < 3; ++a) {
+            if (std::abs(n[a]) > std::abs(n[axis])) axis = a;
+        }
+        auto third = [&](int k) {
+            const double u = n[k] / std::abs(n[axis]);
+            return u < -1.0 / 3 ? 0 : (u <= 1.0 / 3 ? 1 : 2);
+        };
+        return (2 * axis + (n[axis] < 0)) * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3);
+    }
+
+    static Groups oneGroup(const std::map<int, std::vector<std::size_t>>& bins) {
+        Groups g;
+        for (const auto& [b, points] : bins) {
+            for (std::size_t i : points) g.ofPoint[i] = 0;
+        }
+        return g;
+    }
+
+    Groups groupsOf(const openvdb::Coord& leaf) const {
+        const double reach = std::max(mR, mW) / mH;
+        std::map<int, std::vector<std::size_t>> bins;
+        for (std::size_t i = 0; i < mCloud.size(); ++i) {
+            bool in = true;
+            for (int a = 0; a < 3; ++a) {
+                const double q = mCloud.positions[i][a] / mH - 8 * leaf[a];
+                in &= q >= -reach && q <= 7 + reach;
+            }
+            if (in) bins[bin(mCloud.normals[i])].push_back(i);
+        }
+        auto meanNormal = [&](const std::vector<std::size_t>& points) {
+            Vec3d m{0, 0, 0};
+            for (std::size_t i : points) {
+                for (int a = 0; a < 3; ++a) m[a] += mCloud.normals[i][a];
+            }
+            const double len = std::hypot(m[0], m[1], m[2]);
+            return Vec3d{m[0] / len, m[1] / len, m[2] / len};
+        };
+        auto dot = [](const Vec3d& a, const Vec3d& b) {
+            return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        };
+        // Large bins, then their groups: connected components under "within 30 degrees".
+        std::vector<int> large;
+        std::map<int, Vec3d> mean;
+        for (const auto& [b, points] : bins) {
+            mean[b] = meanNormal(points);
+            if (points.size() >= 8) large.push_back(b);
+        }
+        std::map<int, int> groupOfBin;
+        int groups = 0;
+        for (int b : large) {
+            if (groupOfBin.count(b)) continue;
+            std::vector<int> stack{b};
+            groupOfBin[b] = groups;
+            while (!stack.empty()) {
+                const int c = stack.back();
+                stack.pop_back();
+                for (int o : large) {
+                    if (!groupOfBin.count(o) &&
+                        dot(mean[c], mean[o]) >= std::cos(std::numbers::pi / 6)) {
+                        groupOfBin[o] = groups;
+                        stack.push_back(o);
+                    }
+                }
+            }
+            ++groups;
+        }
+        if (groups < 2 || groups > 4) return oneGroup(bins);
+        Groups g;
+        for (const auto& [b, points] : bins) {
+            if (groupOfBin.count(b)) continue;
+            int best = large.front();
+            for (int o : large) {
+                if (dot(mean[b], mean[o]) > dot(mean[b], mean[best])) best = o;
+            }
+            groupOfBin[b] = groupOfBin[best];
+        }
+        std::vector<std::vector<std::size_t>> members(groups);
+        for (const auto& [b, points] : bins) {
+            for (std::size_t i : points) {
+                g.ofPoint[i] = groupOfBin[b];
+                members[groupOfBin[b]].push_back(i);
+            }
+        }
+        // Each group must be a plane, and no two may face more than 135 degrees apart.
+        std::vector<Vec3d> centroid(groups), normal(groups);
+        for (int k = 0; k < groups; ++k) {
+            normal[k] = meanNormal(members[k]);
+            Vec3d sum{0, 0, 0};
+            centroid[k] = {0, 0, 0};
+            for (std::size_t i : members[k]) {
+                for (int a = 0; a < 3; ++a) {
+                    centroid[k][a] += mCloud.positions[i][a] / members[k].size();
+                    sum[a] += mCloud.normals[i][a];
+                }
+            }
+            double rms = 0;
+            for (std::size_t i : members[k]) {
+                const Vec3d off{mCloud.positions[i][0] - centroid[k][0],
+                                mCloud.positions[i][1] - centroid[k][1],
+                                mCloud.positions[i][2] - centroid[k][2]};
+                rms += std::pow(dot(normal[k], off) / mH, 2) / members[k].size();
+            }
+            if (std::hypot(sum[0], sum[1], sum[2]) <
+                    std::cos(std::numbers::pi / 12) * members[k].size() ||
+                std::sqrt(rms) > 0.5) {
+                return oneGroup(bins);
+            }
+            for (int o = 0; o < k; ++o) {
+                if (dot(normal[k], normal[o]) < std::cos(0.75 * std::numbers::pi))
+                    return oneGroup(bins);
+            }
+        }
+        // Convex: no point of either group more than 1.5 voxels in front of the other's plane.
+        std::vector<std::vector<double>> front(groups, std::vector<double>(groups, -1e300));
+        for (int k = 0; k < groups; ++k) {
+            for (std::size_t i : members[k]) {
+                for (int a = 0; a < groups; ++a) {
+                    const Vec3d off{mCloud.positions[i][0] - centroid[a][0],
+                                    mCloud.positions[i][1] - centroid[a][1],
+                                    mCloud.positions[i][2] - centroid[a][2]};
+                    front[k][a] = std::max(front[k][a], dot(normal[a], off) / mH);
+                }
+            }
+        }
+        g.count = groups;
+        g.convex.assign(groups, std::vector<bool>(groups, false));
+        for (int a = 0; a < groups; ++a) {
+            for (int b = 0; b < groups; ++b)
+                g.convex[a][b] = a != b && front[a][b] <= 1.5 && front[b][a] <= 1.5;
+        }
+        return g;
+    }
+
+    const PointCloud& mCloud;
+    double mH, mR, mW;
+    std::map<openvdb::Coord, Groups> mGroups;
+    std::size_t mCreaseVoxels = 0;
+};
+
+}  // namespace
+
+namespace {
+
+// A box's convex corner (three faces, so leaves there see creases), a small sphere (its leaves
+// see normals turn by more than 30 degrees between bins) and a flat patch beside them (one
+// group), for a voxel size of 0.01.
+PointCloud oracleScene() {
+    PointCloud cube = cubePoints(350, -0.18, 0.15, 0.0005, 6, true);
+    const PointCloud sphere = spherePoints(300, 0.1, 0.002, 4);
+    cube.positions.insert(cube.positions.end(), sphere.positions.begin(), sphere.positions.end());
+    cube.normals.insert(cube.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    std::mt19937_64 rng(6);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int i = 0; i < 400; ++i) {
+        cube.positions.push_back({float(0.02 + 0.1 * u(rng)), float(-0.14 + 0.1 * u(rng)), -0.12f});
+        cube.normals.push_back({0, 0, 1});
+    }
+    return cube;
+}
+
+// The oracle scene and a larger noisy sphere (20,000 points, radius 0.3, noise 0.005) around
+// it, drawn with `seed`: enough leaves to compare two splats of the same points on.
+PointCloud oracleSceneAndSphere(std::uint64_t seed) {
+    PointCloud c = oracleScene();
+    const PointCloud sphere = spherePoints(20'000, 0.3, 0.005, seed);
+    c.positions.insert(c.positions.end(), sphere.positions.begin(), sphere.positions.end());
+    c.normals.insert(c.normals.end(), sphere.normals.begin(), sphere.normals.end());
+    return c;
+}
+
+// Every active voxel of `a` is active in `b` with the same bits.
+void expectSameVoxels(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b) {
+    auto acc = b.getConstAccessor();
+    for (auto it = a.cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord())) << it.getCoord();
+        const float x = *it, y = acc.getValue(it.getCoord());
+        ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0)
+            << it.getCoord() << ": " << x << " against " << y;
+    }
+}
+
+}  // namespace
+
+TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
+    const PointCloud cube = oracleScene();
+    const Vec3d origin{1.5, -2.0, 0.25};
+    for (const auto& [radiusVoxels, lanes] : {std::pair{0.0, 8}, {0.0, 16}, {3.0, 8}, {3.0, 16}}) {
+        SCOPED_TRACE(testing::Message() << "radius " << radiusVoxels << ", " << lanes << " lanes");
+        SplatSettings s;
+        s.voxelSize = 0.01;
+        s.radiusVoxels = radiusVoxels;
+        s.simdLanes = lanes;
+        auto grid = splatPoints(cube.positions, cube.normals, origin, s);
+        const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.0) * h;
+        SplatOracle oracle(cube, h, R, W);
+        // Every voxel of the points' bounds widened by the reach: active exactly when a point
+        // lies within min(R, W) (up to rounding at the rim), with the formula's value.
+        const openvdb::CoordBBox box(openvdb::Coord(-22), openvdb::Coord(16));
+        auto acc = grid->getConstAccessor();
+        std::size_t checked = 0;
+        for (auto ijk = box.begin(); ijk; ++ijk) {
+            const SplatOracle::Value v = oracle.at(*ijk);
+            if (v.sure) {
+                ASSERT_EQ(acc.isValueOn(*ijk), v.active) << *ijk;
+            }
+            if (!acc.isValueOn(*ijk) || !v.active) continue;
+            ASSERT_NEAR(acc.getValue(*ijk), v.d, 1e-6) << *ijk;
+            ++checked;
+        }
+        EXPECT_GT(checked, 5000u);
+        EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
+        // And the world transform puts index (0, 0, 0) at the origin given.
+        EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)), openvdb::Vec3d(1.5, -2.0, 0.25));
+    }
+}
+
+TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
+    // Both widths run on any CPU (the 16-lane kernel has a generic build too), so this
+    // compares the two kernels' code, not only this machine's pick.
+    const PointCloud c = oracleSceneAndSphere(8);
+    for (const double radiusVoxels : {0.0, 3.0}) {
+        SCOPED_TRACE(radiusVoxels);
+        SplatSettings s;
+        s.voxelSize = 0.01;
+        s.radiusVoxels = radiusVoxels;
+        s.simdLanes = 8;
+        const auto eight = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+        s.simdLanes = 16;
+        const auto sixteen = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+        ASSERT_GT(eight->activeVoxelCount(), 50'000u);  // measured: 95,755 for either radius
+        ASSERT_EQ(eight->activeVoxelCount(), sixteen->activeVoxelCount());
+        expectSameVoxels(*eight, *sixteen);
+    }
+    SplatSettings odd;
+    odd.simdLanes = 4;
+    EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, odd), InputError);
+}
+
+TEST(Splat, AFarClusterLeavesTheOthersVoxelsBitForBit) {
+    // The points are bucketed by a radix sort on their cells relative to the lowest: a second
+    // sphere far away must not change either sphere's voxels, which see the same points in the
+    // same order. 4,000 voxels away the 40,000 points' indices (16 bits) and cell keys (3 x 10
+    // bits) share one word in the sort; 280,000 voxels away the keys take 3 x 17 bits, too many
+    // for that, and each sphere alone still fits it: the two layouts of the sort must agree.
+    const PointCloud near = spherePoints(20'000, 0.3, 0.002, 9);
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    const auto alone = splatPoints(near.positions, near.normals, {0, 0, 0}, s);
+    ASSERT_GT(alone->activeVoxelCount(), 10'000u);
+    for (const Vec3f offset : {Vec3f{40.0f, -30.0f, 20.0f}, Vec3f{2800.0f, -2800.0f, 2800.0f}}) {
+        SCOPED_TRACE(testing::Message() << offset[0] << ", " << offset[1] << ", " << offset[2]);
+        PointCloud far, both = near;
+        for (std::size_t i = 0; i < near.size(); ++i) {
+            const Vec3f& p = near.positions[i];
+            far.positions.push_back({p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]});
+            far.normals.push_back(near.normals[i]);
+        }
+        both.positions.insert(both.positions.end(), far.positions.begin(), far.positions.end());
+        both.normals.insert(both.normals.end(), far.normals.begin(), far.normals.end());
+        const auto farAlone = splatPoints(far.positions, far.normals, {0, 0, 0}, s);
+        const auto together = splatPoints(both.positions, both.normals, {0, 0, 0}, s);
+        // The far copy differs from the near sphere by float rounding, so it has its own count.
+        ASSERT_GT(farAlone->activeVoxelCount(), 10'000u);
+        EXPECT_EQ(together->activeVoxelCount(),
+                  alone->activeVoxelCount() + farAlone->activeVoxelCount());
+        expectSameVoxels(*alone, *together);
+        expectSameVoxels(*farAlone, *together);
+    }
+}
+
+TEST(Splat, PointsTheKeysCannotHoldAreRefusedByIndex) {
+    // 2^22 voxels from the origin (less the reach and a leaf) is as far as the cell keys go;
+    // past it, and for a point that is not finite, the splat names the point, not garbage.
+    const PointCloud c = spherePoints(1'000, 0.3, 0.0, 3);
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    for (const float bad : {42'000.0f, -42'000.0f, std::numeric_limits<float>::quiet_NaN(),
+                            std::numeric_limits<float>::infinity()}) {
+        SCOPED_TRACE(bad);
+        for (int axis = 0; axis < 3; ++axis) {
+            PointCloud d = c;
+            d.positions[617][axis] = bad;
+            try {
+                splatPoints(d.positions, d.normals, {0, 0, 0}, s);
+                ADD_FAILURE() << "no error, axis " << axis;
+            } catch (const InputError& e) {
+                EXPECT_NE(std::string(e.what()).find("point 617 "), std::string::npos) << e.what();
+            }
+        }
+    }
+    // Just inside the limit (41,900 m is 4,190,000 voxels): splatted.
+    PointCloud inside = c;
+    for (Vec3f& p : inside.positions) p[0] += 41'900.0f;
+    EXPECT_GT(splatPoints(inside.positions, inside.normals, {0, 0, 0}, s)->activeVoxelCount(),
+              1'000u);
+    // A reach of thousands of voxels is refused too.
+    SplatSettings wide = s;
+    wide.fillHolesVoxels = 600;
+    EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, wide), InputError);
+    wide.fillHolesVoxels = 0;
+    wide.radiusVoxels = 300;
+    EXPECT_THROW(splatPoints(c.positions, c.normals, {0, 0, 0}, wide), InputError);
+}
+
+TEST(Splat, ShuffledPointsGiveTheSameGridBitForBit) {
+    // Each cell's points are summed in the order of their values, not of the input, so files
+    // that list the same points differently give the same grid (and the untiled run need not
+    // sort its points to meet the tiles, which see them in another order). Duplicates included.
+    PointCloud c = oracleSceneAndSphere(10);
+    for (std::size_t i = 0; i < 500; ++i) {
+        c.positions.push_back(c.positions[i * 7]);
+        c.normals.push_back(c.normals[i * 7]);
+    }
+    std::vector<std::size_t> order(c.size());
+    std::iota(order.begin(), order.end(), std::size_t(0));
+    std::shuffle(order.begin(), order.end(), std::mt19937_64(11));
+    PointCloud shuffled;
+    for (const std::size_t i : order) {
+        shuffled.positions.push_back(c.positions[i]);
+        shuffled.normals.push_back(c.normals[i]);
+    }
+    SplatSettings s;
+    s.voxelSize = 0.01;
+    const auto a = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+    const auto b = splatPoints(shuffled.positions, shuffled.normals, {0, 0, 0}, s);
+    ASSERT_GT(a->activeVoxelCount(), 50'000u);
+    ASSERT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
+    expectSameVoxels(*a, *b);
+}
+
+TEST(Splat, TakingThePointsGivesTheSameGridBitForBit) {
+    // The overload that takes the points frees them midway; it must splat the same way, with
+    // and without the second, wider splat of hole filling, which reads the points again.
+    const PointCloud c = oracleSceneAndSphere(12);
+    for (const double holes : {0.0, 4.0}) {
+        SCOPED_TRACE(holes);
+        SplatSettings s;
+        s.voxelSize = 0.01;
+        s.fillHolesVoxels = holes;
+        const auto kept = splatPoints(c.positions, c.normals, {0, 0, 0}, s);
+        std::vector<Vec3f> positions = c.positions, normals = c.normals;
+        const auto taken = splatPoints(std::move(positions), std::move(normals), {0, 0, 0}, s);
+        EXPECT_TRUE(positions.empty() && normals.empty());
+        ASSERT_GT(kept->activeVoxelCount(), 50'000u);
+        ASSERT_EQ(kept->activeVoxelCount(), taken->activeVoxelCount());
+        expectSameVoxels(*kept, *taken);
+        EXPECT_EQ(kept->background(), taken->background());
+    }
+    std::vector<Vec3f> positions = c.positions, fewer(c.normals.begin(), c.normals.end() - 1);
+    EXPECT_THROW(splatPoints(std::move(positions), std::move(fewer), {0, 0, 0}, SplatSettings{}),
+                 InputError);
+}
+
