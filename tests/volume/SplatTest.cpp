@@ -453,4 +453,3 @@ TEST(Splat, TakingThePointsGivesTheSameGridBitForBit) {
     EXPECT_THROW(splatPoints(std::move(positions), std::move(fewer), {0, 0, 0}, SplatSettings{}),
                  InputError);
 }
-

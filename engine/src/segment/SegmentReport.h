@@ -1,6 +1,6 @@
 #pragma once
-// Private: how a segmentation is recorded in a run's report (segment and reconstruct
-// --segment share it).
+// Private: how a segmentation is recorded in a run's report (segmentToFiles and a segmented
+// reconstruction share it).
 
 #include <vector>
 

@@ -23,8 +23,8 @@ struct RenderSettings {
 /// @brief Renders @p input (a mesh: PLY, OBJ, STL; or a .vdb file from any tool) to @p output
 /// (.png or .exr) with a camera fitted to its bounds. A .vdb file whose float grids are all
 /// level sets is ray-cast at isovalue 0, grid by grid (segment colours by grid); any other
-/// (fog volumes, double grids, another isovalue) is meshed first (as `vdbrecon mesh --all`).
-/// Adds stages "read", "render", "write" and the count "covered_pixels".
+/// (fog volumes, double grids, another isovalue) is meshed first (as meshVolumeFile() with
+/// allGrids). Adds stages "read", "render", "write" and the count "covered_pixels".
 /// @throw InputError for unreadable input or a bad extension; IoError when writing fails.
 void renderToFile(const std::filesystem::path& input, const RenderSettings& settings,
                   const std::filesystem::path& output, Report& report);

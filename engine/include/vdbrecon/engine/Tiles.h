@@ -12,7 +12,7 @@
 /// Morton order, and holds every point whose splat reaches the values its cubes read, so
 /// those values are bit for bit the untiled run's: vertices that tiles share are equal, and
 /// the stitched mesh (vertices joined by cube edge) has no crack and no repeated triangle.
-/// With normals from the file, a sensor or `--orient up`, the result is the untiled mesh
+/// With normals from the file, a sensor or upward orientation, the result is the untiled mesh
 /// (the same triangles and vertices, in another order). Estimated normals are the same where
 /// a point's neighbours lie within the halo; propagated signs are decided per tile (a part
 /// that crosses tiles faces the same way in each where the tiles' votes agree, as they do
