@@ -63,10 +63,7 @@ std::string exact(double v) {
 }  // namespace
 
 std::string describeSettings(const ReconstructSettings& s) {
-    const SplatSettings splat = splatSettingsOf(s, s.voxelSize);
-    std::string f;
-    for (double v : {splat.voxelSize, splat.bandVoxels, splat.radiusVoxels, splat.fillHolesVoxels})
-        f += exact(v) + "|";
+    std::string f = splatFingerprint(splatSettingsOf(s, s.voxelSize)) + "|";
     f += std::to_string(s.neighbours) + "|" + std::to_string(static_cast<int>(s.orientation));
     if (s.sensor) {
         for (double v : *s.sensor) f += "|" + exact(v);

@@ -4,6 +4,8 @@
 /// halos) ask here how far a point's splat can change the grid.
 
 #include <algorithm>
+#include <cstdio>
+#include <string>
 
 namespace vdbrecon {
 
@@ -24,6 +26,16 @@ struct SplatSettings {
     /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
     int simdLanes = 0;
 };
+
+/// @brief The settings that shape the grid, as exact text: equal texts give the same grid
+/// for the same points (threaded and simdLanes never change it). A new setting that shapes
+/// the grid joins this text, so that tiled runs do not resume across it.
+inline std::string splatFingerprint(const SplatSettings& s) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%.17g|%.17g|%.17g|%.17g", s.voxelSize, s.bandVoxels,
+                  s.radiusVoxels, s.fillHolesVoxels);
+    return buf;
+}
 
 /// How far one point's splat reaches, in voxels along each axis from the point.
 struct SplatReach {
