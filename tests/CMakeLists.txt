@@ -2,6 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_library(vdbrecon_test_support STATIC support/AnalyticGrids.cpp support/MalformedCases.cpp
+    support/MeshCompare.cpp
     support/TestData.cpp)
 target_include_directories(vdbrecon_test_support PUBLIC support)
 target_link_libraries(vdbrecon_test_support PUBLIC vdbrecon::mesh PRIVATE vdbrecon_warnings)

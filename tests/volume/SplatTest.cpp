@@ -32,8 +32,10 @@ namespace {
 // groups of the points within reach of it; per voxel, sums over every point.
 class SplatOracle {
 public:
-    SplatOracle(const PointCloud& c, double h, double R, double W)
-        : mCloud(c), mH(h), mR(R), mW(W) {}
+    // @p shift: how far the points' origin lies from the lattice's anchor, in voxels
+    // ((origin - latticeAnchor(origin, h)) / h).
+    SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {})
+        : mCloud(c), mH(h), mR(R), mW(W), mShift(shift) {}
 
     struct Value {
         bool active = false, sure = false;  // sure: not within rounding of the band's rim
@@ -44,7 +46,8 @@ public:
         auto it = mGroups.find(leaf);
         if (it == mGroups.end()) it = mGroups.emplace(leaf, groupsOf(leaf)).first;
         const Groups& g = it->second;
-        const double x[3] = {ijk.x() * mH, ijk.y() * mH, ijk.z() * mH};
+        const double x[3] = {(ijk.x() - mShift[0]) * mH, (ijk.y() - mShift[1]) * mH,
+                             (ijk.z() - mShift[2]) * mH};
         std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0);
         double nearest = 1e300;
         for (std::size_t i = 0; i < mCloud.size(); ++i) {
@@ -125,7 +128,7 @@ private:
         for (std::size_t i = 0; i < mCloud.size(); ++i) {
             bool in = true;
             for (int a = 0; a < 3; ++a) {
-                const double q = mCloud.positions[i][a] / mH - 8 * leaf[a];
+                const double q = mCloud.positions[i][a] / mH + mShift[a] - 8 * leaf[a];
                 in &= q >= -reach && q <= 7 + reach;
             }
             if (in) bins[bin(mCloud.normals[i])].push_back(i);
@@ -236,6 +239,7 @@ private:
 
     const PointCloud& mCloud;
     double mH, mR, mW;
+    Vec3d mShift;
     std::map<openvdb::Coord, Groups> mGroups;
     std::size_t mCreaseVoxels = 0;
 };
@@ -295,10 +299,18 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         s.simdLanes = lanes;
         auto grid = splatPoints(cube.positions, cube.normals, origin, s);
         const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.0) * h;
-        SplatOracle oracle(cube, h, R, W);
+        // The origin is off the lattice's anchor (by 150, -200 and 25 voxels): voxel centres
+        // lie at multiples of h in world coordinates, not at the origin.
+        const Vec3d anchor = latticeAnchor(origin, h);
+        const Vec3d shift{(origin[0] - anchor[0]) / h, (origin[1] - anchor[1]) / h,
+                          (origin[2] - anchor[2]) / h};
+        ASSERT_GT(std::abs(shift[0]), 100.0);
+        SplatOracle oracle(cube, h, R, W, shift);
         // Every voxel of the points' bounds widened by the reach: active exactly when a point
         // lies within min(R, W) (up to rounding at the rim), with the formula's value.
-        const openvdb::CoordBBox box(openvdb::Coord(-22), openvdb::Coord(16));
+        const openvdb::Coord moved(int(std::lround(shift[0])), int(std::lround(shift[1])),
+                                   int(std::lround(shift[2])));
+        const openvdb::CoordBBox box(openvdb::Coord(-23) + moved, openvdb::Coord(17) + moved);
         auto acc = grid->getConstAccessor();
         std::size_t checked = 0;
         for (auto ijk = box.begin(); ijk; ++ijk) {
@@ -312,8 +324,9 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         }
         EXPECT_GT(checked, 5000u);
         EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
-        // And the world transform puts index (0, 0, 0) at the origin given.
-        EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)), openvdb::Vec3d(1.5, -2.0, 0.25));
+        // And the world transform puts index (0, 0, 0) at the lattice's anchor.
+        EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)),
+                  openvdb::Vec3d(anchor[0], anchor[1], anchor[2]));
     }
 }
 

@@ -4,6 +4,7 @@
 #include <openvdb/tools/ParticlesToLevelSet.h>
 
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/volume/SplatSettings.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -50,7 +51,8 @@ openvdb::FloatGrid::Ptr splatSpheres(std::span<const Vec3f> positions, const Vec
     auto grid = openvdb::FloatGrid::create(static_cast<float>(bandVoxels * voxelSize));
     openvdb::math::Transform::Ptr xform =
         openvdb::math::Transform::createLinearTransform(voxelSize);
-    xform->postTranslate(openvdb::Vec3d(origin[0], origin[1], origin[2]));
+    const Vec3d anchor = latticeAnchor(origin, voxelSize);
+    xform->postTranslate(openvdb::Vec3d(anchor[0], anchor[1], anchor[2]));
     grid->setTransform(xform);
     grid->setGridClass(openvdb::GRID_LEVEL_SET);
     grid->setName("surface");

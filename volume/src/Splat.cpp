@@ -103,16 +103,19 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
                                   const Vec3d& origin, const SplatSettings& s,
                                   const std::function<void()>& release = {}) {
     const KernelSettings k(s);
+    const Vec3d anchor = latticeAnchor(origin, k.h);
+    Lattice lattice{1.0 / k.h, {}};
+    for (int a = 0; a < 3; ++a) lattice.shift[a] = (origin[a] - anchor[a]) / k.h;
     auto grid = openvdb::FloatGrid::create(k.background);
     openvdb::math::Transform::Ptr xform = openvdb::math::Transform::createLinearTransform(k.h);
-    xform->postTranslate(openvdb::Vec3d(origin[0], origin[1], origin[2]));
+    xform->postTranslate(openvdb::Vec3d(anchor[0], anchor[1], anchor[2]));
     grid->setTransform(xform);
     grid->setGridClass(openvdb::GRID_LEVEL_SET);
     grid->setName("surface");
     if (positions.empty()) return grid;
     // Step 1: the points into cells; step 2: the leaves they reach.
     BucketedPoints bucketed;
-    bucketPoints(s.threaded, positions, normals, 1.0 / k.h, k.reach, bucketed);
+    bucketPoints(s.threaded, positions, normals, lattice, k.reach, bucketed);
     if (release) release();
     const Buffer<std::uint64_t> leafKeys = reachedLeaves(s.threaded, bucketed);
     // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and

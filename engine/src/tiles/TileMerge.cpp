@@ -77,8 +77,8 @@ nlohmann::json tileEntry(const TilePlan& plan, const TileIndex& index, const Til
     const CubeColumns cubes = plan.cubes(index);
     Vec3d bmin, bmax;
     for (int a = 0; a < 2; ++a) {
-        bmin[a] = plan.origin[a] + cubes.lo[a] * plan.voxelSize;
-        bmax[a] = plan.origin[a] + (cubes.hi[a] + 1) * plan.voxelSize;
+        bmin[a] = plan.origin[a] + plan.toLocal(cubes.lo[a], a);
+        bmax[a] = plan.origin[a] + plan.toLocal(cubes.hi[a] + 1.0, a);
     }
     const double band = (bandVoxels + 1.0) * plan.voxelSize;
     bmin[2] = plan.origin[2] + plan.lo[2] - band;

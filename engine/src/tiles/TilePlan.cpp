@@ -16,6 +16,7 @@
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/PointReader.h"
+#include "vdbrecon/volume/SplatSettings.h"
 
 namespace vdbrecon::detail {
 
@@ -26,13 +27,6 @@ namespace {
 // in the plan's fingerprint: tiles made by another rule would not meet the new ones without
 // steps at the seams.
 constexpr const char* kWorkLayout = "layout 3, splat 4";
-
-// Index-space start of the leaf-aligned cubes of tile t along x or y: the tile's lower
-// edge rounded down to whole leaves, so neighbouring tiles share each boundary exactly.
-std::int64_t tileEdge(std::int64_t t, double corner, double tileSize, double voxel) {
-    return 8 * static_cast<std::int64_t>(
-                   std::floor((corner + static_cast<double>(t) * tileSize) / (8.0 * voxel)));
-}
 
 // Whether the tiles estimate or propagate normals (and so need their points' neighbours).
 bool needsNeighbours(const ReconstructSettings& s, bool fileNormals) {
@@ -69,12 +63,25 @@ double secondsSince(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+double TilePlan::toIndex(double x, int a) const {
+    return x / voxelSize + (origin[a] - latticeAnchor(origin, voxelSize)[a]) / voxelSize;
+}
+
+double TilePlan::toLocal(double i, int a) const {
+    return (i - (origin[a] - latticeAnchor(origin, voxelSize)[a]) / voxelSize) * voxelSize;
+}
+
+std::int64_t TilePlan::tileEdge(std::int64_t t, int a) const {
+    return 8 * static_cast<std::int64_t>(
+                   std::floor(toIndex(corner[a] + static_cast<double>(t) * tileSize, a) / 8.0));
+}
+
 CubeColumns TilePlan::cubes(const TileIndex& t) const {
     constexpr std::int64_t kLimit = std::int64_t{1} << 30;
     CubeColumns c;
     for (int a = 0; a < 2; ++a) {
-        const std::int64_t first = tileEdge(t[a], corner[a], tileSize, voxelSize);
-        const std::int64_t last = tileEdge(t[a] + 1, corner[a], tileSize, voxelSize) - 1;
+        const std::int64_t first = tileEdge(t[a], a);
+        const std::int64_t last = tileEdge(t[a] + 1, a) - 1;
         if (first < -kLimit || last >= kLimit) {
             throw InputError::ofSetting("voxelSize",
                                         "the input spans more than 2^30 voxels; use a larger "
@@ -318,13 +325,11 @@ void TileRun::addReachedTiles() {
                 bool close = true;
                 for (int a = 0; a < 2; ++a) {
                     if (d[a] > 0) {
-                        const double start =
-                            tileEdge(n[a], mPlan.corner[a], mPlan.tileSize, mPlan.voxelSize);
-                        close &= t.hi[a] + reach >= start * mPlan.voxelSize;
+                        const double start = mPlan.toLocal(double(mPlan.tileEdge(n[a], a)), a);
+                        close &= t.hi[a] + reach >= start;
                     } else if (d[a] < 0) {
-                        const double end =
-                            tileEdge(t.index[a], mPlan.corner[a], mPlan.tileSize, mPlan.voxelSize);
-                        close &= t.lo[a] - reach < end * mPlan.voxelSize;
+                        const double end = mPlan.toLocal(double(mPlan.tileEdge(t.index[a], a)), a);
+                        close &= t.lo[a] - reach < end;
                     }
                 }
                 if (close) reached.push_back({n, 0, {}, {}});
@@ -341,13 +346,12 @@ void TileRun::addReachedTiles() {
 }
 
 PointWindow TileRun::pointWindow(const TileIndex& index) const {
-    const double voxel = mPlan.voxelSize;
     const CubeColumns cubes = mPlan.cubes(index);
     const double margin = pointMargin();
     PointWindow w;
     for (int a = 0; a < 2; ++a) {
-        w.lo[a] = cubes.lo[a] * voxel - margin;
-        w.hi[a] = (cubes.hi[a] + 1) * voxel + margin;
+        w.lo[a] = mPlan.toLocal(cubes.lo[a], a) - margin;
+        w.hi[a] = mPlan.toLocal(cubes.hi[a] + 1.0, a) + margin;
     }
     return w;
 }

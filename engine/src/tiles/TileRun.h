@@ -52,6 +52,14 @@ struct TilePlan {
     std::string format;
     std::vector<PlannedTile> tiles;  ///< sorted by index
 
+    /// The splat's index coordinate along axis @p a of local coordinate @p x, and back: the
+    /// lattice is anchored to world coordinates (latticeAnchor), not to the origin.
+    double toIndex(double x, int a) const;
+    double toLocal(double i, int a) const;
+    /// Index-space start of the leaf-aligned cubes of column @p t along x or y (@p a): the
+    /// column's lower edge rounded down to whole leaves, so neighbouring tiles share each
+    /// boundary exactly.
+    std::int64_t tileEdge(std::int64_t t, int a) const;
     /// The cubes tile @p t meshes: its column's leaves.
     /// @throw InputError (setting "voxelSize") beyond 2^30 voxels from the origin.
     CubeColumns cubes(const TileIndex& t) const;

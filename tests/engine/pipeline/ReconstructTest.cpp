@@ -5,8 +5,10 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -16,6 +18,7 @@
 #include <utility>
 
 #include "../Clouds.h"
+#include "MeshCompare.h"
 #include "TestData.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/DemoScene.h"
@@ -236,6 +239,12 @@ TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
     EXPECT_GT(checkMesh(reconstructCloud(holed, fill, report).mesh).boundaryEdges, 0u);
 }
 
+// The lattice is anchored to world coordinates (latticeAnchor), so the tree's nodes, and with
+// them the order of the vertices, follow the world position, and the points' index
+// coordinates differ from the local cloud's by rounding: the same surface within 1 mm, the
+// same triangles but where a corner value sits within rounding of the isovalue. (This sphere
+// of 25 voxels has lattice points on it, i^2 + j^2 + k^2 = 625, where crossings land on
+// corners: 40 of its 23,816 triangles there come out another way.)
 TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     PointCloud local = spherePoints(50'000, 0.5, 0.0, 3);
     PointCloud geo = local;
@@ -243,14 +252,12 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     Report report;
     const TriangleMesh a = reconstructCloud(local, voxel(0.02), report).mesh;
     const TriangleMesh b = reconstructCloud(geo, voxel(0.02), report).mesh;
-    ASSERT_EQ(a.vertexCount(), b.vertexCount());
-    ASSERT_EQ(a.triangles, b.triangles);
-    double worst = 0;
-    for (std::size_t i = 0; i < a.vertexCount(); ++i) {
-        for (int k = 0; k < 3; ++k)
-            worst = std::max(worst, std::abs(b.world(i)[k] - geo.origin[k] - a.world(i)[k]));
-    }
-    EXPECT_LT(worst, 1e-3);
+    ASSERT_GT(a.triangleCount(), 20'000u);
+    EXPECT_EQ(a.vertexCount(), b.vertexCount());
+    EXPECT_EQ(a.triangleCount(), b.triangleCount());
+    const test::MeshMatch m = test::matchMeshes(a, b, geo.origin, 1e-3);
+    EXPECT_EQ(m.unmatchedVertices, 0u);
+    EXPECT_LE(m.differingTriangles, a.triangleCount() / 200);
 }
 
 // The default support (R = W + 1, where activity needs the nearest point) and R = W (where a

@@ -36,12 +36,13 @@ void sortKeys(bool threaded, It first, It last) {
     }
 }
 
-// The cell of index coordinate v = floor(p / h), which must fit an int; and of p itself.
+// The cell of index coordinate v = floor(p / h + shift), which must fit an int; and of p
+// itself along axis a.
 int cellOfIndex(double v) {
     return static_cast<int>(v) >> kCellShift;
 }
-int cellOf(float p, double invH) {
-    return cellOfIndex(std::floor(p * invH));
+int cellOf(float p, const Lattice& lattice, int a) {
+    return cellOfIndex(std::floor(lattice.index(p, a)));
 }
 
 // The points' cells relative to the lowest cell along each axis, packed tight into keyBits()
@@ -67,7 +68,8 @@ struct CellFrame {
 // The frame of the points' cells. Throws InputError naming the first point that is not finite
 // or lies so far from the origin (2^22 voxels, less `reach` and a leaf) that gridKey cannot
 // hold the cells and leaves around it.
-CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH, float reach) {
+CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, const Lattice& lattice,
+                    float reach) {
     const std::size_t n = positions.size();
     constexpr std::size_t kChunk = std::size_t(1) << 16;
     struct Bounds {
@@ -81,7 +83,7 @@ CellFrame cellFrame(bool threaded, std::span<const Vec3f> positions, double invH
             Bounds& b = chunks[c];
             for (std::size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
                 for (int a = 0; a < 3; ++a) {
-                    const double v = std::floor(positions[i][a] * invH);
+                    const double v = std::floor(lattice.index(positions[i][a], a));
                     if (!(std::abs(v) < limit)) {  // also when not finite
                         b.bad = std::min(b.bad, i);
                         continue;
@@ -209,15 +211,16 @@ Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first,
 // reads in step 3. Buffers (no zero-filling): every element is written by the parallel passes.
 template <typename Layout>
 void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<const Vec3f> positions,
-                    std::span<const Vec3f> normals, double invH, float reach, bool threaded,
-                    BucketedPoints& out) {
+                    std::span<const Vec3f> normals, const Lattice& lattice, float reach,
+                    bool threaded, BucketedPoints& out) {
     using Entry = typename Layout::Entry;
     const std::size_t n = positions.size();
     Buffer<Entry> entries(n);
     detail::forRange(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const int cell[3] = {cellOf(positions[i][0], invH), cellOf(positions[i][1], invH),
-                                 cellOf(positions[i][2], invH)};
+            const int cell[3] = {cellOf(positions[i][0], lattice, 0),
+                                 cellOf(positions[i][1], lattice, 1),
+                                 cellOf(positions[i][2], lattice, 2)};
             entries[i] = layout.make(frame.key(cell), static_cast<std::uint32_t>(i));
         }
     });
@@ -231,8 +234,8 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
         out.buckets.back().end = static_cast<std::uint32_t>(e + 1);
     }
     // The points go to bucket order from file order: reads in sequence and scattered writes,
-    // which do not stall, rather than scattered reads (unsorted input made them a third of
-    // this step). place[i]: point i's position in bucket order.
+    // which do not stall, rather than scattered reads (which stall on unsorted input).
+    // place[i]: point i's position in bucket order.
     Buffer<std::uint32_t> place(n);
     detail::forRange(threaded, n, 8192, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t e = r.begin(); e != r.end(); ++e)
@@ -245,8 +248,8 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
             LocalPoint p;
             for (int a = 0; a < 3; ++a) {
                 // Relative to the point's own cell, the cell of its key.
-                const int cell = cellOf(positions[i][a], invH);
-                p.q[a] = static_cast<float>(positions[i][a] * invH - cell * kCellDim);
+                const int cell = cellOf(positions[i][a], lattice, a);
+                p.q[a] = static_cast<float>(lattice.index(positions[i][a], a) - cell * kCellDim);
                 p.n[a] = normals[i][a];
             }
             out.points[place[i]] = p;
@@ -305,14 +308,14 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
 }  // namespace
 
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                  double invH, float reach, BucketedPoints& out) {
-    const CellFrame frame = cellFrame(threaded, positions, invH, reach);
+                  const Lattice& lattice, float reach, BucketedPoints& out) {
+    const CellFrame frame = cellFrame(threaded, positions, lattice, reach);
     const int pointBits = std::bit_width(positions.size() - 1);
     if (pointBits + frame.keyBits() <= 64) {
-        bucketInLayout(PackedLayout{pointBits}, frame, positions, normals, invH, reach, threaded,
+        bucketInLayout(PackedLayout{pointBits}, frame, positions, normals, lattice, reach, threaded,
                        out);
     } else {
-        bucketInLayout(WideLayout{}, frame, positions, normals, invH, reach, threaded, out);
+        bucketInLayout(WideLayout{}, frame, positions, normals, lattice, reach, threaded, out);
     }
 }
 

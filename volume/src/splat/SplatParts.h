@@ -21,6 +21,19 @@
 namespace vdbrecon::detail::splat {
 
 constexpr int kLeafDim = 8;
+
+// The points' index coordinates. Voxel (i, j, k) is centred on anchor + h (i, j, k), where the
+// anchor is latticeAnchor(origin) (SplatSettings.h), so a point p relative to the origin sits
+// at p / h + shift, shift = (origin - anchor) / h (at most 2048 voxels).
+struct Lattice {
+    double invH;
+    double shift[3];
+    double index(float p, int a) const {
+        const double v = p * invH;
+        // An origin on the lattice adds nothing, not even the sign of a zero.
+        return shift[a] == 0.0 ? v : v + shift[a];
+    }
+};
 constexpr int kLeafVoxels = kLeafDim * kLeafDim * kLeafDim;
 // Points are bucketed by cells of kCellDim^3 voxels, a leaf's eighth: a leaf then visits only
 // the cells within reach of it, not whole neighbour leaves, most of whose points would miss it.
@@ -135,7 +148,7 @@ struct BucketedPoints {
 /// @throw InputError naming the first point that is not finite or lies too far from the
 /// origin for the keys (2^22 voxels, less `reach` and a leaf).
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                  double invH, float reach, BucketedPoints& out);
+                  const Lattice& lattice, float reach, BucketedPoints& out);
 
 // Step 2: the keys of the leaves the points reach, sorted, each once.
 Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed);

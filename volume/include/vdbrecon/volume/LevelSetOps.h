@@ -20,8 +20,8 @@ void smoothLevelSet(openvdb::FloatGrid& grid, int steps);
 /// @brief Sphere-union splat (tools::particlesToSdf): every point becomes a sphere of
 /// @p radiusVoxels (at least 1.5) voxels, and the level set is their union's surface.
 /// Needs no normals, but a sampled sheet becomes a thin slab with two walls (the method's
-/// known flaw: an outer and an inner surface). Index (i, j, k) maps to origin + voxelSize (i, j,
-/// k).
+/// known flaw: an outer and an inner surface). Index (i, j, k) maps to
+/// latticeAnchor(origin, voxelSize) + voxelSize (i, j, k), as for splatPoints().
 /// @throw InputError for out-of-range settings.
 openvdb::FloatGrid::Ptr splatSpheres(std::span<const Vec3f> positions, const Vec3d& origin,
                                      double voxelSize, double radiusVoxels, double bandVoxels);

@@ -49,7 +49,8 @@
 namespace vdbrecon {
 
 /// @brief Splats oriented points into a level set whose world transform maps index (i, j, k)
-/// to origin + voxelSize * (i, j, k).
+/// to latticeAnchor(origin, voxelSize) + voxelSize * (i, j, k): the lattice is anchored to
+/// world coordinates, not to the origin the points were stored with.
 /// @param positions points relative to @p origin (world units)
 /// @param normals unit normals, one per point, pointing out of the surface
 /// @return a FloatGrid of class level set, named "surface", background W * voxelSize.

@@ -4,8 +4,11 @@
 /// halos) ask here how far a point's splat can change the grid.
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <string>
+
+#include "vdbrecon/base/Types.h"
 
 namespace vdbrecon {
 
@@ -35,6 +38,19 @@ inline std::string splatFingerprint(const SplatSettings& s) {
     std::snprintf(buf, sizeof buf, "%.17g|%.17g|%.17g|%.17g", s.voxelSize, s.bandVoxels,
                   s.radiusVoxels, s.fillHolesVoxels);
     return buf;
+}
+
+/// @brief Where index (0, 0, 0) of a grid of voxel size h lies for points stored relative to
+/// @p origin: the multiple of 4096 h (the side of an OpenVDB tree's top-level node) nearest
+/// to the origin along each axis. The lattice, and every node of the tree on it, are so
+/// anchored to world coordinates (index = world / h, but for a whole number of top-level
+/// nodes): the same points read with any origin (each file's own, a georeferenced offset) get
+/// the same grid, and files of one survey processed separately get grids on one lattice. The
+/// anchor lies within 2048 voxels of the origin.
+inline Vec3d latticeAnchor(const Vec3d& origin, double voxelSize) {
+    const double node = 4096.0 * voxelSize;
+    return {node * std::round(origin[0] / node), node * std::round(origin[1] / node),
+            node * std::round(origin[2] / node)};
 }
 
 /// How far one point's splat reaches, in voxels along each axis from the point.
