@@ -1,6 +1,16 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests). Usage:
 #   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]
+#                    | quality [REPEATS]
+#   quality: accuracy against Open3D's Screened Poisson (depths 9 and 10; Debian
+#         python3-open3d, installed here when missing) on the same points with the same
+#         normals: a sphere of radius 10 voxels and a torus whose tube is 4 voxels (generated,
+#         with exact normals and fine reference tessellations; vdbrecon given --voxel 0.1,
+#         the samples' spacing, which its estimate cannot see in so sparse a cloud), and the Happy Buddha's 200 k
+#         samples against its mesh when ../shared/data holds them. Time (median of REPEATS
+#         alternated runs, default 3) and peak RSS of each whole process; Chamfer, Hausdorff
+#         and F-scores at 0.01 / 0.05 / 0.1 % of the reference's diagonal; boundary edges and
+#         components (scripts/quality.py; shared/docs/evaluation.md states the method).
 #   city: `vdbrecon reconstruct --memory-limit 4G` on streamed synthetic cities (`vdbrecon demo
 #         --city N`, default 10 M and 100 M points; normals in the file): wall time, peak RSS
 #         (which must stay under the limit), points/s, the tiles chosen, and the time ratio of
@@ -56,6 +66,22 @@ case "$what" in
         ;;
     mc)
         "$build/tests/vdbrecon_mc_bench" "$work" "${2:-3}"
+        ;;
+    quality)
+        if ! /usr/bin/python3 -c 'import open3d' 2>/dev/null; then
+            $([ "$(id -u)" -eq 0 ] || echo sudo) apt-get install -y -q --no-install-recommends python3-open3d
+        fi
+        q="$work/quality"
+        mkdir -p "$q"
+        # Spacing 0.1, the voxel given: radius 1 is 10 voxels, the torus's tube 0.4 is 4.
+        "$build/tests/vdbrecon_make_bench_data" sphere 1257 "$q/sphere.ply" "$q/sphere_ref.ply"
+        "$build/tests/vdbrecon_make_bench_data" torus 1895 "$q/torus.ply" "$q/torus_ref.ply"
+        inputs=("sphere=$q/sphere.ply:$q/sphere_ref.ply:0.1" "torus=$q/torus.ply:$q/torus_ref.ply:0.1")
+        data="$root/../shared/data"
+        if [ -f "$data/ply/happy_buddha_sample200k.ply" ]; then
+            inputs+=("buddha=$data/ply/happy_buddha_sample200k.ply:$data/raw/stanford/happy_vrip_res3.ply")
+        fi
+        python3 "$root/scripts/quality.py" "$exe" "$root/scripts/poisson.py" "$q" "${2:-3}" "${inputs[@]}"
         ;;
     splat)
         shift
