@@ -10,7 +10,10 @@
 #         samples against its mesh when ../shared/data holds them. Time (median of REPEATS
 #         alternated runs, default 3) and peak RSS of each whole process; Chamfer, Hausdorff
 #         and F-scores at 0.01 / 0.05 / 0.1 % of the reference's diagonal; boundary edges and
-#         components (scripts/quality.py; shared/docs/evaluation.md states the method).
+#         components (scripts/quality.py; shared/docs/evaluation.md states the method). The
+#         Buddha also with 1 % outliers (uniform in its box, random normals). Then the open
+#         scans of ../shared/data (Autzen, Lone Star, office1): boundary edges, components,
+#         area.
 #   city: `vdbrecon reconstruct --memory-limit 4G` on streamed synthetic cities (`vdbrecon demo
 #         --city N`, default 10 M and 100 M points; normals in the file): wall time, peak RSS
 #         (which must stay under the limit), points/s, the tiles chosen, and the time ratio of
@@ -79,9 +82,31 @@ case "$what" in
         inputs=("sphere=$q/sphere.ply:$q/sphere_ref.ply:0.1" "torus=$q/torus.ply:$q/torus_ref.ply:0.1")
         data="$root/../shared/data"
         if [ -f "$data/ply/happy_buddha_sample200k.ply" ]; then
-            inputs+=("buddha=$data/ply/happy_buddha_sample200k.ply:$data/raw/stanford/happy_vrip_res3.ply")
+            buddha="$data/ply/happy_buddha_sample200k.ply"
+            ref="$data/raw/stanford/happy_vrip_res3.ply"
+            "$build/tests/vdbrecon_make_bench_data" outliers 1 "$buddha" "$q/buddha_outliers.ply"
+            inputs+=("buddha=$buddha:$ref" "buddha+1%=$q/buddha_outliers.ply:$ref")
         fi
         python3 "$root/scripts/quality.py" "$exe" "$root/scripts/poisson.py" "$q" "${2:-3}" "${inputs[@]}"
+        # Open scans (shared/docs/evaluation.md): one sheet, so boundary edges, components and
+        # area, at vdbrecon's defaults.
+        echo
+        printf '| open scan | points | time (s) | boundary edges | components | area |\n|---|---|---|---|---|---|\n'
+        for scan in autzen_trim lone_star office1_kinect; do
+            f="$data/ply/$scan.ply"
+            [ -f "$f" ] || continue
+            points=$("$exe" info --json "$f" | python3 -c 'import json, sys; print(json.load(sys.stdin)["points"])')
+            start=$(date +%s.%N)
+            "$exe" reconstruct "$f" -o "$q/$scan.ply" --no-preview > /dev/null
+            end=$(date +%s.%N)
+            "$exe" check "$q/$scan.ply" --json > "$q/$scan.json" || true  # exit 6: open
+            python3 -c '
+import json, sys
+c = json.load(open(sys.argv[1]))
+print("| %s | %s | %.2f | %d | %d | %.1f |" % (sys.argv[2], sys.argv[3],
+      float(sys.argv[5]) - float(sys.argv[4]), c["boundary_edges"], c["components"], c["area"]))' \
+                "$q/$scan.json" "$scan" "$points" "$start" "$end"
+        done
         ;;
     splat)
         shift

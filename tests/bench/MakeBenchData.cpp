@@ -10,6 +10,10 @@
 //                                                 tessellation of it as the reference mesh
 //        vdbrecon_make_bench_data torus N OUT.ply REF.ply   the same for a torus of radii 1.2
 //                                                 and 0.4 around the z axis
+//        vdbrecon_make_bench_data outliers PERCENT IN.ply OUT.ply  IN's points (with normals)
+//                                                 plus PERCENT % more, uniform in its bounding
+//                                                 box, with random unit normals
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -125,16 +129,54 @@ int writeShape(const Shape& shape, std::size_t n, const char* points, const char
     return 0;
 }
 
+// The points of @p in, plus @p percent % uniform in their bounding box with random normals.
+int writeWithOutliers(double percent, const char* in, const char* out) {
+    vdbrecon::Report report;
+    vdbrecon::PointCloud cloud = vdbrecon::readPointCloud(in, {}, report);
+    if (cloud.normals.size() != cloud.size()) {
+        std::fprintf(stderr, "%s: no normals\n", in);
+        return 1;
+    }
+    vdbrecon::Vec3f lo = cloud.positions.front(), hi = lo;
+    for (const vdbrecon::Vec3f& p : cloud.positions) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    }
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+    std::normal_distribution<float> gauss(0.0f, 1.0f);
+    const auto extra = static_cast<std::size_t>(cloud.size() * percent / 100.0);
+    const std::size_t n = cloud.size();
+    cloud.positions.resize(n + extra);
+    cloud.normals.resize(n + extra);
+    for (std::size_t i = n; i < n + extra; ++i) {
+        vdbrecon::Vec3f nrm{gauss(rng), gauss(rng), gauss(rng)};
+        const float len = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+        for (int a = 0; a < 3; ++a) {
+            cloud.positions[i][a] = lo[a] + (hi[a] - lo[a]) * uniform(rng);
+            cloud.normals[i][a] = nrm[a] / len;
+        }
+    }
+    vdbrecon::writePointCloudPly(cloud, out);
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     const std::string mode = argc >= 4 ? argv[1] : "";
+    if (mode == "outliers" && argc == 5)
+        return writeWithOutliers(std::atof(argv[2]), argv[3], argv[4]);
     if ((mode == "sphere" || mode == "torus") && argc == 5) {
         return writeShape(mode == "sphere" ? kSphere : kTorus, std::strtoull(argv[2], nullptr, 10),
                           argv[3], argv[4]);
     }
     if (argc != 4 || (mode != "las" && mode != "city" && mode != "city-xyz")) {
-        std::fprintf(stderr, "usage: %s las|city|city-xyz N OUT, or sphere|torus N OUT REF\n",
+        std::fprintf(stderr,
+                     "usage: %s las|city|city-xyz N OUT, sphere|torus N OUT REF, or outliers "
+                     "PERCENT IN OUT\n",
                      argv[0]);
         return 1;
     }
