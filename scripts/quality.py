@@ -49,8 +49,7 @@ def main():
         peaks = {m: [] for m in methods}
         for _ in range(repeats):  # alternated
             for m, cmd in methods.items():
-                out = os.path.join(work, f"{name}_{m.replace(' ', '_')}.ply")
-                s, mb = timed(cmd(out), env)
+                s, mb = timed(cmd(points_mesh(work, name, m)), env)
                 times[m].append(s)
                 peaks[m].append(mb)
         diagonal = check(exe, points_mesh(work, name, "vdbrecon"), reference)["threshold"] / 0.01

@@ -65,8 +65,12 @@ ReconstructRun reconstructToFiles(const std::filesystem::path& input, const Reco
 
 namespace detail {
 
-Surface splatAndExtract(PointCloud&& cloud, const ReconstructSettings& s, double voxelSize,
-                        const SurfaceTarget& target, Report& report) {
+Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, double voxelSize,
+                           const SurfaceTarget& target, Report& report) {
+    if (s.method == SplatMethod::Oriented) {
+        ScopedStage stage(report, "orient");
+        orientCloud(cloud, s, report);
+    }
     Surface out;
     const SplatSettings splat = splatSettingsOf(s, voxelSize);
     {
@@ -102,15 +106,6 @@ Surface splatAndExtract(PointCloud&& cloud, const ReconstructSettings& s, double
         out.mesh = extractSurface(*out.grid, mc);
     }
     return out;
-}
-
-Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, double voxelSize,
-                           const SurfaceTarget& target, Report& report) {
-    if (s.method == SplatMethod::Oriented) {
-        ScopedStage stage(report, "orient");
-        orientCloud(cloud, s, report);
-    }
-    return splatAndExtract(std::move(cloud), s, voxelSize, target, report);
 }
 
 }  // namespace detail

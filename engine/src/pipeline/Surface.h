@@ -38,9 +38,4 @@ struct Surface {
 Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& settings,
                            double voxelSize, const SurfaceTarget& target, Report& report);
 
-/// @brief reconstructSurface() of a cloud whose normals are already oriented (the parts of
-/// a segmented cloud): splat, smoothing and extraction only.
-Surface splatAndExtract(PointCloud&& cloud, const ReconstructSettings& settings, double voxelSize,
-                        const SurfaceTarget& target, Report& report);
-
 }  // namespace vdbrecon::detail

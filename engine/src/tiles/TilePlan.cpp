@@ -63,12 +63,16 @@ double secondsSince(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+double TilePlan::latticeShift(int a) const {
+    return (origin[a] - latticeAnchor(origin, voxelSize)[a]) / voxelSize;
+}
+
 double TilePlan::toIndex(double x, int a) const {
-    return x / voxelSize + (origin[a] - latticeAnchor(origin, voxelSize)[a]) / voxelSize;
+    return x / voxelSize + latticeShift(a);
 }
 
 double TilePlan::toLocal(double i, int a) const {
-    return (i - (origin[a] - latticeAnchor(origin, voxelSize)[a]) / voxelSize) * voxelSize;
+    return (i - latticeShift(a)) * voxelSize;
 }
 
 std::int64_t TilePlan::tileEdge(std::int64_t t, int a) const {

@@ -56,6 +56,8 @@ struct TilePlan {
     /// lattice is anchored to world coordinates (latticeAnchor), not to the origin.
     double toIndex(double x, int a) const;
     double toLocal(double i, int a) const;
+    /// Where the local origin lies on the lattice along axis @p a, in voxels.
+    double latticeShift(int a) const;
     /// Index-space start of the leaf-aligned cubes of column @p t along x or y (@p a): the
     /// column's lower edge rounded down to whole leaves, so neighbouring tiles share each
     /// boundary exactly.

@@ -28,11 +28,7 @@ constexpr int kLeafDim = 8;
 struct Lattice {
     double invH;
     double shift[3];
-    double index(float p, int a) const {
-        const double v = p * invH;
-        // An origin on the lattice adds nothing, not even the sign of a zero.
-        return shift[a] == 0.0 ? v : v + shift[a];
-    }
+    double index(float p, int a) const { return p * invH + shift[a]; }
 };
 constexpr int kLeafVoxels = kLeafDim * kLeafDim * kLeafDim;
 // Points are bucketed by cells of kCellDim^3 voxels, a leaf's eighth: a leaf then visits only
