@@ -6,6 +6,7 @@ set(VDBRECON_SPLAT_SOURCES
     src/Splat.cpp
     src/splat/Bucketing.cpp
     src/splat/Creases.cpp
+    src/splat/Curvature.cpp
     src/splat/Kernel.cpp)
 vdbrecon_add_module(volume SOURCES
     src/LevelSetOps.cpp

@@ -35,7 +35,30 @@ public:
     // @p shift: how far the points' origin lies from the lattice's anchor, in voxels
     // ((origin - latticeAnchor(origin, h)) / h).
     SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {})
-        : mCloud(c), mH(h), mR(R), mW(W), mShift(shift) {}
+        : mCloud(c), mH(h), mR(R), mW(W), mShift(shift), mHalfCurvature(c.size()) {
+        // Each point's mean curvature from every other point (Splat.h): the weighted
+        // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within R whose
+        // normals lie within 60 degrees, given a neighbour's worth of weight.
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            double num = 0, den = 0, sw = 0;
+            for (std::size_t j = 0; j < c.size(); ++j) {
+                double d[3], dn[3], r2 = 0, cosine = 0, bend = 0;
+                for (int a = 0; a < 3; ++a) {
+                    d[a] = double(c.positions[j][a]) - c.positions[i][a];
+                    dn[a] = double(c.normals[j][a]) - c.normals[i][a];
+                    r2 += d[a] * d[a];
+                    cosine += double(c.normals[j][a]) * c.normals[i][a];
+                    bend += dn[a] * d[a];
+                }
+                if (r2 >= R * R || cosine < 0.5) continue;
+                const double w = std::pow(1 - r2 / (R * R), 2);
+                num += w * bend;
+                den += w * r2;
+                sw += w;
+            }
+            if (sw >= 2 && den > 0) mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
+        }
+    }
 
     struct Value {
         bool active = false, sure = false;  // sure: not within rounding of the band's rim
@@ -60,7 +83,7 @@ public:
             const int k = g.ofPoint.at(i);
             sw[k] += w;
             swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
-                           mCloud.normals[i][2] * d[2]);
+                           mCloud.normals[i][2] * d[2] + mHalfCurvature[i] * r2);
         }
         const double limit = std::min(mR, mW);
         Value v;
@@ -240,6 +263,7 @@ private:
     const PointCloud& mCloud;
     double mH, mR, mW;
     Vec3d mShift;
+    std::vector<double> mHalfCurvature;  // per point, 1 / world units
     std::map<openvdb::Coord, Groups> mGroups;
     std::size_t mCreaseVoxels = 0;
 };

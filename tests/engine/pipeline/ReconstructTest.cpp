@@ -82,6 +82,38 @@ TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
     EXPECT_EQ(r.grid->getGridClass(), openvdb::GRID_LEVEL_SET);
 }
 
+// Curved shapes about as fine as the voxel, sampled one voxel apart with exact normals: a
+// sphere of radius 10 voxels and a torus whose tube is 4 voxels. Averaging tangent planes over
+// the support (R = 4 voxels) would move these surfaces outward by about R^2 k / 6, a fifth of
+// a voxel on the sphere and more on the tube; the splat's curvature term makes it exact on
+// spheres and removes the leading term elsewhere (Splat.h).
+TEST(Reconstruct, CurvedShapesAFewVoxelsAcrossAreWithinAFewHundredthsOfAVoxel) {
+    const double h = 0.1;
+    Report report;
+    const TriangleMesh sphere =
+        reconstructCloud(spherePoints(1257, 1.0, 0.0, 21), voxel(h), report).mesh;
+    const MeshCheck s = checkMesh(sphere);
+    EXPECT_TRUE(s.closed() && s.manifold() && s.oriented());
+    EXPECT_EQ(s.components, 1u);
+    EXPECT_EQ(s.eulerCharacteristic, 2);
+    EXPECT_LE(sphereError(sphere, 1.0).mean, 0.05 * h);  // measured: 0.008 voxel
+
+    const double major = 1.2, minor = 0.4;
+    const TriangleMesh torus =
+        reconstructCloud(torusPoints(1895, major, minor, 22), voxel(h), report).mesh;
+    const MeshCheck t = checkMesh(torus);
+    EXPECT_TRUE(t.closed() && t.manifold() && t.oriented());
+    EXPECT_EQ(t.components, 1u);
+    EXPECT_EQ(t.eulerCharacteristic, 0);
+    double mean = 0;
+    for (std::size_t i = 0; i < torus.vertexCount(); ++i) {
+        const Vec3d w = torus.world(i);
+        mean += std::abs(std::hypot(std::hypot(w[0], w[1]) - major, w[2]) - minor);
+    }
+    mean /= static_cast<double>(torus.vertexCount());
+    EXPECT_LE(mean, 0.05 * h);  // measured: 0.026 voxel
+}
+
 TEST(Reconstruct, NoisySphereStaysWithinAThirdOfAVoxel) {
     Report report;
     const TriangleMesh m =
@@ -240,10 +272,11 @@ TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
 
 // The lattice is anchored to world coordinates (latticeAnchor), so the tree's nodes, and with
 // them the order of the vertices, follow the world position, and the points' index
-// coordinates differ from the local cloud's by rounding: the same surface within 1 mm, the
+// coordinates differ from the local cloud's by rounding: the same surface to rounding, the
 // same triangles but where a corner value sits within rounding of the isovalue. (This sphere
-// of 25 voxels has lattice points on it, i^2 + j^2 + k^2 = 625, where crossings land on
-// corners: 40 of its 23,816 triangles there come out another way.)
+// of 25 voxels has lattice points on it, i^2 + j^2 + k^2 = 625, where the splat, exact on
+// spheres, puts values of about zero: there a triangle may take another of the coincident
+// vertices.)
 TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     PointCloud local = spherePoints(50'000, 0.5, 0.0, 3);
     PointCloud geo = local;
@@ -252,11 +285,16 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     const TriangleMesh a = reconstructCloud(local, voxel(0.02), report).mesh;
     const TriangleMesh b = reconstructCloud(geo, voxel(0.02), report).mesh;
     ASSERT_GT(a.triangleCount(), 20'000u);
-    EXPECT_EQ(a.vertexCount(), b.vertexCount());
-    EXPECT_EQ(a.triangleCount(), b.triangleCount());
+    // The offset is a whole number of voxels, so both lie on one lattice: every vertex of one
+    // has a vertex of the other at its place, and the surfaces agree to rounding (the order
+    // of the sums differs with the cells the points fall in). Which of two near-coincident
+    // vertices a triangle takes at a corner valued at the isovalue may differ.
     const test::MeshMatch m = test::matchMeshes(a, b, geo.origin, 1e-3);
     EXPECT_EQ(m.unmatchedVertices, 0u);
-    EXPECT_LE(m.differingTriangles, a.triangleCount() / 200);
+    EXPECT_NEAR(double(a.vertexCount()), double(b.vertexCount()), a.vertexCount() / 1000.0);
+    TriangleMesh moved = b;
+    moved.origin = a.origin;
+    EXPECT_LT(compareMeshes(moved, a).hausdorff, 1e-5);  // 0.0005 voxel
 }
 
 // The default support (R = W + 1, where activity needs the nearest point) and R = W (where a

@@ -252,6 +252,7 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
                 p.q[a] = static_cast<float>(lattice.index(positions[i][a], a) - cell * kCellDim);
                 p.n[a] = normals[i][a];
             }
+            p.k = 0;  // step 1b's
             out.points[place[i]] = p;
         }
     });
@@ -262,11 +263,14 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
     out.reachBox = Buffer<std::array<int, 6>>(out.buckets.size());
     // A bucket's points in the order of the bits of their local coordinates and normals: every
     // sum is then made in an order that does not depend on the order of the input, so neither
-    // does the grid (points with equal bits have equal terms).
+    // does the grid (points with equal bits have equal terms, curvature included).
     auto byBits = [](const LocalPoint& a, const LocalPoint& b) {
         std::array<std::uint32_t, 6> x, y;
-        std::memcpy(x.data(), &a, sizeof a);
-        std::memcpy(y.data(), &b, sizeof b);
+        static_assert(sizeof x == sizeof a.q + sizeof a.n);
+        std::memcpy(x.data(), a.q, sizeof a.q);
+        std::memcpy(x.data() + 3, a.n, sizeof a.n);
+        std::memcpy(y.data(), b.q, sizeof b.q);
+        std::memcpy(y.data() + 3, b.n, sizeof b.n);
         return x < y;
     };
     detail::forRange(
@@ -358,6 +362,11 @@ int nearBuckets(const int leaf[3], const Buffer<Bucket>& buckets, int reachVoxel
         lo[a] = (leaf[a] * kLeafDim - reachVoxels) >> kCellShift;
         hi[a] = (leaf[a] * kLeafDim + kLeafDim - 1 + reachVoxels) >> kCellShift;
     }
+    return bucketsInBox(lo, hi, buckets, near.data());
+}
+
+int bucketsInBox(const int lo[3], const int hi[3], const Buffer<Bucket>& buckets,
+                 const Bucket** near) {
     int count = 0;
     // Keys with one (x, y) and z in [lo, hi] are contiguous in the sorted buckets, and the
     // columns come in increasing key order: each search starts where the last ended.
@@ -366,8 +375,7 @@ int nearBuckets(const int leaf[3], const Buffer<Bucket>& buckets, int reachVoxel
         for (int y = lo[1]; y <= hi[1]; ++y) {
             const std::uint64_t last = gridKey(x, y, hi[2]);
             it = gallop(it, buckets.cend(), gridKey(x, y, lo[2]));
-            for (; it != buckets.cend() && it->key <= last; ++it)
-                near[static_cast<std::size_t>(count++)] = &*it;
+            for (; it != buckets.cend() && it->key <= last; ++it) near[count++] = &*it;
         }
     return count;
 }
@@ -426,6 +434,7 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
                 p.q[a] = points[i].q[a] + shift[a];
                 p.n[a] = points[i].n[a];
             }
+            p.k = points[i].k;
             out.bins[k] = pointBins[i];
             k += all || reachesLeaf(p.q, reach);
         }

@@ -123,9 +123,10 @@ void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups&
 
 namespace {
 
-// One point's terms for one vector of voxels: w += weight, wd += weight * distance to the
-// point's plane, near = min(near, r^2). dy is the rows' y offsets (a vector, or one float for
-// a whole row); both kernels use this, so they round alike.
+// One point's terms for one vector of voxels: w += weight, wd += weight * the point's
+// distance, n . d + k |d|^2 (d = x - p; the algebraic distance to the sphere of curvature 2k
+// tangent to the point, the plane where k = 0), near = min(near, r^2). dy is the rows' y offsets (a
+// vector, or one float for a whole row); both kernels use this, so they round alike.
 template <bool TrackNearest, typename V, typename Y>
 [[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2,
                                             float ndx, Y dy, const V& dz2, const V& ndz,
@@ -136,7 +137,7 @@ template <bool TrackNearest, typename V, typename Y>
     t = t > zero ? t : zero;
     const V weight = t * t;
     w += weight;
-    wd += weight * ((ndx + p.n[1] * dy) + ndz);
+    wd += weight * (((ndx + p.n[1] * dy) + ndz) + p.k * r2);
     if constexpr (TrackNearest) near = r2 < near ? r2 : near;
 }
 

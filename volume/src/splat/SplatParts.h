@@ -3,6 +3,7 @@
 // the passes themselves, in the order splatOnce() runs them.
 //   Bucketing.cpp  step 1, points into cells (a radix sort); step 2, the leaves they reach;
 //                  for step 3, the points that reach one leaf
+//   Curvature.cpp  step 1b, each point's mean curvature from its neighbours' normals
 //   Creases.cpp    step 3, a leaf's normal groups
 //   Kernel.cpp     step 3, a leaf's sums and values (the SIMD kernels)
 //   Splat.cpp      the steps in order, hole filling, checks and the public functions
@@ -61,11 +62,14 @@ struct Bucket {
 constexpr std::uint32_t kMixedBins = 0xffffffffu;
 
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
-// with its unit normal: the kernel reads these sequentially. (Its direction bin is kept in an
-// array of its own, read only for leaves at creases.)
+// with its unit normal and half its mean curvature (1 / voxels, positive where the surface
+// curves away from the normal, as a sphere's outside does): the kernel reads these
+// sequentially. (Its direction bin is kept in an array of its own, read only for leaves at
+// creases.)
 struct LocalPoint {
     float q[3];
     float n[3];
+    float k;
 };
 
 // Normal directions fall in 54 bins: the cube face the normal points through, cut 3 x 3.
@@ -146,6 +150,10 @@ struct BucketedPoints {
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                   const Lattice& lattice, float reach, BucketedPoints& out);
 
+// Step 1b (Curvature.cpp): each point's mean curvature, from the normals of the points within
+// `radius` voxels of it (Splat.h states the rule), into LocalPoint::k.
+void estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius);
+
 // Step 2: the keys of the leaves the points reach, sorted, each once.
 Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed);
 
@@ -155,6 +163,10 @@ int nearBuckets(const int leaf[3], const Buffer<Bucket>& buckets, int reachVoxel
                 std::vector<const Bucket*>& near);
 // The cells per axis that nearBuckets() may visit.
 int nearCellsPerAxis(int reachVoxels);
+// The buckets whose cells lie in the box of cell coordinates [lo, hi], in key order, into
+// `near` (sized for the box); returns their count.
+int bucketsInBox(const int lo[3], const int hi[3], const Buffer<Bucket>& buckets,
+                 const Bucket** near);
 
 // For step 3: the points of `near` that reach the leaf, relative to its origin.
 void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,

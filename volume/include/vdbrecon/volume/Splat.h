@@ -2,10 +2,21 @@
 /// @file Splat.h
 /// @brief Oriented points to a narrow-band signed-distance level set.
 ///
-/// Method (weighted tangent planes, in the spirit of Hoppe et al. 1992): each voxel centre x
-/// near the points gets
-///     d(x) = sum_i w_i n_i . (x - p_i) / sum_i w_i,   w_i = (1 - |x - p_i|^2 / R^2)^2,
-/// over the points p_i (unit normals n_i) within the support radius R. A voxel is active when
+/// Method (weighted tangent spheres, in the spirit of Hoppe et al. 1992 with a curvature
+/// term): each voxel centre x near the points gets
+///     d(x) = sum_i w_i f_i(x) / sum_i w_i,   w_i = (1 - |x - p_i|^2 / R^2)^2,
+///     f_i(x) = n_i . (x - p_i) + (k_i / 2) |x - p_i|^2,
+/// over the points p_i (unit normals n_i) within the support radius R. f_i is the algebraic
+/// distance to the sphere of curvature k_i tangent to the surface at p_i (the tangent plane
+/// where k_i = 0): its zero set is that sphere, so d is exact on spheres, and on other
+/// surfaces the isotropic average removes the leading error of tangent planes, which move a
+/// surface off by about R^2 k / 6. k_i is the point's mean curvature, the weighted
+/// least-squares fit of n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R (the same
+/// weight) whose normals lie within 60 degrees of n_i (so not the far side of a thin part nor
+/// the other face of a crease):
+///     k_i = sum_j w_ij (n_j - n_i) . (p_j - p_i) / sum_j w_ij |p_j - p_i|^2,
+/// 0 unless the weights, the point's own included, add up to 2, and clamped to 2 / R in
+/// magnitude (a radius of curvature below half the support is not resolved). A voxel is active when
 /// its nearest point lies within the band half-width W, and d is clamped to [-W, W] (world
 /// units: voxels x voxel size). One sampled sheet gives one zero crossing: no double walls,
 /// and no surface farther than W from the data (a sheet's boundary follows the data's edge).
@@ -31,7 +42,8 @@
 ///
 /// Parallel and deterministic: points are bucketed by cells of 4^3 voxels (a radix sort by
 /// cell), each cell's points ordered by their values (the bits of their coordinates within the
-/// cell, then of their normal); each leaf the points reach is computed on its own from the
+/// cell, then of their normal); each point's curvature sums its neighbours in that order; each
+/// leaf the points reach is computed on its own from the
 /// cells around it, visited in a fixed order, with single-precision sums in index units;
 /// leaves join the tree in leaf order.
 /// The grid is identical for any number of threads, any SIMD width (SplatSettings::simdLanes)

@@ -35,7 +35,7 @@ struct SplatSettings {
 /// the grid joins this text, so that tiled runs do not resume across it.
 inline std::string splatFingerprint(const SplatSettings& s) {
     char buf[160];
-    std::snprintf(buf, sizeof buf, "%.17g|%.17g|%.17g|%.17g", s.voxelSize, s.bandVoxels,
+    std::snprintf(buf, sizeof buf, "curved|%.17g|%.17g|%.17g|%.17g", s.voxelSize, s.bandVoxels,
                   s.radiusVoxels, s.fillHolesVoxels);
     return buf;
 }
@@ -60,6 +60,10 @@ struct SplatReach {
     double valueVoxels = 0.0;
     /// The farthest voxel the point can make active: W, plus half the hole size.
     double activeVoxels = 0.0;
+    /// The farthest voxel whose value the point's position can change, through the
+    /// curvature of its neighbours too: valueVoxels plus the curvature radius (R, plus half
+    /// the hole size). Halos hold the points this far out.
+    double pointVoxels = 0.0;
 };
 
 /// @brief The reach of splatPoints() under @p s (Splat.h). The rule is stated here once:
@@ -68,7 +72,7 @@ inline SplatReach splatReach(const SplatSettings& s) {
     const double W = s.bandVoxels;
     const double R = s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0;
     const double grow = 0.5 * s.fillHolesVoxels;
-    return {std::max(R, W) + grow, W + grow};
+    return {std::max(R, W) + grow, W + grow, std::max(R, W) + R + 2 * grow};
 }
 
 }  // namespace vdbrecon

@@ -1,0 +1,140 @@
+// The splat's step 1b: each point's mean curvature from its neighbours' normals (Splat.h states
+// the rule).
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "splat/SplatParts.h"
+#include "vdbrecon/base/Parallel.h"
+
+namespace vdbrecon::detail::splat {
+
+namespace {
+
+// A bucket's neighbours within reach, relative to the bucket's cell, as eight-float columns
+// (padded with points out of reach): one thread's scratch, reused from bucket to bucket.
+struct Neighbours {
+    Buffer<float> x, y, z, nx, ny, nz;
+    std::size_t size = 0;  // a multiple of 8
+    std::vector<const Bucket*> near;
+
+    void reserve(std::size_t n) {
+        if (x.size() >= n) return;
+        for (Buffer<float>* b : {&x, &y, &z, &nx, &ny, &nz}) b->resize(n);
+    }
+};
+
+// Normals at least this close (cosine) are of one side of one surface: the others (the far
+// side of a thin part, the other face of a crease) do not bend this point's surface.
+constexpr float kSameSide = 0.5f;
+
+// The neighbours of bucket `b` (points of the cells whose bounds lie within `radius` of b's
+// bounds along every axis), in the buckets' key order and each bucket's order.
+void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const LocalPoint* points,
+                      float radius, Neighbours& out) {
+    const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
+    int lo[3], hi[3], cells = 1;
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = (cell[a] * kCellDim + static_cast<int>(std::floor(b.lo[a] - radius))) >> kCellShift;
+        hi[a] = (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + radius))) >> kCellShift;
+        cells *= hi[a] - lo[a] + 1;
+    }
+    if (out.near.size() < static_cast<std::size_t>(cells))
+        out.near.resize(static_cast<std::size_t>(cells));
+    const int count = bucketsInBox(lo, hi, buckets, out.near.data());
+    std::size_t most = 8;
+    for (int c = 0; c < count; ++c) most += out.near[c]->end - out.near[c]->begin;
+    out.reserve(most);
+    std::size_t k = 0;
+    for (int c = 0; c < count; ++c) {
+        const Bucket& o = *out.near[c];
+        float shift[3];
+        bool misses = false;
+        for (int a = 0; a < 3; ++a) {
+            shift[a] = static_cast<float>((keyAxis(o.key, 42 - 21 * a) - cell[a]) * kCellDim);
+            misses |=
+                o.lo[a] + shift[a] - radius > b.hi[a] || o.hi[a] + shift[a] + radius < b.lo[a];
+        }
+        if (misses) continue;
+        for (std::uint32_t i = o.begin; i < o.end; ++i, ++k) {
+            out.x[k] = points[i].q[0] + shift[0];
+            out.y[k] = points[i].q[1] + shift[1];
+            out.z[k] = points[i].q[2] + shift[2];
+            out.nx[k] = points[i].n[0];
+            out.ny[k] = points[i].n[1];
+            out.nz[k] = points[i].n[2];
+        }
+    }
+    // Padding: far beyond the radius (weight exactly 0), with a zero normal.
+    for (; k % 8 != 0; ++k) {
+        out.x[k] = out.y[k] = out.z[k] = 1e4f;
+        out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
+    }
+    out.size = k;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_CURVATURE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define VDBRECON_CURVATURE_CLONES
+#endif
+
+// Half the mean curvature at point p (the rule in Splat.h): eight neighbours at a time, in
+// eight lanes summed in a fixed order, so every build and thread count gives the same value.
+VDBRECON_CURVATURE_CLONES
+float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, float limit) {
+    const Row zero = {}, one = zero + 1.0f;
+    Row num = zero, den = zero, sw = zero;
+    for (std::size_t j = 0; j < nb.size; j += 8) {
+        Row x, y, z, nx, ny, nz;
+        std::memcpy(&x, &nb.x[j], sizeof x);
+        std::memcpy(&y, &nb.y[j], sizeof y);
+        std::memcpy(&z, &nb.z[j], sizeof z);
+        std::memcpy(&nx, &nb.nx[j], sizeof nx);
+        std::memcpy(&ny, &nb.ny[j], sizeof ny);
+        std::memcpy(&nz, &nb.nz[j], sizeof nz);
+        const Row dx = x - p.q[0], dy = y - p.q[1], dz = z - p.q[2];
+        const Row r2 = (dx * dx + dy * dy) + dz * dz;
+        Row t = one - r2 * invR2;
+        t = t > zero ? t : zero;
+        const Row cosine = (nx * p.n[0] + ny * p.n[1]) + nz * p.n[2];
+        const Row w = cosine >= kSameSide ? t * t : zero;
+        const Row bend = ((nx - p.n[0]) * dx + (ny - p.n[1]) * dy) + (nz - p.n[2]) * dz;
+        num += w * bend;
+        den += w * r2;
+        sw += w;
+    }
+    float n = 0, d = 0, s = 0;
+    for (int l = 0; l < 8; ++l) {
+        n += num[l];
+        d += den[l];
+        s += sw[l];
+    }
+    // The point itself weighs 1: fewer than about one neighbour's worth of weight besides it
+    // tells nothing reliable.
+    if (!(s >= 2.0f) || !(d > 0.0f)) return 0.0f;
+    return 0.5f * std::clamp(n / d, -limit, limit);
+}
+
+}  // namespace
+
+void estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius) {
+    const Buffer<Bucket>& buckets = bucketed.buckets;
+    Buffer<float> half(bucketed.points.size());
+    const float invR2 = 1.0f / (radius * radius);
+    // A radius of curvature below half the support is below what the support resolves.
+    const float limit = 2.0f / radius;
+    detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
+        Neighbours nb;
+        for (std::size_t b = r.begin(); b != r.end(); ++b) {
+            gatherNeighbours(buckets[b], buckets, bucketed.points.data(), radius, nb);
+            for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
+                half[i] = halfCurvature(bucketed.points[i], nb, invR2, limit);
+        }
+    });
+    detail::forRange(threaded, half.size(), 8192, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) bucketed.points[i].k = half[i];
+    });
+}
+
+}  // namespace vdbrecon::detail::splat
