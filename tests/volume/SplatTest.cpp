@@ -35,28 +35,35 @@ public:
     // @p shift: how far the points' origin lies from the lattice's anchor, in voxels
     // ((origin - latticeAnchor(origin, h)) / h).
     SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {})
-        : mCloud(c), mH(h), mR(R), mW(W), mShift(shift), mHalfCurvature(c.size()) {
+        : mCloud(c), mH(h), mR(R), mW(W), mShift(shift), mHalfCurvature(c.size()), mKept(c.size()) {
         // Each point's mean curvature from every other point (Splat.h): the weighted
         // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within R whose
         // normals lie within 60 degrees, given a neighbour's worth of weight.
         for (std::size_t i = 0; i < c.size(); ++i) {
-            double num = 0, den = 0, sw = 0;
+            double num = 0, den = 0, sw = 0, height = 0;
             for (std::size_t j = 0; j < c.size(); ++j) {
-                double d[3], dn[3], r2 = 0, cosine = 0, bend = 0;
+                double d[3], dn[3], r2 = 0, cosine = 0, bend = 0, along = 0;
                 for (int a = 0; a < 3; ++a) {
                     d[a] = double(c.positions[j][a]) - c.positions[i][a];
                     dn[a] = double(c.normals[j][a]) - c.normals[i][a];
                     r2 += d[a] * d[a];
                     cosine += double(c.normals[j][a]) * c.normals[i][a];
                     bend += dn[a] * d[a];
+                    along += double(c.normals[j][a]) * d[a];
                 }
                 if (r2 >= R * R || cosine < 0.5) continue;
                 const double w = std::pow(1 - r2 / (R * R), 2);
                 num += w * bend;
                 den += w * r2;
                 sw += w;
+                height += w * along;
             }
-            if (sw >= 2 && den > 0) mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
+            // Isolated (and dropped): less than a neighbour's worth of weight, or more than a
+            // voxel off the neighbours' tangent spheres (of the point's own curvature).
+            mKept[i] = sw >= 2;
+            if (!mKept[i] || den == 0) continue;
+            mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
+            mKept[i] = std::abs((mHalfCurvature[i] * den - height) / (sw - 1)) <= h;
         }
     }
 
@@ -74,6 +81,7 @@ public:
         std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0);
         double nearest = 1e300;
         for (std::size_t i = 0; i < mCloud.size(); ++i) {
+            if (!mKept[i]) continue;
             const Vec3f& p = mCloud.positions[i];
             const double d[3] = {x[0] - p[0], x[1] - p[1], x[2] - p[2]};
             const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -115,6 +123,9 @@ public:
         return v;
     }
 
+    // How many points are isolated.
+    std::size_t dropped() const { return std::count(mKept.begin(), mKept.end(), false); }
+
     // How many active voxels had more than one group present.
     std::size_t creaseVoxels() const { return mCreaseVoxels; }
 
@@ -154,7 +165,7 @@ private:
                 const double q = mCloud.positions[i][a] / mH + mShift[a] - 8 * leaf[a];
                 in &= q >= -reach && q <= 7 + reach;
             }
-            if (in) bins[bin(mCloud.normals[i])].push_back(i);
+            if (in && mKept[i]) bins[bin(mCloud.normals[i])].push_back(i);
         }
         auto meanNormal = [&](const std::vector<std::size_t>& points) {
             Vec3d m{0, 0, 0};
@@ -264,6 +275,7 @@ private:
     double mH, mR, mW;
     Vec3d mShift;
     std::vector<double> mHalfCurvature;  // per point, 1 / world units
+    std::vector<bool> mKept;             // per point: not isolated
     std::map<openvdb::Coord, Groups> mGroups;
     std::size_t mCreaseVoxels = 0;
 };
@@ -286,6 +298,16 @@ PointCloud oracleScene() {
         cube.positions.push_back({float(0.02 + 0.1 * u(rng)), float(-0.14 + 0.1 * u(rng)), -0.12f});
         cube.normals.push_back({0, 0, 1});
     }
+    // Isolated points, which the splat drops: three alone in space, and two in the patch whose
+    // normals are at odds with all around them.
+    for (int i = 0; i < 3; ++i) {
+        cube.positions.push_back({0.08f + 0.04f * i, 0.12f, 0.1f});
+        cube.normals.push_back({0, 1, 0});
+    }
+    cube.positions.push_back({0.05f, -0.1f, -0.12f});
+    cube.normals.push_back({0, 0, -1});
+    cube.positions.push_back({0.09f, -0.07f, -0.12f});
+    cube.normals.push_back({1, 0, 0});
     return cube;
 }
 
@@ -347,6 +369,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
             ++checked;
         }
         EXPECT_GT(checked, 5000u);
+        EXPECT_GE(oracle.dropped(), 5u);         // the five placed (and one of the others: 6)
         EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
         // And the world transform puts index (0, 0, 0) at the lattice's anchor.
         EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)),

@@ -117,8 +117,12 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     BucketedPoints bucketed;
     bucketPoints(s.threaded, positions, normals, lattice, k.reach, bucketed);
     if (release) release();
-    // Step 1b: each point's curvature, over the support radius.
-    estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R));
+    // Step 1b: each point's curvature, over the support radius; 1c: isolated points go.
+    Buffer<std::uint8_t> keep;
+    if (estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R), keep) > 0) {
+        dropPoints(s.threaded, keep, k.reach, bucketed);
+        if (bucketed.points.empty()) return grid;
+    }
     const Buffer<std::uint64_t> leafKeys = reachedLeaves(s.threaded, bucketed);
     // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and
     // each cell in its bucket's order), so every sum is made in the same order for any number

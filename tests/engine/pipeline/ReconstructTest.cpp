@@ -114,6 +114,32 @@ TEST(Reconstruct, CurvedShapesAFewVoxelsAcrossAreWithinAFewHundredthsOfAVoxel) {
     EXPECT_LE(mean, 0.05 * h);  // measured: 0.026 voxel
 }
 
+// 1 % outliers, uniform in the bounding box with random normals: each lies alone, has a normal
+// at odds with the surface it lies near, or lies off it, so the splat drops it as isolated
+// (Splat.h) instead of making a disc of it. The sphere stays as accurate as without them, with
+// no more area; an outlier that lies just off the surface with a normal near the surface's can
+// still leave a speck.
+TEST(Reconstruct, UniformOutliersLeaveTheSurfaceAsItWas) {
+    const double h = 0.02;
+    PointCloud c = spherePoints(40'000, 1.0, 0.0, 23);
+    Report report;
+    const TriangleMesh clean = reconstructCloud(c, voxel(h), report).mesh;
+    std::mt19937_64 rng(24);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (int i = 0; i < 400; ++i) {
+        c.positions.push_back({float(u(rng)), float(u(rng)), float(u(rng))});
+        Vec3d n{u(rng), u(rng), u(rng)};
+        const double len = std::max(1e-9, std::hypot(n[0], n[1], n[2]));
+        c.normals.push_back({float(n[0] / len), float(n[1] / len), float(n[2] / len)});
+    }
+    const TriangleMesh m = reconstructCloud(c, voxel(h), report).mesh;
+    const MeshCheck k = checkMesh(m), without = checkMesh(clean);
+    EXPECT_TRUE(k.manifold() && k.oriented());
+    EXPECT_LE(k.components, 3u);  // measured: 2, the sphere and a speck (350 without the rule)
+    EXPECT_NEAR(k.area, without.area, 0.002 * without.area);
+    EXPECT_LE(sphereError(m, 1.0).mean, 1.25 * sphereError(clean, 1.0).mean);
+}
+
 TEST(Reconstruct, NoisySphereStaysWithinAThirdOfAVoxel) {
     Report report;
     const TriangleMesh m =

@@ -206,6 +206,45 @@ Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first,
                             [](const Bucket& b, std::uint64_t k) { return b.key < k; });
 }
 
+// Each bucket's bounds and direction bins, and (step 2) its box of the leaves within `reach`.
+void finishBuckets(bool threaded, float reach, BucketedPoints& out) {
+    out.bins = Buffer<std::uint8_t>(out.points.size());
+    out.reachCount = Buffer<std::uint32_t>(out.buckets.size() + 1);
+    out.reachCount[0] = 0;
+    out.reachBox = Buffer<std::array<int, 6>>(out.buckets.size());
+    detail::forRange(
+        threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
+                Bucket& b = out.buckets[bi];
+                const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
+                std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
+                std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
+                bool mixed = false;
+                for (std::uint32_t e = b.begin; e < b.end; ++e) {
+                    const LocalPoint& p = out.points[e];
+                    for (int a = 0; a < 3; ++a) {
+                        b.lo[a] = std::min(b.lo[a], p.q[a]);
+                        b.hi[a] = std::max(b.hi[a], p.q[a]);
+                    }
+                    out.bins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
+                    mixed |= out.bins[e] != out.bins[b.begin];
+                }
+                b.bin = mixed ? kMixedBins : out.bins[b.begin];
+                // Step 2: the leaves this bucket's points reach.
+                std::uint32_t c = 1;
+                for (int a = 0; a < 3; ++a) {
+                    out.reachBox[bi][2 * a] =
+                        (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
+                    out.reachBox[bi][2 * a + 1] =
+                        (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
+                    c *= static_cast<std::uint32_t>(out.reachBox[bi][2 * a + 1] -
+                                                    out.reachBox[bi][2 * a] + 1);
+                }
+                out.reachCount[bi + 1] = c;
+            }
+        });
+}
+
 // Step 1: bucket the points by their own cell (a sort by (cell, point)), order each bucket by
 // its points' values, then copy them in bucket order, relative to their cell, for sequential
 // reads in step 3. Buffers (no zero-filling): every element is written by the parallel passes.
@@ -257,10 +296,6 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
         }
     });
     place = Buffer<std::uint32_t>();
-    out.bins = Buffer<std::uint8_t>(n);
-    out.reachCount = Buffer<std::uint32_t>(out.buckets.size() + 1);
-    out.reachCount[0] = 0;
-    out.reachBox = Buffer<std::array<int, 6>>(out.buckets.size());
     // A bucket's points in the order of the bits of their local coordinates and normals: every
     // sum is then made in an order that does not depend on the order of the input, so neither
     // does the grid (points with equal bits have equal terms, curvature included).
@@ -276,37 +311,11 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
     detail::forRange(
         threaded, out.buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t bi = r.begin(); bi != r.end(); ++bi) {
-                Bucket& b = out.buckets[bi];
-                const int cell[3] = {keyAxis(b.key, 42), keyAxis(b.key, 21), keyAxis(b.key, 0)};
-                std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
-                std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
-                for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                    for (int a = 0; a < 3; ++a) {
-                        b.lo[a] = std::min(b.lo[a], out.points[e].q[a]);
-                        b.hi[a] = std::max(b.hi[a], out.points[e].q[a]);
-                    }
-                }
+                const Bucket& b = out.buckets[bi];
                 std::sort(out.points.begin() + b.begin, out.points.begin() + b.end, byBits);
-                bool mixed = false;
-                for (std::uint32_t e = b.begin; e < b.end; ++e) {
-                    const LocalPoint& p = out.points[e];
-                    out.bins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
-                    mixed |= out.bins[e] != out.bins[b.begin];
-                }
-                b.bin = mixed ? kMixedBins : out.bins[b.begin];
-                // Step 2: the leaves this bucket's points reach.
-                std::uint32_t c = 1;
-                for (int a = 0; a < 3; ++a) {
-                    out.reachBox[bi][2 * a] =
-                        (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
-                    out.reachBox[bi][2 * a + 1] =
-                        (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
-                    c *= static_cast<std::uint32_t>(out.reachBox[bi][2 * a + 1] -
-                                                    out.reachBox[bi][2 * a] + 1);
-                }
-                out.reachCount[bi + 1] = c;
             }
         });
+    finishBuckets(threaded, reach, out);
 }
 
 }  // namespace
@@ -321,6 +330,23 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
     } else {
         bucketInLayout(WideLayout{}, frame, positions, normals, lattice, reach, threaded, out);
     }
+}
+
+void dropPoints(bool threaded, const Buffer<std::uint8_t>& keep, float reach, BucketedPoints& out) {
+    std::size_t kept = 0, buckets = 0;
+    for (const Bucket& b : out.buckets) {
+        const auto begin = static_cast<std::uint32_t>(kept);
+        for (std::uint32_t i = b.begin; i < b.end; ++i) {
+            if (keep[i]) out.points[kept++] = out.points[i];
+        }
+        if (kept > begin) {
+            out.buckets[buckets++] = {b.key, begin, static_cast<std::uint32_t>(kept),
+                                      {},    {},    kMixedBins};
+        }
+    }
+    out.points.resize(kept);
+    out.buckets.resize(buckets);
+    finishBuckets(threaded, reach, out);
 }
 
 Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed) {

@@ -27,6 +27,10 @@ struct Neighbours {
 // Normals at least this close (cosine) are of one side of one surface: the others (the far
 // side of a thin part, the other face of a crease) do not bend this point's surface.
 constexpr float kSameSide = 0.5f;
+// The weight a point's same-side neighbourhood must reach, its own 1 included.
+constexpr float kIsolated = 2.0f;
+// How far (voxels) a point may lie off the surface of its same-side neighbours.
+constexpr float kOffSurface = 1.0f;
 
 // The neighbours of bucket `b` (points of the cells whose bounds lie within `radius` of b's
 // bounds along every axis), in the buckets' key order and each bucket's order.
@@ -79,12 +83,13 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
 #define VDBRECON_CURVATURE_CLONES
 #endif
 
-// Half the mean curvature at point p (the rule in Splat.h): eight neighbours at a time, in
-// eight lanes summed in a fixed order, so every build and thread count gives the same value.
+// Half the mean curvature at point p (the rule in Splat.h), or NaN for an isolated point:
+// eight neighbours at a time, in eight lanes summed in a fixed order, so every build and
+// thread count gives the same value.
 VDBRECON_CURVATURE_CLONES
 float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, float limit) {
     const Row zero = {}, one = zero + 1.0f;
-    Row num = zero, den = zero, sw = zero;
+    Row num = zero, den = zero, sw = zero, height = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
         std::memcpy(&x, &nb.x[j], sizeof x);
@@ -103,22 +108,32 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
         num += w * bend;
         den += w * r2;
         sw += w;
+        height += w * ((nx * dx + ny * dy) + nz * dz);
     }
-    float n = 0, d = 0, s = 0;
+    float n = 0, d = 0, s = 0, above = 0;
     for (int l = 0; l < 8; ++l) {
         n += num[l];
         d += den[l];
         s += sw[l];
+        above += height[l];
     }
-    // The point itself weighs 1: fewer than about one neighbour's worth of weight besides it
-    // tells nothing reliable.
-    if (!(s >= 2.0f) || !(d > 0.0f)) return 0.0f;
-    return 0.5f * std::clamp(n / d, -limit, limit);
+    // The point itself weighs 1: with less than one neighbour's worth of weight besides it, a
+    // point is isolated (an outlier, or a normal at odds with all around it), and alone it
+    // would only make a disc of its own.
+    if (!(s >= kIsolated)) return NAN;
+    if (!(d > 0.0f)) return 0.0f;
+    const float k = 0.5f * std::clamp(n / d, -limit, limit);
+    // How far the point lies off its neighbours' surface: the mean over them of its distance
+    // to their tangent spheres (with its own curvature), n_j . (p - p_j) + k |p - p_j|^2.
+    const float off = (k * d - above) / (s - 1.0f);
+    if (!(std::abs(off) <= kOffSurface)) return NAN;
+    return k;
 }
 
 }  // namespace
 
-void estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius) {
+std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius,
+                               Buffer<std::uint8_t>& keep) {
     const Buffer<Bucket>& buckets = bucketed.buckets;
     Buffer<float> half(bucketed.points.size());
     const float invR2 = 1.0f / (radius * radius);
@@ -132,9 +147,14 @@ void estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius) {
                 half[i] = halfCurvature(bucketed.points[i], nb, invR2, limit);
         }
     });
-    detail::forRange(threaded, half.size(), 8192, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) bucketed.points[i].k = half[i];
-    });
+    keep = Buffer<std::uint8_t>(half.size());
+    std::size_t isolated = 0;
+    for (std::size_t i = 0; i < half.size(); ++i) {
+        keep[i] = !std::isnan(half[i]);
+        isolated += !keep[i];
+        bucketed.points[i].k = keep[i] ? half[i] : 0.0f;
+    }
+    return isolated;
 }
 
 }  // namespace vdbrecon::detail::splat

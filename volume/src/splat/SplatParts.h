@@ -151,8 +151,13 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
                   const Lattice& lattice, float reach, BucketedPoints& out);
 
 // Step 1b (Curvature.cpp): each point's mean curvature, from the normals of the points within
-// `radius` voxels of it (Splat.h states the rule), into LocalPoint::k.
-void estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius);
+// `radius` voxels of it (Splat.h states the rule), into LocalPoint::k; returns the number of
+// isolated points, whose `keep` flag is 0 (keep is sized and filled for every point).
+std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius,
+                               Buffer<std::uint8_t>& keep);
+// Step 1c: drops the points whose `keep` is 0, keeping the order of the others, and remakes
+// the buckets' bounds, bins and leaf boxes for `reach`.
+void dropPoints(bool threaded, const Buffer<std::uint8_t>& keep, float reach, BucketedPoints& out);
 
 // Step 2: the keys of the leaves the points reach, sorted, each once.
 Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed);

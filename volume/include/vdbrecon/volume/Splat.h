@@ -15,8 +15,13 @@
 /// weight) whose normals lie within 60 degrees of n_i (so not the far side of a thin part nor
 /// the other face of a crease):
 ///     k_i = sum_j w_ij (n_j - n_i) . (p_j - p_i) / sum_j w_ij |p_j - p_i|^2,
-/// 0 unless the weights, the point's own included, add up to 2, and clamped to 2 / R in
-/// magnitude (a radius of curvature below half the support is not resolved). A voxel is active when
+/// 0 where sum_j w_ij |p_j - p_i|^2 is 0, and clamped to 2 / R in magnitude (a radius of
+/// curvature below half the support is not resolved). Isolated points are dropped before the
+/// sums: those whose weights sum_j w_ij over the same neighbours (their own 1 included) fall
+/// under 2, and those lying more than a voxel off their neighbours' surface, the mean over the
+/// neighbours j != i of n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2. Alone, such a point (an
+/// outlier, or a normal at odds with all around it) would make a disc of its own. A voxel is
+/// active when
 /// its nearest point lies within the band half-width W, and d is clamped to [-W, W] (world
 /// units: voxels x voxel size). One sampled sheet gives one zero crossing: no double walls,
 /// and no surface farther than W from the data (a sheet's boundary follows the data's edge).
