@@ -31,7 +31,7 @@ void addCommonOptions(CLI::App* sub, Options& o) {
         ->check(CLI::Range(1.0, 64.0))
         ->capture_default_str();
     sub->add_option("--radius", o.settings.radiusVoxels,
-                    "Splat support radius, voxels (default: band + 1; with --method spheres, the "
+                    "Splat support radius, voxels (default: band + 1.5; with --method spheres, the "
                     "sphere radius, "
                     "default 1.5)");
     addOrientOptions(sub, o.orient, o.settings);

@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
         const vdbrecon::PointCloud cloud = vdbrecon::generateDemoScene(s);
         vdbrecon::SplatSettings splat;
         splat.voxelSize = vdbrecon::estimateSpacing(cloud);
-        // The default support R = W + 1, and R = W (a third less work, noisier on noisy data).
+        // The default support R = W + 1.5, and R = W (a third less work, noisier on noisy data).
         const double radii[2] = {0.0, splat.bandVoxels};
         const char* names[2] = {"vdbrecon", "vdbrecon R=W"};
         for (int threads : {1, 2}) {

@@ -87,7 +87,7 @@ public:
             const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             nearest = std::min(nearest, r2);
             if (r2 >= mR * mR) continue;
-            const double w = std::pow(1 - r2 / (mR * mR), 2);
+            const double w = std::pow(1 - r2 / (mR * mR), 4);
             const int k = g.ofPoint.at(i);
             sw[k] += w;
             swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
@@ -344,7 +344,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         s.radiusVoxels = radiusVoxels;
         s.simdLanes = lanes;
         auto grid = splatPoints(cube.positions, cube.normals, origin, s);
-        const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.0) * h;
+        const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.5) * h;
         // The origin is off the lattice's anchor (by 150, -200 and 25 voxels): voxel centres
         // lie at multiples of h in world coordinates, not at the origin.
         const Vec3d anchor = latticeAnchor(origin, h);

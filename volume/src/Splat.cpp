@@ -42,7 +42,7 @@ struct KernelSettings {
     explicit KernelSettings(const SplatSettings& s)
         : h(s.voxelSize),
           W(s.bandVoxels),
-          R(s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0),
+          R(supportRadius(s)),
           reach(static_cast<float>(std::max(R, W))),
           trackNearest(R > W),
           invR2(static_cast<float>(1.0 / (R * R))),
@@ -156,7 +156,7 @@ SplatSettings wideSettings(const SplatSettings& s) {
     SplatSettings wide = s;
     const double grow = 0.5 * s.fillHolesVoxels;
     wide.bandVoxels = s.bandVoxels + grow;
-    wide.radiusVoxels = (s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.0) + grow;
+    wide.radiusVoxels = supportRadius(s) + grow;
     return wide;
 }
 

@@ -323,7 +323,7 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     EXPECT_LT(compareMeshes(moved, a).hausdorff, 1e-5);  // 0.0005 voxel
 }
 
-// The default support (R = W + 1, where activity needs the nearest point) and R = W (where a
+// The default support (R = W + 1.5, where activity needs the nearest point) and R = W (where a
 // weight alone tells it).
 TEST(Reconstruct, OneAndTwoThreadsGiveIdenticalGridsAndMeshes) {
     const PointCloud c = spherePoints(60'000, 1.0, 0.003, 5);

@@ -255,7 +255,7 @@ TEST(Tiles, ColumnsWithoutPointsAreMeshedWhereTheBandReachesThem) {
                 }
     writePointCloudPly(box, dir / "box.ply");
     ReconstructSettings s;
-    s.voxelSize = 0.25;
+    s.voxelSize = 0.2;  // a tile of 8 holds the halo of the splat's reach
     ReconstructOutputs whole, tiled;
     whole.mesh = dir / "whole.ply";
     tiled.mesh = dir / "tiled.ply";

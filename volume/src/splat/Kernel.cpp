@@ -123,7 +123,8 @@ void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups&
 
 namespace {
 
-// One point's terms for one vector of voxels: w += weight, wd += weight * the point's
+// One point's terms for one vector of voxels: w += weight, (1 - r^2 / R^2)^4 inside R, wd +=
+// weight * the point's
 // distance, n . d + k |d|^2 (d = x - p; the algebraic distance to the sphere of curvature 2k
 // tangent to the point, the plane where k = 0), near = min(near, r^2). dy is the rows' y offsets (a
 // vector, or one float for a whole row); both kernels use this, so they round alike.
@@ -135,7 +136,8 @@ template <bool TrackNearest, typename V, typename Y>
     const V r2 = (dx2 + dy * dy) + dz2;
     V t = 1.0f - r2 * invR2;
     t = t > zero ? t : zero;
-    const V weight = t * t;
+    const V t2 = t * t;
+    const V weight = t2 * t2;
     w += weight;
     wd += weight * (((ndx + p.n[1] * dy) + ndz) + p.k * r2);
     if constexpr (TrackNearest) near = r2 < near ? r2 : near;

@@ -39,7 +39,7 @@ enum class SplatMethod {
 struct ReconstructSettings {
     double voxelSize = 0.0;        ///< world units; 0 derives it with estimateSpacing()
     double bandVoxels = 3.0;       ///< narrow-band half-width W, voxels
-    double radiusVoxels = 0.0;     ///< splat support radius, voxels; 0: W + 1 (spheres: 1.5)
+    double radiusVoxels = 0.0;     ///< splat support radius, voxels; 0: W + 1.5 (spheres: 1.5)
     double fillHolesVoxels = 0.0;  ///< close holes up to this size, voxels (SplatSettings)
     int neighbours = 16;           ///< k for normal estimation, when the file has no normals
     /// Clean-up, off by default: statistical outlier removal (points whose mean distance to

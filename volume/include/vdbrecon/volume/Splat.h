@@ -4,16 +4,16 @@
 ///
 /// Method (weighted tangent spheres, in the spirit of Hoppe et al. 1992 with a curvature
 /// term): each voxel centre x near the points gets
-///     d(x) = sum_i w_i f_i(x) / sum_i w_i,   w_i = (1 - |x - p_i|^2 / R^2)^2,
+///     d(x) = sum_i w_i f_i(x) / sum_i w_i,   w_i = (1 - |x - p_i|^2 / R^2)^4,
 ///     f_i(x) = n_i . (x - p_i) + (k_i / 2) |x - p_i|^2,
 /// over the points p_i (unit normals n_i) within the support radius R. f_i is the algebraic
 /// distance to the sphere of curvature k_i tangent to the surface at p_i (the tangent plane
 /// where k_i = 0): its zero set is that sphere, so d is exact on spheres, and on other
 /// surfaces the isotropic average removes the leading error of tangent planes, which move a
 /// surface off by about R^2 k / 6. k_i is the point's mean curvature, the weighted
-/// least-squares fit of n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R (the same
-/// weight) whose normals lie within 60 degrees of n_i (so not the far side of a thin part nor
-/// the other face of a crease):
+/// least-squares fit of n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R, with
+/// weights w_ij = (1 - |p_j - p_i|^2 / R^2)^2, whose normals lie within 60 degrees of n_i (so not
+/// the far side of a thin part nor the other face of a crease):
 ///     k_i = sum_j w_ij (n_j - n_i) . (p_j - p_i) / sum_j w_ij |p_j - p_i|^2,
 /// 0 where sum_j w_ij |p_j - p_i|^2 is 0, and clamped to 2 / R in magnitude (a radius of
 /// curvature below half the support is not resolved). Isolated points are dropped before the

@@ -15,8 +15,8 @@ namespace vdbrecon {
 struct SplatSettings {
     double voxelSize = 0.01;  ///< world units; must be > 0
     double bandVoxels = 3.0;  ///< band half-width W, voxels; must be >= 1
-    /// Support radius R in voxels; 0 picks W + 1, so every band voxel sees the points that
-    /// decide its value.
+    /// Support radius R in voxels; 0 picks W + 1.5 (supportRadius()), so every band voxel
+    /// sees the points that decide its value.
     double radiusVoxels = 0.0;
     /// Closes holes up to this many voxels across (0: off, the default). Where the splat
     /// above has no value, a second one with band and radius wider by half this size gives
@@ -53,6 +53,11 @@ inline Vec3d latticeAnchor(const Vec3d& origin, double voxelSize) {
             node * std::round(origin[2] / node)};
 }
 
+/// The support radius R in voxels: SplatSettings::radiusVoxels, or W + 1.5 when that is 0.
+inline double supportRadius(const SplatSettings& s) {
+    return s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.5;
+}
+
 /// How far one point's splat reaches, in voxels along each axis from the point.
 struct SplatReach {
     /// The farthest voxel whose value the point can change: max(R, W), plus half the hole
@@ -70,7 +75,7 @@ struct SplatReach {
 /// the splat's own checks, tile halos and tile planning all use it.
 inline SplatReach splatReach(const SplatSettings& s) {
     const double W = s.bandVoxels;
-    const double R = s.radiusVoxels > 0 ? s.radiusVoxels : W + 1.0;
+    const double R = supportRadius(s);
     const double grow = 0.5 * s.fillHolesVoxels;
     return {std::max(R, W) + grow, W + grow, std::max(R, W) + R + 2 * grow};
 }
