@@ -114,6 +114,31 @@ TEST(Reconstruct, CurvedShapesAFewVoxelsAcrossAreWithinAFewHundredthsOfAVoxel) {
     EXPECT_LE(mean, 0.05 * h);  // measured: 0.026 voxel
 }
 
+// A closed shape sampled two voxels apart: a Fibonacci lattice on the unit sphere, exact
+// normals. The support of 4.5 voxels and the band of 3 reach across the gaps, so the surface
+// is closed and in one piece. (Random samples at the same mean spacing leave a few spots over
+// 3 voxels from every sample, the band: there the surface tears unless the band is wider,
+// `--band 4`, or holes are filled.)
+TEST(Reconstruct, SamplesTwoVoxelsApartStillGiveOneClosedSurface) {
+    const double h = 0.05;
+    PointCloud c;
+    const int n = 1257;  // 4 pi / n = 0.1^2: neighbours about 0.1, two voxels, apart
+    const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+    for (int i = 0; i < n; ++i) {
+        const double z = 1.0 - (2.0 * i + 1.0) / n, r = std::sqrt(1.0 - z * z);
+        const Vec3f p{float(r * std::cos(golden * i)), float(r * std::sin(golden * i)), float(z)};
+        c.positions.push_back(p);
+        c.normals.push_back(p);
+    }
+    Report report;
+    const TriangleMesh m = reconstructCloud(c, voxel(h), report).mesh;
+    const MeshCheck k = checkMesh(m);
+    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 2);
+    EXPECT_LE(sphereError(m, 1.0).mean, 0.05 * h);
+}
+
 // 1 % outliers, uniform in the bounding box with random normals: each lies alone, has a normal
 // at odds with the surface it lies near, or lies off it, so the splat drops it as isolated
 // (Splat.h) instead of making a disc of it. The sphere stays as accurate as without them, with
