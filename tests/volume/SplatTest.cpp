@@ -40,7 +40,7 @@ public:
         // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within R whose
         // normals lie within 60 degrees, given a neighbour's worth of weight.
         for (std::size_t i = 0; i < c.size(); ++i) {
-            double num = 0, den = 0, sw = 0, height = 0;
+            double num = 0, den = 0, sw = 0, height = 0, against = 0;
             for (std::size_t j = 0; j < c.size(); ++j) {
                 double d[3], dn[3], r2 = 0, cosine = 0, bend = 0, along = 0;
                 for (int a = 0; a < 3; ++a) {
@@ -51,16 +51,21 @@ public:
                     bend += dn[a] * d[a];
                     along += double(c.normals[j][a]) * d[a];
                 }
-                if (r2 >= R * R || cosine < 0.5) continue;
+                if (r2 >= R * R) continue;
                 const double w = std::pow(1 - r2 / (R * R), 2);
+                double ahead = 0;  // n_i . (p_j - p_i)
+                for (int a = 0; a < 3; ++a) ahead += double(c.normals[i][a]) * d[a];
+                if (cosine <= -0.5 && std::abs(ahead) < 0.75 * h) against += w;
+                if (cosine < 0.5) continue;
                 num += w * bend;
                 den += w * r2;
                 sw += w;
                 height += w * along;
             }
-            // Isolated (and dropped): less than a neighbour's worth of weight, or more than a
+            // Isolated (and dropped): less than a neighbour's worth of weight, outweighed by
+            // samples facing the other way within 0.75 voxel along its normal, or more than a
             // voxel off the neighbours' tangent spheres (of the point's own curvature).
-            mKept[i] = sw >= 2;
+            mKept[i] = sw >= 2 && against <= sw;
             if (!mKept[i] || den == 0) continue;
             mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
             mKept[i] = std::abs((mHalfCurvature[i] * den - height) / (sw - 1)) <= h;
@@ -308,6 +313,12 @@ PointCloud oracleScene() {
     cube.normals.push_back({0, 0, -1});
     cube.positions.push_back({0.09f, -0.07f, -0.12f});
     cube.normals.push_back({1, 0, 0});
+    // And six flipped ones together in the patch: not alone, but outweighed by the patch's
+    // samples facing the other way at the same place.
+    for (int i = 0; i < 6; ++i) {
+        cube.positions.push_back({0.07f + 0.002f * i, -0.09f, -0.12f});
+        cube.normals.push_back({0, 0, -1});
+    }
     return cube;
 }
 
@@ -369,7 +380,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
             ++checked;
         }
         EXPECT_GT(checked, 5000u);
-        EXPECT_GE(oracle.dropped(), 5u);         // the five placed (and one of the others: 6)
+        EXPECT_GE(oracle.dropped(), 11u);        // the eleven placed (and one of the others: 12)
         EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
         // And the world transform puts index (0, 0, 0) at the lattice's anchor.
         EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)),

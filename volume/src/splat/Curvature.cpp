@@ -29,6 +29,8 @@ struct Neighbours {
 constexpr float kSameSide = 0.5f;
 // The weight a point's same-side neighbourhood must reach, its own 1 included.
 constexpr float kIsolated = 2.0f;
+constexpr float kCoincident = 0.75f;
+constexpr float kOutweighed = 1.0f;
 // How far (voxels) a point may lie off the surface of its same-side neighbours.
 constexpr float kOffSurface = 1.0f;
 
@@ -89,7 +91,7 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
 VDBRECON_CURVATURE_CLONES
 float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, float limit) {
     const Row zero = {}, one = zero + 1.0f;
-    Row num = zero, den = zero, sw = zero, height = zero;
+    Row num = zero, den = zero, sw = zero, height = zero, opposed = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
         std::memcpy(&x, &nb.x[j], sizeof x);
@@ -109,9 +111,14 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
         den += w * r2;
         sw += w;
         height += w * ((nx * dx + ny * dy) + nz * dz);
+        // Samples of a surface facing the other way at about the same place.
+        const Row along = (p.n[0] * dx + p.n[1] * dy) + p.n[2] * dz;
+        const Row close = along < kCoincident && along > -kCoincident ? t * t : zero;
+        opposed += cosine <= -kSameSide ? close : zero;
     }
-    float n = 0, d = 0, s = 0, above = 0;
+    float n = 0, d = 0, s = 0, above = 0, against = 0;
     for (int l = 0; l < 8; ++l) {
+        against += opposed[l];
         n += num[l];
         d += den[l];
         s += sw[l];
@@ -121,6 +128,7 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
     // point is isolated (an outlier, or a normal at odds with all around it), and alone it
     // would only make a disc of its own.
     if (!(s >= kIsolated)) return NAN;
+    if (against > kOutweighed * s) return NAN;
     if (!(d > 0.0f)) return 0.0f;
     const float k = 0.5f * std::clamp(n / d, -limit, limit);
     // How far the point lies off its neighbours' surface: the mean over them of its distance

@@ -18,9 +18,13 @@
 /// 0 where sum_j w_ij |p_j - p_i|^2 is 0, and clamped to 2 / R in magnitude (a radius of
 /// curvature below half the support is not resolved). Isolated points are dropped before the
 /// sums: those whose weights sum_j w_ij over the same neighbours (their own 1 included) fall
-/// under 2, and those lying more than a voxel off their neighbours' surface, the mean over the
-/// neighbours j != i of n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2. Alone, such a point (an
-/// outlier, or a normal at odds with all around it) would make a disc of its own. A voxel is
+/// under 2; those outweighed by samples facing the other way (normals more than 120 degrees
+/// from n_i) within 0.75 voxel along n_i, the sum of their w_ij above that same-side sum (a
+/// surface sampled on both sides at one place, as duplicated faces of opposite orientation
+/// are: the side with fewer samples goes, instead of cancelling the other); and those lying
+/// more than a voxel off their neighbours' surface, the mean over the neighbours j != i of
+/// n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2. Alone, such a point (an outlier, or a normal at
+/// odds with all around it) would make a disc of its own. A voxel is
 /// active when
 /// its nearest point lies within the band half-width W, and d is clamped to [-W, W] (world
 /// units: voxels x voxel size). One sampled sheet gives one zero crossing: no double walls,
