@@ -52,6 +52,7 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
     for (int c = 0; c < count; ++c) most += out.near[c]->end - out.near[c]->begin;
     out.reserve(most);
     std::size_t k = 0;
+    const float radius2 = radius * radius;
     for (int c = 0; c < count; ++c) {
         const Bucket& o = *out.near[c];
         float shift[3];
@@ -62,13 +63,21 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
                 o.lo[a] + shift[a] - radius > b.hi[a] || o.hi[a] + shift[a] + radius < b.lo[a];
         }
         if (misses) continue;
-        for (std::uint32_t i = o.begin; i < o.end; ++i, ++k) {
-            out.x[k] = points[i].q[0] + shift[0];
-            out.y[k] = points[i].q[1] + shift[1];
-            out.z[k] = points[i].q[2] + shift[2];
+        for (std::uint32_t i = o.begin; i < o.end; ++i) {
+            const float x = points[i].q[0] + shift[0], y = points[i].q[1] + shift[1],
+                        z = points[i].q[2] + shift[2];
+            // Only the points within the radius of b's box can be within it of b's points.
+            const float gx = std::max({0.0f, b.lo[0] - x, x - b.hi[0]}),
+                        gy = std::max({0.0f, b.lo[1] - y, y - b.hi[1]}),
+                        gz = std::max({0.0f, b.lo[2] - z, z - b.hi[2]});
+            if ((gx * gx + gy * gy) + gz * gz >= radius2) continue;
+            out.x[k] = x;
+            out.y[k] = y;
+            out.z[k] = z;
             out.nx[k] = points[i].n[0];
             out.ny[k] = points[i].n[1];
             out.nz[k] = points[i].n[2];
+            ++k;
         }
     }
     // Padding: far beyond the radius (weight exactly 0), with a zero normal.
