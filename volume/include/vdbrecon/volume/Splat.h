@@ -8,28 +8,32 @@
 ///     f_i(x) = n_i . (x - p_i) + (k_i / 2) |x - p_i|^2,
 /// over the points p_i (unit normals n_i) within the support radius R. f_i is the algebraic
 /// distance to the sphere of curvature k_i tangent to the surface at p_i (the tangent plane
-/// where k_i = 0): its zero set is that sphere, so d is exact on spheres, and on other
-/// surfaces the isotropic average removes the leading error of tangent planes, which move a
-/// surface off by about R^2 k / 6. k_i is the point's mean curvature, the weighted
-/// least-squares fit of n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R, with
-/// weights w_ij = (1 - |p_j - p_i|^2 / R^2)^2, whose normals lie within 60 degrees of n_i (so not
-/// the far side of a thin part nor the other face of a crease):
+/// where k_i = 0). Its zero set is that sphere, so d is exact on spheres; on other surfaces
+/// the isotropic average removes the leading error of tangent planes, which move a surface
+/// off by about R^2 k / 6.
+///
+/// Curvature: k_i is the point's mean curvature, the weighted least-squares fit of
+/// n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R whose normals lie within 60
+/// degrees of n_i (not the far side of a thin part, nor the other face of a crease), with
+/// w_ij = (1 - |p_j - p_i|^2 / R^2)^2:
 ///     k_i = sum_j w_ij (n_j - n_i) . (p_j - p_i) / sum_j w_ij |p_j - p_i|^2,
-/// 0 where sum_j w_ij |p_j - p_i|^2 is 0, and clamped to 2 / R in magnitude (a radius of
-/// curvature below half the support is not resolved). Isolated points are dropped before the
-/// sums: those whose weights sum_j w_ij over the same neighbours (their own 1 included) fall
-/// under 2; those outweighed by samples facing the other way (normals more than 120 degrees
-/// from n_i) within 0.75 voxel along n_i, the sum of their w_ij above that same-side sum (a
-/// surface sampled on both sides at one place, as duplicated faces of opposite orientation
-/// are: the side with fewer samples goes, instead of cancelling the other); and those lying
-/// more than a voxel off their neighbours' surface, the mean over the neighbours j != i of
-/// n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2. Alone, such a point (an outlier, or a normal at
-/// odds with all around it) would make a disc of its own. A voxel is
-/// active when
-/// its nearest point lies within the band half-width W, and d is clamped to [-W, W] (world
-/// units: voxels x voxel size). One sampled sheet gives one zero crossing: no double walls,
-/// and no surface farther than W from the data (a sheet's boundary follows the data's edge).
-/// Inactive voxels hold +W outside and -W inside (sign flood fill).
+/// 0 where the denominator is 0, and clamped to 2 / R in magnitude (a radius of curvature
+/// below half the support is not resolved).
+///
+/// Isolated points are dropped before the sums. Alone, such a point (an outlier, or a normal
+/// at odds with all around it) would make a disc of its own. A point is isolated when
+/// - the weights w_ij of those same-side neighbours, its own 1 included, add up to under 2;
+/// - or it is outweighed: the w_ij of the samples facing the other way (normals more than 120
+///   degrees from n_i) within 0.75 voxel of it along n_i add up to more than that same-side
+///   sum. That is one place sampled as two opposite surfaces, as duplicated faces of opposite
+///   orientation are: the side with fewer samples goes, instead of cancelling the other;
+/// - or it lies more than a voxel off its neighbours' surface: the mean over the neighbours
+///   j != i of n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2.
+///
+/// Band: a voxel is active when its nearest point lies within the band half-width W, and d is
+/// clamped to [-W, W] (world units: voxels x voxel size). One sampled sheet gives one zero
+/// crossing: no double walls, and no surface farther than W from the data (a sheet's boundary
+/// follows the data's edge). Inactive voxels hold +W outside and -W inside (sign flood fill).
 ///
 /// Creases: averaging two planes rounds a convex edge outward (by about a voxel at a box's
 /// corner) and a concave one inward. So each leaf node first groups the points within
