@@ -44,20 +44,39 @@ double boxDistance(const Vec3d& p, double lo, double hi) {
     return std::abs(std::sqrt(outside) + std::min(inside, 0.0));
 }
 
-struct SphereError {
+struct SurfaceError {
     double mean = 0, worst = 0;
 };
-SphereError sphereError(const TriangleMesh& m, double r, const Vec3d& center = {0, 0, 0}) {
-    SphereError e;
+// The vertices' distances to a surface given by its exact distance function.
+template <typename Distance>
+SurfaceError surfaceError(const TriangleMesh& m, Distance distance) {
+    SurfaceError e;
     for (std::size_t i = 0; i < m.vertexCount(); ++i) {
-        const Vec3d w = m.world(i);
-        const double d =
-            std::abs(std::hypot(w[0] - center[0], w[1] - center[1], w[2] - center[2]) - r);
+        const double d = std::abs(distance(m.world(i)));
         e.mean += d;
         e.worst = std::max(e.worst, d);
     }
     e.mean /= static_cast<double>(std::max<std::size_t>(1, m.vertexCount()));
     return e;
+}
+SurfaceError sphereError(const TriangleMesh& m, double r, const Vec3d& center = {0, 0, 0}) {
+    return surfaceError(m, [&](const Vec3d& w) {
+        return std::hypot(w[0] - center[0], w[1] - center[1], w[2] - center[2]) - r;
+    });
+}
+// A torus around the z axis through the origin.
+SurfaceError torusError(const TriangleMesh& m, double major, double minor) {
+    return surfaceError(m, [&](const Vec3d& w) {
+        return std::hypot(std::hypot(w[0], w[1]) - major, w[2]) - minor;
+    });
+}
+
+// One closed, manifold, oriented surface of Euler characteristic `euler`.
+void expectOneClosedSurface(const TriangleMesh& m, int euler) {
+    const MeshCheck k = checkMesh(m);
+    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, euler);
 }
 
 ReconstructSettings voxel(double v) {
@@ -72,11 +91,8 @@ TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
     Report report;
     const Reconstruction r =
         reconstructCloud(spherePoints(200'000, 1.0, 0.0, 1), voxel(0.01), report);
-    const MeshCheck c = checkMesh(r.mesh);
-    EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
-    EXPECT_EQ(c.components, 1u);
-    EXPECT_EQ(c.eulerCharacteristic, 2);
-    const SphereError e = sphereError(r.mesh, 1.0);
+    expectOneClosedSurface(r.mesh, 2);
+    const SurfaceError e = sphereError(r.mesh, 1.0);
     EXPECT_LE(e.mean, 0.05 * 0.01);
     EXPECT_LE(e.worst, 0.3 * 0.01);
     EXPECT_EQ(r.grid->getGridClass(), openvdb::GRID_LEVEL_SET);
@@ -92,26 +108,14 @@ TEST(Reconstruct, CurvedShapesAFewVoxelsAcrossAreWithinAFewHundredthsOfAVoxel) {
     Report report;
     const TriangleMesh sphere =
         reconstructCloud(spherePoints(1257, 1.0, 0.0, 21), voxel(h), report).mesh;
-    const MeshCheck s = checkMesh(sphere);
-    EXPECT_TRUE(s.closed() && s.manifold() && s.oriented());
-    EXPECT_EQ(s.components, 1u);
-    EXPECT_EQ(s.eulerCharacteristic, 2);
+    expectOneClosedSurface(sphere, 2);
     EXPECT_LE(sphereError(sphere, 1.0).mean, 0.05 * h);  // measured: 0.008 voxel
 
     const double major = 1.2, minor = 0.4;
     const TriangleMesh torus =
         reconstructCloud(torusPoints(1895, major, minor, 22), voxel(h), report).mesh;
-    const MeshCheck t = checkMesh(torus);
-    EXPECT_TRUE(t.closed() && t.manifold() && t.oriented());
-    EXPECT_EQ(t.components, 1u);
-    EXPECT_EQ(t.eulerCharacteristic, 0);
-    double mean = 0;
-    for (std::size_t i = 0; i < torus.vertexCount(); ++i) {
-        const Vec3d w = torus.world(i);
-        mean += std::abs(std::hypot(std::hypot(w[0], w[1]) - major, w[2]) - minor);
-    }
-    mean /= static_cast<double>(torus.vertexCount());
-    EXPECT_LE(mean, 0.05 * h);  // measured: 0.026 voxel
+    expectOneClosedSurface(torus, 0);
+    EXPECT_LE(torusError(torus, major, minor).mean, 0.05 * h);  // measured: 0.026 voxel
 }
 
 // A closed shape sampled two voxels apart: a Fibonacci lattice on the unit sphere, exact
@@ -132,10 +136,7 @@ TEST(Reconstruct, SamplesTwoVoxelsApartStillGiveOneClosedSurface) {
     }
     Report report;
     const TriangleMesh m = reconstructCloud(c, voxel(h), report).mesh;
-    const MeshCheck k = checkMesh(m);
-    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
-    EXPECT_EQ(k.components, 1u);
-    EXPECT_EQ(k.eulerCharacteristic, 2);
+    expectOneClosedSurface(m, 2);
     EXPECT_LE(sphereError(m, 1.0).mean, 0.05 * h);
 }
 
@@ -275,20 +276,10 @@ TEST(Reconstruct, TorusIsOneClosedSurfaceOfGenusOne) {
     const PointCloud c = torusPoints(200'000, major, minor, 14);
     Report report;
     const TriangleMesh m = reconstructCloud(c, voxel(h), report).mesh;
-    const MeshCheck k = checkMesh(m);
-    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
-    EXPECT_EQ(k.components, 1u);
-    EXPECT_EQ(k.eulerCharacteristic, 0);
-    double mean = 0, worst = 0;
-    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
-        const Vec3d v = m.world(i);
-        const double d = std::abs(std::hypot(std::hypot(v[0], v[1]) - major, v[2]) - minor);
-        mean += d;
-        worst = std::max(worst, d);
-    }
-    mean /= static_cast<double>(m.vertexCount());
-    EXPECT_LE(mean, 0.05 * h);
-    EXPECT_LE(worst, 0.3 * h);
+    expectOneClosedSurface(m, 0);
+    const SurfaceError e = torusError(m, major, minor);
+    EXPECT_LE(e.mean, 0.05 * h);
+    EXPECT_LE(e.worst, 0.3 * h);
 }
 
 TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
@@ -308,12 +299,9 @@ TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
     ReconstructSettings fill = voxel(h);
     fill.fillHolesVoxels = 12;
     const TriangleMesh m = reconstructCloud(holed, fill, report).mesh;
-    const MeshCheck k = checkMesh(m);
-    EXPECT_TRUE(k.closed() && k.manifold() && k.oriented());
-    EXPECT_EQ(k.components, 1u);
-    EXPECT_EQ(k.eulerCharacteristic, 2);
+    expectOneClosedSurface(m, 2);
     // The patch follows the sphere; the rest is the fine splat's surface.
-    const SphereError e = sphereError(m, 1.0);
+    const SurfaceError e = sphereError(m, 1.0);
     EXPECT_LE(e.worst, 0.5 * h);
     EXPECT_LE(e.mean, 0.05 * h);
     // A smaller setting leaves the hole open.

@@ -1,5 +1,5 @@
-// The splat's step 1b: each point's mean curvature from its neighbours' normals (Splat.h states
-// the rule).
+// The splat's step 1b: each point's mean curvature from its neighbours' normals, and whether it
+// is isolated (Splat.h states the rules).
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -29,6 +29,9 @@ struct Neighbours {
 constexpr float kSameSide = 0.5f;
 // The weight a point's same-side neighbourhood must reach, its own 1 included.
 constexpr float kIsolated = 2.0f;
+// Samples facing the other way (cosine at most -kSameSide) within kCoincident voxels along a
+// point's normal sample the same place as it; it goes when their weight exceeds kOutweighed
+// times its same-side weight.
 constexpr float kCoincident = 0.75f;
 constexpr float kOutweighed = 1.0f;
 // How far (voxels) a point may lie off the surface of its same-side neighbours.
@@ -88,16 +91,10 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
     out.size = k;
 }
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define VDBRECON_CURVATURE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define VDBRECON_CURVATURE_CLONES
-#endif
-
 // Half the mean curvature at point p (the rule in Splat.h), or NaN for an isolated point:
 // eight neighbours at a time, in eight lanes summed in a fixed order, so every build and
 // thread count gives the same value.
-VDBRECON_CURVATURE_CLONES
+VDBRECON_SPLAT_CLONES
 float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, float limit) {
     const Row zero = {}, one = zero + 1.0f;
     Row num = zero, den = zero, sw = zero, height = zero, opposed = zero;
@@ -113,8 +110,9 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
         const Row r2 = (dx * dx + dy * dy) + dz * dz;
         Row t = one - r2 * invR2;
         t = t > zero ? t : zero;
+        const Row t2 = t * t;
         const Row cosine = (nx * p.n[0] + ny * p.n[1]) + nz * p.n[2];
-        const Row w = cosine >= kSameSide ? t * t : zero;
+        const Row w = cosine >= kSameSide ? t2 : zero;
         const Row bend = ((nx - p.n[0]) * dx + (ny - p.n[1]) * dy) + (nz - p.n[2]) * dz;
         num += w * bend;
         den += w * r2;
@@ -122,7 +120,7 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
         height += w * ((nx * dx + ny * dy) + nz * dz);
         // Samples of a surface facing the other way at about the same place.
         const Row along = (p.n[0] * dx + p.n[1] * dy) + p.n[2] * dz;
-        const Row close = along < kCoincident && along > -kCoincident ? t * t : zero;
+        const Row close = along < kCoincident && along > -kCoincident ? t2 : zero;
         opposed += cosine <= -kSameSide ? close : zero;
     }
     float n = 0, d = 0, s = 0, above = 0, against = 0;
@@ -135,7 +133,8 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
     }
     // The point itself weighs 1: with less than one neighbour's worth of weight besides it, a
     // point is isolated (an outlier, or a normal at odds with all around it), and alone it
-    // would only make a disc of its own.
+    // would only make a disc of its own. Outweighed by the other side of the same place, it
+    // would cancel that side instead.
     if (!(s >= kIsolated)) return NAN;
     if (against > kOutweighed * s) return NAN;
     if (!(d > 0.0f)) return 0.0f;

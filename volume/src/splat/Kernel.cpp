@@ -197,16 +197,8 @@ template <typename V, bool TrackNearest>
 
 }  // namespace
 
-// On x86-64 the 8-lane kernel is also built for x86-64-v3 (AVX2) and the 16-lane one for
-// x86-64-v4 (AVX-512), each picked at run time; the kernels are inlined into these builds.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#define VDBRECON_SPLAT_WIDE_CLONES __attribute__((target_clones("arch=x86-64-v4", "default")))
-#else
-#define VDBRECON_SPLAT_CLONES
-#define VDBRECON_SPLAT_WIDE_CLONES
-#endif
-
+// The 8-lane kernel is also built for AVX2 and the 16-lane one for AVX-512 (the clones of
+// SplatParts.h), each picked at run time; the kernels are inlined into these builds.
 VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],

@@ -87,6 +87,16 @@ using Row = float __attribute__((vector_size(32)));
 using Mask =
     std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
 
+// The Row code is built for several targets and picked at run time (GCC on x86-64): the
+// 8-lane code also for x86-64-v3 (AVX2), the 16-lane kernel for x86-64-v4 (AVX-512).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define VDBRECON_SPLAT_WIDE_CLONES __attribute__((target_clones("arch=x86-64-v4", "default")))
+#else
+#define VDBRECON_SPLAT_CLONES
+#define VDBRECON_SPLAT_WIDE_CLONES
+#endif
+
 // At most this many normal groups per leaf; a leaf whose points fall in more (vegetation,
 // clutter) is summed as one group.
 constexpr int kMaxGroups = 4;
