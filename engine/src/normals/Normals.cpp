@@ -228,14 +228,7 @@ std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourG
             });
     };
     perChunk([](std::uint32_t* at, std::size_t, std::size_t, std::uint32_t b) { ++at[b]; });
-    std::uint32_t total = 0;
-    for (std::size_t b = 0; b < kCostBuckets; ++b) {
-        for (std::size_t c = 0; c < kChunks; ++c) {
-            const std::uint32_t count = offsets[c * kCostBuckets + b];
-            offsets[c * kCostBuckets + b] = total;
-            total += count;
-        }
-    }
+    const std::uint32_t total = detail::chunkOffsets(offsets.data(), kChunks, kCostBuckets);
     std::vector<std::uint32_t> edges(total);
     perChunk([&](std::uint32_t* at, std::size_t i, std::size_t slot, std::uint32_t b) {
         edges[at[b]++] = static_cast<std::uint32_t>(i * k + slot);

@@ -173,14 +173,7 @@ void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entr
                 for (std::size_t i = first; i < last; ++i) ++offsets[c * radix + digitOf(from[i])];
             }
         });
-        std::uint32_t sum = 0;
-        for (std::size_t d = 0; d < radix; ++d) {
-            for (std::size_t c = 0; c < chunks; ++c) {
-                const std::uint32_t count = offsets[c * radix + d];
-                offsets[c * radix + d] = sum;
-                sum += count;
-            }
-        }
+        detail::chunkOffsets(offsets.data(), chunks, radix);
         detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t c = r.begin(); c != r.end(); ++c) {
                 const auto [first, last] = chunkOf(c);

@@ -10,6 +10,7 @@
 #include <tbb/task_arena.h>
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 
 namespace vdbrecon::detail {
@@ -31,6 +32,22 @@ void forRange(bool threaded, std::size_t n, std::size_t grain, const Body& body)
     } else {
         body(all);
     }
+}
+
+/// For a parallel counting sort: turns @p counts, laid out chunk-major (chunk c's count of key
+/// k at c * keys + k), into each chunk's first output slot for each key, keys in order and
+/// chunks in order within a key, so that the sort is stable and the same for any thread
+/// count. Returns the total.
+inline std::uint32_t chunkOffsets(std::uint32_t* counts, std::size_t chunks, std::size_t keys) {
+    std::uint32_t total = 0;
+    for (std::size_t k = 0; k < keys; ++k) {
+        for (std::size_t c = 0; c < chunks; ++c) {
+            const std::uint32_t count = counts[c * keys + k];
+            counts[c * keys + k] = total;
+            total += count;
+        }
+    }
+    return total;
 }
 
 }  // namespace vdbrecon::detail
