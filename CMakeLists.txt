@@ -42,6 +42,10 @@ find_path(VDBRECON_OPENVDB_MODULE_DIR FindOpenVDB.cmake
 list(APPEND CMAKE_MODULE_PATH "${VDBRECON_OPENVDB_MODULE_DIR}")
 find_package(OpenVDB 10 REQUIRED)
 
+# The executable's allocator (cli/CMakeLists.txt). Off for sanitizer builds, whose own
+# allocator must serve every call.
+option(VDBRECON_MIMALLOC "Link the vdbrecon executable with mimalloc" ON)
+
 # Tiles across processes and nodes (mpirun -np N vdbrecon reconstruct ... --tile-size S).
 option(VDBRECON_MPI "Build MPI support for tiled runs when MPI is found" ON)
 if(VDBRECON_MPI)

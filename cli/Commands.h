@@ -13,8 +13,9 @@ namespace vdbrecon::cli {
 /// Exit code of a tiled run that stopped at --max-tiles (0 .. 6: see main.cpp).
 constexpr int kExitStopped = 7;
 
-/// How this process's heap gets its memory: "huge (glibc.malloc.hugetlb=N)" after main()
-/// restarted it with transparent huge pages, else "default". Reports carry it as "heap".
+/// Which allocator serves this process: "mimalloc, large pages" (the default), "mimalloc"
+/// (VDBRECON_HUGE_PAGES=0), or "system" when malloc is another's (a build without mimalloc,
+/// a preloaded allocator or sanitizer). Reports carry it as "heap".
 std::string heapPages();
 
 struct Command {

@@ -5,12 +5,13 @@
 // 7 a tiled run stopped at --max-tiles (finish it with --resume).
 #include <cstdlib>
 #include <iostream>
+#include <memory>
 #include <new>
 #include <string>
 #include <string_view>
 
-#if defined(__linux__) && defined(__GLIBC__)
-#include <unistd.h>
+#if VDBRECON_MIMALLOC
+#include <mimalloc.h>
 #endif
 
 #include "Commands.h"
@@ -24,34 +25,27 @@ constexpr int kExitIo = 3;
 constexpr int kExitResource = 4;
 constexpr int kExitInternal = 5;
 
-// The glibc tunable that backs malloc with transparent huge pages, with its "=".
-constexpr std::string_view kHugeTlb = "glibc.malloc.hugetlb=";
-
-// GLIBC_TUNABLES, or "" when unset.
-std::string tunables() {
-    const char* value = std::getenv("GLIBC_TUNABLES");
-    return value ? value : "";
+// Large clouds spent a third of their time in page faults on a heap of 4 KiB pages. The
+// executable is linked with mimalloc, chosen on measurement (docs/benchmarks.md, "The heap"),
+// and asks it to back its memory with 2 MiB pages: with transparent huge pages in "madvise"
+// mode, as Debian ships them, an allocator has to ask. mimalloc settles its segments at its
+// own start-up, before main() and before this executable's constructors, so the option is set
+// from .preinit_array, which the loader runs first of all. VDBRECON_HUGE_PAGES=0, or a
+// MIMALLOC_LARGE_OS_PAGES of the user's, leaves mimalloc at its own settings.
+#if VDBRECON_MIMALLOC
+void configureHeap(int, char**, char** envp) {
+    bool largePages = true;
+    for (char** e = envp; e && *e; ++e) {
+        const std::string_view entry(*e);
+        if (entry == "VDBRECON_HUGE_PAGES=0" || entry.starts_with("MIMALLOC_LARGE_OS_PAGES=")) {
+            largePages = false;
+        }
+    }
+    if (largePages) mi_option_set(mi_option_large_os_pages, 1);
 }
-
-// Large clouds spent a third of their time in page faults: a heap of 4 KiB pages faults once
-// per page on first touch. glibc backs malloc with transparent huge pages when its tunable
-// glibc.malloc.hugetlb asks for it, and reads tunables only at start-up, so the process starts
-// itself once more with the tunable set (an exec: same process id, arguments and
-// environment). VDBRECON_HUGE_PAGES=0, or any glibc.malloc.hugetlb already in GLIBC_TUNABLES,
-// leaves the process as it started.
-void restartWithHugePages(char** argv) {
-#if defined(__linux__) && defined(__GLIBC__)
-    const char* optOut = std::getenv("VDBRECON_HUGE_PAGES");
-    if (optOut && std::string(optOut) == "0") return;
-    std::string value = tunables();
-    if (value.find(kHugeTlb) != std::string::npos) return;
-    value += (value.empty() ? "" : ":") + std::string(kHugeTlb) + "1";
-    if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
-    execv("/proc/self/exe", argv);  // returns only when it failed: run on as started
-#else
-    (void)argv;
+[[gnu::section(".preinit_array"), gnu::used]] void (*const kConfigureHeap)(int, char**,
+                                                                           char**) = configureHeap;
 #endif
-}
 
 // MPI, when a launcher started this process, lives as long as main().
 struct MpiSession {
@@ -89,16 +83,19 @@ std::string vdbrecon::cli::optionForSetting(const std::string& field) {
 }
 
 std::string vdbrecon::cli::heapPages() {
-    const std::string value = tunables();
-    const auto at = value.find(kHugeTlb);
-    if (at == std::string::npos) return "default";
-    const std::size_t modeAt = at + kHugeTlb.size();
-    const char mode = modeAt < value.size() ? value[modeAt] : '0';
-    return mode == '0' ? "default" : "huge (" + std::string(kHugeTlb) + mode + ")";
+#if VDBRECON_MIMALLOC
+    // Whether malloc really is mimalloc's: a library loaded ahead of it (a preload, a
+    // sanitizer) would take the calls.
+    const auto probe = std::make_unique<char[]>(64);
+    if (mi_is_in_heap_region(probe.get())) {
+        return mi_option_is_enabled(mi_option_large_os_pages) ? "mimalloc, large pages"
+                                                              : "mimalloc";
+    }
+#endif
+    return "system";
 }
 
 int main(int argc, char** argv) {
-    restartWithHugePages(argv);
     const MpiSession mpi(&argc, &argv);
     CLI::App app{"vdbrecon " VDBRECON_VERSION
                  ": point clouds to surfaces through sparse OpenVDB volumes"};

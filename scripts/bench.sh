@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests). Usage:
 #   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]
-#                    | quality [REPEATS]
+#                    | quality [REPEATS] | heap [POINTS]
 #   quality: accuracy against Open3D's Screened Poisson (depths 9 and 10; Debian
 #         python3-open3d, installed here when missing) on the same points with the same
 #         normals: a sphere of radius 10 voxels and a torus whose tube is 4 voxels (generated,
@@ -32,6 +32,13 @@
 #   mc:   marching cubes, vdbrecon's extractor against OpenVDB's volumeToMesh in the same
 #         process on the same grids (sphere r=400 voxels; a ~50 M voxel city scene), at 1 and
 #         2 threads; medians of REPEATS runs (default 3).
+#   heap: the allocator candidates on `reconstruct` of the generated city (default 10 M points),
+#         with normals in the file and without: mimalloc on large pages (the executable's
+#         heap), mimalloc on 4 KiB pages (VDBRECON_HUGE_PAGES=0) and jemalloc with transparent
+#         huge pages (preloaded, so it takes every call). Three alternated runs each; wall time,
+#         peak RSS, and the medians of the read, splat and marching-cubes stages. glibc's heap
+#         and TBB's scalable allocator (whose preloaded proxy crashes beside a linked mimalloc)
+#         need a build with -DVDBRECON_MIMALLOC=OFF (docs/benchmarks.md, "The heap").
 #   read: reading speed of a generated binary PLY (double xyz, normals, labels) and a LAS 1.2
 #         file of POINTS points (default 10,000,000), through `vdbrecon info`, which streams
 #         every point and computes the bounds. Three runs each; the median is reported.
@@ -157,6 +164,58 @@ n = r["counts"]["points"]
 for s in r["stages"]:
     print(f"  {s['name']:10s} {s['seconds']:8.2f} s  peak RSS so far {s['peak_rss_bytes'] / n:6.0f} B/point")
 print(f"normal estimation: {r['values']['normals_points_per_second'] / 1e6:.2f} M points/s")
+PY
+        ;;
+    heap)
+        points=${2:-10000000}
+        lib=/usr/lib/$(gcc -print-multiarch)
+        for p in libjemalloc-dev; do
+            dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
+                $([ "$(id -u)" -eq 0 ] || echo sudo) apt-get install -y -q --no-install-recommends "$p"
+        done
+        with="$work/city_$points.ply"
+        without="$work/city_xyz_$points.ply"
+        [ -f "$with" ] || "$build/tests/vdbrecon_make_bench_data" city "$points" "$with"
+        [ -f "$without" ] || "$build/tests/vdbrecon_make_bench_data" city-xyz "$points" "$without"
+        names=(mimalloc-large mimalloc jemalloc-thp)
+        envs=("" "VDBRECON_HUGE_PAGES=0"
+              "LD_PRELOAD=$lib/libjemalloc.so.2 MALLOC_CONF=thp:always,metadata_thp:auto")
+        run=0
+        for _ in 1 2 3; do
+            for input in "$with" "$without"; do
+                for i in "${!names[@]}"; do
+                    # shellcheck disable=SC2086
+                    env ${envs[$i]} /usr/bin/time -f '%e %M' -o "$work/time.txt" "$exe" reconstruct "$input" \
+                        -o "$work/heap.ply" --no-preview --report "$work/heap.json" > /dev/null 2>&1
+                    echo "$(basename "$input" .ply) ${names[$i]} $(cat "$work/time.txt") $work/heap.json"
+                    cp "$work/heap.json" "$work/heap_$(basename "$input" .ply)_${names[$i]}_$((run += 1)).json"
+                done
+            done
+        done > "$work/heap_runs.txt"
+        python3 - "$work" <<'PY'
+import glob, json, os, statistics, sys
+work = sys.argv[1]
+rows = {}
+for line in open(os.path.join(work, "heap_runs.txt")):
+    inp, name, sec, kb, _ = line.split()
+    rows.setdefault((inp, name), []).append((float(sec), int(kb)))
+stages = {}
+for f in glob.glob(os.path.join(work, "heap_*_*.json")):
+    base = os.path.basename(f)[5:]
+    r = json.load(open(f))
+    for key in rows:
+        if base.startswith(f"{key[0]}_{key[1]}_"):
+            for s in r["stages"]:
+                stages.setdefault(key, {}).setdefault(s["name"], []).append(s["seconds"])
+    os.remove(f)
+print("| input | heap | time | peak RSS | read | splat | extract |")
+print("|---|---|---|---|---|---|---|")
+for (inp, name), runs in rows.items():
+    st = stages.get((inp, name), {})
+    med = lambda k: statistics.median(st[k]) if k in st else float("nan")
+    print(f"| {inp} | {name} | {statistics.median(s for s, _ in runs):.2f} s | "
+          f"{statistics.median(k for _, k in runs) / 1024:.0f} MB | {med('read'):.2f} s | "
+          f"{med('splat'):.2f} s | {med('extract'):.2f} s |")
 PY
         ;;
     city)

@@ -11,6 +11,7 @@ packages=(
     libgtest-dev libgmock-dev libbenchmark-dev
     libcli11-dev nlohmann-json3-dev libeigen3-dev libnanoflann-dev libqhull-dev
     libopenmpi-dev openmpi-bin
+    libmimalloc-dev
     clang-format
     time python3
 )

@@ -44,7 +44,8 @@ target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/e
 vdbrecon_add_suite(vdbrecon_cli_tests
     SOURCES cli/CliTest.cpp
     LIBS vdbrecon::engine)
-target_compile_definitions(vdbrecon_cli_tests PRIVATE VDBRECON_EXE="$<TARGET_FILE:vdbrecon>")
+target_compile_definitions(vdbrecon_cli_tests PRIVATE VDBRECON_EXE="$<TARGET_FILE:vdbrecon>"
+    VDBRECON_MIMALLOC=$<BOOL:${VDBRECON_MIMALLOC}>)
 add_dependencies(vdbrecon_cli_tests vdbrecon)
 
 # Installs the project into a scratch prefix and builds a two-file consumer against it with

@@ -286,24 +286,33 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
               test::readBytes(dir / "m.vdb").substr(0, 8));
 }
 
-TEST(Cli, TheProcessRestartsOnceWithHugePagesUnlessToldNotTo) {
+TEST(Cli, TheHeapIsMimallocOnLargePagesUnlessToldNotTo) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(2000, 3));
     const CliRun plain = runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "a.ply"));
     ASSERT_EQ(plain.code, 0) << plain.output;
     const std::string reconstruct = "reconstruct " + quote(dir / "a.ply") + " --no-preview -o " +
                                     quote(dir / "m.ply") + " --report " + quote(dir / "r.json");
-    ASSERT_EQ(runCli(reconstruct).code, 0);
-    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"huge (glibc.malloc.hugetlb=1)\""),
-              std::string::npos)
-        << test::readBytes(dir / "r.json");
+    auto heap = [&](const std::string& env) {
+        const CliRun run = runCli(reconstruct, env);
+        EXPECT_EQ(run.code, 0) << run.output;
+        const std::string report = test::readBytes(dir / "r.json");
+        const auto at = report.find("\"heap\": \"");
+        if (at == std::string::npos) return std::string("(no heap in the report)");
+        const auto from = at + 9;
+        return report.substr(from, report.find('"', from) - from);
+    };
+#if VDBRECON_MIMALLOC
+    EXPECT_EQ(heap(""), "mimalloc, large pages");
     const std::string mesh = test::readBytes(dir / "m.ply");
-    ASSERT_EQ(runCli(reconstruct, "VDBRECON_HUGE_PAGES=0").code, 0);
-    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"default\""), std::string::npos);
+    EXPECT_EQ(heap("VDBRECON_HUGE_PAGES=0"), "mimalloc");
     EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);  // the heap changes no result
-    // A tunable the user set is kept as it is.
-    ASSERT_EQ(runCli(reconstruct, "GLIBC_TUNABLES=glibc.malloc.hugetlb=0").code, 0);
-    EXPECT_NE(test::readBytes(dir / "r.json").find("\"heap\": \"default\""), std::string::npos);
+    // A setting of the user's is kept as it is.
+    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=0"), "mimalloc");
+    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=1"), "mimalloc, large pages");
+#else
+    EXPECT_EQ(heap(""), "system");
+#endif
 }
 
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
