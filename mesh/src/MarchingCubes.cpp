@@ -288,6 +288,10 @@ private:
         }
     }
 
+    // Pass 1. An edge carries a vertex when its two ends differ in label and one of the (up
+    // to four) cubes around it is complete and meshed: such a cube is cut, and its case
+    // lists every edge whose label changes. So the owned edges are found a z-column of
+    // bits at a time, without visiting cubes; only the triangle count visits the cut cubes.
     void count(std::size_t i, Scratch& s) {
         LeafEdges& out = mEdges[i];
         out.used.fill(0);
@@ -301,33 +305,57 @@ private:
                 if (o[a] < mBox->min()[a] || o[a] - kLeafDim > mBox->max()[a]) return;
             }
         }
-        const bool ownCubes = meshesLeaf(o);
         Columns& c = s.columns;
         buildColumns(i, c);
-        const auto& table = mc::cubeCases();
-        std::uint32_t triangles = 0;
+        // Which of the cube leaves (this one and its -x, -y, -z neighbours) are meshed, as
+        // masks over a cube column's bits: bit 0 is the cube at z = -1 (the -z leaf's).
+        std::uint16_t meshed[2][2];
+        for (int nx = 0; nx < 2; ++nx) {
+            for (int ny = 0; ny < 2; ++ny) {
+                auto in = [&](int nz) {
+                    return meshesLeaf(
+                        o.offsetBy(nx ? 0 : -kLeafDim, ny ? 0 : -kLeafDim, nz ? 0 : -kLeafDim));
+                };
+                meshed[nx][ny] =
+                    static_cast<std::uint16_t>((in(0) ? 0x001u : 0u) | (in(1) ? 0x1FEu : 0u));
+            }
+        }
+        // Complete, meshed cubes with minimum corner (x, y, z), x, y, z in -1 .. 7: bit z + 1
+        // of cube[x + 1][y + 1].
+        std::uint16_t cube[kLeafDim + 1][kLeafDim + 1];
         for (int x = -1; x < kLeafDim; ++x) {
             for (int y = -1; y < kLeafDim; ++y) {
-                for (unsigned cut = c.cutCubes(x, y); cut; cut &= cut - 1) {
-                    const int z = std::countr_zero(cut) - 1;
-                    if (mBox && !meshesLeaf(o.offsetBy(x < 0 ? -kLeafDim : 0, y < 0 ? -kLeafDim : 0,
-                                                       z < 0 ? -kLeafDim : 0))) {
-                        continue;
-                    }
-                    const mc::CubeCase& cc = table[c.cubeCase(x, y, z)];
-                    if (x >= 0 && y >= 0 && z >= 0 && ownCubes) triangles += cc.triangleCount;
-                    for (unsigned m = cc.edgeMask; m; m &= m - 1) {
-                        const int e = std::countr_zero(m);
-                        const int c0 = mc::kEdgeCorners[e][0];
-                        const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
-                                  ez = z + cornerOffset(c0, 2);
-                        // Edges whose lower end lies in another leaf are that leaf's.
-                        if (ex < 0 || ey < 0 || ez < 0 || ex >= kLeafDim || ey >= kLeafDim ||
-                            ez >= kLeafDim) {
-                            continue;
-                        }
-                        const int bit = edgeBit(e / 4, ex, ey, ez);
-                        out.used[bit >> 6] |= std::uint64_t{1} << (bit & 63);
+                const unsigned a =
+                    c.act(x, y) & c.act(x + 1, y) & c.act(x, y + 1) & c.act(x + 1, y + 1);
+                cube[x + 1][y + 1] =
+                    static_cast<std::uint16_t>(a & (a >> 1) & meshed[x >= 0][y >= 0]);
+            }
+        }
+        auto at = [&](int x, int y) -> unsigned { return cube[x + 1][y + 1]; };
+        for (int x = 0; x < kLeafDim; ++x) {
+            for (int y = 0; y < kLeafDim; ++y) {
+                const unsigned lab = c.lab(x, y);
+                // Bit z + 1 of each mask: the edge from (x, y, z) along the axis; z in 0 .. 7.
+                const unsigned zCubes = at(x - 1, y - 1) | at(x, y - 1) | at(x - 1, y) | at(x, y);
+                const unsigned zUsed = (lab ^ (lab >> 1)) & zCubes;
+                const unsigned xCubes = at(x, y - 1) | at(x, y);
+                const unsigned xUsed = (lab ^ c.lab(x + 1, y)) & (xCubes | (xCubes << 1));
+                const unsigned yCubes = at(x - 1, y) | at(x, y);
+                const unsigned yUsed = (lab ^ c.lab(x, y + 1)) & (yCubes | (yCubes << 1));
+                const int shift = 8 * y;
+                out.used[0 * kLeafDim + x] |= std::uint64_t{(xUsed >> 1) & 0xFFu} << shift;
+                out.used[1 * kLeafDim + x] |= std::uint64_t{(yUsed >> 1) & 0xFFu} << shift;
+                out.used[2 * kLeafDim + x] |= std::uint64_t{(zUsed >> 1) & 0xFFu} << shift;
+            }
+        }
+        std::uint32_t triangles = 0;
+        if (meshesLeaf(o)) {
+            const auto& table = mc::cubeCases();
+            for (int x = 0; x < kLeafDim; ++x) {
+                for (int y = 0; y < kLeafDim; ++y) {
+                    for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
+                        triangles +=
+                            table[c.cubeCase(x, y, std::countr_zero(cut) - 1)].triangleCount;
                     }
                 }
             }
@@ -454,20 +482,25 @@ private:
                 for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
                     const int z = std::countr_zero(cut) - 1;
                     const mc::CubeCase& cc = table[c.cubeCase(x, y, z)];
+                    // The vertex of each edge the case uses, once per cube (a vertex serves
+                    // about two of its triangles).
+                    std::array<std::uint32_t, 12> vertex;
+                    for (unsigned m = cc.edgeMask; m; m &= m - 1) {
+                        const int e = std::countr_zero(m);
+                        const int c0 = mc::kEdgeCorners[e][0];
+                        const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
+                                  ez = z + cornerOffset(c0, 2);
+                        // The owner exists: the edge's lower end is an active corner.
+                        const std::int32_t n =
+                            owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
+                        const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
+                        vertex[e] =
+                            static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
+                    }
                     for (int tri = 0; tri < cc.triangleCount; ++tri) {
-                        std::array<std::uint32_t, 3> idx;
-                        for (int k = 0; k < 3; ++k) {
-                            const int e = cc.triangles[3 * tri + k];
-                            const int c0 = mc::kEdgeCorners[e][0];
-                            const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
-                                      ez = z + cornerOffset(c0, 2);
-                            // The owner exists: the edge's lower end is an active corner.
-                            const std::int32_t n =
-                                owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
-                            const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
-                            idx[k] =
-                                static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
-                        }
+                        std::array<std::uint32_t, 3> idx = {vertex[cc.triangles[3 * tri]],
+                                                            vertex[cc.triangles[3 * tri + 1]],
+                                                            vertex[cc.triangles[3 * tri + 2]]};
                         if (mFlip) std::swap(idx[1], idx[2]);
                         out.triangles[t++ - out.firstTriangle] = idx;
                     }
