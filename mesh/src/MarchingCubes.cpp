@@ -32,6 +32,18 @@ namespace {
 
 using namespace detail::mc;
 
+// Edge e of a cube as an offset to the owned-edge bit of the cube's minimum corner: the bit of
+// its lower end, on its axis, when that end lies in the same leaf.
+constexpr std::array<int, 12> kEdgeBitOffset = [] {
+    std::array<int, 12> offset{};
+    for (int e = 0; e < 12; ++e) {
+        const int c0 = mc::kEdgeCorners[e][0];
+        offset[e] = ((e / 4) << 9) | (cornerOffset(c0, 0) << 6) | (cornerOffset(c0, 1) << 3) |
+                    cornerOffset(c0, 2);
+    }
+    return offset;
+}();
+
 template <typename GridT>
 class Extractor {
 public:
@@ -420,6 +432,23 @@ private:
         return s.gradient[gi] = g;
     }
 
+    // The vertex of each edge in @p edgeMask of the cube with minimum corner (x, y, z), 0 .. 7,
+    // whose edges may belong to the +x, +y, +z neighbours (owner: the 2 x 2 x 2 block of
+    // leaves starting here).
+    void vertexIds(int x, int y, int z, unsigned edgeMask, const std::array<std::int32_t, 8>& owner,
+                   std::array<std::uint32_t, 12>& vertex) const {
+        for (unsigned m = edgeMask; m; m &= m - 1) {
+            const int e = std::countr_zero(m);
+            const int c0 = mc::kEdgeCorners[e][0];
+            const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
+                      ez = z + cornerOffset(c0, 2);
+            // The owner exists: the edge's lower end is an active corner.
+            const std::int32_t n = owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
+            const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
+            vertex[e] = static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
+        }
+    }
+
     void fill(std::size_t i, Scratch& s, const Target& out) const {
         const LeafEdges& own = mEdges[i];
         const LeafBits& bits = mBits[i];
@@ -485,17 +514,17 @@ private:
                     // The vertex of each edge the case uses, once per cube (a vertex serves
                     // about two of its triangles).
                     std::array<std::uint32_t, 12> vertex;
-                    for (unsigned m = cc.edgeMask; m; m &= m - 1) {
-                        const int e = std::countr_zero(m);
-                        const int c0 = mc::kEdgeCorners[e][0];
-                        const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
-                                  ez = z + cornerOffset(c0, 2);
-                        // The owner exists: the edge's lower end is an active corner.
-                        const std::int32_t n =
-                            owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
-                        const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
-                        vertex[e] =
-                            static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
+                    if (x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1) {
+                        // Inside the leaf (two cubes in three): every edge is its own.
+                        const int base = edgeBit(0, x, y, z);
+                        const std::uint64_t start = mVertexStart[i];
+                        for (unsigned m = cc.edgeMask; m; m &= m - 1) {
+                            const int e = std::countr_zero(m);
+                            vertex[e] = static_cast<std::uint32_t>(
+                                start + own.rank(base + kEdgeBitOffset[e]));
+                        }
+                    } else {
+                        vertexIds(x, y, z, cc.edgeMask, owner, vertex);
                     }
                     for (int tri = 0; tri < cc.triangleCount; ++tri) {
                         std::array<std::uint32_t, 3> idx = {vertex[cc.triangles[3 * tri]],

@@ -15,10 +15,10 @@ constexpr int kLeafDim = 8;
 constexpr int kSpan = 11;
 constexpr int kEdgeWords = 3 * 512 / 64;  // owned edges: 3 axes x 512 lower ends
 
-inline int edgeBit(int axis, int x, int y, int z) {
+constexpr int edgeBit(int axis, int x, int y, int z) {
     return (axis << 9) | (x << 6) | (y << 3) | z;
 }
-inline int cornerOffset(int corner, int axis) {
+constexpr int cornerOffset(int corner, int axis) {
     return (corner >> axis) & 1;
 }
 // Which neighbour (0: -1, 1: this leaf, 2: +1) holds local coordinate c, and where in it.
