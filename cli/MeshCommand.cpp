@@ -1,6 +1,7 @@
 // vdbrecon mesh IN.vdb -o OUT: marching cubes over level sets and fog volumes from any tool.
 #include <cstdio>
 #include <iostream>
+#include <optional>
 
 #include "Commands.h"
 #include "Output.h"
@@ -32,22 +33,33 @@ Command addMeshCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
     return {sub, [o] {
-                meshFormatFromPath(o->output);  // refuse a bad extension before the work
+                // A PLY mesh of one grid goes to its file while marching cubes makes it:
+                // the mesh is never held, and its records are encoded by the workers.
+                const bool stream =
+                    meshFormatFromPath(o->output) == MeshFormat::Ply && !o->settings.allGrids;
+                std::optional<PlyMeshFile> streamed;
+                if (stream) streamed.emplace(o->output);
                 Report report;
-                const TriangleMesh mesh = meshVolumeFile(o->input, o->settings, report);
+                const TriangleMesh mesh =
+                    meshVolumeFile(o->input, o->settings, report, stream ? &*streamed : nullptr);
                 {
                     ScopedStage stage(report, "write");
-                    writeMesh(mesh, o->output);
+                    if (streamed) {
+                        streamed->commit();
+                    } else {
+                        writeMesh(mesh, o->output);
+                    }
                 }
                 printWarnings(report);
                 writeReport(report, o->report);
                 char line[256];
                 std::snprintf(line, sizeof(line),
-                              "meshed %s: %lld active voxels -> %zu vertices, %zu triangles "
+                              "meshed %s: %lld active voxels -> %lld vertices, %lld triangles "
                               "(%.1f M active voxels/s)\n",
                               report.text("grids").c_str(),
                               static_cast<long long>(report.count("active_voxels")),
-                              mesh.vertexCount(), mesh.triangleCount(),
+                              static_cast<long long>(report.count("vertices")),
+                              static_cast<long long>(report.count("triangles")),
                               report.value("active_voxels_per_second") / 1e6);
                 std::cout << line << "wrote " << o->output << "\n";
                 return 0;

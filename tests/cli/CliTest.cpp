@@ -16,6 +16,7 @@
 
 #include "TestData.h"
 #include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/mesh/MeshCheck.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/VdbIo.h"
@@ -231,6 +232,31 @@ TEST(CliMesh, GridSelectionAndErrors) {
     ASSERT_EQ(all.segments.size(), all.triangleCount());
     EXPECT_EQ(std::count(all.segments.begin(), all.segments.end(), 1) > 0, true);
     EXPECT_EQ(checkMesh(all).components, 2u);
+}
+
+TEST(CliMesh, AStreamedPlyHoldsTheBytesOfTheMeshWrittenWhole) {
+    // `mesh` streams a PLY of one grid into its file as marching cubes makes it; the file
+    // must be the one writeMesh() gives for the whole mesh, for float and double grids.
+    test::TempDir dir;
+    const auto vdb = writeSphereVdb(dir, "s.vdb");
+    const openvdb::GridPtrVec grids = readVdbFile(vdb);
+    for (const char* name : {"surface", "pebble"}) {
+        const auto streamed = dir / (std::string(name) + "_streamed.ply");
+        const auto whole = dir / (std::string(name) + "_whole.ply");
+        ASSERT_EQ(runCli("mesh " + quote(vdb) + " --grid " + name + " -o " + quote(streamed)).code,
+                  0);
+        for (const auto& g : grids) {
+            if (g->getName() != name) continue;
+            if (auto f = openvdb::GridBase::grid<openvdb::FloatGrid>(g)) {
+                writeMesh(extractSurface(*f), whole);
+            } else {
+                writeMesh(extractSurface(*openvdb::GridBase::grid<openvdb::DoubleGrid>(g)), whole);
+            }
+        }
+        const std::string bytes = test::readBytes(streamed);
+        EXPECT_GT(bytes.size(), 1000u) << name;
+        EXPECT_EQ(bytes, test::readBytes(whole)) << name;
+    }
 }
 
 TEST(CliMesh, OneAndTwoThreadsWriteIdenticalFiles) {

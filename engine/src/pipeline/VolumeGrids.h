@@ -14,7 +14,8 @@ namespace vdbrecon {
 /// As meshVolumeFile() on grids read from @p source (named in messages and the report),
 /// without the "read_vdb" stage.
 TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesystem::path& source,
-                             const VolumeMeshSettings& settings, Report& report);
+                             const VolumeMeshSettings& settings, Report& report,
+                             PlyMeshFile* file = nullptr);
 
 /// Writes @p grids to @p path with the run's metadata ("creator", "source_file",
 /// "voxel_size", "band_width_voxels"; "world_offset" with outputs.vdbLocal) and storage

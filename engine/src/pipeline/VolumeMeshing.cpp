@@ -26,17 +26,21 @@ std::string describe(const openvdb::GridPtrVec& grids) {
 }  // namespace
 
 TriangleMesh meshVolumeFile(const std::filesystem::path& path, const VolumeMeshSettings& settings,
-                            Report& report) {
+                            Report& report, PlyMeshFile* file) {
     openvdb::GridPtrVec grids;
     {
         ScopedStage stage(report, "read_vdb");
         grids = readVdbFile(path);
     }
-    return meshVolumeGrids(grids, path, settings, report);
+    return meshVolumeGrids(grids, path, settings, report, file);
 }
 
 TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesystem::path& path,
-                             const VolumeMeshSettings& settings, Report& report) {
+                             const VolumeMeshSettings& settings, Report& report,
+                             PlyMeshFile* file) {
+    if (file && settings.allGrids) {
+        throw InputError("meshing every grid gives segment ids, which a streamed PLY has not");
+    }
     openvdb::GridPtrVec scalar;
     for (const auto& g : grids) {
         if (isScalar(*g)) scalar.push_back(g);
@@ -82,17 +86,23 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
             for (const auto& [grid, segment] : chosen) {
                 activeVoxels += static_cast<std::int64_t>(grid->activeVoxelCount());
                 TriangleMesh part;
-                if (auto f = openvdb::GridBase::grid<openvdb::FloatGrid>(grid)) {
-                    leaves += static_cast<std::int64_t>(f->tree().leafCount());
-                    part = extractSurface(*f, mc);
+                auto f = openvdb::GridBase::grid<openvdb::FloatGrid>(grid);
+                auto d = openvdb::GridBase::grid<openvdb::DoubleGrid>(grid);
+                leaves +=
+                    static_cast<std::int64_t>(f ? f->tree().leafCount() : d->tree().leafCount());
+                if (f && file) {
+                    extractSurface(*f, *file, mc);
                 } else {
-                    auto d = openvdb::GridBase::grid<openvdb::DoubleGrid>(grid);
-                    leaves += static_cast<std::int64_t>(d->tree().leafCount());
-                    part = extractSurface(*d, mc);
+                    part = f ? extractSurface(*f, mc) : extractSurface(*d, mc);
                 }
                 if (settings.allGrids) {
                     mesh.append(part, segment);
-                } else {
+                } else if (file && !f) {
+                    // A double grid's mesh, made whole: the file takes it as one part.
+                    file->begin(part.origin, part.vertexCount(), part.triangleCount());
+                    if (!part.positions.empty())
+                        file->write(0, part.positions, part.normals, 0, part.triangles);
+                } else if (!file) {
                     mesh = std::move(part);
                 }
                 names += (names.empty() ? "" : ",") + grid->getName();
@@ -109,9 +119,11 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     report.setCount("grids", static_cast<std::int64_t>(chosen.size()));
     report.setCount("active_voxels", activeVoxels);
     report.setCount("leaf_nodes", leaves);
-    report.setCount("vertices", static_cast<std::int64_t>(mesh.vertexCount()));
-    report.setCount("triangles", static_cast<std::int64_t>(mesh.triangleCount()));
-    if (mesh.triangleCount() == 0)
+    const std::uint64_t triangles = file ? file->triangleCount() : mesh.triangleCount();
+    report.setCount("vertices",
+                    static_cast<std::int64_t>(file ? file->vertexCount() : mesh.vertexCount()));
+    report.setCount("triangles", static_cast<std::int64_t>(triangles));
+    if (triangles == 0)
         report.warn("the isosurface is empty at isovalue " + std::to_string(settings.isovalue));
     return mesh;
 }

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "vdbrecon/engine/Report.h"
+#include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 
 namespace vdbrecon {
@@ -25,12 +26,15 @@ struct VolumeMeshSettings {
 
 /// @brief Reads @p path and extracts the chosen grids' isosurfaces.
 ///
+/// With @p file (one grid: not allGrids), the mesh goes to the file while marching cubes
+/// makes it, and the returned mesh is empty: the mesh is never held, and the file's bytes are
+/// those writeMesh() gives. The caller commits the file.
 /// Adds stages "read_vdb" and "extract", counts "grids", "active_voxels", "leaf_nodes",
 /// "vertices", "triangles", the value "active_voxels_per_second" and the text "grids"
 /// (names, comma separated) to @p report.
 /// @throw IoError when the file cannot be opened; InputError when it is not a VDB file, the
 /// named grid is missing (the message lists the grids there are), or no scalar grid exists.
 TriangleMesh meshVolumeFile(const std::filesystem::path& path, const VolumeMeshSettings& settings,
-                            Report& report);
+                            Report& report, PlyMeshFile* file = nullptr);
 
 }  // namespace vdbrecon
