@@ -18,6 +18,11 @@ constexpr int kExitStopped = 7;
 /// a preloaded allocator or sanitizer). Reports carry it as "heap".
 std::string heapPages();
 
+/// Option checks shared by the commands: a number > 0 that is finite (not nan or inf), and a
+/// thread count in 0 .. detail::kMaxThreads.
+CLI::Validator positiveFinite();
+CLI::Validator threadCount();
+
 struct Command {
     CLI::App* app;             ///< the subcommand's option table
     std::function<int()> run;  ///< runs it; returns the exit code

@@ -114,7 +114,7 @@ Command addDemoCommand(CLI::App& app) {
         ->check(CLI::Range(0.0, 1.0))
         ->capture_default_str();
     sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")
-        ->check(CLI::NonNegativeNumber)
+        ->check(threadCount())
         ->capture_default_str();
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png");
     sub->add_option(

@@ -29,7 +29,7 @@ Command addMeshCommand(CLI::App& app) {
     sub->add_option("--isovalue", o->settings.isovalue, "Surface value (0 for level sets)")
         ->capture_default_str();
     sub->add_option("--threads", o->settings.threads, "Worker threads (0: all cores)")
-        ->check(CLI::NonNegativeNumber)
+        ->check(threadCount())
         ->capture_default_str();
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
     return {sub, [o] {

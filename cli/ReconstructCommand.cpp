@@ -26,7 +26,8 @@ struct Options {
 void addCommonOptions(CLI::App* sub, Options& o) {
     sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
     sub->add_option("--voxel", o.settings.voxelSize,
-                    "Voxel size, world units (default: the mean point spacing)");
+                    "Voxel size, world units (default: the mean point spacing)")
+        ->check(positiveFinite());
     sub->add_option("--band", o.settings.bandVoxels, "Narrow-band half-width, voxels")
         ->check(CLI::Range(1.0, 64.0))
         ->capture_default_str();
@@ -105,7 +106,7 @@ void addOrientOptions(CLI::App* sub, std::string& orient, ReconstructSettings& s
         ->check(CLI::Range(3, 256))
         ->capture_default_str();
     sub->add_option("--threads", settings.threads, "Worker threads (0: all cores)")
-        ->check(CLI::NonNegativeNumber)
+        ->check(threadCount())
         ->capture_default_str();
 }
 

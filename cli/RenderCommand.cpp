@@ -32,8 +32,7 @@ Command addRenderCommand(CLI::App& app) {
         ->check(CLI::IsMember({"normal", "segment", "height"}));
     sub->add_option("--isovalue", o->isovalue,
                     ".vdb input: the surface value (0 ray-casts level sets; e.g. 0.5 for fog)");
-    sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")
-        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")->check(threadCount());
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
     return {sub, [o] {
                 RenderSettings s;

@@ -3,6 +3,7 @@
 // Exit codes (also in the README): 0 success, 1 usage error, 2 bad input, 3 I/O error,
 // 4 resource limit (memory), 5 internal error, 6 `check` found the mesh open or non-manifold,
 // 7 a tiled run stopped at --max-tiles (finish it with --resume).
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
@@ -16,6 +17,7 @@
 
 #include "Commands.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/Tiles.h"
 
 namespace {
@@ -75,11 +77,28 @@ std::string vdbrecon::cli::optionForSetting(const std::string& field) {
         {"resume", "--resume"},
         {"splitTiles", "--split-tiles"},
         {"maxTiles", "--max-tiles"},
-        {"cellSize", "--cell"}};
+        {"cellSize", "--cell"},
+        {"threads", "--threads"}};
     for (const auto& [f, option] : kOptions) {
         if (field == f) return option;
     }
     return {};
+}
+
+CLI::Validator vdbrecon::cli::positiveFinite() {
+    return CLI::Validator(
+        [](const std::string& text) -> std::string {
+            double value = 0.0;
+            if (!CLI::detail::lexical_cast(text, value) || !std::isfinite(value) || value <= 0) {
+                return "must be a positive, finite number, not " + text;
+            }
+            return {};
+        },
+        "POSITIVE");
+}
+
+CLI::Validator vdbrecon::cli::threadCount() {
+    return CLI::Range(0, vdbrecon::detail::kMaxThreads);
 }
 
 std::string vdbrecon::cli::heapPages() {

@@ -381,6 +381,26 @@ TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
                      quote(dir / "h.ply"))
                   .code,
               1);
+    // A voxel size that is not a positive, finite number is refused, not replaced by the
+    // automatic one; thread counts past what TBB can start are refused, not crashed on.
+    for (const char* voxel : {"0", "-1", "nan", "inf", "-inf", "1e400"}) {
+        const CliRun bad = runCli("reconstruct " + quote(dir / "n.xyz") + " --voxel " + voxel +
+                                  " -o " + quote(dir / "v.ply"));
+        EXPECT_EQ(bad.code, 1) << voxel << ": " << bad.output;
+        EXPECT_NE(bad.output.find("--voxel"), std::string::npos) << bad.output;
+    }
+    for (const char* command : {"reconstruct", "splat"}) {
+        const CliRun many = runCli(std::string(command) + " " + quote(dir / "n.xyz") +
+                                   " --voxel 0.5 --threads 100000 -o " + quote(dir / "t.ply"));
+        EXPECT_EQ(many.code, 1) << many.output;
+        EXPECT_NE(many.output.find("--threads"), std::string::npos) << many.output;
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir / "v.ply"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "t.ply"));
+    EXPECT_EQ(runCli("reconstruct " + quote(dir / "n.xyz") + " --voxel 0.5 --threads 1024 -o " +
+                     quote(dir / "t.ply"))
+                  .code,
+              0);
 }
 
 TEST(CliSegment, DemoPointsGetOneClusterPerPlaneInFileOrder) {

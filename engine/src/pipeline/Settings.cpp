@@ -1,6 +1,7 @@
 #include "pipeline/Settings.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "pipeline/Spacing.h"
@@ -26,6 +27,11 @@ namespace detail {
 
 double deriveVoxelSize(const ReconstructSettings& s,
                        const std::function<double()>& measureSpacing) {
+    if (!std::isfinite(s.voxelSize) || s.voxelSize < 0) {
+        throw InputError::ofSetting("voxelSize",
+                                    "the voxel size must be a positive, finite number (or 0: from "
+                                    "the point spacing)");
+    }
     const double voxel = s.voxelSize > 0 ? s.voxelSize : measureSpacing();
     if (!(voxel > 0)) {
         throw InputError::ofSetting("voxelSize",

@@ -87,6 +87,28 @@ ReconstructSettings voxel(double v) {
 
 }  // namespace
 
+TEST(Reconstruct, VoxelSizesAndThreadCountsOutOfRangeAreRefusedByName) {
+    const PointCloud cloud = spherePoints(2'000, 1.0, 0.0, 1);
+    auto settingRefused = [&](const ReconstructSettings& s) {
+        Report report;
+        try {
+            reconstructCloud(cloud, s, report);
+        } catch (const InputError& e) {
+            return e.setting();
+        }
+        return std::string("(accepted)");
+    };
+    for (const double bad : {-1.0, std::numeric_limits<double>::quiet_NaN(),
+                             std::numeric_limits<double>::infinity()}) {
+        EXPECT_EQ(settingRefused(voxel(bad)), "voxelSize") << bad;
+    }
+    ReconstructSettings many = voxel(0.1);
+    many.threads = 100'000;
+    EXPECT_EQ(settingRefused(many), "threads");
+    many.threads = -1;
+    EXPECT_EQ(settingRefused(many), "threads");
+}
+
 TEST(Reconstruct, SphereSamplesGiveOneClosedAccurateSurface) {
     Report report;
     const Reconstruction r =

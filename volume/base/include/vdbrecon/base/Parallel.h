@@ -12,12 +12,25 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <string>
+
+#include "vdbrecon/base/Error.h"
 
 namespace vdbrecon::detail {
 
+/// The most worker threads a run may ask for. TBB fails (a crash, not an error) when an arena
+/// asks for tens of thousands; no machine this runs on needs more than this.
+inline constexpr int kMaxThreads = 1024;
+
 /// Runs @p work in a task arena of @p threads threads (0: all cores). Library passes run in
 /// the arena of their caller, so this sizes every pass inside @p work.
+/// @throw InputError (setting "threads") unless 0 <= @p threads <= kMaxThreads.
 inline void runWithThreads(int threads, const std::function<void()>& work) {
+    if (threads < 0 || threads > kMaxThreads) {
+        throw InputError::ofSetting(
+            "threads", "the thread count must lie in 0 .. " + std::to_string(kMaxThreads) +
+                           " (0: all cores), not " + std::to_string(threads));
+    }
     tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
     arena.execute(work);
 }
