@@ -6,6 +6,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <nanoflann.hpp>
 #include <vector>
@@ -189,21 +190,60 @@ bool hasNormal(const PointCloud& cloud, std::size_t i) {
     return v[0] != 0.0f || v[1] != 0.0f || v[2] != 0.0f;
 }
 
+// Whether the normals of i and j point apart: the parity of their edge.
+bool opposed(const PointCloud& cloud, std::size_t i, std::size_t j) {
+    const Vec3f &a = cloud.normals[i], &b = cloud.normals[j];
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0;
+}
+
+// Whether the sorted edges carry their parity in their top bit: when the entry numbers leave
+// it free. The tree's loop then reads neither normal, two cache misses per edge, since the
+// edges of one cost bucket lie all over the cloud.
+bool withSigns(std::size_t n, std::size_t k) {
+    return n * k <= 0x7fffffffu;
+}
+
 // The graph's undirected edges between points with normals, as entry numbers (i * k + slot),
-// sorted by cost bucket.
+// sorted by cost bucket; with withSigns(), each with its parity (opposed()) in bit 31.
 std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourGraph& graph,
                                        const NormalSettings& settings) {
     const std::size_t n = cloud.size();
     const std::size_t k = graph.k;
     auto valid = [&](std::size_t i) { return hasNormal(cloud, i); };
+    // Whether j's list holds i. The lists are exact k-nearest (findNeighbours), so a point
+    // nearer to j than j's last neighbour is on it and one farther is not; the distances are
+    // computed as nanoflann computes them (float, summed over x, y, z), so the comparison is
+    // exact. Ties with the last neighbour, and lists padded with the point itself, are
+    // searched.
+    auto distance2 = [&](std::size_t a, std::size_t b) {
+        const Vec3f &p = cloud.positions[a], &q = cloud.positions[b];
+        float d = 0.0f;
+        for (int axis = 0; axis < 3; ++axis) {
+            const float diff = p[axis] - q[axis];
+            d += diff * diff;
+        }
+        return d;
+    };
+    std::vector<float> reach(n);
+    detail::forRange(settings.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t j = r.begin(); j != r.end(); ++j) {
+            const std::uint32_t last = graph.index[j * k + k - 1];
+            // A padded list ends with the point itself: no radius to compare with.
+            reach[j] = last == j ? -1.0f : distance2(j, last);
+        }
+    });
+    auto lists = [&](std::uint32_t j, std::size_t i) {
+        const float d = distance2(j, i);
+        if (reach[j] >= 0.0f && d != reach[j]) return d < reach[j];
+        const std::uint32_t* back = &graph.index[static_cast<std::size_t>(j) * k];
+        return std::find(back, back + k, static_cast<std::uint32_t>(i)) != back + k;
+    };
     // Each undirected edge once: entry (i, slot) stands for {i, j} unless j is i, a normal is
     // missing, or j lists i too and j < i (then j's entry stands for it).
     auto kept = [&](std::size_t i, std::size_t slot) {
         const std::uint32_t j = graph.index[i * k + slot];
         if (j == i || !valid(i) || !valid(j)) return false;
-        if (j > i) return true;
-        const std::uint32_t* back = &graph.index[static_cast<std::size_t>(j) * k];
-        return std::find(back, back + k, static_cast<std::uint32_t>(i)) == back + k;
+        return j > i || !lists(j, i);
     };
     // Kruskal's algorithm on the cost-sorted edges. The sort is a counting sort over fixed
     // chunks of points (not threads), so the order, (cost bucket, entry), and with it the tree,
@@ -230,8 +270,12 @@ std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourG
     perChunk([](std::uint32_t* at, std::size_t, std::size_t, std::uint32_t b) { ++at[b]; });
     const std::uint32_t total = detail::chunkOffsets(offsets.data(), kChunks, kCostBuckets);
     std::vector<std::uint32_t> edges(total);
+    const bool withSign = withSigns(n, k);
     perChunk([&](std::uint32_t* at, std::size_t i, std::size_t slot, std::uint32_t b) {
-        edges[at[b]++] = static_cast<std::uint32_t>(i * k + slot);
+        std::uint32_t entry = static_cast<std::uint32_t>(i * k + slot);
+        if (withSign)
+            entry |= static_cast<std::uint32_t>(opposed(cloud, i, graph.index[entry])) << 31;
+        edges[at[b]++] = entry;
     });
     return edges;
 }
@@ -294,10 +338,20 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
     const std::size_t k = graph.k;
     std::vector<std::uint32_t> edges = sortedEdges(cloud, graph, settings);
     SignForest forest(n);
-    for (const std::uint32_t e : edges) {
-        const std::uint32_t i = e / static_cast<std::uint32_t>(k), j = graph.index[e];
-        const Vec3f &a = cloud.normals[i], &b = cloud.normals[j];
-        forest.join(i, j, a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0);
+    const auto k32 = static_cast<std::uint32_t>(k);
+    // k is usually a power of two (16 by default): a shift instead of a division per edge.
+    const int shift = std::has_single_bit(k32) ? std::countr_zero(k32) : -1;
+    auto pointOf = [&](std::uint32_t entry) { return shift >= 0 ? entry >> shift : entry / k32; };
+    if (withSigns(n, k)) {
+        for (const std::uint32_t e : edges) {
+            const std::uint32_t entry = e & 0x7fffffffu;
+            forest.join(pointOf(entry), graph.index[entry], static_cast<std::uint8_t>(e >> 31));
+        }
+    } else {
+        for (const std::uint32_t e : edges) {
+            const std::uint32_t i = pointOf(e), j = graph.index[e];
+            forest.join(i, j, opposed(cloud, i, j));
+        }
     }
     edges = {};
     return signParts(cloud, forest);

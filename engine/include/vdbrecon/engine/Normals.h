@@ -59,7 +59,9 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
 /// edge (about 10 per point for k = 16) plus 6 bytes per point; then 14 bytes per point.
 /// @return the number of normals flipped.
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings = {});
-/// @brief The same over neighbour lists already found for this cloud.
+/// @brief The same over neighbour lists already found for this cloud. They must be exact
+/// k-nearest lists, as findNeighbours() finds them: whether one point lists another is read
+/// from their distance against the list's last one.
 std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
                                  const NormalSettings& settings = {});
 
