@@ -1,12 +1,26 @@
 #pragma once
 // Private: one factory per point format; openPointReader() dispatches to them.
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <limits>
 #include <memory>
 
 #include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon::detail {
+
+/// @brief An attribute value as the integer type that stores it: clamped to the type's range,
+/// then truncated; NaN gives @p ifNaN. Files hold any number (NaN, 1e300) in any field, and a
+/// float-to-integer conversion of a value out of range is undefined.
+template <typename T>
+T clampedCast(double v, T ifNaN = T{0}) {
+    if (std::isnan(v)) return ifNaN;
+    constexpr double lo = static_cast<double>(std::numeric_limits<T>::lowest());
+    constexpr double hi = static_cast<double>(std::numeric_limits<T>::max());
+    return static_cast<T>(std::clamp(v, lo, hi));
+}
 
 std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
                                            const ReadOptions& options);

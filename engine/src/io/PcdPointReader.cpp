@@ -152,10 +152,9 @@ private:
             const double i = value(mMap.intensity);
             // PCL stores intensity as float, either 0–1 or sensor counts.
             const double scaled = i <= 1.0 ? i * 65535.0 : i;
-            batch.intensities.push_back(
-                static_cast<std::uint16_t>(std::clamp(scaled + 0.5, 0.0, 65535.0)));
+            batch.intensities.push_back(clampedCast<std::uint16_t>(scaled + 0.5));
         }
-        if (a.labels) batch.labels.push_back(static_cast<std::int32_t>(value(mMap.label)));
+        if (a.labels) batch.labels.push_back(clampedCast<std::int32_t>(value(mMap.label), -1));
     }
 
     void readAscii(PointBatch& batch, std::size_t maxPoints) {

@@ -38,7 +38,7 @@ std::optional<std::size_t> findAny(const PlyElement& e, const char* const (&name
 std::uint8_t toColor8(double v, PlyType type) {
     if (type == PlyType::UInt16) v /= 257.0;
     if (type == PlyType::Float32 || type == PlyType::Float64) v *= 255.0;
-    return static_cast<std::uint8_t>(std::clamp(v + 0.5, 0.0, 255.0));
+    return clampedCast<std::uint8_t>(v + 0.5);
 }
 
 // Which vertex property feeds which attribute.
@@ -155,14 +155,12 @@ private:
             batch.colors[i] = c;
         }
         if (mMap.intensity) {
-            batch.intensities[i] =
-                static_cast<std::uint16_t>(std::clamp(v(*mMap.intensity) + 0.5, 0.0, 65535.0));
+            batch.intensities[i] = clampedCast<std::uint16_t>(v(*mMap.intensity) + 0.5);
         }
         if (mMap.classification) {
-            batch.classifications[i] =
-                static_cast<std::uint8_t>(std::clamp(v(*mMap.classification), 0.0, 255.0));
+            batch.classifications[i] = clampedCast<std::uint8_t>(v(*mMap.classification));
         }
-        if (mMap.label) batch.labels[i] = static_cast<std::int32_t>(v(*mMap.label));
+        if (mMap.label) batch.labels[i] = clampedCast<std::int32_t>(v(*mMap.label), -1);
     }
 
     // Appends the next block of up to maxPoints fixed-size binary records. Each record

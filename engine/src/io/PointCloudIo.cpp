@@ -1,6 +1,7 @@
 #include "vdbrecon/engine/PointCloudIo.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "vdbrecon/base/AtomicFile.h"
@@ -50,7 +51,16 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
         report.warn(std::to_string(reader->skippedInvalid()) +
                     " points with non-finite coordinates were dropped");
     }
-    warnBeyondFloatRange(report, cloud.maxLocalMagnitude());
+    const double reach = cloud.maxLocalMagnitude();
+    if (!std::isfinite(reach)) {
+        // Finite coordinates (1e300) whose offsets from the origin overflow a float: every
+        // later step would compute with infinities.
+        throw InputError(path,
+                         "coordinates lie too far apart for the local frame's float "
+                         "offsets (beyond 3.4e38 units); the file holds values of "
+                         "another scale");
+    }
+    warnBeyondFloatRange(report, reach);
     return cloud;
 }
 

@@ -138,14 +138,12 @@ public:
             if (attr.intensity) {
                 // Leica PTS intensities run from -2048 to 2047.
                 const double i = value(kIntensity) + (mPtsIntensity ? 2048.0 : 0.0);
-                batch.intensities.push_back(
-                    static_cast<std::uint16_t>(std::clamp(std::round(i), 0.0, 65535.0)));
+                batch.intensities.push_back(clampedCast<std::uint16_t>(std::round(i)));
             }
             if (attr.classification) {
-                batch.classifications.push_back(
-                    static_cast<std::uint8_t>(std::clamp(value(kClass), 0.0, 255.0)));
+                batch.classifications.push_back(clampedCast<std::uint8_t>(value(kClass)));
             }
-            if (attr.labels) batch.labels.push_back(static_cast<std::int32_t>(value(kLabel)));
+            if (attr.labels) batch.labels.push_back(clampedCast<std::int32_t>(value(kLabel), -1));
         }
         return batch.size();
     }
@@ -158,9 +156,7 @@ public:
 
 private:
     double value(Column c) const { return mNumbers[static_cast<std::size_t>(mColumns[c])]; }
-    std::uint8_t channel(Column c) const {
-        return static_cast<std::uint8_t>(std::clamp(std::round(value(c)), 0.0, 255.0));
-    }
+    std::uint8_t channel(Column c) const { return clampedCast<std::uint8_t>(std::round(value(c))); }
 
     void checkCount() const {
         if (mInfo.declaredPoints && *mInfo.declaredPoints != mSeen) {

@@ -50,3 +50,52 @@ TEST(MalformedInput, ZeroPointFilesAreValid) {
         EXPECT_EQ(r.points.size(), 0u) << name;
     }
 }
+
+TEST(MalformedInput, AttributesOutOfRangeOrNaNBecomeDefinedValues) {
+    // Integer attributes read from numbers: clamped to the type, NaN to 0 (labels: -1, none).
+    test::TempDir dir;
+    test::writeBytes(dir / "a.ply",
+                     "ply\nformat ascii 1.0\nelement vertex 4\nproperty double x\n"
+                     "property double y\nproperty double z\nproperty double intensity\n"
+                     "property double classification\nproperty double label\nend_header\n"
+                     "0 0 0 nan nan nan\n1 0 0 1e300 -5 1e10\n2 0 0 -1e300 1e300 -1e10\n"
+                     "3 0 0 12.4 7 42\n");
+    test::writeBytes(dir / "a.xyz",
+                     "x y z intensity classification label\n"
+                     "0 0 0 nan nan nan\n1 0 0 1e300 -5 1e10\n"
+                     "2 0 0 -1e300 1e300 -1e10\n3 0 0 12.4 7 42\n");
+    for (const char* name : {"a.ply", "a.xyz"}) {
+        SCOPED_TRACE(name);
+        Report report;
+        const PointCloud c = readPointCloud(dir / name, {}, report);
+        ASSERT_EQ(c.size(), 4u);
+        ASSERT_EQ(c.labels.size(), 4u);
+        ASSERT_EQ(c.intensities.size(), 4u);
+        ASSERT_EQ(c.classifications.size(), 4u);
+        EXPECT_EQ(c.intensities[0], 0);
+        EXPECT_EQ(c.intensities[1], 65535);
+        EXPECT_EQ(c.intensities[2], 0);
+        EXPECT_EQ(c.intensities[3], 12);
+        EXPECT_EQ(c.classifications[0], 0);
+        EXPECT_EQ(c.classifications[1], 0);
+        EXPECT_EQ(c.classifications[2], 255);
+        EXPECT_EQ(c.classifications[3], 7);
+        EXPECT_EQ(c.labels[0], -1);
+        EXPECT_EQ(c.labels[1], 2147483647);
+        EXPECT_EQ(c.labels[2], -2147483647 - 1);
+        EXPECT_EQ(c.labels[3], 42);
+    }
+}
+
+TEST(MalformedInput, CoordinatesBeyondFloatOffsetsAreRefused) {
+    test::TempDir dir;
+    test::writeBytes(dir / "far.xyz", "0 0 0\n1e300 0 0\n");
+    Report report;
+    try {
+        readPointCloud(dir / "far.xyz", {}, report);
+        ADD_FAILURE() << "accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("far.xyz"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("too far apart"), std::string::npos) << e.what();
+    }
+}
