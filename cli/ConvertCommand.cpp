@@ -3,6 +3,7 @@
 
 #include "Commands.h"
 #include "Output.h"
+#include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/FileSummary.h"
 #include "vdbrecon/engine/PointCloudIo.h"
@@ -29,6 +30,8 @@ Command addConvertCommand(CLI::App& app) {
                   "Drop points with NaN/Inf coordinates instead of refusing the file");
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
     return {sub, [o] {
+                refuseOverwritingInput(o->input, o->output);
+                refuseOverwritingInput(o->input, o->report);
                 Report report;
                 if (isMeshFile(o->input)) {
                     const TriangleMesh mesh = readMesh(o->input);

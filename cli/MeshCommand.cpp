@@ -5,6 +5,7 @@
 
 #include "Commands.h"
 #include "Output.h"
+#include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/engine/VolumeMeshing.h"
 #include "vdbrecon/mesh/MeshIo.h"
 
@@ -33,6 +34,8 @@ Command addMeshCommand(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
     return {sub, [o] {
+                refuseOverwritingInput(o->input, o->output);
+                refuseOverwritingInput(o->input, o->report);
                 // A PLY mesh of one grid goes to its file while marching cubes makes it:
                 // the mesh is never held, and its records are encoded by the workers.
                 const bool stream =

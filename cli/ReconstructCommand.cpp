@@ -5,6 +5,7 @@
 
 #include "Commands.h"
 #include "Output.h"
+#include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/engine/Tiles.h"
@@ -178,6 +179,7 @@ Command addReconstructCommand(CLI::App& app) {
             if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
             o->tiles.workDir = o->workDir;
             o->tiles.progress = tileProgressPrinter();
+            refuseOverwritingInput(o->input, o->report);
             Report report;
             ReconstructOutputs outputs = outputsOf(*o, o->output, o->vdb);
             if (!o->noPreview)
@@ -218,6 +220,7 @@ Command addSplatCommand(CLI::App& app) {
                 if (std::filesystem::path(o->output).extension() != ".vdb") {
                     throw InputError(o->output, "splat writes a .vdb file");
                 }
+                refuseOverwritingInput(o->input, o->report);
                 Report report;
                 const ReconstructRun run =
                     reconstructToFiles(o->input, o->settings, outputsOf(*o, {}, o->output), report);

@@ -341,6 +341,30 @@ TEST(Cli, TheHeapIsMimallocOnLargePagesUnlessToldNotTo) {
 #endif
 }
 
+TEST(Cli, AnOutputThatIsTheInputIsRefusedAndTheInputKept) {
+    test::TempDir dir;
+    test::writeText(dir / "p.xyz", test::randomPoints(500, 3), {' ', false, false, true, false});
+    ASSERT_EQ(runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "a.ply")).code, 0);
+    const std::string before = test::readBytes(dir / "a.ply");
+    std::filesystem::create_directories(dir / "sub");
+    const std::string same = quote(dir / "a.ply"), other = quote(dir / "sub" / ".." / "a.ply");
+    for (const std::string& command :
+         {"convert " + same + " -o " + same, "convert " + same + " -o " + other,
+          "reconstruct " + same + " --voxel 0.1 -o " + other,
+          "reconstruct " + same + " --voxel 0.1 --no-preview -o " + quote(dir / "m.ply") +
+              " --vdb " + same,
+          "reconstruct " + same + " --voxel 0.1 --no-preview -o " + quote(dir / "m.ply") +
+              " --report " + same,
+          "splat " + same + " --voxel 0.1 -o " + quote(dir / "s.vdb") + " --report " + other}) {
+        const CliRun r = runCli(command);
+        EXPECT_EQ(r.code, 2) << command << "\n" << r.output;
+        EXPECT_NE(r.output.find("is the input file"), std::string::npos) << r.output;
+        EXPECT_EQ(test::readBytes(dir / "a.ply"), before) << command;
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.ply"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "s.vdb"));
+}
+
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(100, 1));

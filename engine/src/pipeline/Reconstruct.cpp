@@ -12,6 +12,7 @@
 #include "pipeline/Surface.h"
 #include "pipeline/VolumeGrids.h"
 #include "segment/SegmentReport.h"
+#include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/PointCloudIo.h"
@@ -47,6 +48,8 @@ void refuseTileSettings(const std::filesystem::path& input, const TileSettings& 
 ReconstructRun reconstructToFiles(const std::filesystem::path& input, const ReconstructSettings& s,
                                   const ReconstructOutputs& outputs, Report& report,
                                   const TileSettings& tiles) {
+    for (const auto* out : {&outputs.mesh, &outputs.vdb, &outputs.preview})
+        refuseOverwritingInput(input, *out);
     const TileGrid grid = chooseTileGrid(input, s, tiles, report);
     if (grid.tileSize > 0) {
         ReconstructOutputs tiled = outputs;

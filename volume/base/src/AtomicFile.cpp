@@ -11,6 +11,17 @@
 
 namespace vdbrecon {
 
+void refuseOverwritingInput(const std::filesystem::path& input,
+                            const std::filesystem::path& output) {
+    if (input.empty() || output.empty()) return;
+    std::error_code ec;
+    if (std::filesystem::equivalent(input, output, ec) && !ec) {
+        throw InputError(output,
+                         "is the input file, which the output would replace; write "
+                         "to another path");
+    }
+}
+
 namespace {
 constexpr std::size_t kBufferBytes = 1 << 20;
 }

@@ -10,6 +10,12 @@
 
 namespace vdbrecon {
 
+/// @brief Refuses to write @p output over @p input: an output that names the input file (the
+/// same path, or another path to the same file) would replace what it is made from.
+/// @throw InputError naming @p output.
+void refuseOverwritingInput(const std::filesystem::path& input,
+                            const std::filesystem::path& output);
+
 class AtomicFile {
 public:
     /// How the content gets into the temporary file.
