@@ -16,6 +16,7 @@
 #endif
 
 #include "Commands.h"
+#include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/Tiles.h"
@@ -115,6 +116,8 @@ std::string vdbrecon::cli::heapPages() {
 }
 
 int main(int argc, char** argv) {
+    // Interrupted runs leave no temporary file (finished tiles stay for --resume).
+    vdbrecon::removeTemporaryFilesOnSignals();
     const MpiSession mpi(&argc, &argv);
     CLI::App app{"vdbrecon " VDBRECON_VERSION
                  ": point clouds to surfaces through sparse OpenVDB volumes"};

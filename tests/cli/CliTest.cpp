@@ -1,12 +1,17 @@
 // The vdbrecon executable: exit codes, messages and outputs as a user sees them.
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <thread>
+#include <vector>
 
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetSphere.h>
@@ -363,6 +368,59 @@ TEST(Cli, AnOutputThatIsTheInputIsRefusedAndTheInputKept) {
     }
     EXPECT_FALSE(std::filesystem::exists(dir / "m.ply"));
     EXPECT_FALSE(std::filesystem::exists(dir / "s.vdb"));
+}
+
+namespace {
+
+// Temporary files (AtomicFile's ".NAME.tmp-XXXXXX") in @p folder.
+std::vector<std::string> temporaries(const std::filesystem::path& folder) {
+    std::vector<std::string> found;
+    for (const auto& e : std::filesystem::directory_iterator(folder)) {
+        const std::string name = e.path().filename().string();
+        if (name.find(".tmp-") != std::string::npos) found.push_back(name);
+    }
+    return found;
+}
+
+}  // namespace
+
+TEST(Cli, SignalsEndARunWithoutTemporaryFilesAndWithTheSignalsStatus) {
+    test::TempDir dir;
+    ASSERT_EQ(runCli("demo --points 600000 --no-preview -o " + quote(dir / "demo")).code, 0);
+    const std::string points = (dir / "demo" / "demo_points.ply").string();
+    std::filesystem::create_directories(dir / "out");
+    for (const int sig : {SIGINT, SIGTERM}) {
+        SCOPED_TRACE(sig);
+        const std::string mesh = (dir / "out" / "m.ply").string();
+        const std::string vdb = (dir / "out" / "m.vdb").string();
+        const pid_t child = fork();
+        ASSERT_GE(child, 0);
+        if (child == 0) {
+            std::freopen("/dev/null", "w", stdout);
+            std::freopen("/dev/null", "w", stderr);
+            ::signal(SIGINT, SIG_DFL);
+            ::signal(SIGTERM, SIG_DFL);
+            execl(VDBRECON_EXE, VDBRECON_EXE, "reconstruct", points.c_str(), "-o", mesh.c_str(),
+                  "--vdb", vdb.c_str(), "--no-preview", static_cast<char*>(nullptr));
+            _exit(127);
+        }
+        // The streamed mesh's temporary file appears before the points are read: signal the
+        // run once it is there, while the work goes on.
+        const auto start = std::chrono::steady_clock::now();
+        while (temporaries(dir / "out").empty() &&
+               std::chrono::steady_clock::now() - start < std::chrono::seconds(30)) {
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        }
+        ASSERT_FALSE(temporaries(dir / "out").empty()) << "the run made no temporary file";
+        ::kill(child, sig);
+        int status = 0;
+        ASSERT_EQ(::waitpid(child, &status, 0), child);
+        ASSERT_TRUE(WIFSIGNALED(status)) << "the run ended by itself, status " << status;
+        EXPECT_EQ(WTERMSIG(status), sig);
+        EXPECT_TRUE(temporaries(dir / "out").empty()) << temporaries(dir / "out").front();
+        EXPECT_FALSE(std::filesystem::exists(mesh));
+        EXPECT_FALSE(std::filesystem::exists(vdb));
+    }
 }
 
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {

@@ -1,7 +1,9 @@
 #include "vdbrecon/base/AtomicFile.h"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -24,6 +26,55 @@ void refuseOverwritingInput(const std::filesystem::path& input,
 
 namespace {
 constexpr std::size_t kBufferBytes = 1 << 20;
+
+// The temporary files that exist now, for the signal handler: fixed slots, so that the
+// handler reads them without locks or allocation. A slot is claimed, its path written, and
+// only then marked live; the handler reads live slots only.
+constexpr int kSlots = 64;
+struct TempSlot {
+    std::atomic<bool> claimed{false};
+    std::atomic<bool> live{false};
+    char path[4096];
+};
+TempSlot gTempSlots[kSlots];
+
+int trackTemporary(const std::string& path) {
+    if (path.size() >= sizeof(TempSlot::path)) return -1;
+    for (int i = 0; i < kSlots; ++i) {
+        bool expected = false;
+        if (!gTempSlots[i].claimed.compare_exchange_strong(expected, true)) continue;
+        std::memcpy(gTempSlots[i].path, path.c_str(), path.size() + 1);
+        gTempSlots[i].live.store(true, std::memory_order_release);
+        return i;
+    }
+    return -1;  // more at once than the slots: this one is not removed on a signal
+}
+
+void untrackTemporary(int slot) {
+    if (slot < 0) return;
+    gTempSlots[slot].live.store(false, std::memory_order_release);
+    gTempSlots[slot].claimed.store(false, std::memory_order_release);
+}
+
+extern "C" void removeTemporariesAndDie(int sig) {
+    for (TempSlot& slot : gTempSlots) {
+        if (slot.live.load(std::memory_order_acquire)) ::unlink(slot.path);
+    }
+    // End as the signal would have, so that the parent sees it.
+    ::signal(sig, SIG_DFL);
+    ::raise(sig);
+}
+}  // namespace
+
+void removeTemporaryFilesOnSignals() {
+    for (const int sig : {SIGINT, SIGTERM, SIGHUP}) {
+        struct sigaction old {};
+        if (::sigaction(sig, nullptr, &old) != 0 || old.sa_handler == SIG_IGN) continue;
+        struct sigaction action {};
+        action.sa_handler = removeTemporariesAndDie;
+        sigemptyset(&action.sa_mask);
+        ::sigaction(sig, &action, nullptr);
+    }
 }
 
 AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::move(target)) {
@@ -41,6 +92,7 @@ AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::m
         throw IoError(mTarget,
                       std::string("cannot create a temporary file: ") + std::strerror(errno));
     }
+    mSlot = trackTemporary(pattern);
     ::close(fd);
     mTemp = pattern;
     if (mode == Mode::ByName) return;
@@ -51,6 +103,7 @@ AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::m
     mStream.open(mTemp, std::ios::binary | std::ios::in | std::ios::out);
     if (!mStream) {
         std::filesystem::remove(mTemp, ec);
+        untrackTemporary(mSlot);
         throw IoError(mTarget, "cannot open a temporary file for writing");
     }
 }
@@ -61,6 +114,7 @@ AtomicFile::~AtomicFile() {
         std::error_code ec;
         std::filesystem::remove(mTemp, ec);
     }
+    untrackTemporary(mSlot);
 }
 
 void AtomicFile::commit() {
@@ -82,6 +136,8 @@ void AtomicFile::commit() {
     std::filesystem::rename(mTemp, mTarget, ec);
     if (ec) throw IoError(mTarget, "cannot rename the finished file into place: " + ec.message());
     mCommitted = true;
+    untrackTemporary(mSlot);
+    mSlot = -1;
 }
 
 }  // namespace vdbrecon

@@ -16,6 +16,12 @@ namespace vdbrecon {
 void refuseOverwritingInput(const std::filesystem::path& input,
                             const std::filesystem::path& output);
 
+/// @brief Makes SIGINT, SIGTERM and SIGHUP remove every AtomicFile's temporary file before
+/// the process ends by the signal as it would have (so shells see 130, 143, 129). For
+/// programs, not libraries: it installs process-wide handlers, and leaves a signal that was
+/// ignored when it was called ignored. Up to 64 temporary files at a time are tracked.
+void removeTemporaryFilesOnSignals();
+
 class AtomicFile {
 public:
     /// How the content gets into the temporary file.
@@ -52,6 +58,7 @@ private:
     std::ofstream mStream;
     std::unique_ptr<char[]> mBuffer;
     bool mCommitted = false;
+    int mSlot = -1;  ///< where the signal handler finds mTemp (-1: not tracked)
 };
 
 }  // namespace vdbrecon
