@@ -88,5 +88,31 @@ TEST(VdbIo, DescriptionListsEveryGrid) {
     EXPECT_THROW(describeVdbFile(dir / "missing.vdb"), IoError);
 }
 
+TEST(VdbIo, TruncatedFilesAreRefusedQuicklyAndFilesWithoutGridsRead) {
+    // Every prefix of a real file is refused as incomplete before OpenVDB reads it: OpenVDB
+    // trusts the lengths it finds, and a cut file made it allocate gigabytes.
+    test::TempDir dir;
+    const auto g = sphere();
+    auto other = g->deepCopy();
+    other->setName("second");
+    writeVdbFile({g, other}, dir / "two.vdb");
+    const std::string bytes = test::readBytes(dir / "two.vdb");
+    ASSERT_GT(bytes.size(), 1000u);
+    for (const std::size_t keep : {std::size_t{0}, std::size_t{8}, std::size_t{20},
+                                   std::size_t{100}, bytes.size() / 2, bytes.size() - 1}) {
+        SCOPED_TRACE(keep);
+        test::writeBytes(dir / "cut.vdb", bytes.substr(0, keep));
+        try {
+            readVdbFile(dir / "cut.vdb");
+            ADD_FAILURE() << "accepted";
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find("cut.vdb"), std::string::npos) << e.what();
+        }
+    }
+    EXPECT_EQ(readVdbFile(dir / "two.vdb").size(), 2u);
+    writeVdbFile({}, dir / "none.vdb");
+    EXPECT_TRUE(readVdbFile(dir / "none.vdb").empty());
+}
+
 }  // namespace
 }  // namespace vdbrecon

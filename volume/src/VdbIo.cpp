@@ -1,7 +1,11 @@
 #include "vdbrecon/volume/VdbIo.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdio>
+#include <fstream>
 #include <mutex>
+#include <string>
 
 #include <openvdb/io/File.h>
 
@@ -15,12 +19,84 @@ void initializeOpenVdb() {
     std::call_once(once, [] { openvdb::initialize(); });
 }
 
+namespace {
+
+// Walks a .vdb file's header and grid descriptors (OpenVDB's layout: io::Archive::readHeader,
+// MetaMap::readMeta, io::GridDescriptor::read) and checks every length and offset against the
+// file's size, before OpenVDB reads the file whole. OpenVDB trusts the lengths it reads: a
+// truncated or damaged file could make it allocate gigabytes, or take minutes, before it
+// fails. Files older than version 212 (no grid offsets) are left to OpenVDB.
+void checkVdbStructure(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw IoError(path, "cannot open for reading");
+    const std::uint64_t size = std::filesystem::file_size(path);
+    auto fail = [&](const std::string& what) {
+        throw InputError(path, "not a complete VDB file: " + what + " (the file has " +
+                                   std::to_string(size) + " bytes)");
+    };
+    auto at = [&] { return static_cast<std::uint64_t>(in.tellg()); };
+    auto read = [&](void* dst, std::uint64_t bytes, const char* what) {
+        if (bytes > size - std::min(size, at())) fail(std::string(what) + " runs past the end");
+        in.read(static_cast<char*>(dst), static_cast<std::streamsize>(bytes));
+        if (!in) fail(std::string(what) + " runs past the end");
+    };
+    auto skip = [&](std::uint64_t bytes, const char* what) {
+        if (bytes > size - std::min(size, at())) fail(std::string(what) + " runs past the end");
+        in.seekg(static_cast<std::streamoff>(bytes), std::ios::cur);
+    };
+    auto skipString = [&](const char* what) {
+        std::uint32_t length = 0;
+        read(&length, 4, what);
+        skip(length, what);
+    };
+    std::int64_t magic = 0;
+    read(&magic, 8, "the header");
+    if (magic != openvdb::OPENVDB_MAGIC) fail("no VDB magic number at its start");
+    std::uint32_t version = 0;
+    read(&version, 4, "the header");
+    if (version < 212) return;
+    skip(8, "the header");  // library version, major and minor
+    char hasOffsets = 0;
+    read(&hasOffsets, 1, "the header");
+    if (version >= 220) skip(36, "the header");  // UUID
+    std::int32_t entries = 0;
+    read(&entries, 4, "the file's metadata");
+    if (entries < 0) fail("a negative metadata count");
+    for (std::int32_t i = 0; i < entries; ++i) {
+        skipString("a metadata name");
+        skipString("a metadata type");
+        skipString("a metadata value");
+    }
+    if (!hasOffsets) return;
+    std::int32_t grids = 0;
+    read(&grids, 4, "the grid count");
+    if (grids < 0) fail("a negative grid count");
+    for (std::int32_t g = 0; g < grids; ++g) {
+        const std::string which = "grid " + std::to_string(g + 1) + " of " + std::to_string(grids);
+        skipString((which + "'s name").c_str());
+        skipString((which + "'s type").c_str());
+        if (version >= 216) skipString((which + "'s parent").c_str());
+        std::int64_t offsets[3] = {0, 0, 0};  // grid, blocks, end
+        read(offsets, sizeof offsets, (which + "'s descriptor").c_str());
+        const std::int64_t here = static_cast<std::int64_t>(at());
+        if (offsets[0] < here || offsets[1] < offsets[0] || offsets[2] < offsets[1] ||
+            static_cast<std::uint64_t>(offsets[2]) > size) {
+            fail(which + " claims bytes " + std::to_string(offsets[0]) + " to " +
+                 std::to_string(offsets[2]));
+        }
+        in.seekg(offsets[2]);
+    }
+}
+
+}  // namespace
+
 openvdb::GridPtrVec readVdbFile(const std::filesystem::path& path) {
     initializeOpenVdb();
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) {
         throw IoError(path, "cannot open: no such file");
     }
+    checkVdbStructure(path);
     try {
         openvdb::io::File file(path.string());
         file.open(false);  // read everything now: the file may be replaced after we return
