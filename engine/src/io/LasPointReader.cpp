@@ -154,10 +154,13 @@ LasHeader parseLasHeader(const unsigned char* h, std::size_t got, std::uint64_t 
     // Compare by division first so that a hostile count cannot overflow the product.
     const std::uint64_t room = size > hd.pointOffset ? size - hd.pointOffset : 0;
     if (hd.pointCount > room / hd.recordLength) {
-        const std::uint64_t need = hd.pointOffset + hd.pointCount * hd.recordLength;
+        // In floating point: the product of a hostile count would wrap in 64 bits.
+        char need[32];
+        std::snprintf(need, sizeof need, "%.0f",
+                      double(hd.pointOffset) + double(hd.pointCount) * double(hd.recordLength));
         throw InputError(path, "truncated: header declares " + std::to_string(hd.pointCount) +
-                                   " points ending at byte offset " + std::to_string(need) +
-                                   " but the file has " + std::to_string(size) + " bytes");
+                                   " points ending at byte offset " + need + " but the file has " +
+                                   std::to_string(size) + " bytes");
     }
 
     return hd;

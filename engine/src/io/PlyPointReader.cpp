@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdio>
 #include <sstream>
 
 #include "io/FormatReaders.h"
@@ -235,12 +236,17 @@ std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
     // A binary file must be long enough for the fixed-size vertex records it declares.
     const std::size_t recordBytes = el.fixedRecordBytes();
     if (header.encoding != PlyEncoding::Ascii && recordBytes > 0 && *v == 0) {
-        const std::uint64_t need = header.dataOffset + el.count * recordBytes;
-        if (file->size() < need) {
+        // A hostile count must not wrap the product: overflow means "too long" as well.
+        std::uint64_t need = 0;
+        const bool wraps = __builtin_mul_overflow(el.count, std::uint64_t{recordBytes}, &need) ||
+                           __builtin_add_overflow(need, std::uint64_t{header.dataOffset}, &need);
+        if (wraps || file->size() < need) {
+            char bytes[32];
+            std::snprintf(bytes, sizeof bytes, "%.0f",
+                          double(header.dataOffset) + double(el.count) * double(recordBytes));
             throw InputError(path, "truncated: header declares " + std::to_string(el.count) +
-                                       " vertices (" + std::to_string(need) +
-                                       " bytes) but the file has " + std::to_string(file->size()) +
-                                       " bytes");
+                                       " vertices (" + bytes + " bytes) but the file has " +
+                                       std::to_string(file->size()) + " bytes");
         }
     }
 

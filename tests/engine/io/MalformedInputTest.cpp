@@ -99,3 +99,27 @@ TEST(MalformedInput, CoordinatesBeyondFloatOffsetsAreRefused) {
         EXPECT_NE(std::string(e.what()).find("too far apart"), std::string::npos) << e.what();
     }
 }
+
+TEST(MalformedInput, VertexCountsWhoseByteCountWrapsAreTruncatedFiles) {
+    // 2^62 records of 12 bytes: the byte count wraps to 0 in 64 bits.
+    test::TempDir dir;
+    for (const char* count :
+         {"4611686018427387904", "1537228672809129302", "18446744073709551615"}) {
+        SCOPED_TRACE(count);
+        test::writeBytes(dir / "huge.ply", std::string("ply\nformat binary_little_endian 1.0\n") +
+                                               "element vertex " + count +
+                                               "\nproperty float x\nproperty float y\n"
+                                               "property float z\nend_header\n" +
+                                               std::string(24, '\0'));
+        Report report;
+        try {
+            readPointCloud(dir / "huge.ply", {}, report);
+            ADD_FAILURE() << "accepted";
+        } catch (const InputError& e) {
+            const std::string msg = e.what();
+            EXPECT_NE(msg.find("huge.ply"), std::string::npos) << msg;
+            EXPECT_NE(msg.find("truncated"), std::string::npos) << msg;
+            EXPECT_EQ(msg.find("e+"), std::string::npos) << msg;  // a whole byte count
+        }
+    }
+}
