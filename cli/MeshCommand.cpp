@@ -6,6 +6,7 @@
 #include "Commands.h"
 #include "Output.h"
 #include "vdbrecon/base/AtomicFile.h"
+#include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/VolumeMeshing.h"
 #include "vdbrecon/mesh/MeshIo.h"
 
@@ -14,6 +15,7 @@ namespace vdbrecon::cli {
 Command addMeshCommand(CLI::App& app) {
     struct Options {
         std::string input, output, report;
+        bool allowEmpty = false;
         VolumeMeshSettings settings;
     };
     auto o = std::make_shared<Options>();
@@ -33,40 +35,51 @@ Command addMeshCommand(CLI::App& app) {
         ->check(threadCount())
         ->capture_default_str();
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
-    return {sub, [o] {
-                refuseOverwritingInput(o->input, o->output);
-                refuseOverwritingInput(o->input, o->report);
-                // A PLY mesh of one grid goes to its file while marching cubes makes it:
-                // the mesh is never held, and its records are encoded by the workers.
-                const bool stream =
-                    meshFormatFromPath(o->output) == MeshFormat::Ply && !o->settings.allGrids;
-                std::optional<PlyMeshFile> streamed;
-                if (stream) streamed.emplace(o->output);
-                Report report;
-                const TriangleMesh mesh =
-                    meshVolumeFile(o->input, o->settings, report, stream ? &*streamed : nullptr);
-                {
-                    ScopedStage stage(report, "write");
-                    if (streamed) {
-                        streamed->commit();
-                    } else {
-                        writeMesh(mesh, o->output);
-                    }
+    sub->add_flag("--allow-empty", o->allowEmpty,
+                  "Write the mesh even when the isosurface is empty (else exit code 8, nothing "
+                  "written)");
+    return {
+        sub, [o] {
+            refuseOverwritingInput(o->input, o->output);
+            refuseOverwritingInput(o->input, o->report);
+            // A PLY mesh of one grid goes to its file while marching cubes makes it:
+            // the mesh is never held, and its records are encoded by the workers.
+            const bool stream =
+                meshFormatFromPath(o->output) == MeshFormat::Ply && !o->settings.allGrids;
+            std::optional<PlyMeshFile> streamed;
+            if (stream) streamed.emplace(o->output);
+            Report report;
+            const TriangleMesh mesh =
+                meshVolumeFile(o->input, o->settings, report, stream ? &*streamed : nullptr);
+            if (report.count("triangles") == 0 && !o->allowEmpty) {
+                char iso[64];
+                std::snprintf(iso, sizeof iso, "%g", o->settings.isovalue);
+                throw vdbrecon::EmptyResultError(o->input + ": the isosurface at isovalue " + iso +
+                                                 " is empty, so nothing was written; --allow-empty "
+                                                 "writes the empty mesh");
+            }
+            {
+                ScopedStage stage(report, "write");
+                if (streamed) {
+                    streamed->commit();
+                } else {
+                    writeMesh(mesh, o->output);
                 }
-                printWarnings(report);
-                writeReport(report, o->report);
-                char line[256];
-                std::snprintf(line, sizeof(line),
-                              "meshed %s: %lld active voxels -> %lld vertices, %lld triangles "
-                              "(%.1f M active voxels/s)\n",
-                              report.text("grids").c_str(),
-                              static_cast<long long>(report.count("active_voxels")),
-                              static_cast<long long>(report.count("vertices")),
-                              static_cast<long long>(report.count("triangles")),
-                              report.value("active_voxels_per_second") / 1e6);
-                std::cout << line << "wrote " << o->output << "\n";
-                return 0;
-            }};
+            }
+            printWarnings(report);
+            writeReport(report, o->report);
+            char line[256];
+            std::snprintf(line, sizeof(line),
+                          "meshed %s: %lld active voxels -> %lld vertices, %lld triangles "
+                          "(%.1f M active voxels/s)\n",
+                          report.text("grids").c_str(),
+                          static_cast<long long>(report.count("active_voxels")),
+                          static_cast<long long>(report.count("vertices")),
+                          static_cast<long long>(report.count("triangles")),
+                          report.value("active_voxels_per_second") / 1e6);
+            std::cout << line << "wrote " << o->output << "\n";
+            return 0;
+        }};
 }
 
 }  // namespace vdbrecon::cli

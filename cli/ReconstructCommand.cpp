@@ -17,7 +17,7 @@ namespace {
 struct Options {
     std::string input, output, vdb, report, orient = "auto", method = "oriented",
                                             compression = "blosc";
-    bool half = false, local = false, noPreview = false;
+    bool half = false, local = false, noPreview = false, allowEmpty = false;
     ReconstructSettings settings;
     bool skipInvalid = false;
     TileSettings tiles;
@@ -67,6 +67,9 @@ void addCommonOptions(CLI::App* sub, Options& o) {
         ->check(CLI::IsMember({"blosc", "zip", "none"}))
         ->capture_default_str();
     sub->add_flag("--half", o.half, "Store the .vdb grids as half floats (about half the size)");
+    sub->add_flag("--allow-empty", o.allowEmpty,
+                  "Write the outputs even when the surface is empty (else exit code 8, nothing "
+                  "written)");
     sub->add_flag("--local", o.local,
                   "Write the .vdb grids at the local origin, with the georeferenced offset as "
                   "metadata world_offset "
@@ -84,6 +87,7 @@ ReconstructOutputs outputsOf(const Options& o, const std::string& mesh, const st
                                                    : VdbCompression::Blosc;
     out.vdbHalf = o.half;
     out.vdbLocal = o.local;
+    out.allowEmpty = o.allowEmpty;
     return out;
 }
 

@@ -2,7 +2,8 @@
 //
 // Exit codes (also in the README): 0 success, 1 usage error, 2 bad input, 3 I/O error,
 // 4 resource limit (memory), 5 internal error, 6 `check` found the mesh open or non-manifold,
-// 7 a tiled run stopped at --max-tiles (finish it with --resume).
+// 7 a tiled run stopped at --max-tiles (finish it with --resume), 8 the result is empty (no
+// surface; nothing written unless --allow-empty).
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
@@ -27,6 +28,7 @@ constexpr int kExitInput = 2;
 constexpr int kExitIo = 3;
 constexpr int kExitResource = 4;
 constexpr int kExitInternal = 5;
+constexpr int kExitEmpty = 8;
 
 // Large clouds spent a third of their time in page faults on a heap of 4 KiB pages. The
 // executable is linked with mimalloc, chosen on measurement (docs/benchmarks.md, "The heap"),
@@ -149,6 +151,9 @@ int main(int argc, char** argv) {
     } catch (const vdbrecon::IoError& e) {
         std::cerr << "error: " << e.what() << "\n";
         return kExitIo;
+    } catch (const vdbrecon::EmptyResultError& e) {
+        std::cerr << "error: " << e.what() << "\n";
+        return kExitEmpty;
     } catch (const vdbrecon::ResourceError& e) {
         std::cerr << "error: " << e.what() << "\n";
         return kExitResource;

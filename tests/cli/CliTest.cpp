@@ -6,6 +6,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
@@ -421,6 +422,62 @@ TEST(Cli, SignalsEndARunWithoutTemporaryFilesAndWithTheSignalsStatus) {
         EXPECT_FALSE(std::filesystem::exists(mesh));
         EXPECT_FALSE(std::filesystem::exists(vdb));
     }
+}
+
+TEST(CliReconstruct, AnEmptySurfaceExitsEightAndWritesNothingUnlessAllowed) {
+    test::TempDir dir;
+    // Collinear points: no normal has a plane, so no point shapes a surface.
+    std::vector<test::TestPoint> line = test::randomPoints(300, 5);
+    for (std::size_t i = 0; i < line.size(); ++i) line[i].position = {0.01 * double(i), 0, 0};
+    test::writeText(dir / "line.xyz", line);
+    const std::string run = "reconstruct " + quote(dir / "line.xyz") + " --voxel 0.05 -o " +
+                            quote(dir / "m.ply") + " --vdb " + quote(dir / "m.vdb");
+    const CliRun empty = runCli(run);
+    EXPECT_EQ(empty.code, 8) << empty.output;
+    EXPECT_NE(empty.output.find("the surface is empty"), std::string::npos) << empty.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.ply"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.vdb"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "preview.png"));
+    EXPECT_EQ(
+        runCli("splat " + quote(dir / "line.xyz") + " --voxel 0.05 -o " + quote(dir / "s.vdb"))
+            .code,
+        8);
+    EXPECT_FALSE(std::filesystem::exists(dir / "s.vdb"));
+    ASSERT_EQ(runCli(run + " --allow-empty").code, 0);
+    EXPECT_EQ(readMesh(dir / "m.ply").triangleCount(), 0u);
+    // mesh: an isovalue no voxel reaches; the message prints it as a number, not 309 digits.
+    const auto vdb = writeSphereVdb(dir, "s.vdb");
+    const CliRun iso =
+        runCli("mesh " + quote(vdb) + " --isovalue 1e308 -o " + quote(dir / "i.ply"));
+    EXPECT_EQ(iso.code, 8) << iso.output;
+    EXPECT_NE(iso.output.find("1e+308"), std::string::npos) << iso.output;
+    EXPECT_LT(iso.output.size(), 400u) << iso.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "i.ply"));
+    EXPECT_EQ(
+        runCli("mesh " + quote(vdb) + " --isovalue 1e308 --allow-empty -o " + quote(dir / "i.ply"))
+            .code,
+        0);
+}
+
+TEST(CliReconstruct, FileNormalsThatAreAllUnusableAreEstimated) {
+    test::TempDir dir;
+    // A sphere whose file normals are all zero: estimated and propagated instead, one closed
+    // surface.
+    std::vector<test::TestPoint> points = test::randomPoints(20000, 9);
+    for (auto& p : points) {
+        const double len = std::sqrt(p.position[0] * p.position[0] + p.position[1] * p.position[1] +
+                                     p.position[2] * p.position[2]);
+        for (int a = 0; a < 3; ++a) p.position[a] *= 3.0 / len;
+        p.normal = {0.0f, 0.0f, 0.0f};
+    }
+    test::writePly(dir / "zero.ply", points);
+    const CliRun r = runCli("reconstruct " + quote(dir / "zero.ply") + " --voxel 0.1 -o " +
+                            quote(dir / "m.ply") + " --no-preview");
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("estimating them instead"), std::string::npos) << r.output;
+    const MeshCheck c = checkMesh(readMesh(dir / "m.ply"));
+    EXPECT_EQ(c.boundaryEdges, 0u);
+    EXPECT_EQ(c.components, 1u);
 }
 
 TEST(CliReconstruct, InputWithoutNormalsAndBadOptionsAreRefused) {

@@ -1,5 +1,6 @@
 // The clean-up and orientation steps of a reconstruction: what happens to the points between
 // reading them and splatting them.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -85,6 +86,17 @@ void cleanCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report)
 void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
     Orientation how = s.orientation;
     NeighbourGraph graph;
+    // Normals of which none is usable (all zero, NaN or infinite) are no normals: unless they
+    // are to be kept, they are estimated as for a file without them.
+    const auto usable = [](const Vec3f& n) {
+        const float len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+        return len2 > 0 && std::isfinite(len2);
+    };
+    if (!cloud.normals.empty() && how != Orientation::Keep &&
+        std::none_of(cloud.normals.begin(), cloud.normals.end(), usable)) {
+        report.warn("the file's normals are all zero or invalid; estimating them instead");
+        cloud.normals.clear();
+    }
     if (cloud.normals.size() != cloud.size()) {
         if (how == Orientation::Keep) {
             throw InputError::ofSetting(

@@ -270,6 +270,17 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
     } catch (const InputError& e) {
         throw InputError(input, e);
     }
+    const bool noSurface =
+        outputs.mesh.empty()
+            ? std::none_of(r.grids.begin(), r.grids.end(),
+                           [](const auto& g) { return g && g->activeVoxelCount() > 0; })
+            : (streamed ? streamed->triangleCount() : r.mesh.triangleCount()) == 0;
+    if (noSurface && !outputs.allowEmpty) {
+        throw EmptyResultError(input.string() +
+                               ": the surface is empty, so nothing was written. No point shaped "
+                               "it: check the normals (zero or invalid ones are left out) and "
+                               "the voxel size; --allow-empty writes the empty result");
+    }
     // Its preview is ray-cast from the level set, which is the same surface (Render.h).
     if (streamed && !outputs.preview.empty() && r.grid) {
         ScopedStage stage(report, "preview");

@@ -123,8 +123,11 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     report.setCount("vertices",
                     static_cast<std::int64_t>(file ? file->vertexCount() : mesh.vertexCount()));
     report.setCount("triangles", static_cast<std::int64_t>(triangles));
-    if (triangles == 0)
-        report.warn("the isosurface is empty at isovalue " + std::to_string(settings.isovalue));
+    if (triangles == 0) {
+        char iso[64];  // %g: an isovalue of 1e308 is not 309 digits
+        std::snprintf(iso, sizeof iso, "%g", settings.isovalue);
+        report.warn(std::string("the isosurface is empty at isovalue ") + iso);
+    }
     return mesh;
 }
 

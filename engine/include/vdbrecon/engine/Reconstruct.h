@@ -87,6 +87,10 @@ struct ReconstructOutputs {
     /// "world_offset", instead of carrying it in the world transform.
     bool vdbLocal = false;
     std::filesystem::path preview;  ///< .png/.exr picture of the mesh (writePreview); empty: none
+    /// Write the outputs even when the surface is empty (no triangles; with no mesh asked
+    /// for, no active voxel). Otherwise an untiled run throws EmptyResultError and writes
+    /// nothing.
+    bool allowEmpty = false;
 };
 
 /// Where a tiled run stands, for progress displays.

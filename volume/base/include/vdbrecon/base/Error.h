@@ -67,4 +67,11 @@ public:
     using Error::Error;
 };
 
+/// @brief The work ran and found nothing: no surface in the points or the volume (exit code
+/// 8). Nothing is written unless the caller asked for empty results.
+class EmptyResultError : public Error {
+public:
+    using Error::Error;
+};
+
 }  // namespace vdbrecon
