@@ -459,6 +459,28 @@ TEST(CliReconstruct, AnEmptySurfaceExitsEightAndWritesNothingUnlessAllowed) {
         0);
 }
 
+TEST(CliReconstruct, VoxelsTooFineForTheMemoryOrTheLatticeStopAtOnce) {
+    test::TempDir dir;
+    // 100 k points 0.07 apart on average, in a box of 10: a voxel of 1e-9 would make a grid
+    // 1e10 voxels across; 1e-5 is below OpenVDB's transforms; a tenth of the spacing under a
+    // 60 MB limit (enough for the points untiled) needs more. Each stops before any grid is made.
+    test::writeText(dir / "p.xyz", test::randomPoints(100000, 4), {' ', false, false, true, false});
+    const std::string base = "reconstruct " + quote(dir / "p.xyz") + " --no-preview -o " +
+                             quote(dir / "m.ply") + " --voxel ";
+    const auto start = std::chrono::steady_clock::now();
+    const CliRun lattice = runCli(base + "1e-9");
+    EXPECT_EQ(lattice.code, 4) << lattice.output;
+    EXPECT_NE(lattice.output.find("voxels across"), std::string::npos) << lattice.output;
+    const CliRun transform = runCli(base + "1e-5");
+    EXPECT_EQ(transform.code, 2) << transform.output;
+    EXPECT_NE(transform.output.find("--voxel"), std::string::npos) << transform.output;
+    const CliRun memory = runCli(base + "0.007 --memory-limit 60M");
+    EXPECT_EQ(memory.code, 4) << memory.output;
+    EXPECT_NE(memory.output.find("over the memory limit"), std::string::npos) << memory.output;
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(20));
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.ply"));
+}
+
 TEST(CliReconstruct, FileNormalsThatAreAllUnusableAreEstimated) {
     test::TempDir dir;
     // A sphere whose file normals are all zero: estimated and propagated instead, one closed

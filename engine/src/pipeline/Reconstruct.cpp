@@ -5,15 +5,18 @@
 #include "vdbrecon/engine/ReconstructVolume.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <thread>
 
 #include "pipeline/Settings.h"
+#include "pipeline/Spacing.h"
 #include "pipeline/Surface.h"
 #include "pipeline/VolumeGrids.h"
 #include "segment/SegmentReport.h"
 #include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Memory.h"
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/PointCloudIo.h"
 #include "vdbrecon/engine/Preview.h"
@@ -29,7 +32,8 @@ namespace vdbrecon {
 namespace {
 
 ReconstructRun reconstructUntiled(const std::filesystem::path& input, const ReconstructSettings& s,
-                                  const ReconstructOutputs& outputs, Report& report);
+                                  const ReconstructOutputs& outputs, Report& report,
+                                  std::uint64_t memoryLimit);
 
 // Refuses tile settings in a run without tiles, naming the first one set.
 void refuseTileSettings(const std::filesystem::path& input, const TileSettings& tiles) {
@@ -63,7 +67,9 @@ ReconstructRun reconstructToFiles(const std::filesystem::path& input, const Reco
     // Untiled work is one process's: MPI's other ranks have nothing to do.
     if (mpiRank() != 0) return {true, 0.0, false};
     refuseTileSettings(input, tiles);
-    return reconstructUntiled(input, s, outputs, report);
+    return reconstructUntiled(
+        input, s, outputs, report,
+        tiles.memoryLimit > 0 ? tiles.memoryLimit : physicalMemoryBytes() / 2);
 }
 
 namespace detail {
@@ -114,6 +120,37 @@ Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, dou
 }  // namespace detail
 
 namespace {
+
+// The voxel against what an OpenVDB grid can hold: coordinates of the lattice within 2^30
+// voxels (the index is a 32-bit integer, and tiles and bands reach beyond the data), and a
+// voxel above 1e-5 world units (OpenVDB's transforms refuse a scale whose cube is 1e-15).
+void checkLattice(const PointCloud& cloud, double voxel) {
+    double extent = 0.0;
+    if (!cloud.empty()) {
+        Vec3f lo = cloud.positions[0], hi = lo;
+        for (const Vec3f& p : cloud.positions) {
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], p[a]);
+                hi[a] = std::max(hi[a], p[a]);
+            }
+        }
+        for (int a = 0; a < 3; ++a) extent = std::max(extent, double(hi[a]) - double(lo[a]));
+    }
+    if (extent / voxel > double(1u << 30)) {
+        char msg[300];
+        std::snprintf(msg, sizeof msg,
+                      "a voxel of %g makes the grid %.3g voxels across, beyond the 2^30 an "
+                      "OpenVDB index holds here; give a coarser --voxel",
+                      voxel, extent / voxel);
+        throw ResourceError(msg);
+    }
+    if (!(voxel > 1e-5)) {
+        throw InputError::ofSetting("voxelSize",
+                                    "voxels of 1e-5 world units or less are "
+                                    "below what OpenVDB's transforms accept; "
+                                    "scale the data or give a coarser voxel");
+    }
+}
 
 // Settings that do not go together, refused before any work.
 void checkSettings(const ReconstructSettings& s) {
@@ -211,6 +248,7 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         }
         cleanCloud(cloud, s, report);
         r.voxelSize = detail::deriveVoxelSize(s, [&] { return estimateSpacing(cloud); });
+        checkLattice(cloud, r.voxelSize);
         report.setValue("voxel_size", r.voxelSize);
         report.setValue("band_voxels", s.bandVoxels);
         if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
@@ -251,8 +289,50 @@ void checkOutputs(const ReconstructOutputs& outputs) {
     }
 }
 
+// The memory guard. A voxel finer than the points' spacing multiplies the band's voxels, and
+// with them the grid and the mesh, by (spacing / voxel)^2, up to pi R^2 (R: the support
+// radius in voxels; beyond that the points' supports no longer meet, and points without
+// neighbours are left out). Refuse, with advice, what would not fit instead of being killed
+// by the kernel. Per point: about 50 bytes for the points and their neighbours, and about 120
+// bytes of grid and mesh at a voxel of the spacing and a band of 3 (docs/benchmarks.md: the
+// Buddha takes 23, 92 and 255 MB of grid and mesh at a voxel of 1, 1/2 and 1/4 of its
+// spacing). The spacing is estimated on at most a million points.
+void checkGridMemory(const std::filesystem::path& input, const PointCloud& cloud,
+                     const ReconstructSettings& s, std::uint64_t limit) {
+    if (!(s.voxelSize > 0) || limit == 0 || cloud.size() < 2) return;
+    Vec3f lo = cloud.positions[0], hi = lo;
+    for (const Vec3f& p : cloud.positions) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    }
+    detail::SpacingEstimator estimator(lo, hi);
+    const std::size_t stride = std::max<std::size_t>(1, cloud.size() / 1'000'000);
+    std::size_t sampled = 0;
+    for (std::size_t i = 0; i < cloud.size(); i += stride, ++sampled)
+        estimator.add(cloud.positions[i]);
+    const double n = static_cast<double>(cloud.size());
+    const double spacing = estimator.spacing() * std::sqrt(double(sampled) / n);
+    const double ratio = std::max(1.0, spacing / s.voxelSize);
+    const double R = supportRadius(detail::splatSettingsOf(s, s.voxelSize));
+    const double spread = std::min(ratio * ratio, 3.14159265358979 * R * R);
+    const double need = n * (50.0 + 120.0 * spread * std::max(1.0, s.bandVoxels / 3.0));
+    if (need <= static_cast<double>(limit)) return;
+    char msg[400];
+    std::snprintf(msg, sizeof msg,
+                  "a voxel of %g is %.3g times finer than the points' spacing (about %g): the "
+                  "grid and mesh would need about %.3g GB, over the memory limit of %.3g GB. "
+                  "Give a coarser --voxel (the spacing keeps it at about %.2g GB), or tiles "
+                  "(--tile-size), or a higher --memory-limit",
+                  s.voxelSize, spacing / s.voxelSize, spacing, need / 1e9, double(limit) / 1e9,
+                  n * 170.0 / 1e9);
+    throw ResourceError(input.string() + ": " + msg);
+}
+
 ReconstructRun reconstructUntiled(const std::filesystem::path& input, const ReconstructSettings& s,
-                                  const ReconstructOutputs& outputs, Report& report) {
+                                  const ReconstructOutputs& outputs, Report& report,
+                                  std::uint64_t memoryLimit) {
     checkOutputs(outputs);
     // A PLY mesh of one grid goes to its file while marching cubes makes it: the mesh is never
     // held (about 48 bytes per vertex), and its records are encoded by the extraction's
@@ -264,6 +344,7 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
     }
     PointCloud cloud = readPointCloud(input, s.read, report);
     if (cloud.empty()) throw InputError(input, "no points to reconstruct");
+    checkGridMemory(input, cloud, s, memoryLimit);
     Reconstruction r;
     try {
         r = reconstructWhole(std::move(cloud), s, report, streamed ? &*streamed : nullptr);
