@@ -30,11 +30,11 @@ constexpr int kExitResource = 4;
 constexpr int kExitInternal = 5;
 constexpr int kExitEmpty = 8;
 
-// Large clouds spent a third of their time in page faults on a heap of 4 KiB pages. The
-// executable is linked with mimalloc, chosen on measurement (docs/benchmarks.md, "The heap"),
-// and asks it to back its memory with 2 MiB pages: with transparent huge pages in "madvise"
-// mode, as Debian ships them, an allocator has to ask. mimalloc settles its segments at its
-// own start-up, before main() and before this executable's constructors, so the option is set
+// A heap of 4 KiB pages faults once per page on first touch, and large clouds touch
+// gigabytes. The executable is linked with mimalloc, chosen on measurement (docs/benchmarks.md,
+// "The heap"), and asks it to back its memory with 2 MiB pages: with transparent huge pages in
+// "madvise" mode, as Debian ships them, an allocator has to ask. mimalloc settles its segments at
+// its own start-up, before main() and before this executable's constructors, so the option is set
 // from .preinit_array, which the loader runs first of all. VDBRECON_HUGE_PAGES=0, or a
 // MIMALLOC_LARGE_OS_PAGES of the user's, leaves mimalloc at its own settings.
 #if VDBRECON_MIMALLOC

@@ -10,7 +10,6 @@
 #include <thread>
 
 #include "pipeline/Settings.h"
-#include "pipeline/Spacing.h"
 #include "pipeline/Surface.h"
 #include "pipeline/VolumeGrids.h"
 #include "segment/SegmentReport.h"
@@ -127,13 +126,7 @@ namespace {
 void checkLattice(const PointCloud& cloud, double voxel) {
     double extent = 0.0;
     if (!cloud.empty()) {
-        Vec3f lo = cloud.positions[0], hi = lo;
-        for (const Vec3f& p : cloud.positions) {
-            for (int a = 0; a < 3; ++a) {
-                lo[a] = std::min(lo[a], p[a]);
-                hi[a] = std::max(hi[a], p[a]);
-            }
-        }
+        const auto [lo, hi] = detail::localBounds(cloud);
         for (int a = 0; a < 3; ++a) extent = std::max(extent, double(hi[a]) - double(lo[a]));
     }
     if (extent / voxel > double(1u << 30)) {
@@ -294,26 +287,15 @@ void checkOutputs(const ReconstructOutputs& outputs) {
 // radius in voxels; beyond that the points' supports no longer meet, and points without
 // neighbours are left out). Refuse, with advice, what would not fit instead of being killed
 // by the kernel. Per point: about 50 bytes for the points and their neighbours, and about 120
-// bytes of grid and mesh at a voxel of the spacing and a band of 3 (docs/benchmarks.md: the
-// Buddha takes 23, 92 and 255 MB of grid and mesh at a voxel of 1, 1/2 and 1/4 of its
-// spacing). The spacing is estimated on at most a million points.
+// bytes of grid and mesh at a voxel of the spacing and a band of 3, which overestimates the
+// finer voxels measured (docs/benchmarks.md, "The memory guard"). The spacing is estimated on
+// at most a million points.
 void checkGridMemory(const std::filesystem::path& input, const PointCloud& cloud,
                      const ReconstructSettings& s, std::uint64_t limit) {
     if (!(s.voxelSize > 0) || limit == 0 || cloud.size() < 2) return;
-    Vec3f lo = cloud.positions[0], hi = lo;
-    for (const Vec3f& p : cloud.positions) {
-        for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], p[a]);
-            hi[a] = std::max(hi[a], p[a]);
-        }
-    }
-    detail::SpacingEstimator estimator(lo, hi);
-    const std::size_t stride = std::max<std::size_t>(1, cloud.size() / 1'000'000);
-    std::size_t sampled = 0;
-    for (std::size_t i = 0; i < cloud.size(); i += stride, ++sampled)
-        estimator.add(cloud.positions[i]);
     const double n = static_cast<double>(cloud.size());
-    const double spacing = estimator.spacing() * std::sqrt(double(sampled) / n);
+    const double spacing =
+        detail::estimateSpacing(cloud, std::max<std::size_t>(1, cloud.size() / 1'000'000));
     const double ratio = std::max(1.0, spacing / s.voxelSize);
     const double R = supportRadius(detail::splatSettingsOf(s, s.voxelSize));
     const double spread = std::min(ratio * ratio, 3.14159265358979 * R * R);

@@ -10,20 +10,32 @@
 namespace vdbrecon {
 
 double estimateSpacing(const PointCloud& cloud) {
-    if (cloud.size() < 2) return 0.0;
-    Vec3f lo = cloud.positions[0], hi = lo;
+    return detail::estimateSpacing(cloud, 1);
+}
+
+namespace detail {
+
+std::pair<Vec3f, Vec3f> localBounds(const PointCloud& cloud) {
+    Vec3f lo = cloud.positions.at(0), hi = lo;
     for (const Vec3f& p : cloud.positions) {
         for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], p[a]);
             hi[a] = std::max(hi[a], p[a]);
         }
     }
-    detail::SpacingEstimator estimator(lo, hi);
-    for (const Vec3f& p : cloud.positions) estimator.add(p);
-    return estimator.spacing();
+    return {lo, hi};
 }
 
-namespace detail {
+double estimateSpacing(const PointCloud& cloud, std::size_t stride) {
+    if (cloud.size() < 2) return 0.0;
+    const auto [lo, hi] = localBounds(cloud);
+    SpacingEstimator estimator(lo, hi);
+    std::size_t sampled = 0;
+    for (std::size_t i = 0; i < cloud.size(); i += stride, ++sampled)
+        estimator.add(cloud.positions[i]);
+    if (sampled == cloud.size()) return estimator.spacing();
+    return estimator.spacing() * std::sqrt(double(sampled) / double(cloud.size()));
+}
 
 double deriveVoxelSize(const ReconstructSettings& s,
                        const std::function<double()>& measureSpacing) {

@@ -5,6 +5,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/volume/SplatSettings.h"
@@ -16,6 +17,14 @@ namespace vdbrecon::detail {
 /// @throw InputError (setting "voxelSize") when that is not > 0 (all points coincide).
 double deriveVoxelSize(const ReconstructSettings& settings,
                        const std::function<double()>& measureSpacing);
+
+/// The smallest and largest local (float) coordinates of a non-empty cloud, per axis.
+std::pair<Vec3f, Vec3f> localBounds(const PointCloud& cloud);
+
+/// @brief estimateSpacing() from every @p stride-th point: their cells' area over the whole
+/// count. Stride 1 is estimateSpacing() itself; a larger one bounds the cost on large clouds
+/// where every cell holds many points.
+double estimateSpacing(const PointCloud& cloud, std::size_t stride);
 
 /// @brief The splat of a run at @p voxelSize: the one mapping from reconstruct settings to
 /// splat settings.
