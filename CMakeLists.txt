@@ -14,6 +14,14 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
+# The fuzz build is a build of its own: the readers and their libFuzzer targets only
+# (tests/fuzz/CMakeLists.txt; scripts/fuzz.sh runs it).
+option(VDBRECON_FUZZ "Build only the libFuzzer targets of tests/fuzz (needs clang)" OFF)
+if(VDBRECON_FUZZ)
+    add_subdirectory(tests/fuzz)
+    return()
+endif()
+
 option(VDBRECON_BUILD_TESTS "Build the GoogleTest suites" ON)
 # The modules are shared libraries so that their private dependencies (nlohmann-json, Eigen,
 # nanoflann, Qhull, libpng, OpenEXR, MPI) never reach a consumer's link line; OpenVDB and TBB

@@ -12,7 +12,7 @@ packages=(
     libcli11-dev nlohmann-json3-dev libeigen3-dev libnanoflann-dev libqhull-dev
     libopenmpi-dev openmpi-bin
     libmimalloc-dev
-    clang-format
+    clang clang-format libclang-rt-14-dev
     time python3
 )
 

@@ -59,13 +59,43 @@ add_test(NAME consumer_project
         -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/RunConsumer.cmake)
 set_tests_properties(consumer_project PROPERTIES LABELS "slow;install" TIMEOUT 600)
 
+# The fuzz targets (fuzz/, run by scripts/fuzz.sh in a clang build of their own) replayed with
+# this build's compiler on the seed corpus and on every committed reproducer, so that a fixed
+# finding stays fixed.
+add_executable(vdbrecon_fuzz_seeds fuzz/MakeSeeds.cpp)
+target_link_libraries(vdbrecon_fuzz_seeds PRIVATE vdbrecon_test_support vdbrecon_warnings)
+set(fuzz_seeds ${CMAKE_CURRENT_BINARY_DIR}/fuzz-seeds)
+add_test(NAME fuzz_seeds_written COMMAND vdbrecon_fuzz_seeds ${fuzz_seeds})
+set_tests_properties(fuzz_seeds_written PROPERTIES FIXTURES_SETUP fuzz_seeds)
+foreach(pair ply_points:PlyPoints text_points:TextPoints las_points:LasPoints
+        pcd_points:PcdPoints ply_mesh:PlyMesh obj_mesh:ObjMesh stl_mesh:StlMesh)
+    string(REPLACE ":" ";" pair ${pair})
+    list(GET pair 0 name)
+    list(GET pair 1 source)
+    add_executable(vdbrecon_replay_${name} fuzz/${source}Fuzz.cpp fuzz/ReplayMain.cpp)
+    target_link_libraries(vdbrecon_replay_${name} PRIVATE vdbrecon::engine vdbrecon::mesh
+        vdbrecon_warnings)
+    set(inputs ${fuzz_seeds}/${name})
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${name})
+        list(APPEND inputs ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${name})
+    endif()
+    add_test(NAME fuzz_replay_${name} COMMAND vdbrecon_replay_${name} ${inputs})
+    set_tests_properties(fuzz_replay_${name} PROPERTIES FIXTURES_REQUIRED fuzz_seeds
+        LABELS fuzz)
+endforeach()
+
 # Benchmark helpers: built with the tests, never run by ctest.
-add_executable(vdbrecon_make_bench_data bench/MakeBenchData.cpp)
-target_link_libraries(vdbrecon_make_bench_data PRIVATE vdbrecon_test_support vdbrecon::engine vdbrecon_warnings)
-add_executable(vdbrecon_mc_bench bench/McBench.cpp)
-target_link_libraries(vdbrecon_mc_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
-add_executable(vdbrecon_splat_bench bench/SplatBench.cpp)
-target_link_libraries(vdbrecon_splat_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
+option(VDBRECON_BUILD_BENCHMARKS "Build the benchmark helpers of scripts/bench.sh" ON)
+if(VDBRECON_BUILD_BENCHMARKS)
+    add_executable(vdbrecon_make_bench_data bench/MakeBenchData.cpp)
+    target_link_libraries(vdbrecon_make_bench_data PRIVATE vdbrecon_test_support
+        vdbrecon::engine vdbrecon_warnings)
+    add_executable(vdbrecon_mc_bench bench/McBench.cpp)
+    target_link_libraries(vdbrecon_mc_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
+    add_executable(vdbrecon_splat_bench bench/SplatBench.cpp)
+    target_link_libraries(vdbrecon_splat_bench PRIVATE vdbrecon::engine TBB::tbb
+        vdbrecon_warnings)
+endif()
 
 # Tiles over MPI ranks give the single-process files.
 if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)

@@ -33,8 +33,8 @@ void addPolygon(TriangleMesh& mesh, const std::vector<std::uint32_t>& corners, s
     }
 }
 
-TriangleMesh readPlyMesh(const std::filesystem::path& path) {
-    InputFile file(path);
+TriangleMesh readPlyMesh(InputFile& file) {
+    const std::filesystem::path& path = file.path();
     const PlyHeader header = readPlyHeader(file);
     const auto vertexElement = header.findElement("vertex");
     const auto faceElement = header.findElement("face");
@@ -108,8 +108,8 @@ bool parseDoubles(std::string_view text, double* out, int n) {
     return true;
 }
 
-TriangleMesh readObjMesh(const std::filesystem::path& path) {
-    InputFile file(path);
+TriangleMesh readObjMesh(InputFile& file) {
+    const std::filesystem::path& path = file.path();
     TriangleMesh mesh;
     Buffer<Vec3f> fileNormals;
     bool normalsMatchVertices = true;  // every corner's vn index equals its v index
@@ -202,8 +202,8 @@ struct BitsHash {
     }
 };
 
-TriangleMesh readStlMesh(const std::filesystem::path& path) {
-    InputFile file(path);
+TriangleMesh readStlMesh(InputFile& file) {
+    const std::filesystem::path& path = file.path();
     TriangleMesh mesh;
     std::unordered_map<std::array<std::uint32_t, 3>, std::uint32_t, BitsHash> weld;
     auto corner = [&](const float p[3]) {
@@ -265,18 +265,28 @@ TriangleMesh readStlMesh(const std::filesystem::path& path) {
     return mesh;
 }
 
+TriangleMesh readMesh(InputFile& file, MeshFormat format) {
+    switch (format) {
+        case MeshFormat::Ply:
+            return readPlyMesh(file);
+        case MeshFormat::Obj:
+            return readObjMesh(file);
+        case MeshFormat::Stl:
+            return readStlMesh(file);
+    }
+    throw InputError(file.path(), "unknown mesh format");
+}
+
 }  // namespace
 
+TriangleMesh readMesh(InputFile& input) {
+    return readMesh(input, meshFormatFromPath(input.path()));
+}
+
 TriangleMesh readMesh(const std::filesystem::path& path) {
-    switch (meshFormatFromPath(path)) {
-        case MeshFormat::Ply:
-            return readPlyMesh(path);
-        case MeshFormat::Obj:
-            return readObjMesh(path);
-        case MeshFormat::Stl:
-            return readStlMesh(path);
-    }
-    throw InputError(path, "unknown mesh format");
+    const MeshFormat format = meshFormatFromPath(path);  // before opening: a clearer error
+    InputFile file(path);
+    return readMesh(file, format);
 }
 
 }  // namespace vdbrecon

@@ -67,6 +67,47 @@ TEST(InputFile, SeekMovesInsideAndOutsideTheWindow) {
     EXPECT_EQ(f.read(&c, 1), 0u);
 }
 
+TEST(InputFile, MemoryGivesTheFilesLinesOffsetsSeeksAndErrors) {
+    test::TempDir dir;
+    std::string content;
+    for (int i = 0; content.size() < (5u << 20) / 2; ++i) {
+        content +=
+            std::string(static_cast<std::size_t>(i % 1500), 'a' + i % 26) + (i % 3 ? "\n" : "\r\n");
+    }
+    test::writeBytes(dir / "m.txt", content);
+    InputFile file(dir / "m.txt");
+    InputFile memory(dir / "m.txt", std::span(content));
+    EXPECT_EQ(memory.size(), file.size());
+    std::string a, b;
+    for (;;) {
+        const bool more = file.readLine(a);
+        ASSERT_EQ(memory.readLine(b), more);
+        if (!more) break;
+        ASSERT_EQ(b, a);
+        ASSERT_EQ(memory.offset(), file.offset());
+        ASSERT_EQ(memory.where(), file.where());
+    }
+    for (std::uint64_t at : {std::uint64_t{7}, std::uint64_t{2000000}, std::uint64_t{3},
+                             std::uint64_t{content.size() + 9}, std::uint64_t{1048577}}) {
+        file.seek(at);
+        memory.seek(at);
+        char x[300] = {}, y[300] = {};
+        EXPECT_EQ(memory.read(y, sizeof y), file.read(x, sizeof x)) << at;
+        EXPECT_EQ(std::string(y, sizeof y), std::string(x, sizeof x)) << at;
+        EXPECT_EQ(memory.offset(), file.offset()) << at;
+    }
+    memory.seek(content.size() - 2);
+    char buf[8];
+    try {
+        memory.readExact(buf, 8, "record");
+        FAIL() << "expected InputError";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("byte offset " + std::to_string(content.size() - 2)),
+                  std::string::npos)
+            << e.what();
+    }
+}
+
 TEST(InputFile, MissingFileAndFolderAreIoErrors) {
     test::TempDir dir;
     EXPECT_THROW(InputFile(dir / "missing.ply"), IoError);

@@ -10,6 +10,7 @@
 
 #include "TestData.h"
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/InputFile.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 
 using namespace vdbrecon;
@@ -41,6 +42,10 @@ TEST_P(MeshRoundTrip, WriteThenReadGivesTheSameMesh) {
     const auto path = dir / (std::string("m.") + GetParam());
     writeMesh(mesh, path);
     expectSameMesh(mesh, readMesh(path), 0.0);
+    // From memory (the fuzz targets' path), as from the file.
+    const std::string bytes = test::readBytes(path);
+    InputFile memory(path, std::span(bytes));
+    expectSameMesh(mesh, readMesh(memory), 0.0);
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, MeshRoundTrip, ::testing::Values("ply", "obj"));
@@ -117,6 +122,23 @@ TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
                      "...............................................");
     EXPECT_THROW(readMesh(dir / "bad.stl"), InputError);
     EXPECT_THROW(readMesh(dir / "m.off"), InputError);
+    // Found by fuzz_ply_mesh: list lengths larger than the line or the file, or not a count.
+    for (const char* count : {"1e61", "nan", "2.5", "4"}) {
+        test::writeBytes(dir / "list.ply",
+                         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                         "property float y\nproperty float z\nelement face 1\n"
+                         "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n"
+                         "0 1 0\n" +
+                             std::string(count) + " 0 1 2\n");
+        EXPECT_THROW(readMesh(dir / "list.ply"), InputError) << count;
+    }
+    test::writeBytes(dir / "list.ply",
+                     std::string("ply\nformat binary_little_endian 1.0\nelement vertex 0\n"
+                                 "property float x\nproperty float y\nproperty float z\n"
+                                 "element face 1\nproperty list uint int vertex_indices\n"
+                                 "end_header\n") +
+                         std::string("\xff\xff\xff\x7f\0\0\0\0", 8));
+    EXPECT_THROW(readMesh(dir / "list.ply"), InputError);
 
     TriangleMesh broken = test::randomMesh(10, 5, 1, false, false);
     broken.triangles.push_back({0, 1, 99});

@@ -1,5 +1,7 @@
 #include "MalformedCases.h"
 
+#include <cstring>
+
 #include "TestData.h"
 
 namespace vdbrecon::test {
@@ -45,6 +47,18 @@ std::vector<MalformedCase> makeMalformedCases(const std::filesystem::path& folde
         "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", "end_header");
     add("PlyUnknownType", "type.ply", replace(ply, "property float x", "property half x"),
         "unknown property type");
+    // Found by fuzz_ply_mesh: list lengths that would size a buffer of 1e61 items, or of
+    // more items than the file holds.
+    add("PlyAsciiListTooLong", "asciilist.ply",
+        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+        "property float z\nproperty list uchar int ids\nend_header\n1 2 3 1e61 1 2\n",
+        "list length 1e+61");
+    add("PlyBinaryListPastEnd", "binarylist.ply",
+        std::string("ply\nformat binary_little_endian 1.0\nelement vertex 1\n"
+                    "property list uint int ids\nproperty float x\nproperty float y\n"
+                    "property float z\nend_header\n") +
+            std::string("\xff\xff\xff\x7f", 4) + std::string(12, '\0'),
+        "runs past the end");
     add("PlyNoCoordinates", "nocoords.ply",
         "ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n", "x, y or z");
     add("PlyInfinity", "inf.ply",
@@ -71,6 +85,14 @@ std::vector<MalformedCase> makeMalformedCases(const std::filesystem::path& folde
         v[106] = 0;
         add("LasRecordTooShort", "record.las", v, "record length");
     }
+    {
+        // Found by fuzz_las_points: a finite scale whose product with a 32-bit coordinate
+        // overflows to infinity.
+        std::string v = las;
+        const double huge = 1e300;
+        std::memcpy(v.data() + 131, &huge, sizeof huge);
+        add("LasScaleOverflow", "scale.las", v, "overflow double precision");
+    }
     add("LasTruncatedHeader", "header.las", las.substr(0, 100), "truncated LAS header");
     {
         std::string v = las;
@@ -88,6 +110,13 @@ std::vector<MalformedCase> makeMalformedCases(const std::filesystem::path& folde
         const std::size_t data = v.find("DATA binary_compressed\n") + 23 + 8;
         v[data] = '\xff';
         add("PcdLzfCorrupt", "lzf.pcd", v, "corrupt (LZF)");
+    }
+    {
+        // Found by fuzz_pcd_points: a block size claiming gigabytes from a few bytes.
+        std::string v = pcdz;
+        const std::size_t sizes = v.find("DATA binary_compressed\n") + 23;
+        v[sizes + 7] = '\x70';  // unpacked size's top byte: 1.9 GB
+        add("PcdLzfClaimsTooMuch", "lzfsize.pcd", v, "more than LZF can encode");
     }
     add("PcdUnknownData", "data.pcd", replace(pcd, "DATA binary", "DATA zipped"), "unknown DATA");
     return cases;

@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 
+#include "vdbrecon/base/InputFile.h"
 #include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon::detail {
@@ -22,13 +23,13 @@ T clampedCast(double v, T ifNaN = T{0}) {
     return static_cast<T>(std::clamp(v, lo, hi));
 }
 
-std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openPlyPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options);
-std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openTextPoints(std::unique_ptr<InputFile> file,
                                             const ReadOptions& options);
-std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options);
-std::unique_ptr<PointReader> openPcdPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openPcdPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options);
 
 /// LZF decompression (the format of liblzf, used by PCD binary_compressed).

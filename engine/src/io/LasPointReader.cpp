@@ -150,6 +150,14 @@ LasHeader parseLasHeader(const unsigned char* h, std::size_t got, std::uint64_t 
         if (!std::isfinite(hd.scale[a]) || hd.scale[a] == 0.0 || !std::isfinite(hd.offset[a])) {
             throw InputError(path, "LAS scale or offset is zero or not finite");
         }
+        // Every int32 coordinate times the scale plus the offset must be finite, so that no
+        // point can overflow to infinity.
+        if (!std::isfinite(std::abs(hd.scale[a]) * 0x1p31 + std::abs(hd.offset[a]))) {
+            throw InputError(path, std::string("LAS ") + "XYZ"[a] + " scale " +
+                                       formatDouble(hd.scale[a]) + " and offset " +
+                                       formatDouble(hd.offset[a]) +
+                                       " overflow double precision for 32-bit coordinates");
+        }
     }
     // Compare by division first so that a hostile count cannot overflow the product.
     const std::uint64_t room = size > hd.pointOffset ? size - hd.pointOffset : 0;
@@ -217,9 +225,9 @@ PointFileInfo lasInfo(const std::filesystem::path& path, const LasHeader& hd,
 
 }  // namespace
 
-std::unique_ptr<PointReader> openLasPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options) {
-    auto file = std::make_unique<InputFile>(path);
+    const std::filesystem::path path = file->path();
     unsigned char h[kHeader14Bytes] = {};
     const std::size_t got = file->read(h, sizeof(h));
     if (got < 4 || std::string_view(reinterpret_cast<char*>(h), 4) != "LASF") {

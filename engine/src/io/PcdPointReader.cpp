@@ -336,9 +336,9 @@ PcdHeader parseHeader(InputFile& file) {
 
 }  // namespace
 
-std::unique_ptr<PointReader> openPcdPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openPcdPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options) {
-    auto file = std::make_unique<InputFile>(path);
+    const std::filesystem::path path = file->path();
     PcdHeader h = parseHeader(*file);
     FieldMap m;
     for (std::size_t i = 0; i < h.fields.size(); ++i) {
@@ -378,6 +378,13 @@ std::unique_ptr<PointReader> openPcdPoints(const std::filesystem::path& path,
         file->readExact(sizes, sizeof(sizes), "PCD compressed block sizes");
         const auto packed = loadLittle<std::uint32_t>(sizes);
         const auto unpacked = loadLittle<std::uint32_t>(sizes + 4);
+        // LZF's densest token, a 3-byte back-reference, yields 264 bytes: a block that claims
+        // more is corrupt, and must not size a buffer.
+        if (unpacked > 88ull * packed) {
+            throw InputError(path, "PCD compressed block of " + std::to_string(packed) +
+                                       " bytes claims to unpack to " + std::to_string(unpacked) +
+                                       ", more than LZF can encode (88 times)");
+        }
         if (h.points > 0 && unpacked != h.points * h.recordBytes) {
             throw InputError(path, "PCD compressed block unpacks to " + std::to_string(unpacked) +
                                        " bytes but POINTS x point size is " +

@@ -218,9 +218,9 @@ private:
 
 }  // namespace
 
-std::unique_ptr<PointReader> openPlyPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openPlyPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options) {
-    auto file = std::make_unique<InputFile>(path);
+    const std::filesystem::path path = file->path();
     PlyHeader header = readPlyHeader(*file);
     const auto v = header.findElement("vertex");
     if (!v) throw InputError(path, "PLY has no 'vertex' element");

@@ -65,17 +65,19 @@ constexpr std::size_t kLasHeaderSizeField = 94;
                   "'laszip -i in.laz -o out.las'");
 }
 
-}  // namespace
-
-PointFormat detectPointFormat(const std::filesystem::path& path) {
-    InputFile file(path);
+// Leaves @p file at its first byte.
+PointFormat detectFormat(InputFile& file) {
+    const std::filesystem::path& path = file.path();
     unsigned char head[512] = {};
     const std::size_t n = file.read(head, sizeof(head));
     const std::string ext = lowerExtension(path);
     if (n == 0) throw InputError(path, "empty file");
 
     const std::string_view text(reinterpret_cast<const char*>(head), n);
-    if (text.starts_with("ply\n") || text.starts_with("ply\r\n")) return PointFormat::Ply;
+    if (text.starts_with("ply\n") || text.starts_with("ply\r\n")) {
+        file.seek(0);
+        return PointFormat::Ply;
+    }
     if (text.starts_with("LASF")) {
         // LASzip marks compressed data by setting bit 7 (and 6) of the point format id.
         const bool compressed = n > kLasFormatByte && (head[kLasFormatByte] & 0xC0) != 0;
@@ -92,9 +94,11 @@ PointFormat detectPointFormat(const std::filesystem::path& path) {
             }
             refuseLaz(path, copc);
         }
+        file.seek(0);
         return PointFormat::Las;
     }
     if (text.starts_with("# .PCD") || text.starts_with("VERSION") || text.starts_with("FIELDS")) {
+        file.seek(0);
         return PointFormat::Pcd;
     }
     if (ext == ".ply") throw InputError(path, "not a PLY file (missing 'ply' magic line)");
@@ -102,25 +106,38 @@ PointFormat detectPointFormat(const std::filesystem::path& path) {
     if (ext == ".laz") throw InputError(path, "not a LAZ file (bad signature, expected 'LASF')");
     if (ext == ".pcd") throw InputError(path, "not a PCD file (no '# .PCD' or VERSION header)");
     if (ext == ".xyz" || ext == ".pts" || ext == ".txt" || ext == ".csv" || ext == ".asc") {
+        file.seek(0);
         return PointFormat::Text;
     }
     throw InputError(path, "unknown point format '" + ext +
                                "' (expected .ply, .las, .pcd, .xyz, .pts, .txt, .csv or .asc)");
 }
 
+}  // namespace
+
+PointFormat detectPointFormat(const std::filesystem::path& path) {
+    InputFile file(path);
+    return detectFormat(file);
+}
+
+std::unique_ptr<PointReader> openPointReader(std::unique_ptr<InputFile> input,
+                                             const ReadOptions& options) {
+    switch (detectFormat(*input)) {
+        case PointFormat::Ply:
+            return detail::openPlyPoints(std::move(input), options);
+        case PointFormat::Text:
+            return detail::openTextPoints(std::move(input), options);
+        case PointFormat::Las:
+            return detail::openLasPoints(std::move(input), options);
+        case PointFormat::Pcd:
+            return detail::openPcdPoints(std::move(input), options);
+    }
+    throw InputError(input->path(), "unknown point format");
+}
+
 std::unique_ptr<PointReader> openPointReader(const std::filesystem::path& path,
                                              const ReadOptions& options) {
-    switch (detectPointFormat(path)) {
-        case PointFormat::Ply:
-            return detail::openPlyPoints(path, options);
-        case PointFormat::Text:
-            return detail::openTextPoints(path, options);
-        case PointFormat::Las:
-            return detail::openLasPoints(path, options);
-        case PointFormat::Pcd:
-            return detail::openPcdPoints(path, options);
-    }
-    throw InputError(path, "unknown point format");
+    return openPointReader(std::make_unique<InputFile>(path), options);
 }
 
 }  // namespace vdbrecon

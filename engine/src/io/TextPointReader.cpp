@@ -300,9 +300,9 @@ std::size_t dataColumns(InputFile& file, const std::filesystem::path& path,
 
 }  // namespace
 
-std::unique_ptr<PointReader> openTextPoints(const std::filesystem::path& path,
+std::unique_ptr<PointReader> openTextPoints(std::unique_ptr<InputFile> file,
                                             const ReadOptions& options) {
-    auto file = std::make_unique<InputFile>(path);
+    const std::filesystem::path path = file->path();
     std::string ext = path.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });

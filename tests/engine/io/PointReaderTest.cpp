@@ -292,3 +292,53 @@ TEST(PointFormatDetection, ContentWinsOverExtensionAndLazIsRefused) {
         EXPECT_NE(std::string(e.what()).find("LAZ"), std::string::npos) << e.what();
     }
 }
+
+// The fuzz targets read from memory: that path must be the file path, byte for byte.
+TEST(PointReaderFromMemory, EveryFormatReadsAsFromTheFileAndErrorsNameTheInput) {
+    test::TempDir dir;
+    const auto pts = test::randomPoints(2500, 17, {630000, 4900000, 100}, 50.0);
+    test::PlyOptions ascii;
+    ascii.encoding = "ascii";
+    test::writePly(dir / "b.ply", pts);
+    test::writePly(dir / "a.ply", pts, ascii);
+    test::TextOptions ptsLayout;
+    ptsLayout.countLine = true;
+    ptsLayout.intensityAndColor = true;
+    test::writeText(dir / "p.pts", pts, ptsLayout);
+    test::writeLas(dir / "p.las", pts);
+    test::PcdOptions compressed;
+    compressed.data = "binary_compressed";
+    test::writePcd(dir / "p.pcd", pts, compressed);
+    for (const char* name : {"b.ply", "a.ply", "p.pts", "p.las", "p.pcd"}) {
+        SCOPED_TRACE(name);
+        const auto fromFile = test::readAll(dir / name);
+        const std::string bytes = test::readBytes(dir / name);
+        const auto fromMemory =
+            test::readAll(std::make_unique<InputFile>(dir / name, std::span(bytes)));
+        ASSERT_EQ(fromMemory.points.size(), pts.size());
+        EXPECT_EQ(fromMemory.points.positions, fromFile.points.positions);
+        EXPECT_EQ(fromMemory.points.normals, fromFile.points.normals);
+        EXPECT_EQ(fromMemory.points.colors, fromFile.points.colors);
+        EXPECT_EQ(fromMemory.points.intensities, fromFile.points.intensities);
+        EXPECT_EQ(fromMemory.info.properties, fromFile.info.properties);
+        // A cut input fails as the cut file does, naming the same input.
+        const std::string cut = bytes.substr(0, bytes.size() - 5);
+        test::writeBytes(dir / "cut", cut);
+        std::string fileError, memoryError;
+        try {
+            test::readAll(std::make_unique<InputFile>(dir / name, std::span(cut)));
+        } catch (const InputError& e) {
+            memoryError = e.what();
+        }
+        try {
+            std::filesystem::rename(dir / "cut", dir / ("cut_" + std::string(name)));
+            test::readAll(dir / ("cut_" + std::string(name)));
+        } catch (const InputError& e) {
+            fileError = e.what();
+        }
+        ASSERT_FALSE(memoryError.empty());
+        EXPECT_NE(memoryError.find((dir / name).string()), std::string::npos) << memoryError;
+        const auto detail = [](const std::string& m) { return m.substr(m.find(": ")); };
+        if (!fileError.empty()) EXPECT_EQ(detail(memoryError), detail(fileError));
+    }
+}

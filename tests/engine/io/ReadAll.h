@@ -1,6 +1,9 @@
 #pragma once
 // Reads a whole point file through the streaming interface, in deliberately odd batch sizes.
 
+#include <memory>
+
+#include "vdbrecon/base/InputFile.h"
 #include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon::test {
@@ -12,9 +15,9 @@ struct ReadResult {
     std::uint64_t skippedNoReturn = 0;
 };
 
-inline ReadResult readAll(const std::filesystem::path& path, const ReadOptions& options = {},
+inline ReadResult readAll(std::unique_ptr<InputFile> input, const ReadOptions& options = {},
                           std::size_t batchSize = 777) {
-    auto reader = openPointReader(path, options);
+    auto reader = openPointReader(std::move(input), options);
     ReadResult r;
     PointBatch b;
     while (reader->read(b, batchSize) > 0) {
@@ -32,6 +35,11 @@ inline ReadResult readAll(const std::filesystem::path& path, const ReadOptions& 
     r.skippedInvalid = reader->skippedInvalid();
     r.skippedNoReturn = reader->skippedNoReturn();
     return r;
+}
+
+inline ReadResult readAll(const std::filesystem::path& path, const ReadOptions& options = {},
+                          std::size_t batchSize = 777) {
+    return readAll(std::make_unique<InputFile>(path), options, batchSize);
 }
 
 }  // namespace vdbrecon::test

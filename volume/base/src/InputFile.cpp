@@ -25,14 +25,20 @@ InputFile::InputFile(std::filesystem::path path) : mPath(std::move(path)) {
     if (!mFile) throw IoError(mPath, std::string("cannot open: ") + std::strerror(errno));
     mSize = std::filesystem::file_size(mPath, ec);
     if (ec) mSize = 0;
-    mBuffer = std::make_unique<char[]>(kBufferBytes);
+    // Not value-initialized: zeroing 1 MiB per open would cost more than parsing a small file.
+    mBuffer = std::make_unique_for_overwrite<char[]>(kBufferBytes);
+    mData = mBuffer.get();
 }
+
+InputFile::InputFile(std::filesystem::path name, std::span<const char> bytes)
+    : mPath(std::move(name)), mSize(bytes.size()), mData(bytes.data()), mLen(bytes.size()) {}
 
 InputFile::~InputFile() {
     if (mFile) std::fclose(mFile);
 }
 
 bool InputFile::fill() {
+    if (!mFile) return false;  // memory: the one window is the whole input
     mBufferStart += mLen;
     mPos = 0;
     mLen = std::fread(mBuffer.get(), 1, kBufferBytes, mFile);
@@ -48,7 +54,7 @@ std::size_t InputFile::read(void* dst, std::size_t n) {
     while (done < n) {
         if (mPos == mLen && !fill()) break;
         const std::size_t take = std::min(n - done, mLen - mPos);
-        std::memcpy(out + done, mBuffer.get() + mPos, take);
+        std::memcpy(out + done, mData + mPos, take);
         mPos += take;
         done += take;
     }
@@ -69,7 +75,7 @@ bool InputFile::readLine(std::string& line) {
     for (;;) {
         if (mPos == mLen && !fill()) break;
         any = true;
-        const char* begin = mBuffer.get() + mPos;
+        const char* begin = mData + mPos;
         const auto* nl = static_cast<const char*>(std::memchr(begin, '\n', mLen - mPos));
         const std::size_t take = nl ? static_cast<std::size_t>(nl - begin) : mLen - mPos;
         if (line.size() + take > kMaxLineBytes) {
@@ -90,6 +96,11 @@ bool InputFile::readLine(std::string& line) {
 }
 
 void InputFile::seek(std::uint64_t target) {
+    if (!mFile) {
+        mPos = static_cast<std::size_t>(std::min<std::uint64_t>(target, mLen));
+        mBufferStart = target - mPos;  // past the end, offset() still says where we are
+        return;
+    }
     if (target >= mBufferStart && target <= mBufferStart + mLen) {
         mPos = static_cast<std::size_t>(target - mBufferStart);
         return;

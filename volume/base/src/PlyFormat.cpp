@@ -1,6 +1,9 @@
 #include "vdbrecon/base/PlyFormat.h"
 
+#include <algorithm>
 #include <charconv>
+#include <cmath>
+#include <cstdio>
 
 #include "vdbrecon/base/Error.h"
 
@@ -217,10 +220,18 @@ void PlyRecordReader::next(std::span<double> values, std::vector<std::vector<dou
             values[p] = readBinary(props[p].type);
             continue;
         }
+        const std::string where = mFile.where();
         const double n = readBinary(props[p].countType);
-        if (n < 0) throw InputError(mFile.path(), "negative PLY list length at " + mFile.where());
+        if (n < 0) throw InputError(mFile.path(), "negative PLY list length at " + where);
         values[p] = n;
         const auto count = static_cast<std::uint64_t>(n);
+        // The items must be in the file: a corrupt count must not size a buffer.
+        if (count >
+            (mFile.size() - std::min(mFile.size(), mFile.offset())) / plySize(props[p].type)) {
+            throw InputError(mFile.path(), "truncated: PLY list of " + std::to_string(count) +
+                                               " items at " + where +
+                                               " runs past the end of the file");
+        }
         if (lists) {
             auto& items = (*lists)[p];
             items.resize(count);
@@ -262,9 +273,14 @@ void PlyRecordReader::nextAscii(std::span<double> values, std::vector<std::vecto
             continue;
         }
         const double n = number(props[p]);
-        if (n < 0) {
+        // Each item takes at least two characters of the line ("1 "): a longer list, like a
+        // negative, fractional or NaN length, is malformed and must not size a buffer.
+        if (!(n >= 0 && n <= static_cast<double>(end - at + 1) / 2) || n != std::floor(n)) {
+            char shown[32];
+            std::snprintf(shown, sizeof shown, "%g", n);
             throw InputError(mFile.path(), "line " + std::to_string(mFile.lineNumber()) +
-                                               ": negative list length");
+                                               ": list length " + shown +
+                                               " is not a count of the items on the line");
         }
         values[p] = n;
         const auto count = static_cast<std::uint64_t>(n);

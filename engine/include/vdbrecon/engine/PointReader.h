@@ -18,6 +18,8 @@
 
 namespace vdbrecon {
 
+class InputFile;
+
 enum class PointFormat { Ply, Text, Las, Pcd };
 
 /// @brief Display name: "PLY", "XYZ text", "LAS", "PCD".
@@ -123,6 +125,12 @@ PointFormat detectPointFormat(const std::filesystem::path& path);
 /// @brief Opens @p path with the reader for its format and parses the header.
 /// @throw InputError, IoError as detectPointFormat() and the header parsers.
 std::unique_ptr<PointReader> openPointReader(const std::filesystem::path& path,
+                                             const ReadOptions& options = {});
+
+/// @brief Opens the reader for the format of @p input (an open file or bytes in memory),
+/// recognized as detectPointFormat() does from its first bytes and its name's extension.
+/// @throw InputError, IoError as openPointReader(path).
+std::unique_ptr<PointReader> openPointReader(std::unique_ptr<InputFile> input,
                                              const ReadOptions& options = {});
 
 }  // namespace vdbrecon

@@ -17,6 +17,8 @@
 
 namespace vdbrecon {
 
+class InputFile;
+
 enum class MeshFormat { Ply, Obj, Stl };
 
 /// @brief Format named by the extension of @p path (.ply, .obj, .stl; any case).
@@ -39,6 +41,10 @@ void writeMesh(const TriangleMesh& mesh, const std::filesystem::path& path);
 /// @throw InputError for malformed content (naming the line or byte offset).
 /// @throw IoError when the file cannot be opened.
 TriangleMesh readMesh(const std::filesystem::path& path);
+
+/// @brief As readMesh(path), from an open file or bytes in memory; the format is the one the
+/// extension of @p input's name gives.
+TriangleMesh readMesh(InputFile& input);
 
 /// @brief Writes one mesh part by part, for meshes too large to hold: memory does not grow
 /// with the mesh. Formats as writeMesh() (without segments; OBJ puts each `vn` after its

@@ -3,13 +3,15 @@
 /// @brief Sequential, buffered reading of a file of any size: binary records and text lines
 /// come from a fixed 1 MiB window, never from the whole file in one buffer. Every reader of
 /// the project uses it, so all of them report errors with the file name, the byte offset and,
-/// for text, the line number.
+/// for text, the line number. The same interface reads bytes already in memory, so that every
+/// reader can also parse a buffer (the fuzz targets feed them thousands of inputs a second).
 
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -20,6 +22,9 @@ public:
     /// @brief Opens @p path for reading.
     /// @throw IoError if it does not exist, is a folder, or cannot be opened.
     explicit InputFile(std::filesystem::path path);
+    /// @brief Reads @p bytes, which must outlive this object, as if they were a file named
+    /// @p name (messages name it; readers that look at the extension see it).
+    InputFile(std::filesystem::path name, std::span<const char> bytes);
     ~InputFile();
 
     InputFile(const InputFile&) = delete;
@@ -56,12 +61,13 @@ private:
     bool fill();
 
     std::filesystem::path mPath;
-    std::FILE* mFile = nullptr;
+    std::FILE* mFile = nullptr;  ///< null when reading memory
     std::uint64_t mSize = 0;
-    std::unique_ptr<char[]> mBuffer;
-    std::size_t mPos = 0;            ///< next unread byte in mBuffer
-    std::size_t mLen = 0;            ///< valid bytes in mBuffer
-    std::uint64_t mBufferStart = 0;  ///< file offset of mBuffer[0]
+    std::unique_ptr<char[]> mBuffer;  ///< the window of a file; unused for memory
+    const char* mData = nullptr;      ///< the window: mBuffer, or the whole memory input
+    std::size_t mPos = 0;             ///< next unread byte in mData
+    std::size_t mLen = 0;             ///< valid bytes in mData
+    std::uint64_t mBufferStart = 0;   ///< file offset of mData[0]
     std::uint64_t mLine = 0;
 };
 

@@ -1,0 +1,7 @@
+// Fuzz target: PLY meshes (any encoding), from memory.
+#include "FuzzTargets.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+    vdbrecon::fuzz::readMeshBytes("input.ply", vdbrecon::fuzz::bytesOf(data, size));
+    return 0;
+}

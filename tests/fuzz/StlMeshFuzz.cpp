@@ -1,0 +1,7 @@
+// Fuzz target: STL meshes (binary and ASCII), from memory.
+#include "FuzzTargets.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+    vdbrecon::fuzz::readMeshBytes("input.stl", vdbrecon::fuzz::bytesOf(data, size));
+    return 0;
+}
