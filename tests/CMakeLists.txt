@@ -97,13 +97,18 @@ if(VDBRECON_BUILD_BENCHMARKS)
         vdbrecon_warnings)
 endif()
 
-# Tiles over MPI ranks give the single-process files.
-if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
-    add_test(NAME mpi_two_ranks_match_one_process
-        COMMAND ${CMAKE_COMMAND}
-            -DVDBRECON=$<TARGET_FILE:vdbrecon>
-            -DMPIEXEC=${MPIEXEC_EXECUTABLE}
-            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/mpi
-            -P ${CMAKE_CURRENT_SOURCE_DIR}/mpi/RunMpi.cmake)
-    set_tests_properties(mpi_two_ranks_match_one_process PROPERTIES LABELS "mpi" TIMEOUT 300)
+# Tiles over MPI ranks give the single-process files, every worker makes tiles, and a killed
+# worker fails the run cleanly (mpi/RunMpi.sh). Where MPI was asked for but not found, the
+# test is still there, and fails saying so.
+if(VDBRECON_MPI)
+    if(MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+        add_test(NAME mpi_three_ranks
+            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi/RunMpi.sh $<TARGET_FILE:vdbrecon>
+                    ${MPIEXEC_EXECUTABLE} ${CMAKE_CURRENT_BINARY_DIR}/mpi)
+    else()
+        add_test(NAME mpi_three_ranks COMMAND sh -c "echo 'MPI was asked for \
+(VDBRECON_MPI=ON) but not found: install libopenmpi-dev and openmpi-bin \
+(scripts/install-deps.sh), or configure with -DVDBRECON_MPI=OFF' >&2; exit 1")
+    endif()
+    set_tests_properties(mpi_three_ranks PROPERTIES LABELS "mpi" TIMEOUT 300)
 endif()

@@ -4,6 +4,7 @@
 // only tile numbers, and the output is the single-process output.
 #include <cstdlib>
 #include <string>
+#include <vector>
 
 #include "tiles/TileRun.h"
 #include "vdbrecon/base/Error.h"
@@ -150,39 +151,54 @@ bool runTilesMpi(TileRun& run) {
     std::size_t next = 0;
     int working = gSize - 1;
     bool failed = false;
+    std::vector<std::int64_t> made(static_cast<std::size_t>(gSize), 0);  // tiles per rank
     Report& report = run.report();
+    // Answers one worker's request: records its result, then sends its next tile, or -1 to
+    // stop it (no tiles left, or a rank failed).
+    auto serve = [&](int source) {
+        long long message[2];
+        MPI_Recv(message, 2, MPI_LONG_LONG, source, kTagRequest, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        if (message[0] == kFailed) {
+            int length = 0;
+            MPI_Status es;
+            MPI_Probe(source, kTagError, MPI_COMM_WORLD, &es);
+            MPI_Get_count(&es, MPI_CHAR, &length);
+            std::string text(static_cast<std::size_t>(length), '\0');
+            MPI_Recv(text.data(), length, MPI_CHAR, source, kTagError, MPI_COMM_WORLD,
+                     MPI_STATUS_IGNORE);
+            if (!failed) {
+                category = message[1];
+                what = "rank " + std::to_string(source) + ": " + text;
+            }
+            failed = true;
+        } else if (message[1] >= 0) {
+            ++done;
+            ++made[static_cast<std::size_t>(source)];
+            points += run.tilePoints(static_cast<std::size_t>(message[1]));
+            run.progress("tiles", done, run.tileCount(), points);
+        }
+        long long tile = -1;
+        if (!failed && next < todo.size()) tile = static_cast<long long>(todo[next++]);
+        MPI_Send(&tile, 1, MPI_LONG_LONG, source, kTagTile, MPI_COMM_WORLD);
+        if (tile < 0) --working;
+    };
     {
         ScopedStage stage(report, "tiles");
         run.startStage();
+        // Every worker's first tile in rank order, so that each has work whenever there are
+        // as many tiles as workers, however their start-up times differ; then whoever asks.
+        for (int r = 1; r < gSize; ++r) serve(r);
         while (working > 0) {
-            long long message[2];
             MPI_Status status;
-            MPI_Recv(message, 2, MPI_LONG_LONG, MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD,
-                     &status);
-            if (message[0] == kFailed) {
-                int length = 0;
-                MPI_Status es;
-                MPI_Probe(status.MPI_SOURCE, kTagError, MPI_COMM_WORLD, &es);
-                MPI_Get_count(&es, MPI_CHAR, &length);
-                std::string text(static_cast<std::size_t>(length), '\0');
-                MPI_Recv(text.data(), length, MPI_CHAR, status.MPI_SOURCE, kTagError,
-                         MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-                if (!failed) {
-                    category = message[1];
-                    what = "rank " + std::to_string(status.MPI_SOURCE) + ": " + text;
-                }
-                failed = true;
-            } else if (message[1] >= 0) {
-                ++done;
-                points += run.tilePoints(static_cast<std::size_t>(message[1]));
-                run.progress("tiles", done, run.tileCount(), points);
-            }
-            long long tile = -1;
-            if (!failed && next < todo.size()) tile = static_cast<long long>(todo[next++]);
-            MPI_Send(&tile, 1, MPI_LONG_LONG, status.MPI_SOURCE, kTagTile, MPI_COMM_WORLD);
-            if (tile < 0) --working;
+            MPI_Probe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &status);
+            serve(status.MPI_SOURCE);
         }
     }
+    std::string perRank = "[";
+    for (std::size_t r = 0; r < made.size(); ++r) {
+        perRank += (r ? "," : "") + std::to_string(made[r]);
+    }
+    report.setSection("tiles_per_rank", perRank + "]");
     report.setCount("tiles", static_cast<std::int64_t>(run.tileCount()));
     report.setCount("tiles_done", static_cast<std::int64_t>(done));
     report.setCount("ranks", gSize);
