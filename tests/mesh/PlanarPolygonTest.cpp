@@ -90,8 +90,9 @@ TEST(PlanarPolygon, RectangularRoofHasFourCornersAndItsArea) {
     const PlanarOutline o = outlinePlanarPoints(pts, plane.base, plane.normal(), cells(cell));
     ASSERT_EQ(o.polygons.size(), 1u);
     EXPECT_TRUE(o.polygons[0].holes.empty());
-    expectCorners(o, o.polygons[0].outer, {{0, 0}, {10, 0}, {10, 6}, {0, 6}}, plane, cell);
-    EXPECT_NEAR(o.area, 60.0, 0.02 * 60.0);
+    // docs/segmentation.md states these bounds (measured: 8.2 mm and 0.02 %).
+    expectCorners(o, o.polygons[0].outer, {{0, 0}, {10, 0}, {10, 6}, {0, 6}}, plane, 0.01);
+    EXPECT_NEAR(o.area, 60.0, 0.001 * 60.0);
     EXPECT_NEAR(meshArea(o.mesh, plane.normal()), o.area, 1e-3);
     EXPECT_EQ(o.mesh.triangleCount(), 2u);
 }
@@ -102,8 +103,9 @@ TEST(PlanarPolygon, LShapedRoofHasSixCorners) {
     const auto pts = sample(plane, 10, 10, 0.1, inside, 2);
     const PlanarOutline o = outlinePlanarPoints(pts, plane.base, plane.normal(), cells(0.2));
     ASSERT_EQ(o.polygons.size(), 1u);
+    // Measured: 14.5 mm; the inner corner's edges are shorter, so their fits are looser.
     expectCorners(o, o.polygons[0].outer, {{0, 0}, {10, 0}, {10, 5}, {5, 5}, {5, 10}, {0, 10}},
-                  plane, 0.2);
+                  plane, 0.02);
     EXPECT_NEAR(o.area, 75.0, 0.02 * 75.0);
     EXPECT_NEAR(meshArea(o.mesh, plane.normal()), o.area, 1e-3);
     EXPECT_EQ(o.mesh.triangleCount(), 4u);
@@ -122,8 +124,9 @@ TEST(PlanarPolygon, CourtyardKeepsItsHoleAndSmallGapsClose) {
     const PlanarOutline o = outlinePlanarPoints(pts, plane.base, plane.normal(), cells(0.2));
     ASSERT_EQ(o.polygons.size(), 1u);
     ASSERT_EQ(o.polygons[0].holes.size(), 1u);
-    expectCorners(o, o.polygons[0].outer, {{0, 0}, {12, 0}, {12, 12}, {0, 12}}, plane, 0.2);
-    expectCorners(o, o.polygons[0].holes[0], {{4, 4}, {8, 4}, {8, 8}, {4, 8}}, plane, 0.2);
+    // Measured: 6.5 mm outside, 27.9 mm around the courtyard (its edges are 4 m long).
+    expectCorners(o, o.polygons[0].outer, {{0, 0}, {12, 0}, {12, 12}, {0, 12}}, plane, 0.01);
+    expectCorners(o, o.polygons[0].holes[0], {{4, 4}, {8, 4}, {8, 8}, {4, 8}}, plane, 0.04);
     EXPECT_LT(signedArea(o.polygons[0].holes[0]), 0.0);
     EXPECT_NEAR(o.area, 128.0, 0.02 * 128.0);
     EXPECT_NEAR(meshArea(o.mesh, plane.normal()), o.area, 1e-3);

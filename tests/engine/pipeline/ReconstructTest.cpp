@@ -271,7 +271,7 @@ TEST(Reconstruct, HalfSphereIsOneSheetEndingAtItsRim) {
 TEST(Reconstruct, CubeEdgesAndCornersStaySharpFromOutsideAndInside) {
     // Averaging the tangent planes of two faces would round a convex edge outward, and the
     // room's concave one inward: 0.88 voxel at the corners without the splat's normal groups,
-    // 0.05 with them (noise 0.25 voxel).
+    // 0.054 with them (noise 0.25 voxel). docs/splatting.md states the bound.
     const double h = 0.01;
     for (const bool room : {false, true}) {
         SCOPED_TRACE(room ? "room" : "cube");
@@ -289,7 +289,7 @@ TEST(Reconstruct, CubeEdgesAndCornersStaySharpFromOutsideAndInside) {
             const Vec3d w = m.world(i);
             worst = std::max(worst, boxDistance(w, -0.2, 0.2));
         }
-        EXPECT_LE(worst, 0.2 * h);
+        EXPECT_LE(worst, 0.07 * h);
     }
 }
 

@@ -164,7 +164,7 @@ TEST(Segment, PerClusterMeshesMeetWhereTheirPlanesDo) {
     // Walls meet roofs and the ground: the union of the per-cluster meshes must cover the
     // single-grid mesh of the same points to within a voxel. Each cluster's sheet runs on past
     // its data's edge by up to the band, so the sheets cross where their planes meet, and the
-    // single grid keeps box edges and corners sharp (measured: 0.52 voxel at most; 1.36 when
+    // single grid keeps box edges and corners sharp (measured: 0.45 voxel at most; 1.36 when
     // it averaged the planes at a crease). The clutter is left out: a sphere resting on the
     // ground makes a fillet with it in the single grid, up to the band away from both.
     const Scene scene = makeScene(0.15, 0.005, 24, false);
@@ -187,7 +187,7 @@ TEST(Segment, PerClusterMeshesMeetWhereTheirPlanesDo) {
               scene.planes);
     const MeshDistance d = compareMeshes(whole.mesh, split.mesh, single.voxelSize);
     EXPECT_GE(d.precision, 0.999);
-    EXPECT_LE(d.meshToReference, 1.0 * single.voxelSize);
+    EXPECT_LE(d.meshToReference, 0.6 * single.voxelSize);
 }
 
 TEST(Segment, TheResidualGetsItsOwnGrid) {
