@@ -443,6 +443,21 @@ TEST(CliReconstruct, AnEmptySurfaceExitsEightAndWritesNothingUnlessAllowed) {
             .code,
         8);
     EXPECT_FALSE(std::filesystem::exists(dir / "s.vdb"));
+    // Tiled, the same rule, found before the merge writes anything; --resume --allow-empty
+    // then writes the empty result from the finished tiles.
+    const std::string tiled = run + " --tile-size 5";
+    const CliRun emptyTiles = runCli(tiled);
+    EXPECT_EQ(emptyTiles.code, 8) << emptyTiles.output;
+    EXPECT_NE(emptyTiles.output.find("empty in every tile"), std::string::npos)
+        << emptyTiles.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.ply"));
+    EXPECT_FALSE(std::filesystem::exists(dir / "m.vdb"));
+    for (const std::string& name : dir.list()) {
+        EXPECT_EQ(name.find(".m."), std::string::npos) << name;  // no temporary output
+    }
+    ASSERT_EQ(runCli(tiled + " --resume --allow-empty").code, 0);
+    EXPECT_EQ(readMesh(dir / "m.ply").triangleCount(), 0u);
+    std::filesystem::remove(dir / "m.ply");
     ASSERT_EQ(runCli(run + " --allow-empty").code, 0);
     EXPECT_EQ(readMesh(dir / "m.ply").triangleCount(), 0u);
     // mesh: an isovalue no voxel reaches; the message prints it as a number, not 309 digits.

@@ -1,5 +1,6 @@
 // The end of a tiled run: the tiles' meshes joined vertex for vertex (or written one per
 // tile), their grids joined leaf for leaf, the report's figures, the work folder removed.
+#include <algorithm>
 #include <optional>
 #include <unordered_map>
 #include <unordered_set>
@@ -116,6 +117,25 @@ void TileRun::merge() {
     ScopedStage stage(mReport, "merge");
     mStageStart = std::chrono::steady_clock::now();
     const bool split = mTiles.splitTiles;
+    // An empty result is an error, as in an untiled run, and is found before anything is
+    // written. Only the border files are read for it when a mesh is asked for.
+    const std::uint64_t mergedVertices = mOutputs.mesh.empty() ? 0 : mergedVertexCount();
+    if (!mOutputs.allowEmpty) {
+        bool empty = !mOutputs.mesh.empty() && mergedVertices == 0;
+        if (mOutputs.mesh.empty()) {
+            empty = std::all_of(mPlan.tiles.begin(), mPlan.tiles.end(), [&](const auto& t) {
+                return readResult(resultFile(t.index)).activeVoxels == 0;
+            });
+        }
+        if (empty) {
+            throw EmptyResultError(mInput.string() +
+                                   ": the surface is empty in every tile, so nothing was "
+                                   "written. No point shaped it: check the normals (zero or "
+                                   "invalid ones are left out) and the voxel size; "
+                                   "--allow-empty writes the empty result (with --resume, from "
+                                   "the finished tiles)");
+        }
+    }
     std::optional<MeshStreamWriter> writer;
     std::filesystem::path splitDir;
     const std::string ext = mOutputs.mesh.extension().string();
@@ -127,7 +147,7 @@ void TileRun::merge() {
         if (ec) throw IoError(splitDir, "cannot create the tiles' folder: " + ec.message());
     } else if (!mOutputs.mesh.empty()) {
         // Knowing the vertex count up front, the PLY writer puts every face in place.
-        writer.emplace(mOutputs.mesh, mPlan.origin, true, mergedVertexCount());
+        writer.emplace(mOutputs.mesh, mPlan.origin, true, mergedVertices);
     }
     openvdb::FloatGrid::Ptr merged;
     VertexJoiner joiner;
