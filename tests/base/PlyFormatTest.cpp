@@ -133,3 +133,28 @@ TEST(PlyFormat, TruncatedRecordsNameTheirOffsetOrLine) {
         EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
     }
 }
+
+// Found by fuzz_ply_points: elements skipped before the vertices, whose counts a reader must
+// not walk record by record (no bytes each) or multiply unchecked (fixed records).
+TEST(PlyFormat, SkippedElementsWithHugeCountsEndAtOnce) {
+    test::TempDir dir;
+    const std::string vertices =
+        "element vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+    const std::string one(12, '\0');
+    test::writeBytes(dir / "empty.ply",
+                     "ply\nformat binary_little_endian 1.0\n"
+                     "element camera 1152921504606846976\n" +
+                         vertices + one);
+    EXPECT_EQ(vertexRecords(dir / "empty.ply").size(), 1u);
+    test::writeBytes(dir / "wraps.ply",
+                     "ply\nformat binary_little_endian 1.0\n"
+                     "element camera 4611686018427387905\nproperty int a\n" +
+                         vertices + one);
+    try {
+        vertexRecords(dir / "wraps.ply");
+        FAIL() << "a count whose bytes wrap was accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("more records than the file holds"), std::string::npos)
+            << e.what();
+    }
+}

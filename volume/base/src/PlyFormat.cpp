@@ -304,8 +304,20 @@ void PlyRecordReader::readRaw(unsigned char* dst, std::uint64_t count) {
 
 void PlyRecordReader::skipRemaining() {
     if (mEncoding != PlyEncoding::Ascii && mFixedBytes > 0) {
-        mFile.seek(mFile.offset() + mRemaining * mFixedBytes);
+        // By bytes, not records: a count of 2^60 must neither loop nor wrap the product.
+        std::uint64_t bytes = 0;
+        if (__builtin_mul_overflow(mRemaining, std::uint64_t{mFixedBytes}, &bytes) ||
+            bytes > mFile.size() - std::min(mFile.size(), mFile.offset())) {
+            throw InputError(mFile.path(), "truncated: " + mWhat + " declares " +
+                                               std::to_string(mRemaining) +
+                                               " more records than the file holds");
+        }
+        mFile.seek(mFile.offset() + bytes);
         mRemaining = 0;
+        return;
+    }
+    if (mEncoding != PlyEncoding::Ascii && mElement.properties.empty()) {
+        mRemaining = 0;  // records of no bytes: nothing to read, however many
         return;
     }
     std::vector<double> values(mElement.properties.size());
