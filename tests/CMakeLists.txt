@@ -33,13 +33,16 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
 # Mirrors engine/src: one folder per stage.
 vdbrecon_add_suite(vdbrecon_engine_tests
     SOURCES engine/Clouds.cpp engine/demo/DemoSceneTest.cpp engine/io/MalformedInputTest.cpp
-            engine/io/PointCloudTest.cpp engine/io/PointReaderTest.cpp
+            engine/io/OtherToolsTest.cpp engine/io/PointCloudTest.cpp
+            engine/io/PointReaderTest.cpp
             engine/normals/NormalsTest.cpp
             engine/pipeline/GeoreferenceTest.cpp engine/pipeline/ReconstructTest.cpp
             engine/render/RenderTest.cpp engine/segment/SegmentTest.cpp
             engine/tiles/TilesTest.cpp
     LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json PNG::PNG OpenEXR::OpenEXR)
 target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
+target_compile_definitions(vdbrecon_engine_tests PRIVATE
+    VDBRECON_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 vdbrecon_add_suite(vdbrecon_cli_tests
     SOURCES cli/CliTest.cpp

@@ -105,12 +105,14 @@ PointFormat detectFormat(InputFile& file) {
     if (ext == ".las") throw InputError(path, "not a LAS file (bad signature, expected 'LASF')");
     if (ext == ".laz") throw InputError(path, "not a LAZ file (bad signature, expected 'LASF')");
     if (ext == ".pcd") throw InputError(path, "not a PCD file (no '# .PCD' or VERSION header)");
-    if (ext == ".xyz" || ext == ".pts" || ext == ".txt" || ext == ".csv" || ext == ".asc") {
+    if (ext == ".xyz" || ext == ".xyzn" || ext == ".pts" || ext == ".txt" || ext == ".csv" ||
+        ext == ".asc") {
         file.seek(0);
         return PointFormat::Text;
     }
-    throw InputError(path, "unknown point format '" + ext +
-                               "' (expected .ply, .las, .pcd, .xyz, .pts, .txt, .csv or .asc)");
+    throw InputError(path,
+                     "unknown point format '" + ext +
+                         "' (expected .ply, .las, .pcd, .xyz, .xyzn, .pts, .txt, .csv or .asc)");
 }
 
 }  // namespace

@@ -117,7 +117,7 @@ protected:
 };
 
 /// @brief Recognizes the format of @p path from its first bytes, then from its extension
-/// (.ply, .las, .pcd, .xyz, .pts, .txt, .csv, .asc).
+/// (.ply, .las, .pcd, .xyz, .xyzn, .pts, .txt, .csv, .asc).
 /// @throw InputError for LAZ/COPC (recognized but not decodable) and unknown formats.
 /// @throw IoError when the file cannot be opened.
 PointFormat detectPointFormat(const std::filesystem::path& path);
