@@ -17,6 +17,7 @@ bool isMeshFile(const std::filesystem::path& path) {
     if (ext == ".obj" || ext == ".stl") return true;
     if (ext != ".ply") return false;
     InputFile file(path);
+    if (file.size() == 0) return false;  // the point reader names the problem: "empty file"
     const PlyHeader header = readPlyHeader(file);
     const auto face = header.findElement("face");
     return face && header.elements[*face].count > 0;
