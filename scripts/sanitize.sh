@@ -1,26 +1,55 @@
 #!/usr/bin/env bash
-# Builds the libraries, the executable and the tests with AddressSanitizer and
-# UndefinedBehaviorSanitizer, and runs the suite. Usage: scripts/sanitize.sh [CTEST_ARGS...]
-# The build folder is $VDBRECON_SANITIZE_DIR, default build-sanitize/ at the repository root.
+# Builds the libraries, the executable and the tests with sanitizers and runs the suite.
+# Usage: scripts/sanitize.sh [--thread] [CTEST_ARGS...]
 #
-# - mimalloc is left out (-DVDBRECON_MIMALLOC=OFF): the sanitizer's allocator must serve every
-#   call.
-# - Any finding stops its test (halt_on_error, abort_on_error), so a finding is a failed test.
-# - Left out of the run, by label: "mpi" (Open MPI's own start-up allocations are reported as
-#   leaks) and "install" (it builds a consumer project with the compiler's plain flags).
+# Default: AddressSanitizer and UndefinedBehaviorSanitizer, in build-sanitize/
+# ($VDBRECON_SANITIZE_DIR); CI runs this. The whole suite runs except, by label, "mpi" (Open
+# MPI's own start-up allocations are reported as leaks) and "install" (it builds a consumer
+# project with the compiler's plain flags).
+#
+# --thread: ThreadSanitizer, in build-tsan/ ($VDBRECON_TSAN_DIR), on the tests of the parallel
+# passes (splat, marching cubes, normals, orientation, segmentation, tiles, the pipeline).
+# It needs a oneTBB built with ThreadSanitizer first on LD_LIBRARY_PATH: Debian's libtbb.so
+# is not instrumented, so the sanitizer cannot see how TBB hands tasks between threads and
+# reports TBB's own task code (docs/robustness.md).
+#
+# Both builds: -O1 -g1 (line tables are all a report needs, and full debug information would
+# double the build), NDEBUG as in the release build, mimalloc and the benchmarks left out
+# (the sanitizer's allocator must serve every call). Any finding fails its test.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-build=${VDBRECON_SANITIZE_DIR:-$root/build-sanitize}
-"$root/scripts/install-deps.sh"
-flags="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
-if [ ! -f "$build/CMakeCache.txt" ]; then
-    cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-        -DVDBRECON_MIMALLOC=OFF \
-        -DCMAKE_CXX_FLAGS="$flags" \
-        -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
-        -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined"
+mode=address
+if [ "${1:-}" = "--thread" ]; then
+    mode=thread
+    shift
 fi
-cmake --build "$build"
-export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
-export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-ctest --test-dir "$build" -j "$(nproc)" --output-on-failure -LE "mpi|install" "$@"
+"$root/scripts/install-deps.sh"
+if [ "$mode" = address ]; then
+    build=${VDBRECON_SANITIZE_DIR:-$root/build-sanitize}
+    sanitizers=address,undefined
+    extra="-fno-sanitize-recover=undefined"
+else
+    build=${VDBRECON_TSAN_DIR:-$root/build-tsan}
+    sanitizers=thread
+    extra=""
+fi
+if [ ! -f "$build/CMakeCache.txt" ]; then
+    cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=None \
+        -DVDBRECON_MIMALLOC=OFF -DVDBRECON_BUILD_BENCHMARKS=OFF \
+        -DCMAKE_CXX_FLAGS="-O1 -g1 -DNDEBUG -fsanitize=$sanitizers -fno-omit-frame-pointer $extra" \
+        -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=$sanitizers" \
+        -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=$sanitizers"
+fi
+if [ "$mode" = address ]; then
+    cmake --build "$build"
+    export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
+    export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+    ctest --test-dir "$build" -j "$(nproc)" --output-on-failure -LE "mpi|install" "$@"
+else
+    cmake --build "$build" --target vdbrecon_volume_tests vdbrecon_mesh_tests \
+        vdbrecon_engine_tests
+    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1"
+    ctest --test-dir "$build" -j "$(nproc)" --output-on-failure \
+        -R "Splat|MarchingCubes|Normals|Orient|Segment|Tiles|Reconstruct|Thread" \
+        -E "NOT_BUILT|^Cli" "$@"
+fi

@@ -88,8 +88,10 @@ using Mask =
     std::int32_t __attribute__((vector_size(32)));  // a Row comparison: all bits set where true
 
 // The Row code is built for several targets and picked at run time (GCC on x86-64): the
-// 8-lane code also for x86-64-v3 (AVX2), the 16-lane kernel for x86-64-v4 (AVX-512).
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// 8-lane code also for x86-64-v3 (AVX2), the 16-lane kernel for x86-64-v4 (AVX-512). Not under
+// ThreadSanitizer: it instruments the clones' resolvers, which the loader runs while relocating
+// the library, before the sanitizer's runtime exists (the library then crashes on load).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
 #define VDBRECON_SPLAT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #define VDBRECON_SPLAT_WIDE_CLONES __attribute__((target_clones("arch=x86-64-v4", "default")))
 #else
