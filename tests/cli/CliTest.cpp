@@ -474,6 +474,45 @@ TEST(CliReconstruct, AnEmptySurfaceExitsEightAndWritesNothingUnlessAllowed) {
         0);
 }
 
+TEST(CliReconstruct, DegenerateCloudsGiveClearErrorsOrASaneSheet) {
+    test::TempDir dir;
+    auto write = [&](const std::string& name, const std::vector<Vec3d>& points) {
+        std::vector<test::TestPoint> pts = test::randomPoints(points.size(), 9);
+        for (std::size_t i = 0; i < pts.size(); ++i) pts[i].position = points[i];
+        test::writeText(dir / name, pts);
+        return quote(dir / name);
+    };
+    const std::string single = write("single.xyz", {{1, 2, 3}});
+    const std::string same = write("same.xyz", std::vector<Vec3d>(50, Vec3d{5, 5, 5}));
+    for (const std::string& in : {single, same}) {
+        // No extent to derive a voxel from: an input error naming the option to give.
+        const CliRun noVoxel = runCli("reconstruct " + in + " -o " + quote(dir / "o.ply"));
+        EXPECT_EQ(noVoxel.code, 2) << noVoxel.output;
+        EXPECT_NE(noVoxel.output.find("all points coincide"), std::string::npos) << noVoxel.output;
+        // With one, no normal can be estimated: an empty result.
+        const CliRun withVoxel =
+            runCli("reconstruct " + in + " --voxel 0.1 -o " + quote(dir / "o.ply"));
+        EXPECT_EQ(withVoxel.code, 8) << withVoxel.output;
+        EXPECT_FALSE(std::filesystem::exists(dir / "o.ply"));
+    }
+    // Coplanar points: one open sheet in their plane.
+    std::vector<Vec3d> plane;
+    for (int i = 0; i < 60; ++i) {
+        for (int j = 0; j < 60; ++j) plane.push_back({0.1 * i, 0.1 * j, 2.0});
+    }
+    const CliRun flat =
+        runCli("reconstruct " + write("plane.xyz", plane) + " -o " + quote(dir / "p.ply"));
+    ASSERT_EQ(flat.code, 0) << flat.output;
+    const TriangleMesh m = readMesh(dir / "p.ply");
+    const MeshCheck c = checkMesh(m);
+    EXPECT_EQ(c.components, 1u);
+    EXPECT_GT(c.boundaryEdges, 0u);
+    EXPECT_EQ(c.nonManifoldEdges, 0u);
+    for (std::size_t v = 0; v < m.vertexCount(); ++v) {
+        ASSERT_NEAR(m.world(v)[2], 2.0, 0.05) << v;
+    }
+}
+
 TEST(CliReconstruct, VoxelsTooFineForTheMemoryOrTheLatticeStopAtOnce) {
     test::TempDir dir;
     // 100 k points 0.07 apart on average, in a box of 10: a voxel of 1e-9 would make a grid
