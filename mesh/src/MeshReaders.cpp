@@ -1,7 +1,9 @@
 // Mesh readers: PLY (any encoding), OBJ, STL (binary and ASCII).
 #include <array>
 #include <charconv>
+#include <cstdio>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <unordered_map>
 
@@ -23,6 +25,13 @@ void addVertex(TriangleMesh& mesh, const Vec3d& w) {
     mesh.positions.push_back({static_cast<float>(w[0] - mesh.origin[0]),
                               static_cast<float>(w[1] - mesh.origin[1]),
                               static_cast<float>(w[2] - mesh.origin[2])});
+}
+
+// A segment id as stored: NaN and values out of the int32 range are "no segment" (-1), as
+// the point readers treat labels.
+std::int32_t clampedSegment(double v) {
+    if (!(v >= -2147483648.0 && v <= 2147483647.0)) return -1;
+    return static_cast<std::int32_t>(v);
 }
 
 void addPolygon(TriangleMesh& mesh, const std::vector<std::uint32_t>& corners, std::int32_t segment,
@@ -53,6 +62,10 @@ TriangleMesh readPlyMesh(InputFile& file) {
         throw InputError(path, "PLY face element lacks a 'vertex_indices' list");
     }
     const auto segment = fe.find("segment");
+    if (ve.count > std::numeric_limits<std::uint32_t>::max()) {
+        throw InputError(path, "PLY mesh declares " + std::to_string(ve.count) +
+                                   " vertices; meshes index at most 2^32 - 1");
+    }
 
     TriangleMesh mesh;
     std::vector<double> values;
@@ -79,14 +92,18 @@ TriangleMesh readPlyMesh(InputFile& file) {
                 reader.next(values, &lists);
                 corners.clear();
                 for (double v : lists[*indices]) {
-                    if (v < 0 || v >= static_cast<double>(ve.count)) {
+                    // Written so that NaN fails too; the index is printed as a number, never
+                    // converted out of range (found by fuzz_ply_mesh).
+                    if (!(v >= 0 && v < static_cast<double>(ve.count))) {
+                        char shown[32];
+                        std::snprintf(shown, sizeof shown, "%.17g", v);
                         throw InputError(path, "face " + std::to_string(i) + " uses vertex " +
-                                                   std::to_string(static_cast<long long>(v)) +
-                                                   " of " + std::to_string(ve.count));
+                                                   shown + " of " + std::to_string(ve.count));
                     }
                     corners.push_back(static_cast<std::uint32_t>(v));
                 }
-                addPolygon(mesh, corners, segment ? static_cast<std::int32_t>(values[*segment]) : 0,
+                addPolygon(mesh, corners,
+                           segment ? clampedSegment(values[*segment]) : std::int32_t{0},
                            segment.has_value());
             }
         } else {

@@ -122,6 +122,23 @@ TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
                      "...............................................");
     EXPECT_THROW(readMesh(dir / "bad.stl"), InputError);
     EXPECT_THROW(readMesh(dir / "m.off"), InputError);
+    // Found by fuzz_ply_mesh: a vertex index of 1e20 or NaN was converted to print it.
+    for (const char* index : {"1e20", "nan", "-inf"}) {
+        test::writeBytes(dir / "index.ply",
+                         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                         "property float y\nproperty float z\nelement face 1\n"
+                         "property list uchar double vertex_indices\nend_header\n0 0 0\n"
+                         "1 0 0\n0 1 0\n3 0 1 " +
+                             std::string(index) + "\n");
+        EXPECT_THROW(readMesh(dir / "index.ply"), InputError) << index;
+    }
+    // Segment ids out of the int32 range are "no segment".
+    test::writeBytes(dir / "segment.ply",
+                     "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                     "property float y\nproperty float z\nelement face 1\n"
+                     "property list uchar int vertex_indices\nproperty double segment\n"
+                     "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 1e30\n");
+    EXPECT_EQ(readMesh(dir / "segment.ply").segments.at(0), -1);
     // Found by fuzz_ply_mesh: list lengths larger than the line or the file, or not a count.
     for (const char* count : {"1e61", "nan", "2.5", "4"}) {
         test::writeBytes(dir / "list.ply",

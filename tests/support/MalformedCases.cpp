@@ -99,6 +99,9 @@ std::vector<MalformedCase> makeMalformedCases(const std::filesystem::path& folde
         v[104] = static_cast<char>(v[104] | 0x80);
         add("LazRefused", "compressed.laz", v, "LAZ");
     }
+    // Found by fuzz_pcd_points: a float field of 2 bytes was decoded as 4.
+    add("PcdFloatOfTwoBytes", "halffloat.pcd", replace(pcd, "SIZE 4 4 4", "SIZE 4 4 2"),
+        "a float field has SIZE 4 or 8");
     add("PcdSizeMismatch", "sizes.pcd", replace(pcd, "SIZE 4 4 4", "SIZE 4 4"), "SIZE lists");
     add("PcdPointsMismatch", "points.pcd", replace(pcd, "POINTS 50", "POINTS 51"),
         "does not match POINTS");

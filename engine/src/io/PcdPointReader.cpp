@@ -326,6 +326,13 @@ PcdHeader parseHeader(InputFile& file) {
                                           std::to_string(h.points));
     }
     for (PcdField& f : h.fields) {
+        // A float is 4 or 8 bytes: a float field of another size would be decoded past its
+        // bytes (found by fuzz_pcd_points: a 4-byte read from a 2-byte field).
+        if (f.type == 'F' && f.size != 4 && f.size != 8) {
+            throw InputError(file.path(), "PCD field '" + f.name + "' is TYPE F with SIZE " +
+                                              std::to_string(f.size) +
+                                              ": a float field has SIZE 4 or 8");
+        }
         f.offset = h.recordBytes;
         f.token = h.tokensPerLine;
         h.recordBytes += f.size * f.count;
