@@ -22,7 +22,8 @@
 #         command-line tool, sphere union r=2 w=3) on the generated city block of POINTS
 #         points (default 10,000,000) with normals in the file, same voxel size (vdbrecon's
 #         default, from the point spacing): wall time and peak RSS, medians of three runs
-#         each, alternated; vdb_tool also on glibc's huge-page heap, which vdbrecon uses.
+#         each, alternated; vdb_tool also with vdbrecon's heap (mimalloc on large OS pages,
+#         preloaded), so that the ratio on equal allocators is measured too.
 #         Then vdbrecon on the same points without normals: normal estimation speed,
 #         propagation time and peak RSS per point.
 #   splat: points per second of vdbrecon's oriented splat and OpenVDB's particlesToSdf on the
@@ -132,15 +133,15 @@ print("| %s | %s | %.2f | %d | %d | %.1f |" % (sys.argv[2], sys.argv[3],
             /usr/bin/time -f '%e %M' -o "$work/time.txt" "$@" > /dev/null 2>&1
             cat "$work/time.txt"
         }
-        # vdbrecon restarts itself with glibc's huge-page heap (README, Precision and memory):
-        # vdb_tool runs as shipped, and once more with the same heap, so the ratio against a
-        # peer on equal memory settings is measured too.
+        # vdbrecon links mimalloc on large OS pages (README, Precision and memory): vdb_tool
+        # runs as shipped, and once more preloaded with the same heap and setting.
+        mimalloc=$(ls /usr/lib/*/libmimalloc.so.2 | head -1)
         for _ in 1 2 3; do
             echo "vdbrecon $(timed "$exe" reconstruct "$with" -o "$work/e2e_vdbrecon.ply" --voxel "$voxel" --no-preview)"
             echo "vdb_tool $(timed vdb_tool -read "$with" -points2ls voxel="$voxel" radius=2 width=3 -ls2mesh \
                 -write "$work/e2e_vdb_tool.ply")"
-            echo "vdb_tool_huge $(GLIBC_TUNABLES=glibc.malloc.hugetlb=1 timed vdb_tool -read "$with" \
-                -points2ls voxel="$voxel" radius=2 width=3 -ls2mesh -write "$work/e2e_vdb_tool.ply")"
+            echo "vdb_tool_mimalloc $(LD_PRELOAD=$mimalloc MIMALLOC_LARGE_OS_PAGES=1 timed vdb_tool \
+                -read "$with" -points2ls voxel="$voxel" radius=2 width=3 -ls2mesh -write "$work/e2e_vdb_tool.ply")"
         done > "$work/e2e_runs.txt"
         python3 - "$work/e2e_runs.txt" <<'PY'
 import statistics, sys
@@ -152,7 +153,7 @@ med = {t: (statistics.median(s for s, _ in r), statistics.median(k for _, k in r
 for t, (s, mb) in med.items():
     print(f"{t:14s} {s:8.2f} s {mb:8.0f} MB   (runs: {', '.join(f'{x:.2f}' for x, _ in runs[t])})")
 a = med["vdbrecon"]
-for peer, what in (("vdb_tool", "vdb_tool as shipped"), ("vdb_tool_huge", "vdb_tool on the same huge-page heap")):
+for peer, what in (("vdb_tool", "vdb_tool as shipped"), ("vdb_tool_mimalloc", "vdb_tool on the same heap")):
     b = med[peer]
     print(f"vdbrecon is {b[0] / a[0]:.2f}x faster than {what} at {a[1] / b[1]:.2f}x the memory")
 PY
