@@ -1,4 +1,5 @@
 // Mesh readers: PLY (any encoding), OBJ, STL (binary and ASCII).
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cstdio>
@@ -77,7 +78,16 @@ TriangleMesh readPlyMesh(InputFile& file) {
         values.assign(element.properties.size(), 0.0);
         lists.assign(element.properties.size(), {});
         if (e == *vertexElement) {
-            mesh.positions.reserve(element.count);
+            // Reserve no more than the rest of the file can hold (a record takes at least
+            // two bytes per property as text, its fixed size in binary): a header's count
+            // must not size the buffer (found by fuzz_ply_mesh: 1.3e9 vertices, 16 GB).
+            const std::uint64_t left = file.size() - std::min(file.size(), file.offset());
+            const std::uint64_t minRecord =
+                header.encoding == PlyEncoding::Ascii
+                    ? 2 * element.properties.size()
+                    : std::max<std::uint64_t>(element.fixedRecordBytes(), 1);
+            mesh.positions.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(
+                element.count, left / std::max<std::uint64_t>(minRecord, 1))));
             for (std::uint64_t i = 0; i < element.count; ++i) {
                 reader.next(values);
                 addVertex(mesh, {values[*x], values[*y], values[*z]});

@@ -132,6 +132,13 @@ TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
                              std::string(index) + "\n");
         EXPECT_THROW(readMesh(dir / "index.ply"), InputError) << index;
     }
+    // Found by fuzz_ply_mesh: a vertex count of 1.3e9 in a 200-byte file reserved 16 GB
+    // (caught under libFuzzer's allocation limit; here the truncation is the error).
+    test::writeBytes(dir / "count.ply",
+                     "ply\nformat ascii 1.0\nelement vertex 1338873980\nproperty double x\n"
+                     "property double y\nproperty double z\nelement face 0\n"
+                     "property list uchar int vertex_indices\nend_header\n0 0 0\n");
+    EXPECT_THROW(readMesh(dir / "count.ply"), InputError);
     // Segment ids out of the int32 range are "no segment".
     test::writeBytes(dir / "segment.ply",
                      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
