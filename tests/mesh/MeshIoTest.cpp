@@ -123,14 +123,19 @@ TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
     EXPECT_THROW(readMesh(dir / "bad.stl"), InputError);
     EXPECT_THROW(readMesh(dir / "m.off"), InputError);
     // Found by fuzz_ply_mesh: a vertex index of 1e20 or NaN was converted to print it.
-    for (const char* index : {"1e20", "nan", "-inf"}) {
-        test::writeBytes(dir / "index.ply",
+    // An ASCII PLY of three vertices and one face of the given properties and line.
+    auto oneFace = [&](const std::string& faceProperties, const std::string& faceLine) {
+        test::writeBytes(dir / "face.ply",
                          "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                         "property float y\nproperty float z\nelement face 1\n"
-                         "property list uchar double vertex_indices\nend_header\n0 0 0\n"
-                         "1 0 0\n0 1 0\n3 0 1 " +
-                             std::string(index) + "\n");
-        EXPECT_THROW(readMesh(dir / "index.ply"), InputError) << index;
+                         "property float y\nproperty float z\nelement face 1\n" +
+                             faceProperties + "end_header\n0 0 0\n1 0 0\n0 1 0\n" + faceLine +
+                             "\n");
+        return dir / "face.ply";
+    };
+    for (const char* index : {"1e20", "nan", "-inf"}) {
+        const auto path =
+            oneFace("property list uchar double vertex_indices\n", "3 0 1 " + std::string(index));
+        EXPECT_THROW(readMesh(path), InputError) << index;
     }
     // Found by fuzz_ply_mesh: a vertex count of 1.3e9 in a 200-byte file reserved 16 GB
     // (caught under libFuzzer's allocation limit; here the truncation is the error).
@@ -140,21 +145,14 @@ TEST(MeshIo, MalformedMeshesAreInputErrorsAndLeaveNoOutput) {
                      "property list uchar int vertex_indices\nend_header\n0 0 0\n");
     EXPECT_THROW(readMesh(dir / "count.ply"), InputError);
     // Segment ids out of the int32 range are "no segment".
-    test::writeBytes(dir / "segment.ply",
-                     "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                     "property float y\nproperty float z\nelement face 1\n"
-                     "property list uchar int vertex_indices\nproperty double segment\n"
-                     "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 1e30\n");
-    EXPECT_EQ(readMesh(dir / "segment.ply").segments.at(0), -1);
+    const auto segment = oneFace(
+        "property list uchar int vertex_indices\nproperty double segment\n", "3 0 1 2 1e30");
+    EXPECT_EQ(readMesh(segment).segments.at(0), -1);
     // Found by fuzz_ply_mesh: list lengths larger than the line or the file, or not a count.
     for (const char* count : {"1e61", "nan", "2.5", "4"}) {
-        test::writeBytes(dir / "list.ply",
-                         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
-                         "property float y\nproperty float z\nelement face 1\n"
-                         "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n"
-                         "0 1 0\n" +
-                             std::string(count) + " 0 1 2\n");
-        EXPECT_THROW(readMesh(dir / "list.ply"), InputError) << count;
+        const auto path =
+            oneFace("property list uchar int vertex_indices\n", std::string(count) + " 0 1 2");
+        EXPECT_THROW(readMesh(path), InputError) << count;
     }
     test::writeBytes(dir / "list.ply",
                      std::string("ply\nformat binary_little_endian 1.0\nelement vertex 0\n"
