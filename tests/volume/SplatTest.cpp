@@ -63,9 +63,10 @@ public:
                 height += w * along;
             }
             // Isolated (and dropped): less than a neighbour's worth of weight, outweighed by
-            // samples facing the other way within 0.75 voxel along its normal, or more than a
-            // voxel off the neighbours' tangent spheres (of the point's own curvature).
-            mKept[i] = sw >= 2 && against <= sw;
+            // samples facing the other way within 0.75 voxel along its normal (more than half
+            // its same-side weight), or more than a voxel off the neighbours' tangent spheres
+            // (of the point's own curvature).
+            mKept[i] = sw >= 2 && against <= 0.5 * sw;
             if (!mKept[i] || den == 0) continue;
             mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
             mKept[i] = std::abs((mHalfCurvature[i] * den - height) / (sw - 1)) <= h;

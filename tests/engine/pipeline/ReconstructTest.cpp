@@ -162,6 +162,29 @@ TEST(Reconstruct, SamplesTwoVoxelsApartStillGiveOneClosedSurface) {
     EXPECT_LE(sphereError(m, 1.0).mean, 0.05 * h);
 }
 
+// A place sampled twice with opposite normals and nothing around it to tell which side is
+// right, as the double-faced fins of scanned meshes are: a square fin of zero thickness, 8 x 8
+// voxels, standing out of a sphere of 20 voxels, each sample repeated with the flipped
+// normal. Kept, the two sides' average cancels and tears the sphere where the fin meets it
+// (holes and islands); both sides dropped as outweighed (Splat.h), the sphere closes over.
+TEST(Reconstruct, ZeroThicknessFinSampledOnBothSidesLeavesTheSphereClosed) {
+    const double h = 0.05;
+    PointCloud c = spherePoints(5000, 1.0, 0.0, 25);
+    std::mt19937_64 rng(26);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int i = 0; i < 64; ++i) {
+        const Vec3f p{float(0.9 + 8 * h * u(rng)), 0.0f, float(8 * h * (u(rng) - 0.5))};
+        for (const float side : {1.0f, -1.0f}) {
+            c.positions.push_back(p);
+            c.normals.push_back({0.0f, side, 0.0f});
+        }
+    }
+    Report report;
+    const TriangleMesh m = reconstructCloud(c, voxel(h), report).mesh;
+    expectOneClosedSurface(m, 2);
+    EXPECT_LE(sphereError(m, 1.0).mean, 0.05 * h);
+}
+
 // 1 % outliers, uniform in the bounding box with random normals: each lies alone, has a normal
 // at odds with the surface it lies near, or lies off it, so the splat drops it as isolated
 // (Splat.h) instead of making a disc of it. The sphere stays as accurate as without them, with

@@ -31,9 +31,10 @@ constexpr float kSameSide = 0.5f;
 constexpr float kIsolated = 2.0f;
 // Samples facing the other way (cosine at most -kSameSide) within kCoincident voxels along a
 // point's normal sample the same place as it; it goes when their weight exceeds kOutweighed
-// times its same-side weight.
+// times its same-side weight. At a half, two sides sampled alike both go: kept, they cancel
+// into holes and fragments (docs/benchmarks.md, "Choosing the splat's rules").
 constexpr float kCoincident = 0.75f;
-constexpr float kOutweighed = 1.0f;
+constexpr float kOutweighed = 0.5f;
 // How far (voxels) a point may lie off the surface of its same-side neighbours.
 constexpr float kOffSurface = 1.0f;
 

@@ -24,9 +24,11 @@
 /// at odds with all around it) would make a disc of its own. A point is isolated when
 /// - the weights w_ij of those same-side neighbours, its own 1 included, add up to under 2;
 /// - or it is outweighed: the w_ij of the samples facing the other way (normals more than 120
-///   degrees from n_i) within 0.75 voxel of it along n_i add up to more than that same-side
-///   sum. That is one place sampled as two opposite surfaces, as duplicated faces of opposite
-///   orientation are: the side with fewer samples goes, instead of cancelling the other;
+///   degrees from n_i) within 0.75 voxel of it along n_i add up to more than half that
+///   same-side sum. That is one place sampled as two opposite surfaces, as duplicated faces of
+///   opposite orientation are, whose average would cancel: a side with under half the other's
+///   weight goes, and two sides sampled alike both go (a part that thin has no voxel centre
+///   inside it to hold);
 /// - or it lies more than a voxel off its neighbours' surface: the mean over the neighbours
 ///   j != i of n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2.
 ///
