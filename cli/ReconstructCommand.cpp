@@ -36,6 +36,10 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                     "Splat support radius, voxels (default: band + 1.5; with --method spheres, the "
                     "sphere radius, "
                     "default 1.5)");
+    sub->add_option("--core", o.settings.coreVoxels,
+                    "Splat core radius, voxels (default: none). With clean samples (noise under a "
+                    "tenth of a voxel), 2 follows fine detail more closely; see the README")
+        ->check(CLI::Range(0.0, 64.0));
     addOrientOptions(sub, o.orient, o.settings);
     sub->add_option("--outliers", o.settings.outlierStd,
                     "Remove statistical outliers: mean distance to the -k nearest over the cloud's "

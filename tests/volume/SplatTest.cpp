@@ -34,8 +34,11 @@ class SplatOracle {
 public:
     // @p shift: how far the points' origin lies from the lattice's anchor, in voxels
     // ((origin - latticeAnchor(origin, h)) / h).
-    SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {})
-        : mCloud(c), mH(h), mR(R), mW(W), mShift(shift), mHalfCurvature(c.size()), mKept(c.size()) {
+    // @p C: the core radius (world units; 0 for none).
+    SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {},
+                double C = 0)
+        : mCloud(c), mH(h), mR(R), mW(W), mC(C), mShift(shift), mHalfCurvature(c.size()),
+          mKept(c.size()) {
         // Each point's mean curvature from every other point (Splat.h): the weighted
         // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within R whose
         // normals lie within 60 degrees, given a neighbour's worth of weight.
@@ -93,7 +96,8 @@ public:
             const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             nearest = std::min(nearest, r2);
             if (r2 >= mR * mR) continue;
-            const double w = std::pow(1 - r2 / (mR * mR), 4);
+            double w = std::pow(1 - r2 / (mR * mR), 4);
+            if (mC > 0) w = std::pow(std::max(0.0, 1 - r2 / (mC * mC)), 4) + 0.02 * w;
             const int k = g.ofPoint.at(i);
             sw[k] += w;
             swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
@@ -278,7 +282,7 @@ private:
     }
 
     const PointCloud& mCloud;
-    double mH, mR, mW;
+    double mH, mR, mW, mC;
     Vec3d mShift;
     std::vector<double> mHalfCurvature;  // per point, 1 / world units
     std::vector<bool> mKept;             // per point: not isolated
@@ -349,11 +353,19 @@ void expectSameVoxels(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b) 
 TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
     const PointCloud cube = oracleScene();
     const Vec3d origin{1.5, -2.0, 0.25};
-    for (const auto& [radiusVoxels, lanes] : {std::pair{0.0, 8}, {0.0, 16}, {3.0, 8}, {3.0, 16}}) {
-        SCOPED_TRACE(testing::Message() << "radius " << radiusVoxels << ", " << lanes << " lanes");
+    struct Case {
+        double radiusVoxels, coreVoxels;
+        int lanes;
+    };
+    for (const auto& [radiusVoxels, coreVoxels, lanes] :
+         {Case{0.0, 0.0, 8}, {0.0, 0.0, 16}, {3.0, 0.0, 8}, {3.0, 0.0, 16}, {0.0, 2.0, 8},
+          {0.0, 2.0, 16}}) {
+        SCOPED_TRACE(testing::Message() << "radius " << radiusVoxels << ", core " << coreVoxels
+                                        << ", " << lanes << " lanes");
         SplatSettings s;
         s.voxelSize = 0.01;
         s.radiusVoxels = radiusVoxels;
+        s.coreVoxels = coreVoxels;
         s.simdLanes = lanes;
         auto grid = splatPoints(cube.positions, cube.normals, origin, s);
         const double h = 0.01, W = 3 * h, R = (radiusVoxels > 0 ? radiusVoxels : 4.5) * h;
@@ -363,7 +375,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         const Vec3d shift{(origin[0] - anchor[0]) / h, (origin[1] - anchor[1]) / h,
                           (origin[2] - anchor[2]) / h};
         ASSERT_GT(std::abs(shift[0]), 100.0);
-        SplatOracle oracle(cube, h, R, W, shift);
+        SplatOracle oracle(cube, h, R, W, shift, coreVoxels * h);
         // Every voxel of the points' bounds widened by the reach: active exactly when a point
         // lies within min(R, W) (up to rounding at the rim), with the formula's value.
         const openvdb::Coord moved(int(std::lround(shift[0])), int(std::lround(shift[1])),

@@ -27,6 +27,14 @@ using namespace detail::splat;
 using Leaf = openvdb::FloatTree::LeafNodeType;
 static_assert(Leaf::SIZE == kLeafVoxels);
 
+// The kernel's weights for support radius R: a core of SplatSettings::coreVoxels when it is
+// set and below R, with the tail weight kCoreTail.
+KernelWeights kernelWeights(const SplatSettings& s, double R) {
+    const float invR2 = static_cast<float>(1.0 / (R * R));
+    if (!(s.coreVoxels > 0) || s.coreVoxels >= R) return {invR2, invR2, 0.0f};
+    return {invR2, static_cast<float>(1.0 / (s.coreVoxels * s.coreVoxels)), kCoreTail};
+}
+
 // What the kernel needs of the settings, in index units: voxel (i, j, k) sits at (i, j, k), a
 // point at p / h.
 struct KernelSettings {
@@ -34,7 +42,7 @@ struct KernelSettings {
     float reach;        // farthest voxel a point can influence: max(R, W)
     bool trackNearest;  // with R <= W a voxel has weight exactly when a point lies within R,
                         // so within the band
-    float invR2;
+    KernelWeights weights;
     int lanes;
     bool compressLists;  // the AVX-512 list builder
     float background;
@@ -45,7 +53,7 @@ struct KernelSettings {
           R(supportRadius(s)),
           reach(static_cast<float>(std::max(R, W))),
           trackNearest(R > W),
-          invR2(static_cast<float>(1.0 / (R * R))),
+          weights(kernelWeights(s, R)),
           lanes(kernelLanes(s.simdLanes)),
           // The 16-lane kernel on a CPU with AVX-512 (the 8-lane one keeps the scalar lists,
           // so the test that compares the two widths compares the two list builders too).
@@ -76,7 +84,7 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
                        capacity, counts);
         (k.lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(
             sums.group[a], sums.nearest2, k.trackNearest, reaching.points.data(),
-            reaching.slabs.data(), capacity, counts, k.invR2);
+            reaching.slabs.data(), capacity, counts, k.weights);
     }
     alignas(64) float values[Leaf::SIZE];
     std::uint64_t words[Leaf::SIZE / 64];

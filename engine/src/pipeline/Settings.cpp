@@ -57,6 +57,7 @@ SplatSettings splatSettingsOf(const ReconstructSettings& s, double voxelSize) {
     splat.voxelSize = voxelSize;
     splat.bandVoxels = s.bandVoxels;
     splat.radiusVoxels = s.radiusVoxels;
+    splat.coreVoxels = s.coreVoxels;
     splat.fillHolesVoxels = s.fillHolesVoxels;
     return splat;
 }

@@ -128,16 +128,22 @@ namespace {
 // distance, n . d + k |d|^2 (d = x - p; the algebraic distance to the sphere of curvature 2k
 // tangent to the point, the plane where k = 0), near = min(near, r^2). dy is the rows' y offsets (a
 // vector, or one float for a whole row); both kernels use this, so they round alike.
-template <bool TrackNearest, typename V, typename Y>
+template <bool TrackNearest, bool Core, typename V, typename Y>
 [[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2,
                                             float ndx, Y dy, const V& dz2, const V& ndz,
-                                            float invR2) {
+                                            const KernelWeights& kw) {
     const V zero = {};
     const V r2 = (dx2 + dy * dy) + dz2;
-    V t = 1.0f - r2 * invR2;
+    V t = 1.0f - r2 * kw.invR2;
     t = t > zero ? t : zero;
     const V t2 = t * t;
-    const V weight = t2 * t2;
+    V weight = t2 * t2;
+    if constexpr (Core) {
+        V c = 1.0f - r2 * kw.invCore2;
+        c = c > zero ? c : zero;
+        const V c2 = c * c;
+        weight = c2 * c2 + kw.tail * weight;
+    }
     w += weight;
     wd += weight * (((ndx + p.n[1] * dy) + ndz) + p.k * r2);
     if constexpr (TrackNearest) near = r2 < near ? r2 : near;
@@ -145,11 +151,11 @@ template <bool TrackNearest, typename V, typename Y>
 
 // Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
 // voxels per vector) or a Row16 (two rows).
-template <typename V, bool TrackNearest>
+template <typename V, bool TrackNearest, bool Core>
 [[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2,
                                             const LocalPoint* points, const std::uint32_t* lists,
                                             std::size_t capacity, const int counts[kLists],
-                                            float invR2) {
+                                            const KernelWeights& kw) {
     constexpr int kLanes = sizeof(V) / sizeof(float), kRowsPerVector = kLanes / kLeafDim;
     constexpr int kVectors = 4 / kRowsPerVector;  // per half slab
     V z, rowY;  // each lane's z, and its row's y within the vector
@@ -177,12 +183,12 @@ template <typename V, bool TrackNearest>
                 for (int k = 0; k < kVectors; ++k) {
                     const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
                     if constexpr (kRowsPerVector == 1) {
-                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, y - p.q[1], dz2,
-                                               ndz, invR2);
+                        addTerms<TrackNearest, Core>(w[k], wd[k], near[k], p, dx2, ndx,
+                                                     y - p.q[1], dz2, ndz, kw);
                     } else {
                         const V dy = (rowY + y) - p.q[1];
-                        addTerms<TrackNearest>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2, ndz,
-                                               invR2);
+                        addTerms<TrackNearest, Core>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2,
+                                                     ndz, kw);
                     }
                 }
             }
@@ -202,22 +208,32 @@ template <typename V, bool TrackNearest>
 VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                      float invR2) {
-    if (trackNearest) {
-        addSlabs<Row, true>(sums, nearest2, points, lists, capacity, counts, invR2);
+                      const KernelWeights& kw) {
+    const bool core = kw.tail > 0;
+    if (trackNearest && core) {
+        addSlabs<Row, true, true>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else if (trackNearest) {
+        addSlabs<Row, true, false>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else if (core) {
+        addSlabs<Row, false, true>(sums, nearest2, points, lists, capacity, counts, kw);
     } else {
-        addSlabs<Row, false>(sums, nearest2, points, lists, capacity, counts, invR2);
+        addSlabs<Row, false, false>(sums, nearest2, points, lists, capacity, counts, kw);
     }
 }
 
 VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                        const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                       float invR2) {
-    if (trackNearest) {
-        addSlabs<Row16, true>(sums, nearest2, points, lists, capacity, counts, invR2);
+                       const KernelWeights& kw) {
+    const bool core = kw.tail > 0;
+    if (trackNearest && core) {
+        addSlabs<Row16, true, true>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else if (trackNearest) {
+        addSlabs<Row16, true, false>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else if (core) {
+        addSlabs<Row16, false, true>(sums, nearest2, points, lists, capacity, counts, kw);
     } else {
-        addSlabs<Row16, false>(sums, nearest2, points, lists, capacity, counts, invR2);
+        addSlabs<Row16, false, false>(sums, nearest2, points, lists, capacity, counts, kw);
     }
 }
 

@@ -193,7 +193,17 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
 // Step 3: the normal groups of one leaf (Creases.cpp).
 LeafGroups leafGroups(const LeafPoints& reaching);
 
+// With a core (SplatSettings::coreVoxels), the support's weight enters at this share.
+constexpr float kCoreTail = 0.02f;
+
 // Step 3: the kernel (Kernel.cpp).
+// The kernel's weight in index units (Splat.h): (1 - r^2 / R^2)^4 inside R; with a core
+// (tail > 0), (1 - r^2 / C^2)^4 inside C plus tail times that.
+struct KernelWeights {
+    float invR2;
+    float invCore2;
+    float tail;
+};
 // The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512, else 8.
 int kernelLanes(int requested);
 // The points of normal group `group` that reach each slab half, as lists `stride` apart;
@@ -203,10 +213,10 @@ void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups&
 // Adds the listed points to every voxel of their slab halves: 8 or 16 lanes, the same sums.
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                      float invR2);
+                      const KernelWeights& weights);
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                        const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                       float invR2);
+                       const KernelWeights& weights);
 // A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
 // x) from its sums; false when no voxel is active.
 bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W,

@@ -12,6 +12,10 @@
 /// the isotropic average removes the leading error of tangent planes, which move a surface
 /// off by about R^2 k / 6.
 ///
+/// With a core radius C < R (SplatSettings::coreVoxels), w_i = (1 - |x - p_i|^2 / C^2)^4
+/// (0 beyond C) + 0.02 (1 - |x - p_i|^2 / R^2)^4: the nearest samples decide the surface, and
+/// the support's small share gives voxels between them a value.
+///
 /// Curvature: k_i is the point's mean curvature, the weighted least-squares fit of
 /// n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R whose normals lie within 60
 /// degrees of n_i (not the far side of a thin part, nor the other face of a crease), with

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <string>
 
 #include "vdbrecon/base/Types.h"
@@ -18,6 +19,12 @@ struct SplatSettings {
     /// Support radius R in voxels; 0 picks W + 1.5 (supportRadius()), so every band voxel
     /// sees the points that decide its value.
     double radiusVoxels = 0.0;
+    /// Core radius C in voxels (0: none, the default). With 0 < C < R each point weighs
+    /// (1 - r^2 / C^2)^4 within C plus 0.02 (1 - r^2 / R^2)^4 within R: the surface follows the
+    /// samples within C (finer detail, less of the support's smoothing), and the support's
+    /// small share still bridges the gaps between them. For clean samples (noise well under a
+    /// tenth of a voxel); on noisy ones the narrow average follows the noise.
+    double coreVoxels = 0.0;
     /// Closes holes up to this many voxels across (0: off, the default). Where the splat
     /// above has no value, a second one with band and radius wider by half this size gives
     /// it (clamped to the band): across a hole the rim's tangent planes meet. Open edges of
@@ -34,9 +41,14 @@ struct SplatSettings {
 /// for the same points (threaded and simdLanes never change it). A new setting that shapes
 /// the grid joins this text, so that tiled runs do not resume across it.
 inline std::string splatFingerprint(const SplatSettings& s) {
-    char buf[160];
+    char buf[200];
     std::snprintf(buf, sizeof buf, "curved|%.17g|%.17g|%.17g|%.17g", s.voxelSize, s.bandVoxels,
                   s.radiusVoxels, s.fillHolesVoxels);
+    // Without a core the text is as before, so that earlier tiled runs still resume.
+    if (s.coreVoxels > 0) {
+        const std::size_t used = std::strlen(buf);
+        std::snprintf(buf + used, sizeof buf - used, "|core %.17g", s.coreVoxels);
+    }
     return buf;
 }
 
