@@ -37,9 +37,11 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                     "sphere radius, "
                     "default 1.5)");
     sub->add_option("--core", o.settings.coreVoxels,
-                    "Splat core radius, voxels (default: none). With clean samples (noise under a "
-                    "tenth of a voxel), 2 follows fine detail more closely; see the README")
-        ->check(CLI::Range(0.0, 64.0));
+                    "Splat core radius, voxels: where the samples are clean, the surface follows "
+                    "those within it instead of averaging over the support (0: off; oriented "
+                    "method)")
+        ->check(CLI::Range(0.0, 64.0))
+        ->capture_default_str();
     addOrientOptions(sub, o.orient, o.settings);
     sub->add_option("--outliers", o.settings.outlierStd,
                     "Remove statistical outliers: mean distance to the -k nearest over the cloud's "

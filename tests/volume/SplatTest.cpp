@@ -37,8 +37,16 @@ public:
     // @p C: the core radius (world units; 0 for none).
     SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {},
                 double C = 0)
-        : mCloud(c), mH(h), mR(R), mW(W), mC(C), mShift(shift), mHalfCurvature(c.size()),
-          mKept(c.size()) {
+        : mCloud(c),
+          mH(h),
+          mR(R),
+          mW(W),
+          mC(C < R ? C : 0),
+          mShift(shift),
+          mHalfCurvature(c.size()),
+          mKept(c.size()),
+          mNoisy(c.size(), 1.0) {
+        std::vector<double> spread(c.size(), 0.25);  // voxels
         // Each point's mean curvature from every other point (Splat.h): the weighted
         // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within R whose
         // normals lie within 60 degrees, given a neighbour's worth of weight.
@@ -73,6 +81,49 @@ public:
             if (!mKept[i] || den == 0) continue;
             mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
             mKept[i] = std::abs((mHalfCurvature[i] * den - height) / (sw - 1)) <= h;
+            if (!mKept[i] || mC == 0) continue;
+            // The RMS distance of the same-side neighbours within the core radius from the
+            // point's tangent sphere (its own curvature), weighted (1 - r^2 / C^2)^2, itself
+            // included (at 0); 0.25 voxel without a neighbour there.
+            double wc = 0, we2 = 0;
+            for (std::size_t j = 0; j < c.size(); ++j) {
+                double d[3], r2 = 0, cosine = 0, along = 0;
+                for (int a = 0; a < 3; ++a) {
+                    d[a] = double(c.positions[i][a]) - c.positions[j][a];
+                    r2 += d[a] * d[a];
+                    cosine += double(c.normals[j][a]) * c.normals[i][a];
+                    along += double(c.normals[j][a]) * d[a];
+                }
+                if (r2 >= mC * mC || cosine < 0.5) continue;
+                const double w = std::pow(1 - r2 / (mC * mC), 2);
+                const double e = along + mHalfCurvature[i] * r2;
+                wc += w;
+                we2 += w * e * e;
+            }
+            if (wc > 1) spread[i] = std::sqrt(we2 / (wc - 1)) / h;
+        }
+        // Each cell's (4^3 voxels) noise share: its kept points' mean spread from 0.2 voxel
+        // (0) to 0.25 (1).
+        std::map<std::array<int, 3>, std::pair<double, int>> cells;
+        auto cellOf = [&](std::size_t i) {
+            std::array<int, 3> cell;
+            for (int a = 0; a < 3; ++a)
+                cell[a] = int(std::floor((c.positions[i][a] / h + mShift[a]) / 4));
+            return cell;
+        };
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            if (!mKept[i]) continue;
+            auto& [sum, count] = cells[cellOf(i)];
+            sum += spread[i];
+            ++count;
+        }
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            auto it = cells.find(cellOf(i));
+            if (mC > 0 && it != cells.end()) {
+                const double mean = it->second.first / it->second.second;
+                mNoisy[i] = std::clamp((mean - 0.2) / 0.05, 0.0, 1.0);
+                mMixedPoints += mNoisy[i] > 0 && mNoisy[i] < 1;
+            }
         }
     }
 
@@ -87,7 +138,8 @@ public:
         const Groups& g = it->second;
         const double x[3] = {(ijk.x() - mShift[0]) * mH, (ijk.y() - mShift[1]) * mH,
                              (ijk.z() - mShift[2]) * mH};
-        std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0);
+        std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0), sc(g.count, 0.0),
+            scd(g.count, 0.0), snw(g.count, 0.0);
         double nearest = 1e300;
         for (std::size_t i = 0; i < mCloud.size(); ++i) {
             if (!mKept[i]) continue;
@@ -96,12 +148,17 @@ public:
             const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             nearest = std::min(nearest, r2);
             if (r2 >= mR * mR) continue;
-            double w = std::pow(1 - r2 / (mR * mR), 4);
-            if (mC > 0) w = std::pow(std::max(0.0, 1 - r2 / (mC * mC)), 4) + 0.02 * w;
+            const double w = std::pow(1 - r2 / (mR * mR), 4);
             const int k = g.ofPoint.at(i);
+            const double f = mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
+                             mCloud.normals[i][2] * d[2] + mHalfCurvature[i] * r2;
             sw[k] += w;
-            swd[k] += w * (mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
-                           mCloud.normals[i][2] * d[2] + mHalfCurvature[i] * r2);
+            swd[k] += w * f;
+            // With a core: (1 - r^2 / C^2)^4 + 0.02 w, and the noise shares' weight.
+            const double wc = std::pow(std::max(0.0, 1 - r2 / (mC * mC)), 4) + 0.02 * w;
+            sc[k] += wc;
+            scd[k] += wc * f;
+            snw[k] += w * mNoisy[i];
         }
         const double limit = std::min(mR, mW);
         Value v;
@@ -112,6 +169,12 @@ public:
         std::vector<double> D(g.count), S(g.count), M(g.count);
         for (int a = 0; a < g.count; ++a) {
             D[a] = sw[a] > 0 ? swd[a] / sw[a] : 0;
+            // With a core: the core's average where the points are clean, the support's where
+            // they are noisy, by the weighted mean of their noise shares.
+            if (mC > 0 && sw[a] > 0) {
+                const double narrow = scd[a] / sc[a];
+                D[a] = narrow + snw[a] / sw[a] * (D[a] - narrow);
+            }
             S[a] = std::min(1.0, 2 * sw[a] / wmax);
         }
         double U = -1e300;
@@ -132,6 +195,9 @@ public:
         v.d = std::clamp(v.d, -mW, mW);
         return v;
     }
+
+    // How many points have a noise share strictly between 0 and 1.
+    std::size_t mixedPoints() const { return mMixedPoints; }
 
     // How many points are isolated.
     std::size_t dropped() const { return std::count(mKept.begin(), mKept.end(), false); }
@@ -286,6 +352,8 @@ private:
     Vec3d mShift;
     std::vector<double> mHalfCurvature;  // per point, 1 / world units
     std::vector<bool> mKept;             // per point: not isolated
+    std::vector<double> mNoisy;          // per point: its cell's noise share (with a core)
+    std::size_t mMixedPoints = 0;        // points of a noise share strictly between 0 and 1
     std::map<openvdb::Coord, Groups> mGroups;
     std::size_t mCreaseVoxels = 0;
 };
@@ -357,9 +425,12 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         double radiusVoxels, coreVoxels;
         int lanes;
     };
-    for (const auto& [radiusVoxels, coreVoxels, lanes] :
-         {Case{0.0, 0.0, 8}, {0.0, 0.0, 16}, {3.0, 0.0, 8}, {3.0, 0.0, 16}, {0.0, 2.0, 8},
-          {0.0, 2.0, 16}}) {
+    for (const auto& [radiusVoxels, coreVoxels, lanes] : {Case{0.0, 0.0, 8},
+                                                          {0.0, 0.0, 16},
+                                                          {3.0, 0.0, 8},
+                                                          {3.0, 0.0, 16},
+                                                          {0.0, 2.0, 8},
+                                                          {0.0, 2.0, 16}}) {
         SCOPED_TRACE(testing::Message() << "radius " << radiusVoxels << ", core " << coreVoxels
                                         << ", " << lanes << " lanes");
         SplatSettings s;
@@ -395,6 +466,10 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         EXPECT_GT(checked, 5000u);
         EXPECT_GE(oracle.dropped(), 11u);        // the eleven placed (and one of the others: 12)
         EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
+        // With the core, the noise shares between 0 and 1 are exercised too (measured: 76).
+        if (coreVoxels > 0) {
+            EXPECT_GT(oracle.mixedPoints(), 20u);
+        }
         // And the world transform puts index (0, 0, 0) at the lattice's anchor.
         EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)),
                   openvdb::Vec3d(anchor[0], anchor[1], anchor[2]));

@@ -27,12 +27,18 @@ using namespace detail::splat;
 using Leaf = openvdb::FloatTree::LeafNodeType;
 static_assert(Leaf::SIZE == kLeafVoxels);
 
+// The core radius for clean samples, or 0 for none.
+float coreRadius(const SplatSettings& s, double R) {
+    return s.coreVoxels > 0 && s.coreVoxels < R ? static_cast<float>(s.coreVoxels) : 0.0f;
+}
+
 // The kernel's weights for support radius R: a core of SplatSettings::coreVoxels when it is
 // set and below R, with the tail weight kCoreTail.
 KernelWeights kernelWeights(const SplatSettings& s, double R) {
     const float invR2 = static_cast<float>(1.0 / (R * R));
-    if (!(s.coreVoxels > 0) || s.coreVoxels >= R) return {invR2, invR2, 0.0f};
-    return {invR2, static_cast<float>(1.0 / (s.coreVoxels * s.coreVoxels)), kCoreTail};
+    const float core = coreRadius(s, R);
+    if (core == 0) return {invR2, invR2, 0.0f};
+    return {invR2, 1.0f / (core * core), kCoreTail};
 }
 
 // What the kernel needs of the settings, in index units: voxel (i, j, k) sits at (i, j, k), a
@@ -70,6 +76,15 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
                      reaching);
     if (reaching.size == 0) return nullptr;
     const LeafGroups groups = leafGroups(reaching);
+    // The core's sums only where some point is clean: where all are noisy the value is the
+    // support's average (noisy shares of 1), which the plain sums give at less cost.
+    KernelWeights weights = k.weights;
+    if (weights.tail > 0) {
+        bool clean = false;
+        for (std::size_t i = 0; i < reaching.size && !clean; ++i)
+            clean = reaching.points[i].noisy < 1.0f;
+        if (!clean) weights.tail = 0;
+    }
     const Row zero = {};
     const Row far = zero + INFINITY;
     if (k.trackNearest) std::fill(std::begin(sums.nearest2), std::end(sums.nearest2), far);
@@ -79,16 +94,20 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
     for (int a = 0; a < groups.count; ++a) {
         std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
         std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
+        if (weights.tail > 0) {
+            for (Row* r : {sums.group[a].c, sums.group[a].cd, sums.group[a].nw})
+                std::fill(r, r + 64, zero);
+        }
         int counts[kLists];
         buildSlabLists(k.compressLists, reaching, groups, a, k.reach, reaching.slabs.data(),
                        capacity, counts);
         (k.lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(
             sums.group[a], sums.nearest2, k.trackNearest, reaching.points.data(),
-            reaching.slabs.data(), capacity, counts, k.weights);
+            reaching.slabs.data(), capacity, counts, weights);
     }
     alignas(64) float values[Leaf::SIZE];
     std::uint64_t words[Leaf::SIZE / 64];
-    if (!finishLeaf(sums, groups, k.trackNearest, static_cast<float>(k.W),
+    if (!finishLeaf(sums, groups, k.trackNearest, weights.tail > 0, static_cast<float>(k.W),
                     static_cast<float>(k.W * k.W), static_cast<float>(k.h), k.background, values,
                     words)) {
         return nullptr;
@@ -127,7 +146,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     if (release) release();
     // Step 1b: each point's curvature, over the support radius; 1c: isolated points go.
     Buffer<std::uint8_t> keep;
-    if (estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R), keep) > 0) {
+    if (estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R), coreRadius(s, k.R),
+                           keep) > 0) {
         dropPoints(s.threaded, keep, k.reach, bucketed);
         if (bucketed.points.empty()) return grid;
     }

@@ -153,11 +153,6 @@ void checkSettings(const ReconstructSettings& s) {
                                         " needs the oriented splat method (the sphere union has "
                                         "no tangent planes)");
     }
-    if (s.method == SplatMethod::Spheres && s.coreVoxels > 0) {
-        throw InputError::ofSetting("coreVoxels",
-                                    "a core radius needs the oriented splat method (the sphere "
-                                    "union has no weights)");
-    }
     if (s.segment && s.smoothSteps > 0) {
         throw InputError::ofSetting("smoothSteps",
                                     "smoothing does not apply per segment; drop one of them");

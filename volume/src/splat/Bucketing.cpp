@@ -285,6 +285,7 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
                 p.n[a] = normals[i][a];
             }
             p.k = 0;  // step 1b's
+            p.noisy = 1;
             out.points[place[i]] = p;
         }
     });
@@ -454,6 +455,7 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
                 p.n[a] = points[i].n[a];
             }
             p.k = points[i].k;
+            p.noisy = points[i].noisy;
             out.bins[k] = pointBins[i];
             k += all || reachesLeaf(p.q, reach);
         }

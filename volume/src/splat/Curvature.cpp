@@ -92,13 +92,22 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
     out.size = k;
 }
 
-// Half the mean curvature at point p (the rule in Splat.h), or NaN for an isolated point:
-// eight neighbours at a time, in eight lanes summed in a fixed order, so every build and
-// thread count gives the same value.
+// A point's fit: half its mean curvature, and the spread (voxels) about their mean of its
+// neighbours' distances from it within the core radius.
+struct PointFit {
+    float halfCurvature;
+    float spread;
+};
+
+// Point p's fit (the rules in Splat.h), or a NaN curvature for an isolated point: eight
+// neighbours at a time, in eight lanes summed in a fixed order, so every build and thread
+// count gives the same value.
 VDBRECON_SPLAT_CLONES
-float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, float limit) {
+PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float invCore2,
+                  float limit) {
     const Row zero = {}, one = zero + 1.0f;
     Row num = zero, den = zero, sw = zero, height = zero, opposed = zero;
+    Row nearW = zero, nearHeight = zero, nearR2 = zero, height2 = zero, heightR2 = zero, r4 = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
         std::memcpy(&x, &nb.x[j], sizeof x);
@@ -118,42 +127,65 @@ float halfCurvature(const LocalPoint& p, const Neighbours& nb, float invR2, floa
         num += w * bend;
         den += w * r2;
         sw += w;
-        height += w * ((nx * dx + ny * dy) + nz * dz);
+        const Row a = (nx * dx + ny * dy) + nz * dz;
+        height += w * a;
+        // The spread is taken within the core radius only: farther, detail the support does
+        // not resolve would count as noise.
+        Row c = one - r2 * invCore2;
+        c = c > zero ? c : zero;
+        const Row wc = cosine >= kSameSide ? c * c : zero;
+        nearW += wc;
+        nearHeight += wc * a;
+        nearR2 += wc * r2;
+        height2 += wc * (a * a);
+        heightR2 += wc * (a * r2);
+        r4 += wc * (r2 * r2);
         // Samples of a surface facing the other way at about the same place.
         const Row along = (p.n[0] * dx + p.n[1] * dy) + p.n[2] * dz;
         const Row close = along < kCoincident && along > -kCoincident ? t2 : zero;
         opposed += cosine <= -kSameSide ? close : zero;
     }
     float n = 0, d = 0, s = 0, above = 0, against = 0;
+    float sc = 0, aboveC = 0, dc = 0, above2 = 0, aboveR2 = 0, d2 = 0;
     for (int l = 0; l < 8; ++l) {
         against += opposed[l];
         n += num[l];
         d += den[l];
         s += sw[l];
         above += height[l];
+        sc += nearW[l];
+        aboveC += nearHeight[l];
+        dc += nearR2[l];
+        above2 += height2[l];
+        aboveR2 += heightR2[l];
+        d2 += r4[l];
     }
     // The point itself weighs 1: with less than one neighbour's worth of weight besides it, a
     // point is isolated (an outlier, or a normal at odds with all around it), and alone it
     // would only make a disc of its own. Outweighed by the other side of the same place, it
     // would cancel that side instead.
-    if (!(s >= kIsolated)) return NAN;
-    if (against > kOutweighed * s) return NAN;
-    if (!(d > 0.0f)) return 0.0f;
+    if (!(s >= kIsolated)) return {NAN, 0.0f};
+    if (against > kOutweighed * s) return {NAN, 0.0f};
+    if (!(d > 0.0f)) return {0.0f, kNoisySpread};
     const float k = 0.5f * std::clamp(n / d, -limit, limit);
     // How far the point lies off its neighbours' surface: the mean over them of its distance
-    // to their tangent spheres (with its own curvature), n_j . (p - p_j) + k |p - p_j|^2.
+    // to their tangent spheres (with its own curvature), e_j = n_j . (p - p_j) + k |p - p_j|^2.
     const float off = (k * d - above) / (s - 1.0f);
-    if (!(std::abs(off) <= kOffSurface)) return NAN;
-    return k;
+    if (!(std::abs(off) <= kOffSurface)) return {NAN, 0.0f};
+    // Within the core radius: e_j's root mean square, from the sums of e_j^2's terms.
+    if (!(sc > 1.0f)) return {k, kNoisySpread};
+    const float mean2 = (above2 - 2.0f * k * aboveR2 + k * k * d2) / (sc - 1.0f);
+    return {k, std::sqrt(std::max(0.0f, mean2))};
 }
 
 }  // namespace
 
-std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius,
+std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                Buffer<std::uint8_t>& keep) {
     const Buffer<Bucket>& buckets = bucketed.buckets;
-    Buffer<float> half(bucketed.points.size());
+    Buffer<PointFit> fits(bucketed.points.size());
     const float invR2 = 1.0f / (radius * radius);
+    const float invCore2 = core > 0 ? 1.0f / (core * core) : invR2;
     // A radius of curvature below half the support is below what the support resolves.
     const float limit = 2.0f / radius;
     detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
@@ -161,15 +193,30 @@ std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float ra
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
             gatherNeighbours(buckets[b], buckets, bucketed.points.data(), radius, nb);
             for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
-                half[i] = halfCurvature(bucketed.points[i], nb, invR2, limit);
+                fits[i] = fitPoint(bucketed.points[i], nb, invR2, invCore2, limit);
         }
     });
-    keep = Buffer<std::uint8_t>(half.size());
+    keep = Buffer<std::uint8_t>(fits.size());
     std::size_t isolated = 0;
-    for (std::size_t i = 0; i < half.size(); ++i) {
-        keep[i] = !std::isnan(half[i]);
-        isolated += !keep[i];
-        bucketed.points[i].k = keep[i] ? half[i] : 0.0f;
+    for (const Bucket& b : buckets) {
+        // The core radius of the cell's points: the setting where their neighbours agree (the
+        // mean spread over the cell's kept points), the support where they are noisy (a
+        // narrow average would follow the noise). Over the cell, not per point: a point at a
+        // detail would otherwise get the support's reach among points of the core's.
+        float spread = 0;
+        std::uint32_t kept = 0;
+        for (std::uint32_t i = b.begin; i < b.end; ++i) {
+            keep[i] = !std::isnan(fits[i].halfCurvature);
+            isolated += !keep[i];
+            bucketed.points[i].k = keep[i] ? fits[i].halfCurvature : 0.0f;
+            if (keep[i]) spread += fits[i].spread, ++kept;
+        }
+        float noisy = 1;
+        if (core > 0 && kept > 0) {
+            noisy = std::clamp((spread / kept - kCleanSpread) / (kNoisySpread - kCleanSpread), 0.0f,
+                               1.0f);
+        }
+        for (std::uint32_t i = b.begin; i < b.end; ++i) bucketed.points[i].noisy = noisy;
     }
     return isolated;
 }

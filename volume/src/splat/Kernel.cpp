@@ -123,30 +123,44 @@ void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups&
 
 namespace {
 
+// A vector of voxels' running sums: w and wd over the support's weight t^4, and with a core,
+// c and cd over the core's weight (c^4 + tail t^4) and nw, the support's weight of the
+// points' noise shares.
+template <typename V>
+struct Acc {
+    V w, wd, c, cd, nw, near;
+};
+
 // One point's terms for one vector of voxels: w += weight, (1 - r^2 / R^2)^4 inside R, wd +=
-// weight * the point's
-// distance, n . d + k |d|^2 (d = x - p; the algebraic distance to the sphere of curvature 2k
-// tangent to the point, the plane where k = 0), near = min(near, r^2). dy is the rows' y offsets (a
-// vector, or one float for a whole row); both kernels use this, so they round alike.
+// weight * the point's distance f, n . d + k |d|^2 (d = x - p; the algebraic distance to the
+// sphere of curvature 2k tangent to the point, the plane where k = 0); with a core, the same
+// over the core's weight, and nw += weight * the point's noise share; near = min(near, r^2).
+// dy is the rows' y offsets (a vector, or one float for a whole row); both kernels use this,
+// so they round alike.
+
 template <bool TrackNearest, bool Core, typename V, typename Y>
-[[gnu::always_inline]] inline void addTerms(V& w, V& wd, V& near, const LocalPoint& p, float dx2,
-                                            float ndx, Y dy, const V& dz2, const V& ndz,
+[[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, float dx2, float ndx,
+                                            Y dy, const V& dz2, const V& ndz,
                                             const KernelWeights& kw) {
     const V zero = {};
     const V r2 = (dx2 + dy * dy) + dz2;
     V t = 1.0f - r2 * kw.invR2;
     t = t > zero ? t : zero;
     const V t2 = t * t;
-    V weight = t2 * t2;
+    const V weight = t2 * t2;
+    const V f = ((ndx + p.n[1] * dy) + ndz) + p.k * r2;
+    a.w += weight;
+    a.wd += weight * f;
     if constexpr (Core) {
         V c = 1.0f - r2 * kw.invCore2;
         c = c > zero ? c : zero;
         const V c2 = c * c;
-        weight = c2 * c2 + kw.tail * weight;
+        const V core = c2 * c2 + kw.tail * weight;
+        a.c += core;
+        a.cd += core * f;
+        a.nw += weight * p.noisy;
     }
-    w += weight;
-    wd += weight * (((ndx + p.n[1] * dy) + ndz) + p.k * r2);
-    if constexpr (TrackNearest) near = r2 < near ? r2 : near;
+    if constexpr (TrackNearest) a.near = r2 < a.near ? r2 : a.near;
 }
 
 // Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
@@ -166,11 +180,17 @@ template <typename V, bool TrackNearest, bool Core>
     for (int half = 0; half < kHalves; ++half) {
         for (int x = 0; x < kLeafDim; ++x) {
             auto rowOf = [&](int k) { return x * kLeafDim + 4 * half + kRowsPerVector * k; };
-            V w[kVectors], wd[kVectors], near[kVectors];
+            Acc<V> acc[kVectors];
             for (int k = 0; k < kVectors; ++k) {
-                std::memcpy(&w[k], &sums.w[rowOf(k)], sizeof(V));
-                std::memcpy(&wd[k], &sums.wd[rowOf(k)], sizeof(V));
-                if constexpr (TrackNearest) std::memcpy(&near[k], &nearest2[rowOf(k)], sizeof(V));
+                std::memcpy(&acc[k].w, &sums.w[rowOf(k)], sizeof(V));
+                std::memcpy(&acc[k].wd, &sums.wd[rowOf(k)], sizeof(V));
+                if constexpr (Core) {
+                    std::memcpy(&acc[k].c, &sums.c[rowOf(k)], sizeof(V));
+                    std::memcpy(&acc[k].cd, &sums.cd[rowOf(k)], sizeof(V));
+                    std::memcpy(&acc[k].nw, &sums.nw[rowOf(k)], sizeof(V));
+                }
+                if constexpr (TrackNearest)
+                    std::memcpy(&acc[k].near, &nearest2[rowOf(k)], sizeof(V));
             }
             const int l = half * kLeafDim + x;
             const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
@@ -183,19 +203,23 @@ template <typename V, bool TrackNearest, bool Core>
                 for (int k = 0; k < kVectors; ++k) {
                     const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
                     if constexpr (kRowsPerVector == 1) {
-                        addTerms<TrackNearest, Core>(w[k], wd[k], near[k], p, dx2, ndx,
-                                                     y - p.q[1], dz2, ndz, kw);
+                        addTerms<TrackNearest, Core>(acc[k], p, dx2, ndx, y - p.q[1], dz2, ndz, kw);
                     } else {
                         const V dy = (rowY + y) - p.q[1];
-                        addTerms<TrackNearest, Core>(w[k], wd[k], near[k], p, dx2, ndx, dy, dz2,
-                                                     ndz, kw);
+                        addTerms<TrackNearest, Core>(acc[k], p, dx2, ndx, dy, dz2, ndz, kw);
                     }
                 }
             }
             for (int k = 0; k < kVectors; ++k) {
-                std::memcpy(&sums.w[rowOf(k)], &w[k], sizeof(V));
-                std::memcpy(&sums.wd[rowOf(k)], &wd[k], sizeof(V));
-                if constexpr (TrackNearest) std::memcpy(&nearest2[rowOf(k)], &near[k], sizeof(V));
+                std::memcpy(&sums.w[rowOf(k)], &acc[k].w, sizeof(V));
+                std::memcpy(&sums.wd[rowOf(k)], &acc[k].wd, sizeof(V));
+                if constexpr (Core) {
+                    std::memcpy(&sums.c[rowOf(k)], &acc[k].c, sizeof(V));
+                    std::memcpy(&sums.cd[rowOf(k)], &acc[k].cd, sizeof(V));
+                    std::memcpy(&sums.nw[rowOf(k)], &acc[k].nw, sizeof(V));
+                }
+                if constexpr (TrackNearest)
+                    std::memcpy(&nearest2[rowOf(k)], &acc[k].near, sizeof(V));
             }
         }
     }
@@ -251,6 +275,23 @@ int kernelLanes(int requested) {
 
 namespace {
 
+// One group's weighted average for one row of voxels (`has`: some weight there): over the
+// support's weight, or with a core, over the core's weight where the points are clean and the
+// support's where they are noisy, by the weighted mean of their noise shares.
+[[gnu::always_inline]] inline void groupDistance(const GroupSums& g, bool core, int row,
+                                                 const Mask& has, Row& out) {
+    const Row one = Row{} + 1.0f;
+    const Row w = has ? g.w[row] : one;
+    const Row wide = g.wd[row] / w;
+    if (!core) {
+        out = wide;
+        return;
+    }
+    const Row narrow = g.cd[row] / (has ? g.c[row] : one);
+    const Row noisy = g.nw[row] / w;
+    out = narrow + noisy * (wide - narrow);
+}
+
 // The signed distance of one row of voxels from several normal groups (see Splat.h): each
 // group's own weighted average D_g, combined as the union (min) over groups a of the
 // intersection (max) of a with the groups convex to it, so that a convex crease is the max of
@@ -258,7 +299,8 @@ namespace {
 // capped at 1, so the value is continuous as groups come into reach. `present`: some weight.
 // (Rows pass by reference: the default x86-64 ABI has no 32-byte vector registers.)
 [[gnu::always_inline]] inline void combineGroups(const LeafSums& sums, const LeafGroups& groups,
-                                                 int row, const Mask& present, Row& out) {
+                                                 bool core, int row, const Mask& present,
+                                                 Row& out) {
     const Row zero = {}, one = zero + 1.0f;
     Row D[kMaxGroups], S[kMaxGroups], M[kMaxGroups];
     Mask has[kMaxGroups];
@@ -269,7 +311,7 @@ namespace {
     for (int a = 0; a < groups.count; ++a) {
         const Row w = sums.group[a].w[row];
         has[a] = w > zero;
-        D[a] = sums.group[a].wd[row] / (has[a] ? w : one);
+        groupDistance(sums.group[a], core, row, has[a], D[a]);
         const Row s = w / half;
         S[a] = s < one ? s : one;
     }
@@ -298,9 +340,10 @@ namespace {
 // 64-bit word per x) from its sums; false when no voxel is active. Built for each target like
 // the kernel, since every step is a Row operation.
 VDBRECON_SPLAT_CLONES
-bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W,
-                float W2, float h, float background, float* values, std::uint64_t words[kLeafDim]) {
-    const Row zero = {}, one = zero + 1.0f, Wf = zero + W;
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, bool core,
+                float W, float W2, float h, float background, float* values,
+                std::uint64_t words[kLeafDim]) {
+    const Row zero = {}, Wf = zero + W;
     std::uint64_t any = 0;
     for (int x = 0; x < kLeafDim; ++x) {
         std::uint64_t word = 0;
@@ -312,9 +355,9 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
             if (trackNearest) on &= sums.nearest2[row] <= W2;
             Row d;
             if (groups.count == 1) {
-                d = sums.group[0].wd[row] / (on ? sw : one);
+                groupDistance(sums.group[0], core, row, on, d);
             } else {
-                combineGroups(sums, groups, row, on, d);
+                combineGroups(sums, groups, core, row, on, d);
             }
             d = d < -Wf ? -Wf : d;
             d = d > Wf ? Wf : d;

@@ -62,14 +62,15 @@ struct Bucket {
 constexpr std::uint32_t kMixedBins = 0xffffffffu;
 
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
-// with its unit normal and half its mean curvature (1 / voxels, positive where the surface
-// curves away from the normal, as a sphere's outside does): the kernel reads these
-// sequentially. (Its direction bin is kept in an array of its own, read only for leaves at
-// creases.)
+// with its unit normal, half its mean curvature (1 / voxels, positive where the surface
+// curves away from the normal, as a sphere's outside does) and its noise share (Splat.h; 0
+// for clean samples, 1 for noisy ones): the kernel reads these sequentially. (Its direction bin is
+// kept in an array of its own, read only for leaves at creases.)
 struct LocalPoint {
     float q[3];
     float n[3];
     float k;
+    float noisy;
 };
 
 // Normal directions fall in 54 bins: the cube face the normal points through, cut 3 x 3.
@@ -109,6 +110,7 @@ constexpr int kMaxGroups = 4;
 struct GroupSums {
     Row w[64];
     Row wd[64];
+    Row c[64], cd[64], nw[64];  // with a core only
 };
 struct LeafSums {
     GroupSums group[kMaxGroups];
@@ -165,7 +167,9 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
 // Step 1b (Curvature.cpp): each point's mean curvature, from the normals of the points within
 // `radius` voxels of it (Splat.h states the rule), into LocalPoint::k; returns the number of
 // isolated points, whose `keep` flag is 0 (keep is sized and filled for every point).
-std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius,
+// With core > 0, also each point's core radius (LocalPoint::invCore2) from the spread of its
+// cell's points.
+std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                Buffer<std::uint8_t>& keep);
 // Step 1c: drops the points whose `keep` is 0, keeping the order of the others, and remakes
 // the buckets' bounds, bins and leaf boxes for `reach`.
@@ -195,10 +199,15 @@ LeafGroups leafGroups(const LeafPoints& reaching);
 
 // With a core (SplatSettings::coreVoxels), the support's weight enters at this share.
 constexpr float kCoreTail = 0.02f;
+// A cell's points' noise share goes from 0 to 1 as the mean distance (RMS, voxels) of their
+// neighbours within the core radius from their tangent spheres goes from kCleanSpread to
+// kNoisySpread.
+constexpr float kCleanSpread = 0.2f;
+constexpr float kNoisySpread = 0.25f;
 
 // Step 3: the kernel (Kernel.cpp).
 // The kernel's weight in index units (Splat.h): (1 - r^2 / R^2)^4 inside R; with a core
-// (tail > 0), (1 - r^2 / C^2)^4 inside C plus tail times that.
+// (tail > 0) also (1 - r^2 / C^2)^4 inside the core radius C plus tail times the first.
 struct KernelWeights {
     float invR2;
     float invCore2;
@@ -219,7 +228,8 @@ void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const 
                        const KernelWeights& weights);
 // A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
 // x) from its sums; false when no voxel is active.
-bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float W,
-                float W2, float h, float background, float* values, std::uint64_t words[kLeafDim]);
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, bool core,
+                float W, float W2, float h, float background, float* values,
+                std::uint64_t words[kLeafDim]);
 
 }  // namespace vdbrecon::detail::splat

@@ -41,7 +41,7 @@ struct ReconstructSettings {
     double bandVoxels = 3.0;       ///< narrow-band half-width W, voxels
     double radiusVoxels = 0.0;     ///< splat support radius, voxels; 0: W + 1.5 (spheres: 1.5)
     double fillHolesVoxels = 0.0;  ///< close holes up to this size, voxels (SplatSettings)
-    double coreVoxels = 0.0;  ///< splat core radius, voxels; 0: none (SplatSettings)
+    double coreVoxels = 2.0;       ///< splat core radius, voxels; 0: none (SplatSettings)
     int neighbours = 16;           ///< k for normal estimation, when the file has no normals
     /// Clean-up, off by default: statistical outlier removal (points whose mean distance to
     /// their `neighbours` nearest is over the cloud's mean by more than this many standard

@@ -12,9 +12,14 @@
 /// the isotropic average removes the leading error of tangent planes, which move a surface
 /// off by about R^2 k / 6.
 ///
-/// With a core radius C < R (SplatSettings::coreVoxels), w_i = (1 - |x - p_i|^2 / C^2)^4
-/// (0 beyond C) + 0.02 (1 - |x - p_i|^2 / R^2)^4: the nearest samples decide the surface, and
-/// the support's small share gives voxels between them a value.
+/// Core (SplatSettings::coreVoxels = C < R, default 2 voxels): the voxel also gets D_C, the
+/// same average with weights (1 - |x - p_i|^2 / C^2)^4 (0 beyond C) + 0.02 w_i, and its value
+/// is D_C + v (d - D_C), v = sum_i w_i v_i / sum_i w_i. v_i, point i's noise share, maps the
+/// mean over the kept points of its cell (4^3 voxels) of s_j from 0.2 voxel (0) to 0.25 (1),
+/// where s_j is the RMS over the same-side neighbours within C (weights (1 - r^2 / C^2)^2, j
+/// itself included at 0) of their distance e = n_k . (p_j - p_k) + (k_j / 2) |p_j - p_k|^2,
+/// or 0.25 voxel without such a neighbour. Clean samples thus decide the surface within C;
+/// noisy ones are averaged over R.
 ///
 /// Curvature: k_i is the point's mean curvature, the weighted least-squares fit of
 /// n_j - n_i = k_i (p_j - p_i) over its neighbours p_j within R whose normals lie within 60

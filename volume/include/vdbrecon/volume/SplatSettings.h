@@ -19,12 +19,11 @@ struct SplatSettings {
     /// Support radius R in voxels; 0 picks W + 1.5 (supportRadius()), so every band voxel
     /// sees the points that decide its value.
     double radiusVoxels = 0.0;
-    /// Core radius C in voxels (0: none, the default). With 0 < C < R each point weighs
-    /// (1 - r^2 / C^2)^4 within C plus 0.02 (1 - r^2 / R^2)^4 within R: the surface follows the
-    /// samples within C (finer detail, less of the support's smoothing), and the support's
-    /// small share still bridges the gaps between them. For clean samples (noise well under a
-    /// tenth of a voxel); on noisy ones the narrow average follows the noise.
-    double coreVoxels = 0.0;
+    /// Core radius C in voxels (0: none). With 0 < C < R, where the samples are clean the
+    /// surface follows those within C, weighed (1 - r^2 / C^2)^4 plus 0.02 of their weight over
+    /// R, which still bridges the gaps between them; where they are noisy it is the average
+    /// over R as without a core (Splat.h states the rule).
+    double coreVoxels = 2.0;
     /// Closes holes up to this many voxels across (0: off, the default). Where the splat
     /// above has no value, a second one with band and radius wider by half this size gives
     /// it (clamped to the band): across a hole the rim's tangent planes meet. Open edges of
@@ -44,7 +43,7 @@ inline std::string splatFingerprint(const SplatSettings& s) {
     char buf[200];
     std::snprintf(buf, sizeof buf, "curved|%.17g|%.17g|%.17g|%.17g", s.voxelSize, s.bandVoxels,
                   s.radiusVoxels, s.fillHolesVoxels);
-    // Without a core the text is as before, so that earlier tiled runs still resume.
+    // Without a core the text is as it was before cores, so that such tiled runs still resume.
     if (s.coreVoxels > 0) {
         const std::size_t used = std::strlen(buf);
         std::snprintf(buf + used, sizeof buf - used, "|core %.17g", s.coreVoxels);
@@ -79,7 +78,8 @@ struct SplatReach {
     double activeVoxels = 0.0;
     /// The farthest voxel whose value the point's position can change, through the
     /// curvature of its neighbours too: valueVoxels plus the curvature radius (R, plus half
-    /// the hole size). Halos hold the points this far out.
+    /// the hole size); with a core, plus a cell's diagonal (4 sqrt 3 voxels: a point's noise
+    /// share is its cell's). Halos hold the points this far out.
     double pointVoxels = 0.0;
 };
 
@@ -89,7 +89,8 @@ inline SplatReach splatReach(const SplatSettings& s) {
     const double W = s.bandVoxels;
     const double R = supportRadius(s);
     const double grow = 0.5 * s.fillHolesVoxels;
-    return {std::max(R, W) + grow, W + grow, std::max(R, W) + R + 2 * grow};
+    const double cell = s.coreVoxels > 0 && s.coreVoxels < R ? 4.0 * std::sqrt(3.0) : 0.0;
+    return {std::max(R, W) + grow, W + grow, std::max(R, W) + R + cell + 2 * grow};
 }
 
 }  // namespace vdbrecon
