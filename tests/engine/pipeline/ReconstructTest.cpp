@@ -140,6 +140,24 @@ TEST(Reconstruct, CurvedShapesAFewVoxelsAcrossAreWithinAFewHundredthsOfAVoxel) {
     EXPECT_LE(torusError(torus, major, minor).mean, 0.05 * h);  // measured: 0.026 voxel
 }
 
+// The core (Splat.h): on clean samples the surface follows those within 2 voxels instead of
+// averaging over the support, which rounds off a thin tube (a torus whose tube is 2.5 voxels);
+// on noisy ones it stays the support's average (the noisy cube's test below keeps its bound).
+TEST(Reconstruct, CleanSamplesFollowTheCoreThinTubeCloserThanTheSupport) {
+    const double h = 0.1, major = 1.2, minor = 0.25;
+    const PointCloud c = torusPoints(1184, major, minor, 27);
+    Report report;
+    ReconstructSettings plain = voxel(h);
+    plain.coreVoxels = 0;
+    const TriangleMesh withCore = reconstructCloud(c, voxel(h), report).mesh;
+    const TriangleMesh without = reconstructCloud(c, plain, report).mesh;
+    expectOneClosedSurface(withCore, 0);
+    const double a = torusError(withCore, major, minor).mean;
+    const double b = torusError(without, major, minor).mean;
+    EXPECT_LE(a, 0.03 * h);  // measured: 0.019 voxel
+    EXPECT_LE(a, 0.5 * b);   // measured: 0.072 voxel without the core
+}
+
 // A closed shape sampled two voxels apart: a Fibonacci lattice on the unit sphere, exact
 // normals. The support of 4.5 voxels and the band of 3 reach across the gaps, so the surface
 // is closed and in one piece. (Random samples at the same mean spacing leave a few spots over
