@@ -225,6 +225,25 @@ template <typename V, bool TrackNearest, bool Core>
     }
 }
 
+// addSlabs for the run-time flags: whether nearest distances are tracked, and whether the
+// core's sums are made (a tail weight).
+template <typename V>
+[[gnu::always_inline]] inline void addSlabsFor(GroupSums& sums, Row* nearest2, bool trackNearest,
+                                               const LocalPoint* points, const std::uint32_t* lists,
+                                               std::size_t capacity, const int counts[kLists],
+                                               const KernelWeights& kw) {
+    const bool core = kw.tail > 0;
+    if (trackNearest && core) {
+        addSlabs<V, true, true>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else if (trackNearest) {
+        addSlabs<V, true, false>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else if (core) {
+        addSlabs<V, false, true>(sums, nearest2, points, lists, capacity, counts, kw);
+    } else {
+        addSlabs<V, false, false>(sums, nearest2, points, lists, capacity, counts, kw);
+    }
+}
+
 }  // namespace
 
 // The 8-lane kernel is also built for AVX2 and the 16-lane one for AVX-512 (the clones of
@@ -233,32 +252,14 @@ VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
                       const KernelWeights& kw) {
-    const bool core = kw.tail > 0;
-    if (trackNearest && core) {
-        addSlabs<Row, true, true>(sums, nearest2, points, lists, capacity, counts, kw);
-    } else if (trackNearest) {
-        addSlabs<Row, true, false>(sums, nearest2, points, lists, capacity, counts, kw);
-    } else if (core) {
-        addSlabs<Row, false, true>(sums, nearest2, points, lists, capacity, counts, kw);
-    } else {
-        addSlabs<Row, false, false>(sums, nearest2, points, lists, capacity, counts, kw);
-    }
+    addSlabsFor<Row>(sums, nearest2, trackNearest, points, lists, capacity, counts, kw);
 }
 
 VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                        const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
                        const KernelWeights& kw) {
-    const bool core = kw.tail > 0;
-    if (trackNearest && core) {
-        addSlabs<Row16, true, true>(sums, nearest2, points, lists, capacity, counts, kw);
-    } else if (trackNearest) {
-        addSlabs<Row16, true, false>(sums, nearest2, points, lists, capacity, counts, kw);
-    } else if (core) {
-        addSlabs<Row16, false, true>(sums, nearest2, points, lists, capacity, counts, kw);
-    } else {
-        addSlabs<Row16, false, false>(sums, nearest2, points, lists, capacity, counts, kw);
-    }
+    addSlabsFor<Row16>(sums, nearest2, trackNearest, points, lists, capacity, counts, kw);
 }
 
 // The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512 (all of
