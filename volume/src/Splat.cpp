@@ -27,18 +27,13 @@ using namespace detail::splat;
 using Leaf = openvdb::FloatTree::LeafNodeType;
 static_assert(Leaf::SIZE == kLeafVoxels);
 
-// The core radius for clean samples, or 0 for none.
-float coreRadius(const SplatSettings& s, double R) {
-    return s.coreVoxels > 0 && s.coreVoxels < R ? static_cast<float>(s.coreVoxels) : 0.0f;
-}
-
-// The kernel's weights for support radius R: a core of SplatSettings::coreVoxels when it is
-// set and below R, with the tail weight kCoreTail.
+// The kernel's weights for support radius R: with a core (coreRadius()), its radius and the
+// tail weight kCoreTail.
 KernelWeights kernelWeights(const SplatSettings& s, double R) {
     const float invR2 = static_cast<float>(1.0 / (R * R));
-    const float core = coreRadius(s, R);
+    const double core = coreRadius(s);
     if (core == 0) return {invR2, invR2, 0.0f};
-    return {invR2, 1.0f / (core * core), kCoreTail};
+    return {invR2, static_cast<float>(1.0 / (core * core)), kCoreTail};
 }
 
 // What the kernel needs of the settings, in index units: voxel (i, j, k) sits at (i, j, k), a
@@ -146,8 +141,8 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     if (release) release();
     // Step 1b: each point's curvature, over the support radius; 1c: isolated points go.
     Buffer<std::uint8_t> keep;
-    if (estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R), coreRadius(s, k.R),
-                           keep) > 0) {
+    if (estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R),
+                           static_cast<float>(coreRadius(s)), keep) > 0) {
         dropPoints(s.threaded, keep, k.reach, bucketed);
         if (bucketed.points.empty()) return grid;
     }

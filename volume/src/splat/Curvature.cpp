@@ -92,8 +92,8 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
     out.size = k;
 }
 
-// A point's fit: half its mean curvature, and the spread (voxels) about their mean of its
-// neighbours' distances from it within the core radius.
+// A point's fit: half its mean curvature, and the spread (voxels): the RMS distance of its
+// same-side neighbours within the core radius from its tangent sphere.
 struct PointFit {
     float halfCurvature;
     float spread;
@@ -199,10 +199,10 @@ std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float ra
     keep = Buffer<std::uint8_t>(fits.size());
     std::size_t isolated = 0;
     for (const Bucket& b : buckets) {
-        // The core radius of the cell's points: the setting where their neighbours agree (the
-        // mean spread over the cell's kept points), the support where they are noisy (a
+        // The noise share of the cell's points, from the mean spread over its kept points: 0
+        // where their neighbours agree (the core's average holds), 1 where they are noisy (a
         // narrow average would follow the noise). Over the cell, not per point: a point at a
-        // detail would otherwise get the support's reach among points of the core's.
+        // detail would otherwise count as noisy among clean ones.
         float spread = 0;
         std::uint32_t kept = 0;
         for (std::uint32_t i = b.begin; i < b.end; ++i) {

@@ -137,7 +137,6 @@ struct Acc {
 // over the core's weight, and nw += weight * the point's noise share; near = min(near, r^2).
 // dy is the rows' y offsets (a vector, or one float for a whole row); both kernels use this,
 // so they round alike.
-
 template <bool TrackNearest, bool Core, typename V, typename Y>
 [[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, float dx2, float ndx,
                                             Y dy, const V& dz2, const V& ndz,

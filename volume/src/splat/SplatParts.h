@@ -64,8 +64,8 @@ constexpr std::uint32_t kMixedBins = 0xffffffffu;
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
 // with its unit normal, half its mean curvature (1 / voxels, positive where the surface
 // curves away from the normal, as a sphere's outside does) and its noise share (Splat.h; 0
-// for clean samples, 1 for noisy ones): the kernel reads these sequentially. (Its direction bin is
-// kept in an array of its own, read only for leaves at creases.)
+// for clean samples, 1 for noisy ones): the kernel reads these sequentially. (Its direction
+// bin is kept in an array of its own, read only for leaves at creases.)
 struct LocalPoint {
     float q[3];
     float n[3];
@@ -167,8 +167,8 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
 // Step 1b (Curvature.cpp): each point's mean curvature, from the normals of the points within
 // `radius` voxels of it (Splat.h states the rule), into LocalPoint::k; returns the number of
 // isolated points, whose `keep` flag is 0 (keep is sized and filled for every point).
-// With core > 0, also each point's core radius (LocalPoint::invCore2) from the spread of its
-// cell's points.
+// With core > 0 (the core radius, voxels), also each point's noise share (LocalPoint::noisy)
+// from the spread of its cell's points; without, every share is 1.
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                Buffer<std::uint8_t>& keep);
 // Step 1c: drops the points whose `keep` is 0, keeping the order of the others, and remakes

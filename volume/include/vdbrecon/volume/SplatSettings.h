@@ -69,6 +69,12 @@ inline double supportRadius(const SplatSettings& s) {
     return s.radiusVoxels > 0 ? s.radiusVoxels : s.bandVoxels + 1.5;
 }
 
+/// The core radius C in voxels that the splat uses: SplatSettings::coreVoxels when it is
+/// positive and below the support radius, else 0 (no core).
+inline double coreRadius(const SplatSettings& s) {
+    return s.coreVoxels > 0 && s.coreVoxels < supportRadius(s) ? s.coreVoxels : 0.0;
+}
+
 /// How far one point's splat reaches, in voxels along each axis from the point.
 struct SplatReach {
     /// The farthest voxel whose value the point can change: max(R, W), plus half the hole
@@ -89,7 +95,7 @@ inline SplatReach splatReach(const SplatSettings& s) {
     const double W = s.bandVoxels;
     const double R = supportRadius(s);
     const double grow = 0.5 * s.fillHolesVoxels;
-    const double cell = s.coreVoxels > 0 && s.coreVoxels < R ? 4.0 * std::sqrt(3.0) : 0.0;
+    const double cell = coreRadius(s) > 0 ? 4.0 * std::sqrt(3.0) : 0.0;
     return {std::max(R, W) + grow, W + grow, std::max(R, W) + R + cell + 2 * grow};
 }
 
