@@ -60,6 +60,10 @@ public:
           mThreaded(settings.threaded),
           mOriginChoice(settings.origin),
           mBox(box) {
+        // Fitted placement reads the values as distances in a lattice of cubes.
+        mFitted = settings.vertices == VertexPlacement::Fitted &&
+                  grid.getGridClass() == openvdb::GRID_LEVEL_SET && grid.transform().isLinear() &&
+                  grid.transform().hasUniformScale();
         // Snapshot the work list in tree order; every pass indexes it.
         for (auto it = grid.tree().cbeginLeaf(); it; ++it) mLeaves.push_back(it.getLeaf());
         mByOrigin.reserve(mLeaves.size());
@@ -160,6 +164,7 @@ private:
         std::array<ValueT, kSpan * kSpan * kSpan> value;
         std::array<openvdb::Vec3d, 9 * 9 * 9> gradient;  ///< at corners 0 .. 8, when known
         std::array<std::uint8_t, 9 * 9 * 9> haveGradient;
+        std::array<double, 9 * 9 * 9> laplacian;  ///< with the gradient, for fitted vertices
     };
 
     static int valueIndex(int x, int y, int z) {
@@ -424,12 +429,47 @@ private:
         const bool hi[3] = {c.on(x + 1, y, z), c.on(x, y + 1, z), c.on(x, y, z + 1)};
         openvdb::Vec3d g;
         const double v = s.value[at];
+        double laplacian = 0.0;  // second differences on the axes with both neighbours
         for (int a = 0; a < 3; ++a) {
             const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
             g[a] = lo[a] && hi[a] ? 0.5 * (vh - vl) : hi[a] ? vh - v : lo[a] ? v - vl : 0.0;
+            if (lo[a] && hi[a]) laplacian += vl + vh - 2.0 * v;
         }
+        s.laplacian[gi] = laplacian;
         s.haveGradient[gi] = 1;
         return s.gradient[gi] = g;
+    }
+
+    // The crossing of the edge from (x, y, z) along @p axis as the cubic through the four
+    // values from one before the edge to one after it puts it (VertexPlacement::Fitted), or
+    // @p linear, the linear crossing, where either outer value is outside the band. The cubic
+    // follows the distance's curvature along the edge, which the linear crossing does not: on
+    // a convex surface the linear one lies inside by a fraction of a voxel's curvature.
+    double fittedCrossing(const Scratch& s, int axis, int x, int y, int z, double linear) const {
+        const int d[3] = {axis == 0, axis == 1, axis == 2};
+        if (!s.columns.on(x - d[0], y - d[1], z - d[2]) ||
+            !s.columns.on(x + 2 * d[0], y + 2 * d[1], z + 2 * d[2])) {
+            return linear;
+        }
+        const double iso = mIso;
+        const double a = s.value[valueIndex(x - d[0], y - d[1], z - d[2])] - iso;
+        const double b = s.value[valueIndex(x, y, z)] - iso;
+        const double c = s.value[valueIndex(x + d[0], y + d[1], z + d[2])] - iso;
+        const double e = s.value[valueIndex(x + 2 * d[0], y + 2 * d[1], z + 2 * d[2])] - iso;
+        return cubicCrossing(a, b, c, e, linear);
+    }
+
+    // How far along the unit gradient @p g a vertex moves off the level set so that its
+    // triangles straddle a curved surface instead of lying inside it (VertexPlacement::Fitted,
+    // facetShift()), in index units. The Laplacian of a distance is its mean curvature, twice;
+    // it comes with the corners' gradients (the same neighbours), interpolated to the crossing.
+    openvdb::Vec3d facetOffset(const Scratch& s, int x, int y, int z, int x1, int y1, int z1,
+                               double t, const openvdb::Vec3d& g) const {
+        const double len = g.length();
+        if (!(len > 0.0)) return openvdb::Vec3d(0.0);
+        const double laplacian =
+            s.laplacian[(x * 9 + y) * 9 + z] * (1.0 - t) + s.laplacian[(x1 * 9 + y1) * 9 + z1] * t;
+        return facetShift(laplacian / len) * (g / len);
     }
 
     // The vertex of each edge in @p edgeMask of the cube with minimum corner (x, y, z), 0 .. 7,
@@ -470,11 +510,13 @@ private:
                 const int x1 = x + (axis == 0), y1 = y + (axis == 1), z1 = z + (axis == 2);
                 const double v0 = s.value[valueIndex(x, y, z)];
                 const double v1 = s.value[valueIndex(x1, y1, z1)];
-                const double t = (double(mIso) - v0) / (v1 - v0);
+                double t = (double(mIso) - v0) / (v1 - v0);
+                if (mFitted) t = fittedCrossing(s, axis, x, y, z, t);
                 openvdb::Vec3d p(o.x() + x, o.y() + y, o.z() + z);
                 p[axis] += t;
                 const openvdb::Vec3d g =
                     gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
+                if (mFitted) p += facetOffset(s, x, y, z, x1, y1, z1, t, g);
                 openvdb::Vec3d world, n;
                 if (mLinear) {
                     world = (mW0 - mOrigin) + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
@@ -541,6 +583,7 @@ private:
     const GridT& mGrid;
     ValueT mIso;
     bool mThreaded;
+    bool mFitted = false;
     std::optional<Vec3d> mOriginChoice;
     std::optional<openvdb::CoordBBox> mBox;
     std::vector<const LeafT*> mLeaves;

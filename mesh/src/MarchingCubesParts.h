@@ -2,8 +2,10 @@
 // Private to marching cubes (MarchingCubes.cpp): a leaf's neighbourhood as bit columns, and
 // how cube corners, edges and neighbour leaves are numbered in it.
 
+#include <algorithm>
 #include <array>
 #include <bit>
+#include <cmath>
 #include <cstdint>
 
 namespace vdbrecon::detail::mc {
@@ -84,5 +86,65 @@ struct Columns {
         return c;
     }
 };
+
+// Where on an edge the values cross zero, from the values at -1, 0, 1, 2 along its line (b and
+// c, the edge's ends, straddle zero: b < 0 <= c or the reverse) and @p linear, the linear
+// crossing: the root of the cubic through the four, where that cubic runs monotonically from b
+// to c. Where it does not (the surface grazes the edge, or the values are noisy), its root may
+// lie far from the linear one, or be one of three, and would jump as a value crosses zero: the
+// crossing stays linear there, and in between the two are blended by how monotone the cubic
+// is, so the crossing is a continuous function of the values that reaches the corner as that
+// corner's value reaches zero, as the linear one does.
+inline double cubicCrossing(double a, double b, double c, double d, double linear) {
+    // Lagrange's cubic in monomial form: b + c1 u + c2 u^2 + c3 u^3.
+    const double c1 = -a / 3.0 - b / 2.0 + c - d / 6.0;
+    const double c2 = (a + c) / 2.0 - b;
+    const double c3 = (d - a) / 6.0 + (b - c) / 2.0;
+    // The smallest slope on [0, 1] toward c, relative to the chord's (1 for a line).
+    const double chord = c - b;
+    auto slope = [&](double u) { return (c1 + u * (2.0 * c2 + 3.0 * u * c3)) / chord; };
+    double least = std::min(slope(0.0), slope(1.0));
+    if (c3 != 0.0) {
+        const double turn = -c2 / (3.0 * c3);
+        if (turn > 0.0 && turn < 1.0) least = std::min(least, slope(turn));
+    }
+    constexpr double kMonotone = 0.25;  // least relative slope at which the cubic counts fully
+    const double weight = std::clamp(least / kMonotone, 0.0, 1.0);
+    if (weight == 0.0) return linear;
+    // Newton steps from the linear crossing, kept inside the bracket of the sign change.
+    auto f = [&](double u) { return b + u * (c1 + u * (c2 + u * c3)); };
+    double lo = 0.0, hi = 1.0;  // f(lo) has b's sign, f(hi) c's
+    double u = std::clamp(linear, 0.0, 1.0);
+    for (int i = 0; i < 8; ++i) {
+        const double fu = f(u);
+        if (fu == 0.0) break;
+        ((fu < 0.0) == (b < 0.0) ? lo : hi) = u;
+        const double next = u - fu / (slope(u) * chord);
+        if (!(next > std::min(lo, hi) && next < std::max(lo, hi))) {
+            u = 0.5 * (lo + hi);
+        } else if (std::abs(next - u) < 1e-9) {
+            u = next;
+            break;
+        } else {
+            u = next;
+        }
+    }
+    return linear + weight * (u - linear);
+}
+
+// Index units a vertex moves along the unit gradient, given kappa = Laplacian / |gradient|
+// there (kappa1 + kappa2 of a distance, per voxel). The flat triangles between vertices on a
+// surface lie on its concave side by about (kappa1 + kappa2) / 2 times the sum of their
+// squared edge lengths over 24; the factor below is that for the mean marching-cubes triangle,
+// set by measurement on spheres (docs/marching-cubes.md). Where the surface turns within
+// less than about four voxels (|kappa| over 0.5: a crease, a thin part, noise) the model does
+// not hold, and the move tapers to none at 0.6, continuously so that the vertex is a
+// continuous function of the values.
+inline double facetShift(double kappa) {
+    constexpr double kFactor = 0.05, kResolved = 0.5, kUnresolved = 0.6;
+    const double k = std::abs(kappa);
+    const double taper = std::clamp((kUnresolved - k) / (kUnresolved - kResolved), 0.0, 1.0);
+    return kFactor * kappa * taper;
+}
 
 }  // namespace vdbrecon::detail::mc

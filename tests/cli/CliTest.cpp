@@ -211,6 +211,17 @@ TEST(CliMesh, MeshesALevelSetIntoAClosedMeshThatCheckAccepts) {
     EXPECT_NE(c.output.find("\"closed\": true"), std::string::npos) << c.output;
     const CliRun text = runCli("check " + quote(dir / "s.ply"));
     EXPECT_NE(text.output.find("manifold:               true"), std::string::npos) << text.output;
+    // Fitted vertices: the same triangles, closed, in other places; an unknown placement is a
+    // usage error.
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " --vertices fitted -o " + quote(dir / "f.ply")).code,
+              0);
+    const TriangleMesh linear = readMesh(dir / "s.ply"), fitted = readMesh(dir / "f.ply");
+    EXPECT_EQ(linear.triangles, fitted.triangles);
+    EXPECT_NE(linear.positions, fitted.positions);
+    EXPECT_TRUE(checkMesh(fitted).closed());
+    EXPECT_EQ(runCli("mesh " + quote(vdb) + " --vertices cubic -o " + quote(dir / "c.ply")).code,
+              1);
+    EXPECT_FALSE(std::filesystem::exists(dir / "c.ply"));
 }
 
 TEST(CliMesh, GridSelectionAndErrors) {

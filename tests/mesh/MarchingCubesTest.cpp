@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <cmath>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <numbers>
@@ -131,6 +132,86 @@ TEST(MarchingCubes, ExactSphereIsClosedAccurateAndWellShaded) {
     EXPECT_LE(worstAngle, 1.0);
     EXPECT_NEAR(c.area / (4 * std::numbers::pi * r * r), 1.0, 1e-3);
     EXPECT_EQ(windingAgreement(m), 1.0);
+}
+
+// Area-weighted mean of |sdf| over the triangles (ten barycentric points each): how far the
+// facets, not only the vertices, lie from the surface.
+double facetError(const TriangleMesh& m, const std::function<double(const openvdb::Vec3d&)>& sdf) {
+    double sum = 0.0, area = 0.0;
+    for (const auto& t : m.triangles) {
+        const Vec3d a = m.world(t[0]), b = m.world(t[1]), c = m.world(t[2]);
+        const openvdb::Vec3d pa(a[0], a[1], a[2]), pb(b[0], b[1], b[2]), pc(c[0], c[1], c[2]);
+        const double w = 0.5 * (pb - pa).cross(pc - pa).length();
+        double d = 0.0;
+        for (int i = 0; i <= 3; ++i) {
+            for (int j = 0; i + j <= 3; ++j) {
+                d += std::abs(sdf(pa + (pb - pa) * (i / 3.0) + (pc - pa) * (j / 3.0)));
+            }
+        }
+        sum += w * d / 10.0;
+        area += w;
+    }
+    return sum / area;
+}
+
+// VertexPlacement::Fitted on exact distances: the same triangles as linear placement, closed
+// and oriented, with facets closer to curved surfaces (linear facets lie inside a convex
+// surface by a fraction of a voxel's curvature); on a plane, the linear vertices themselves.
+TEST(MarchingCubes, FittedVerticesCentreTheFacetsOnCurvedSurfaces) {
+    MarchingCubesSettings fitted;
+    fitted.vertices = VertexPlacement::Fitted;
+    auto compare = [&](const openvdb::FloatGrid& grid,
+                       const std::function<double(const openvdb::Vec3d&)>& sdf,
+                       const std::string& what) {
+        const TriangleMesh lin = extractSurface(grid), fit = extractSurface(grid, fitted);
+        EXPECT_EQ(lin.triangles, fit.triangles) << what;
+        const MeshCheck c = checkMesh(fit);
+        expectClosedManifoldOriented(c, what);
+        EXPECT_EQ(windingAgreement(fit), 1.0) << what;
+        return std::pair{facetError(lin, sdf), facetError(fit, sdf)};
+    };
+    for (const double r : {6.0, 10.0, 20.0}) {
+        const openvdb::Vec3d centre(0.3, -0.2, 0.1);
+        auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+            static_cast<float>(r), openvdb::Vec3f(centre), 1.0f, 3.0f);
+        const auto [lin, fit] = compare(
+            *grid, [&](const openvdb::Vec3d& p) { return (p - centre).length() - r; },
+            "sphere " + std::to_string(r));
+        // Measured: 0.53 of the linear facets' mean distance at each radius (0.0078 against
+        // 0.0146 voxel at r = 10).
+        EXPECT_LE(fit, 0.6 * lin) << "sphere of radius " << r;
+    }
+    {
+        const double major = 20.0, minor = 7.0;
+        const openvdb::Vec3d centre(0.2, 0.1, 0.3);
+        auto grid = test::torusLevelSet(major, minor, centre, 1.0);
+        const auto [lin, fit] = compare(
+            *grid,
+            [&](const openvdb::Vec3d& p) {
+                const openvdb::Vec3d q = p - centre;
+                return std::hypot(std::hypot(q.x(), q.y()) - major, q.z()) - minor;
+            },
+            "torus");
+        // Measured: 0.71 (0.0081 against 0.0114 voxel); on a saddle the facets lie on both
+        // sides, and the mean curvature says less about them.
+        EXPECT_LE(fit, 0.75 * lin) << "torus";
+    }
+    {
+        // A tilted plane through a slab: no curvature, so nothing moves.
+        const openvdb::Vec3d n = openvdb::Vec3d(0.3, -0.5, 0.8).unit();
+        auto plane = [&](const openvdb::Vec3d& p) { return n.dot(p) - 0.37; };
+        auto grid =
+            test::sampleLevelSet(plane, openvdb::CoordBBox({-12, -12, -12}, {12, 12, 12}), 1.0);
+        const TriangleMesh lin = extractSurface(*grid), fit = extractSurface(*grid, fitted);
+        ASSERT_GT(lin.vertexCount(), 500u);
+        ASSERT_EQ(lin.vertexCount(), fit.vertexCount());
+        double worst = 0.0;
+        for (std::size_t v = 0; v < lin.vertexCount(); ++v) {
+            const Vec3d a = lin.world(v), b = fit.world(v);
+            worst = std::max(worst, std::hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]));
+        }
+        EXPECT_LE(worst, 1e-5);
+    }
 }
 
 TEST(MarchingCubes, TorusHasEulerCharacteristicZero) {

@@ -98,6 +98,7 @@ Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, dou
     // The mesh in the cloud's frame, which every tile of the same cloud shares.
     MarchingCubesSettings mc;
     mc.origin = cloud.origin;
+    mc.vertices = s.vertices;
     cloud = PointCloud{};  // its memory goes before the mesh's arrives
     if (s.smoothSteps > 0) {
         ScopedStage stage(report, "smooth");
@@ -210,7 +211,9 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
             grid->insertMeta("plane_offset", openvdb::DoubleMetadata(plane->offset));
             grid->insertMeta("plane_rms", openvdb::DoubleMetadata(plane->rms));
         }
-        r.mesh.append(extractSurface(*grid), id);
+        MarchingCubesSettings mc;
+        mc.vertices = s.vertices;
+        r.mesh.append(extractSurface(*grid, mc), id);
         r.grids.push_back(grid);
     };
     for (std::size_t k = 0; k < seg.clusters.size(); ++k)
@@ -245,6 +248,7 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         report.setValue("voxel_size", r.voxelSize);
         report.setValue("band_voxels", s.bandVoxels);
         report.setValue("core_voxels", s.coreVoxels);
+        report.setText("vertices", s.vertices == VertexPlacement::Fitted ? "fitted" : "linear");
         if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
         report.setCount("points", static_cast<std::int64_t>(cloud.size()));
         if (s.segment) {

@@ -88,6 +88,7 @@ std::string describeSettings(const ReconstructSettings& s) {
         for (double v : *s.sensor) f += "|" + exact(v);
     }
     f += std::string("|") + (s.read.skipInvalid ? "skip" : "strict");
+    f += s.vertices == VertexPlacement::Fitted ? "|fitted" : "|linear";
     return f;
 }
 

@@ -79,6 +79,7 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     std::string names;
     MarchingCubesSettings mc;
     mc.isovalue = settings.isovalue;
+    mc.vertices = settings.vertices;
     {
         ScopedStage stage(report, "extract");
         const auto start = std::chrono::steady_clock::now();

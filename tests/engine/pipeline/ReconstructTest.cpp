@@ -71,6 +71,31 @@ SurfaceError torusError(const TriangleMesh& m, double major, double minor) {
     });
 }
 
+// The area-weighted mean distance of the triangles (ten barycentric points each) to a surface
+// given by its exact distance function: the facets', not only the vertices'.
+template <typename Distance>
+double facetError(const TriangleMesh& m, Distance distance) {
+    double sum = 0.0, area = 0.0;
+    for (const auto& t : m.triangles) {
+        const Vec3d a = m.world(t[0]), b = m.world(t[1]), c = m.world(t[2]);
+        Vec3d u, v;
+        for (int k = 0; k < 3; ++k) u[k] = b[k] - a[k], v[k] = c[k] - a[k];
+        const double w = 0.5 * std::hypot(u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                                          u[0] * v[1] - u[1] * v[0]);
+        double d = 0.0;
+        for (int i = 0; i <= 3; ++i) {
+            for (int j = 0; i + j <= 3; ++j) {
+                Vec3d p;
+                for (int k = 0; k < 3; ++k) p[k] = a[k] + u[k] * (i / 3.0) + v[k] * (j / 3.0);
+                d += std::abs(distance(p));
+            }
+        }
+        sum += w * d / 10.0;
+        area += w;
+    }
+    return sum / area;
+}
+
 // One closed, manifold, oriented surface of Euler characteristic `euler`.
 void expectOneClosedSurface(const TriangleMesh& m, int euler) {
     const MeshCheck k = checkMesh(m);
@@ -140,6 +165,34 @@ TEST(Reconstruct, CurvedShapesAFewVoxelsAcrossAreWithinAFewHundredthsOfAVoxel) {
     EXPECT_LE(torusError(torus, major, minor).mean, 0.05 * h);  // measured: 0.026 voxel
 }
 
+// Fitted vertices (the default, VertexPlacement): on the same shapes the facets, not only the
+// vertices, keep close to the surface. Linear vertices lie on the level set and their flat
+// triangles inside it, by about a fiftieth of a voxel on the sphere.
+TEST(Reconstruct, FittedVerticesBringTheFacetsOfCurvedShapesToTheSurface) {
+    const double h = 0.1, major = 1.2, minor = 0.4;
+    const PointCloud sphere = spherePoints(1257, 1.0, 0.0, 21);
+    const PointCloud torus = torusPoints(1895, major, minor, 22);
+    auto sphereDistance = [](const Vec3d& w) { return std::hypot(w[0], w[1], w[2]) - 1.0; };
+    auto torusDistance = [&](const Vec3d& w) {
+        return std::hypot(std::hypot(w[0], w[1]) - major, w[2]) - minor;
+    };
+    ReconstructSettings linear = voxel(h);
+    linear.vertices = VertexPlacement::Linear;
+    Report report;
+    const TriangleMesh s0 = reconstructCloud(sphere, linear, report).mesh;
+    const TriangleMesh s1 = reconstructCloud(sphere, voxel(h), report).mesh;
+    const TriangleMesh t0 = reconstructCloud(torus, linear, report).mesh;
+    const TriangleMesh t1 = reconstructCloud(torus, voxel(h), report).mesh;
+    expectOneClosedSurface(s1, 2);
+    expectOneClosedSurface(t1, 0);
+    const double es0 = facetError(s0, sphereDistance), es1 = facetError(s1, sphereDistance);
+    const double et0 = facetError(t0, torusDistance), et1 = facetError(t1, torusDistance);
+    EXPECT_LE(es1, 0.012 * h);   // measured: 0.0084 voxel
+    EXPECT_LE(es1, 0.55 * es0);  // measured: 0.0195 voxel with linear vertices
+    EXPECT_LE(et1, 0.022 * h);   // measured: 0.0172 voxel
+    EXPECT_LE(et1, 0.75 * et0);  // measured: 0.0274 voxel with linear vertices
+}
+
 // The core (Splat.h): on clean samples the surface follows those within 2 voxels instead of
 // averaging over the support, which rounds off a thin tube (a torus whose tube is 2.5 voxels);
 // on noisy ones it stays the support's average (the noisy cube's test below keeps its bound).
@@ -147,9 +200,12 @@ TEST(Reconstruct, CleanSamplesFollowTheCoreThinTubeCloserThanTheSupport) {
     const double h = 0.1, major = 1.2, minor = 0.25;
     const PointCloud c = torusPoints(1184, major, minor, 27);
     Report report;
-    ReconstructSettings plain = voxel(h);
+    // Vertices on the level set (linear), so that their distance to the torus is the splat's.
+    ReconstructSettings core = voxel(h);
+    core.vertices = VertexPlacement::Linear;
+    ReconstructSettings plain = core;
     plain.coreVoxels = 0;
-    const TriangleMesh withCore = reconstructCloud(c, voxel(h), report).mesh;
+    const TriangleMesh withCore = reconstructCloud(c, core, report).mesh;
     const TriangleMesh without = reconstructCloud(c, plain, report).mesh;
     expectOneClosedSurface(withCore, 0);
     const double a = torusError(withCore, major, minor).mean;
@@ -396,7 +452,17 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     EXPECT_NEAR(double(a.vertexCount()), double(b.vertexCount()), a.vertexCount() / 1000.0);
     TriangleMesh moved = b;
     moved.origin = a.origin;
-    EXPECT_LT(compareMeshes(moved, a).hausdorff, 1e-5);  // 0.0005 voxel
+    // Fitted vertices (the default) keep to rounding too, but where a corner sits at the
+    // isovalue its cube's case follows the rounding, and the case's triangles span the quad
+    // around that corner by its other diagonal: with fitted vertices such quads bend by up to
+    // 0.0044 voxel (measured), with linear ones by 0.0005.
+    EXPECT_LT(compareMeshes(moved, a).hausdorff, 0.01 * 0.02);
+    ReconstructSettings linear = voxel(0.02);
+    linear.vertices = VertexPlacement::Linear;
+    const TriangleMesh la = reconstructCloud(local, linear, report).mesh;
+    TriangleMesh lb = reconstructCloud(geo, linear, report).mesh;
+    lb.origin = la.origin;
+    EXPECT_LT(compareMeshes(lb, la).hausdorff, 1e-5);  // 0.0005 voxel
 }
 
 // The default support (R = W + 1.5, where activity needs the nearest point) and R = W (where a

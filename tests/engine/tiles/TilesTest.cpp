@@ -315,13 +315,15 @@ TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
         const TriangleMesh m = readMesh(folder / tile.at("mesh").get<std::string>());
         EXPECT_EQ(m.triangleCount(), tile.at("triangles").get<std::uint64_t>());
         triangles += m.triangleCount();
-        // Every vertex lies in the tile's box (shared ones on its faces).
+        // Every vertex lies in the tile's box (shared ones on its faces), or off it by at most
+        // the fitted vertices' move along the normal (a fortieth of a voxel).
         const auto lo = tile.at("bounds").at("min").get<Vec3d>(),
                    hi = tile.at("bounds").at("max").get<Vec3d>();
+        const double off = 0.025 * s.voxelSize + 1e-4;
         for (std::size_t v = 0; v < m.vertexCount(); ++v) {
             for (int a = 0; a < 3; ++a) {
-                ASSERT_GE(m.world(v)[a], lo[a] - 1e-4);
-                ASSERT_LE(m.world(v)[a], hi[a] + 1e-4);
+                ASSERT_GE(m.world(v)[a], lo[a] - off);
+                ASSERT_LE(m.world(v)[a], hi[a] + off);
             }
         }
         const auto g = readVdbFile(folder / tile.at("vdb").get<std::string>());

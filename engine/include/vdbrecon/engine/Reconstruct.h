@@ -15,6 +15,7 @@
 #include "vdbrecon/engine/Report.h"
 #include "vdbrecon/engine/Segment.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
+#include "vdbrecon/mesh/VertexPlacement.h"
 #include "vdbrecon/volume/VdbOptions.h"
 
 namespace vdbrecon {
@@ -51,6 +52,9 @@ struct ReconstructSettings {
     double downsampleCellSize = 0.0;
     SplatMethod method = SplatMethod::Oriented;
     int smoothSteps = 0;  ///< mean-curvature smoothing steps on the level set
+    /// Marching cubes' vertices: Fitted centres the facets on the curved surface the points
+    /// sample (VertexPlacement); Linear is the classic interpolation.
+    VertexPlacement vertices = VertexPlacement::Fitted;
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count

@@ -8,6 +8,7 @@
 #include "vdbrecon/engine/Report.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
+#include "vdbrecon/mesh/VertexPlacement.h"
 
 namespace vdbrecon {
 
@@ -20,6 +21,9 @@ struct VolumeMeshSettings {
     bool allGrids = false;
     /// Surface value; 0 for level sets, e.g. 0.5 for fog volumes.
     double isovalue = 0.0;
+    /// Linear, as marching cubes is usually run; Fitted (level sets only) follows a curved
+    /// distance more closely, see VertexPlacement.
+    VertexPlacement vertices = VertexPlacement::Linear;
     /// Worker threads; 0 uses every core. The mesh is identical for any count.
     int threads = 0;
 };

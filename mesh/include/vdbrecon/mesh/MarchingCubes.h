@@ -11,7 +11,9 @@
 /// triangle to a position fixed in advance: no locks, no shared appends, and the output is
 /// byte-identical for any number of threads.
 ///
-/// Geometry. Vertices interpolate the isovalue crossing linearly along their edge. Normals
+/// Geometry. Vertices interpolate the isovalue crossing linearly along their edge, or, on
+/// request, sit where a cubic along the edge crosses it, moved off the level set to centre the
+/// facets on a curved surface (VertexPlacement). Normals
 /// are central-difference gradients at the edge's two corners (one-sided where a neighbour is
 /// inactive), interpolated to the crossing, mapped to world space and normalized; they point
 /// toward increasing values (outward for a level set), and triangle winding agrees.
@@ -22,6 +24,7 @@
 #include <vector>
 
 #include "vdbrecon/mesh/TriangleMesh.h"
+#include "vdbrecon/mesh/VertexPlacement.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -36,6 +39,7 @@ struct MarchingCubesSettings {
     /// chooseOrigin() of the first leaf. Meshes that are to be joined vertex for vertex give
     /// them all the same origin, so equal vertices have equal floats.
     std::optional<Vec3d> origin;
+    VertexPlacement vertices = VertexPlacement::Linear;
 };
 
 /// @brief Extracts the isosurface of @p grid at settings.isovalue. Works on level sets and

@@ -1,0 +1,20 @@
+#pragma once
+/// @file VertexPlacement.h
+/// @brief How marching cubes places its vertices (MarchingCubesSettings), apart from the
+/// extractor so that settings can name it without OpenVDB's headers.
+
+namespace vdbrecon {
+
+/// Where a vertex lies on its cube edge.
+enum class VertexPlacement {
+    /// The linear interpolation of the edge's two values crosses the isovalue there
+    /// (Lorensen and Cline; the default).
+    Linear,
+    /// For signed-distance level sets with cubic voxels: the crossing of the cubic through the
+    /// four values along the edge's line (linear where one is outside the band), then a move
+    /// along the normal by the mean curvature so the facets straddle a curved surface instead of
+    /// lying on its concave side. Other grids are meshed as Linear.
+    Fitted,
+};
+
+}  // namespace vdbrecon
