@@ -95,7 +95,9 @@ struct Columns {
 // crossing stays linear there, and in between the two are blended by how monotone the cubic
 // is, so the crossing is a continuous function of the values that reaches the corner as that
 // corner's value reaches zero, as the linear one does.
+// Values that are not finite beyond the edge (a, d) leave the crossing linear.
 inline double cubicCrossing(double a, double b, double c, double d, double linear) {
+    if (!std::isfinite(a) || !std::isfinite(d)) return linear;
     // Lagrange's cubic in monomial form: b + c1 u + c2 u^2 + c3 u^3.
     const double c1 = -a / 3.0 - b / 2.0 + c - d / 6.0;
     const double c2 = (a + c) / 2.0 - b;
@@ -142,6 +144,7 @@ inline double cubicCrossing(double a, double b, double c, double d, double linea
 // continuous function of the values.
 inline double facetShift(double kappa) {
     constexpr double kFactor = 0.05, kResolved = 0.5, kUnresolved = 0.6;
+    if (!std::isfinite(kappa)) return 0.0;  // a value around that is not finite
     const double k = std::abs(kappa);
     const double taper = std::clamp((kUnresolved - k) / (kUnresolved - kResolved), 0.0, 1.0);
     return kFactor * kappa * taper;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <numbers>
@@ -195,6 +196,35 @@ TEST(MarchingCubes, FittedVerticesCentreTheFacetsOnCurvedSurfaces) {
         // Measured: 0.71 (0.0081 against 0.0114 voxel); on a saddle the facets lie on both
         // sides, and the mean curvature says less about them.
         EXPECT_LE(fit, 0.75 * lin) << "torus";
+    }
+    {
+        // Values that are not finite near the surface: fitted vertices are finite wherever
+        // linear ones are (those whose outer values or Laplacian are not finite fall back to
+        // linear). A NaN counts as below the isovalue, so some cut edges end in one.
+        auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+            10.0f, openvdb::Vec3f(0.3f, -0.2f, 0.1f), 1.0f, 3.0f);
+        int poisoned = 0;
+        for (auto it = grid->tree().beginValueOn(); it; ++it) {
+            if (*it > 1.5f && *it < 2.0f && (it.getCoord().x() + it.getCoord().y()) % 5 == 0) {
+                it.setValue(std::numeric_limits<float>::quiet_NaN());
+                ++poisoned;
+            }
+        }
+        ASSERT_GT(poisoned, 20);
+        const TriangleMesh lin = extractSurface(*grid), fit = extractSurface(*grid, fitted);
+        auto finite = [](const Vec3f& p) {
+            return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+        };
+        ASSERT_EQ(lin.vertexCount(), fit.vertexCount());
+        std::size_t finiteLinear = 0, fittedToo = 0;
+        for (std::size_t v = 0; v < lin.vertexCount(); ++v) {
+            if (!finite(lin.positions[v])) continue;
+            ++finiteLinear;
+            fittedToo += finite(fit.positions[v]);
+        }
+        EXPECT_GT(finiteLinear, lin.vertexCount() / 2);
+        EXPECT_EQ(fittedToo, finiteLinear);
+        EXPECT_EQ(lin.triangles, fit.triangles);
     }
     {
         // A tilted plane through a slab: no curvature, so nothing moves.
