@@ -102,34 +102,36 @@ inline double cubicCrossing(double a, double b, double c, double d, double linea
     const double c1 = -a / 3.0 - b / 2.0 + c - d / 6.0;
     const double c2 = (a + c) / 2.0 - b;
     const double c3 = (d - a) / 6.0 + (b - c) / 2.0;
+    auto derivative = [&](double u) { return c1 + u * (2.0 * c2 + 3.0 * u * c3); };
     // The smallest slope on [0, 1] toward c, relative to the chord's (1 for a line).
+    double least = std::min(derivative(0.0), derivative(1.0));
     const double chord = c - b;
-    auto slope = [&](double u) { return (c1 + u * (2.0 * c2 + 3.0 * u * c3)) / chord; };
-    double least = std::min(slope(0.0), slope(1.0));
+    if (chord < 0.0) least = std::max(derivative(0.0), derivative(1.0));
     if (c3 != 0.0) {
         const double turn = -c2 / (3.0 * c3);
-        if (turn > 0.0 && turn < 1.0) least = std::min(least, slope(turn));
+        if (turn > 0.0 && turn < 1.0) {
+            const double at = derivative(turn);
+            least = chord > 0.0 ? std::min(least, at) : std::max(least, at);
+        }
     }
     constexpr double kMonotone = 0.25;  // least relative slope at which the cubic counts fully
-    const double weight = std::clamp(least / kMonotone, 0.0, 1.0);
-    if (weight == 0.0) return linear;
-    // Newton steps from the linear crossing, kept inside the bracket of the sign change.
-    auto f = [&](double u) { return b + u * (c1 + u * (c2 + u * c3)); };
+    const double weight = std::clamp(least / (kMonotone * chord), 0.0, 1.0);
+    if (!(weight > 0.0)) return linear;
+    // Newton steps from the linear crossing, kept inside the bracket of the sign change, to a
+    // millionth of a voxel.
     double lo = 0.0, hi = 1.0;  // f(lo) has b's sign, f(hi) c's
     double u = std::clamp(linear, 0.0, 1.0);
     for (int i = 0; i < 8; ++i) {
-        const double fu = f(u);
+        const double fu = b + u * (c1 + u * (c2 + u * c3));
         if (fu == 0.0) break;
         ((fu < 0.0) == (b < 0.0) ? lo : hi) = u;
-        const double next = u - fu / (slope(u) * chord);
-        if (!(next > std::min(lo, hi) && next < std::max(lo, hi))) {
-            u = 0.5 * (lo + hi);
-        } else if (std::abs(next - u) < 1e-9) {
-            u = next;
+        const double next = u - fu / derivative(u);
+        // Converged: done, wherever the step lands (u itself is an end of the bracket now).
+        if (std::abs(next - u) < 1e-6) {
+            u = std::clamp(next, 0.0, 1.0);
             break;
-        } else {
-            u = next;
         }
+        u = next > std::min(lo, hi) && next < std::max(lo, hi) ? next : 0.5 * (lo + hi);
     }
     return linear + weight * (u - linear);
 }

@@ -1,6 +1,7 @@
 // Marching cubes benchmark (not a test): vdbrecon's extractor against OpenVDB's
 // tools::volumeToMesh (adaptivity 0), side by side in one process on the same grids, at 1 and
-// 2 threads. Prints active voxels per second for both, their ratio, and peak memory growth.
+// 2 threads, ours with linear and with fitted vertices (reconstruct's default). Prints active
+// voxels per second for each, the ratios, and peak memory growth.
 //
 // Usage: vdbrecon_mc_bench [WORK_DIR] [REPEATS]
 //   Grids: a level-set sphere of radius 400 voxels, and a city scene (the demo scene's
@@ -67,7 +68,7 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
                 "+peak MiB", "output");
     double ours1 = 0, ours2 = 0;
     for (int threads : {1, 2}) {
-        std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak;
+        std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak, fitTimes, fitPeak;
         std::size_t ourTris = 0, vdbQuads = 0, vdbTris = 0;
         for (int r = 0; r < repeats; ++r) {
             // Alternate the two so that machine noise hits both alike.
@@ -75,6 +76,14 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
             const Sample a = timeOnce(threads, [&] { mesh = vdbrecon::extractSurface(grid); });
             ourTris = mesh.triangleCount();
             mesh = {};
+            // reconstruct's default placement (VertexPlacement::Fitted), the same triangles.
+            vdbrecon::MarchingCubesSettings fitted;
+            fitted.vertices = vdbrecon::VertexPlacement::Fitted;
+            const Sample f =
+                timeOnce(threads, [&] { mesh = vdbrecon::extractSurface(grid, fitted); });
+            mesh = {};
+            fitTimes.push_back(f.seconds);
+            fitPeak.push_back(f.peakGrowthMiB);
             std::vector<openvdb::Vec3s> points;
             std::vector<openvdb::Vec3I> tris;
             std::vector<openvdb::Vec4I> quads;
@@ -91,11 +100,15 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
         const double o = vdbrecon::bench::median(ourTimes), v = vdbrecon::bench::median(vdbTimes);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads, "vdbrecon", o,
                     voxels / o / 1e6, largest(ourPeak), ourTris);
+        const double fit = vdbrecon::bench::median(fitTimes);
+        std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads,
+                    "vdbrecon fitted", fit, voxels / fit / 1e6, largest(fitPeak), ourTris);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu quads, %zu tris\n", threads,
                     "openvdb volumeToMesh", v, voxels / v / 1e6, largest(vdbPeak), vdbQuads,
                     vdbTris);
-        std::printf("%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx\n", threads,
-                    v / o);
+        std::printf(
+            "%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx (fitted %.2fx)\n",
+            threads, v / o, v / fit);
         (threads == 1 ? ours1 : ours2) = o;
     }
     std::printf("vdbrecon speed-up from 1 to 2 threads: %.2fx\n", ours1 / ours2);
