@@ -22,6 +22,8 @@ std::string heapPages();
 /// thread count in 0 .. detail::kMaxThreads.
 CLI::Validator positiveFinite();
 CLI::Validator threadCount();
+/// --vertices fitted|linear into @p placement, whose value is the default.
+CLI::Option* addVerticesOption(CLI::App* sub, VertexPlacement& placement);
 
 struct Command {
     CLI::App* app;             ///< the subcommand's option table

@@ -14,7 +14,7 @@ namespace vdbrecon::cli {
 
 Command addMeshCommand(CLI::App& app) {
     struct Options {
-        std::string input, output, report, vertices = "linear";
+        std::string input, output, report;
         bool allowEmpty = false;
         VolumeMeshSettings settings;
     };
@@ -31,12 +31,7 @@ Command addMeshCommand(CLI::App& app) {
         ->excludes(grid);
     sub->add_option("--isovalue", o->settings.isovalue, "Surface value (0 for level sets)")
         ->capture_default_str();
-    sub->add_option("--vertices", o->vertices,
-                    "Vertices: linear (the classic interpolation) or fitted (signed-distance "
-                    "level sets: on the cubic through the distances along each edge, moved to "
-                    "centre the facets on curved surfaces)")
-        ->check(CLI::IsMember({"linear", "fitted"}))
-        ->capture_default_str();
+    addVerticesOption(sub, o->settings.vertices);
     sub->add_option("--threads", o->settings.threads, "Worker threads (0: all cores)")
         ->check(threadCount())
         ->capture_default_str();
@@ -46,8 +41,6 @@ Command addMeshCommand(CLI::App& app) {
                   "written)");
     return {
         sub, [o] {
-            o->settings.vertices =
-                o->vertices == "fitted" ? VertexPlacement::Fitted : VertexPlacement::Linear;
             refuseOverwritingInput(o->input, o->output);
             refuseOverwritingInput(o->input, o->report);
             // A PLY mesh of one grid goes to its file while marching cubes makes it:

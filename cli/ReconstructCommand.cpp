@@ -16,7 +16,7 @@ namespace {
 
 struct Options {
     std::string input, output, vdb, report, orient = "auto", method = "oriented",
-                                            compression = "blosc", vertices = "fitted";
+                                            compression = "blosc";
     bool half = false, local = false, noPreview = false, allowEmpty = false;
     ReconstructSettings settings;
     bool skipInvalid = false;
@@ -160,12 +160,7 @@ Command addReconstructCommand(CLI::App& app) {
     sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png next to the mesh");
-    sub->add_option("--vertices", o->vertices,
-                    "Marching cubes' vertices: fitted (on the cubic through the distances along "
-                    "each edge, moved to centre the facets on curved surfaces) or linear (the "
-                    "classic interpolation)")
-        ->check(CLI::IsMember({"fitted", "linear"}))
-        ->capture_default_str();
+    addVerticesOption(sub, o->settings.vertices);
     CLI::App* tiling = sub->add_option_group("Tiles", "Inputs larger than memory; see the README");
     tiling
         ->add_option("--tile-size", o->tiles.tileSize,
@@ -192,8 +187,6 @@ Command addReconstructCommand(CLI::App& app) {
             o->settings.method =
                 o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
             o->settings.read.skipInvalid = o->skipInvalid;
-            o->settings.vertices =
-                o->vertices == "linear" ? VertexPlacement::Linear : VertexPlacement::Fitted;
             if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
             o->tiles.workDir = o->workDir;
             o->tiles.progress = tileProgressPrinter();

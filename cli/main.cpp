@@ -104,6 +104,20 @@ CLI::Validator vdbrecon::cli::threadCount() {
     return CLI::Range(0, vdbrecon::detail::kMaxThreads);
 }
 
+CLI::Option* vdbrecon::cli::addVerticesOption(CLI::App* sub, VertexPlacement& placement) {
+    return sub
+        ->add_option_function<std::string>(
+            "--vertices",
+            [&placement](const std::string& name) {
+                placement = name == "fitted" ? VertexPlacement::Fitted : VertexPlacement::Linear;
+            },
+            "Marching cubes' vertices: fitted (signed-distance level sets: on the cubic through "
+            "the distances along each edge, moved to centre the facets on curved surfaces) or "
+            "linear (the classic interpolation)")
+        ->check(CLI::IsMember({"fitted", "linear"}))
+        ->default_str(placementName(placement));
+}
+
 std::string vdbrecon::cli::heapPages() {
 #if VDBRECON_MIMALLOC
     // Whether malloc really is mimalloc's: a library loaded ahead of it (a preload, a

@@ -167,6 +167,9 @@ private:
         std::array<double, 9 * 9 * 9> laplacian;  ///< with the gradient, for fitted vertices
     };
 
+    // Corner (x, y, z) in 0 .. 8 of the gradient and Laplacian caches.
+    static int cornerIndex(int x, int y, int z) { return (x * 9 + y) * 9 + z; }
+
     static int valueIndex(int x, int y, int z) {
         return ((x + 1) * kSpan + (y + 1)) * kSpan + (z + 1);
     }
@@ -420,7 +423,7 @@ private:
     // Index-space gradient at corner (x, y, z) in 0 .. 8: central differences, one-sided
     // where a neighbour lies outside the band.
     const openvdb::Vec3d& gradient(Scratch& s, int x, int y, int z) const {
-        const int gi = (x * 9 + y) * 9 + z;
+        const int gi = cornerIndex(x, y, z);
         if (s.haveGradient[gi]) return s.gradient[gi];
         const Columns& c = s.columns;
         const int at = valueIndex(x, y, z);
@@ -429,11 +432,11 @@ private:
         const bool hi[3] = {c.on(x + 1, y, z), c.on(x, y + 1, z), c.on(x, y, z + 1)};
         openvdb::Vec3d g;
         const double v = s.value[at];
-        double laplacian = 0.0;  // second differences on the axes with both neighbours
+        double laplacian = 0.0;  // fitted vertices: second differences on the axes with both
         for (int a = 0; a < 3; ++a) {
             const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
             g[a] = lo[a] && hi[a] ? 0.5 * (vh - vl) : hi[a] ? vh - v : lo[a] ? v - vl : 0.0;
-            if (lo[a] && hi[a]) laplacian += vl + vh - 2.0 * v;
+            if (mFitted && lo[a] && hi[a]) laplacian += vl + vh - 2.0 * v;
         }
         s.laplacian[gi] = laplacian;
         s.haveGradient[gi] = 1;
@@ -467,8 +470,8 @@ private:
                                double t, const openvdb::Vec3d& g) const {
         const double len = g.length();
         if (!(len > 0.0)) return openvdb::Vec3d(0.0);
-        const double laplacian =
-            s.laplacian[(x * 9 + y) * 9 + z] * (1.0 - t) + s.laplacian[(x1 * 9 + y1) * 9 + z1] * t;
+        const double laplacian = s.laplacian[cornerIndex(x, y, z)] * (1.0 - t) +
+                                 s.laplacian[cornerIndex(x1, y1, z1)] * t;
         return facetShift(laplacian / len) * (g / len);
     }
 

@@ -103,23 +103,21 @@ inline double cubicCrossing(double a, double b, double c, double d, double linea
     const double c2 = (a + c) / 2.0 - b;
     const double c3 = (d - a) / 6.0 + (b - c) / 2.0;
     auto derivative = [&](double u) { return c1 + u * (2.0 * c2 + 3.0 * u * c3); };
-    // The smallest slope on [0, 1] toward c, relative to the chord's (1 for a line).
-    double least = std::min(derivative(0.0), derivative(1.0));
+    // The smallest slope on [0, 1] toward c, at an end or where the slope turns, relative to
+    // the chord's (1 for a line).
     const double chord = c - b;
-    if (chord < 0.0) least = std::max(derivative(0.0), derivative(1.0));
+    double least = std::min(derivative(0.0) / chord, derivative(1.0) / chord);
     if (c3 != 0.0) {
         const double turn = -c2 / (3.0 * c3);
-        if (turn > 0.0 && turn < 1.0) {
-            const double at = derivative(turn);
-            least = chord > 0.0 ? std::min(least, at) : std::max(least, at);
-        }
+        if (turn > 0.0 && turn < 1.0) least = std::min(least, derivative(turn) / chord);
     }
     constexpr double kMonotone = 0.25;  // least relative slope at which the cubic counts fully
-    const double weight = std::clamp(least / (kMonotone * chord), 0.0, 1.0);
+    const double weight = std::clamp(least / kMonotone, 0.0, 1.0);
     if (!(weight > 0.0)) return linear;
-    // Newton steps from the linear crossing, kept inside the bracket of the sign change, to a
-    // millionth of a voxel.
-    double lo = 0.0, hi = 1.0;  // f(lo) has b's sign, f(hi) c's
+    // Newton steps from the linear crossing to a millionth of a voxel. The cubic is monotonic
+    // here, so the root lies between lo, the last u on b's side of it, and hi, the last on c's;
+    // a step that leaves them bisects instead.
+    double lo = 0.0, hi = 1.0;
     double u = std::clamp(linear, 0.0, 1.0);
     for (int i = 0; i < 8; ++i) {
         const double fu = b + u * (c1 + u * (c2 + u * c3));
@@ -131,7 +129,7 @@ inline double cubicCrossing(double a, double b, double c, double d, double linea
             u = std::clamp(next, 0.0, 1.0);
             break;
         }
-        u = next > std::min(lo, hi) && next < std::max(lo, hi) ? next : 0.5 * (lo + hi);
+        u = next > lo && next < hi ? next : 0.5 * (lo + hi);
     }
     return linear + weight * (u - linear);
 }

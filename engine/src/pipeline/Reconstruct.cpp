@@ -248,7 +248,7 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         report.setValue("voxel_size", r.voxelSize);
         report.setValue("band_voxels", s.bandVoxels);
         report.setValue("core_voxels", s.coreVoxels);
-        report.setText("vertices", s.vertices == VertexPlacement::Fitted ? "fitted" : "linear");
+        report.setText("vertices", placementName(s.vertices));
         if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
         report.setCount("points", static_cast<std::int64_t>(cloud.size()));
         if (s.segment) {

@@ -88,7 +88,7 @@ std::string describeSettings(const ReconstructSettings& s) {
         for (double v : *s.sensor) f += "|" + exact(v);
     }
     f += std::string("|") + (s.read.skipInvalid ? "skip" : "strict");
-    f += s.vertices == VertexPlacement::Fitted ? "|fitted" : "|linear";
+    f += std::string("|") + placementName(s.vertices);
     return f;
 }
 

@@ -226,8 +226,7 @@ void TileRun::reportMerged(std::uint64_t active, std::uint64_t leaves, std::uint
     mReport.setValue("voxel_size", mPlan.voxelSize);
     mReport.setValue("band_voxels", mSettings.bandVoxels);
     mReport.setValue("core_voxels", mSettings.coreVoxels);
-    mReport.setText("vertices",
-                    mSettings.vertices == VertexPlacement::Fitted ? "fitted" : "linear");
+    mReport.setText("vertices", placementName(mSettings.vertices));
     mReport.setValue("tile_size", mPlan.tileSize);
     mReport.setCount("tiles", static_cast<std::int64_t>(mPlan.tiles.size()));
     mReport.setCount("active_voxels", static_cast<std::int64_t>(active));

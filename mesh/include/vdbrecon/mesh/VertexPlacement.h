@@ -17,4 +17,9 @@ enum class VertexPlacement {
     Fitted,
 };
 
+/// "linear" or "fitted": the name options, reports and fingerprints use.
+inline const char* placementName(VertexPlacement p) {
+    return p == VertexPlacement::Fitted ? "fitted" : "linear";
+}
+
 }  // namespace vdbrecon
