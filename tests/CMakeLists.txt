@@ -23,7 +23,7 @@ vdbrecon_add_suite(vdbrecon_base_tests
 # The splat's tests draw their clouds with the engine's test helpers (engine/Clouds.h).
 vdbrecon_add_suite(vdbrecon_volume_tests
     SOURCES volume/SplatTest.cpp volume/VdbIoTest.cpp engine/Clouds.cpp
-    LIBS vdbrecon::volume vdbrecon::engine TBB::tbb)
+    LIBS vdbrecon::volume vdbrecon::engine TBB::tbb Eigen3::Eigen)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
+#include <Eigen/Dense>
 
 #include <algorithm>
 #include <cmath>
@@ -44,6 +45,7 @@ public:
           mC(C < R ? C : 0),
           mShift(shift),
           mHalfCurvature(c.size()),
+          mShape(c.size(), Eigen::Matrix3d::Zero()),
           mKept(c.size()),
           mNoisy(c.size(), 1.0) {
         std::vector<double> spread(c.size(), 0.25);  // voxels
@@ -52,6 +54,13 @@ public:
         // normals lie within 60 degrees, given a neighbour's worth of weight.
         for (std::size_t i = 0; i < c.size(); ++i) {
             double num = 0, den = 0, sw = 0, height = 0, against = 0;
+            // The shape operator's fit in a tangent basis (u, v) of this oracle's own making
+            // (the splat's differs; the fit does not depend on it).
+            const Eigen::Vector3d n(c.normals[i][0], c.normals[i][1], c.normals[i][2]);
+            const Eigen::Vector3d axis =
+                std::abs(n[0]) < 0.6 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+            const Eigen::Vector3d u = (axis - n * axis.dot(n)).normalized(), v = n.cross(u);
+            double p11 = 0, p12 = 0, p22 = 0, q11 = 0, q12 = 0, q22 = 0, mm = 0;
             for (std::size_t j = 0; j < c.size(); ++j) {
                 double d[3], dn[3], r2 = 0, cosine = 0, bend = 0, along = 0;
                 for (int a = 0; a < 3; ++a) {
@@ -72,6 +81,15 @@ public:
                 den += w * r2;
                 sw += w;
                 height += w * along;
+                const Eigen::Vector3d dv(d[0], d[1], d[2]), mv(dn[0], dn[1], dn[2]);
+                const double d1 = u.dot(dv), d2 = v.dot(dv), m1 = u.dot(mv), m2 = v.dot(mv);
+                p11 += w * d1 * d1;
+                p12 += w * d1 * d2;
+                p22 += w * d2 * d2;
+                q11 += w * d1 * m1;
+                q12 += w * (d2 * m1 + d1 * m2);
+                q22 += w * d2 * m2;
+                mm += w * (m1 * m1 + m2 * m2);
             }
             // Isolated (and dropped): less than a neighbour's worth of weight, outweighed by
             // samples facing the other way within 0.75 voxel along its normal (more than half
@@ -80,6 +98,36 @@ public:
             mKept[i] = sw >= 2 && against <= 0.5 * sw;
             if (!mKept[i] || den == 0) continue;
             mHalfCurvature[i] = 0.5 * std::clamp(num / den, -2 / R, 2 / R);
+            // The anisotropy: the symmetric S = [s11 s12; s12 s22] of least squares for
+            // m = S d, from its normal equations (Eigen), its traceless part, times its shares
+            // (how well it fits, how wide the neighbours spread), within 2 / R - |k|; as the
+            // 3 x 3 form A = a (u u^T - v v^T) + b (u v^T + v u^T), f gaining d^T A d / 2.
+            if (mm > 0 && p11 + p22 > 0) {
+                Eigen::Matrix3d m;
+                m << p11, p12, 0, p12, p11 + p22, p12, 0, p12, p22;
+                const Eigen::Vector3d rhs(q11, q12, q22);
+                const Eigen::Vector3d sol = m.fullPivLu().solve(rhs);
+                const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> tangentSpread(
+                    (Eigen::Matrix2d() << p11, p12, p12, p22).finished());
+                const double ratio =
+                    tangentSpread.eigenvalues()[0] / tangentSpread.eigenvalues()[1];
+                const double unexplained = (mm - sol.dot(rhs)) / mm;
+                const double share = std::clamp((ratio - 0.1) / 0.1, 0.0, 1.0) *
+                                     std::clamp((0.1 - unexplained) / 0.05, 0.0, 1.0);
+                double a = 0.5 * (sol[0] - sol[2]), b = sol[1];
+                const double room = 2 / R - std::abs(2 * mHalfCurvature[i]);
+                const double size = std::hypot(a, b);
+                const double scale =
+                    room <= 0 || share == 0 ? 0.0 : share * std::min(1.0, room / size);
+                a *= scale, b *= scale;
+                mAnisotropic += scale > 0 && std::hypot(a, b) * h > 0.05;
+                for (int r = 0; r < 3; ++r) {
+                    for (int q = 0; q < 3; ++q) {
+                        mShape[i](r, q) =
+                            a * (u[r] * u[q] - v[r] * v[q]) + b * (u[r] * v[q] + v[r] * u[q]);
+                    }
+                }
+            }
             mKept[i] = std::abs((mHalfCurvature[i] * den - height) / (sw - 1)) <= h;
             if (!mKept[i] || mC == 0) continue;
             // The RMS distance of the same-side neighbours within the core radius from the
@@ -150,8 +198,10 @@ public:
             if (r2 >= mR * mR) continue;
             const double w = std::pow(1 - r2 / (mR * mR), 4);
             const int k = g.ofPoint.at(i);
+            const Eigen::Vector3d dv(d[0], d[1], d[2]);
             const double f = mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
-                             mCloud.normals[i][2] * d[2] + mHalfCurvature[i] * r2;
+                             mCloud.normals[i][2] * d[2] + mHalfCurvature[i] * r2 +
+                             0.5 * dv.dot(mShape[i] * dv);
             sw[k] += w;
             swd[k] += w * f;
             // With a core: (1 - r^2 / C^2)^4 + 0.02 w, and the noise shares' weight.
@@ -198,6 +248,8 @@ public:
 
     // How many points have a noise share strictly between 0 and 1.
     std::size_t mixedPoints() const { return mMixedPoints; }
+    // How many points have an anisotropy above 0.05 per voxel.
+    std::size_t anisotropicPoints() const { return mAnisotropic; }
 
     // How many points are isolated.
     std::size_t dropped() const { return std::count(mKept.begin(), mKept.end(), false); }
@@ -350,10 +402,12 @@ private:
     const PointCloud& mCloud;
     double mH, mR, mW, mC;
     Vec3d mShift;
-    std::vector<double> mHalfCurvature;  // per point, 1 / world units
-    std::vector<bool> mKept;             // per point: not isolated
-    std::vector<double> mNoisy;          // per point: its cell's noise share (with a core)
-    std::size_t mMixedPoints = 0;        // points of a noise share strictly between 0 and 1
+    std::vector<double> mHalfCurvature;   // per point, 1 / world units
+    std::vector<Eigen::Matrix3d> mShape;  // per point: its anisotropy's form A (SplatOracle())
+    std::vector<bool> mKept;              // per point: not isolated
+    std::vector<double> mNoisy;           // per point: its cell's noise share (with a core)
+    std::size_t mMixedPoints = 0;         // points of a noise share strictly between 0 and 1
+    std::size_t mAnisotropic = 0;
     std::map<openvdb::Coord, Groups> mGroups;
     std::size_t mCreaseVoxels = 0;
 };
@@ -375,6 +429,14 @@ PointCloud oracleScene() {
     for (int i = 0; i < 400; ++i) {
         cube.positions.push_back({float(0.02 + 0.1 * u(rng)), float(-0.14 + 0.1 * u(rng)), -0.12f});
         cube.normals.push_back({0, 0, 1});
+    }
+    // A cylinder of radius 3 voxels along z: its two principal curvatures differ, so its
+    // points get an anisotropy.
+    for (int i = 0; i < 800; ++i) {
+        const double angle = 2 * std::numbers::pi * u(rng), z = -0.05 + 0.1 * u(rng);
+        const double nx = std::cos(angle), ny = std::sin(angle);
+        cube.positions.push_back({float(-0.13 + 0.03 * nx), float(-0.13 + 0.03 * ny), float(z)});
+        cube.normals.push_back({float(nx), float(ny), 0.0f});
     }
     // Isolated points, which the splat drops: three alone in space, and two in the patch whose
     // normals are at odds with all around them.
@@ -466,6 +528,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         EXPECT_GT(checked, 5000u);
         EXPECT_GE(oracle.dropped(), 11u);        // the eleven placed (and one of the others: 12)
         EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
+        EXPECT_GT(oracle.anisotropicPoints(), 400u);  // the cylinder's
         // With the core, the noise shares between 0 and 1 are exercised too (measured: 76).
         if (coreVoxels > 0) {
             EXPECT_GT(oracle.mixedPoints(), 20u);

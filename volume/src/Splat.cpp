@@ -98,7 +98,7 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
                        capacity, counts);
         (k.lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(
             sums.group[a], sums.nearest2, k.trackNearest, reaching.points.data(),
-            reaching.slabs.data(), capacity, counts, weights);
+            reaching.quadrics.data(), reaching.slabs.data(), capacity, counts, weights);
     }
     alignas(64) float values[Leaf::SIZE];
     std::uint64_t words[Leaf::SIZE / 64];

@@ -189,8 +189,17 @@ TEST(Reconstruct, FittedVerticesBringTheFacetsOfCurvedShapesToTheSurface) {
     const double et0 = facetError(t0, torusDistance), et1 = facetError(t1, torusDistance);
     EXPECT_LE(es1, 0.012 * h);   // measured: 0.0084 voxel
     EXPECT_LE(es1, 0.55 * es0);  // measured: 0.0195 voxel with linear vertices
-    EXPECT_LE(et1, 0.022 * h);   // measured: 0.0172 voxel
-    EXPECT_LE(et1, 0.75 * et0);  // measured: 0.0274 voxel with linear vertices
+    EXPECT_LE(et1, 0.02 * h);    // measured: 0.0157 voxel
+    EXPECT_LE(et1, 0.7 * et0);   // measured: 0.0254 voxel with linear vertices (0.0274
+                                 // with tangent spheres alone)
+    // The torus's linear vertices: the splat's own error, without the facets'. The curvatures
+    // across and around its tube differ two- to threefold; with the points' anisotropy the
+    // averages of its unevenly placed samples follow both (measured: 0.0111 voxel, against
+    // 0.0145 with tangent spheres alone).
+    double vertexError = 0.0;
+    for (std::size_t v = 0; v < t0.vertexCount(); ++v)
+        vertexError += std::abs(torusDistance(t0.world(v)));
+    EXPECT_LE(vertexError / static_cast<double>(t0.vertexCount()), 0.013 * h);
 }
 
 // The core (Splat.h): on clean samples the surface follows those within 2 voxels instead of

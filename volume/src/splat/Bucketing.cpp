@@ -286,6 +286,7 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
             }
             p.k = 0;  // step 1b's
             p.noisy = 1;
+            p.aniso[0] = p.aniso[1] = 0;
             out.points[place[i]] = p;
         }
     });
@@ -435,6 +436,7 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
     // Written by index; the vectors only grow, so a leaf allocates nothing.
     if (out.points.size() < most) {
         out.points.resize(most);
+        out.quadrics.resize(most);
         out.bins.resize(most);
     }
     std::size_t k = 0;
@@ -456,8 +458,12 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
             }
             p.k = points[i].k;
             p.noisy = points[i].noisy;
+            p.aniso[0] = points[i].aniso[0];
+            p.aniso[1] = points[i].aniso[1];
             out.bins[k] = pointBins[i];
-            k += all || reachesLeaf(p.q, reach);
+            const bool reaches = all || reachesLeaf(p.q, reach);
+            if (reaches) out.quadrics[k] = pointQuadric(p);
+            k += reaches;
         }
     }
     out.size = k;

@@ -92,12 +92,72 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
     out.size = k;
 }
 
-// A point's fit: half its mean curvature, and the spread (voxels): the RMS distance of its
-// same-side neighbours within the core radius from its tangent sphere.
+// A point's fit: half its mean curvature, the spread (voxels): the RMS distance of its
+// same-side neighbours within the core radius from its tangent sphere, and its shape
+// operator's anisotropy (LocalPoint::aniso).
 struct PointFit {
     float halfCurvature;
     float spread;
+    float aniso[2] = {0.0f, 0.0f};
 };
+
+// The weighted sums in the tangent basis (t1, t2) of a point's normal from which its shape
+// operator is fitted: d = (t . (p_j - p_i)) and m = (t . (n_j - n_i)) per neighbour j, and
+// P = sum w d d^T, (q11, q12 + q21, q22) = the sums of w d1 m1, w (d2 m1 + d1 m2), w d2 m2, and
+// mm = the sum of w |m|^2.
+struct ShapeSums {
+    double p11, p12, p22, q11, q12, q22, mm;
+};
+
+// Fraction of the normals' variation a fitted shape operator may leave unexplained for its
+// anisotropy to count fully, and at which it no longer counts (Splat.h). Clean samples of a
+// smooth surface leave about 1 %; face normals of a faceted mesh or noisy normals 30 % or more.
+constexpr double kShapeFits = 0.05, kShapeFails = 0.1;
+// The neighbours' spread across their main tangent direction relative to that along it (the
+// ratio of the eigenvalues of P) at which the fit counts fully, and below which it does not
+// count (a scan line: the curvature across it is not determined).
+constexpr double kShapeWide = 0.2, kShapeNarrow = 0.1;
+
+// The traceless part of a point's shape operator in its tangent basis (tangentBasis()), into
+// aniso: (s11 - s22) / 2 and s12 of the symmetric S that fits m = S d best (least squares), so
+// that the principal curvatures are the mean curvature plus and minus |aniso|, times its
+// share: none where the fit is not determined or does not fit, continuously. Its size is
+// limited to room (the curvature limit less the mean curvature's magnitude).
+void anisotropy(const ShapeSums& f, float room, float aniso[2]) {
+    aniso[0] = aniso[1] = 0.0f;
+    const double trace = f.p11 + f.p22;
+    const double half = 0.5 * (f.p11 - f.p22);
+    const double spread = std::sqrt(half * half + f.p12 * f.p12);
+    if (!(trace > 0.0) || !(room > 0.0f) || !(f.mm > 0.0)) return;
+    const double ratio = (0.5 * trace - spread) / (0.5 * trace + spread);
+    const double wide = std::clamp((ratio - kShapeNarrow) / (kShapeWide - kShapeNarrow), 0.0, 1.0);
+    if (!(wide > 0.0)) return;
+    // The normal equations in (s11, s12, s22), solved by Cramer's rule.
+    const double m[3][3] = {{f.p11, f.p12, 0.0}, {f.p12, trace, f.p12}, {0.0, f.p12, f.p22}};
+    const double r[3] = {f.q11, f.q12, f.q22};
+    auto det = [](const double(&a)[3][3]) {
+        return a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+               a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+               a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+    };
+    const double d = det(m);
+    if (!(d > 0.0)) return;
+    double s[3];
+    for (int c = 0; c < 3; ++c) {
+        double mc[3][3];
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) mc[i][j] = j == c ? r[i] : m[i][j];
+        s[c] = det(mc) / d;
+    }
+    const double unexplained = (f.mm - (s[0] * r[0] + s[1] * r[1] + s[2] * r[2])) / f.mm;
+    const double share =
+        wide * std::clamp((kShapeFails - unexplained) / (kShapeFails - kShapeFits), 0.0, 1.0);
+    double a = 0.5 * (s[0] - s[2]), b = s[1];
+    const double size = std::sqrt(a * a + b * b);
+    const double scale = share * (size > room ? room / size : 1.0);
+    aniso[0] = static_cast<float>(a * scale);
+    aniso[1] = static_cast<float>(b * scale);
+}
 
 // Point p's fit (the rules in Splat.h), or a NaN curvature for an isolated point: eight
 // neighbours at a time, in eight lanes summed in a fixed order, so every build and thread
@@ -107,6 +167,11 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
                   float limit) {
     const Row zero = {}, one = zero + 1.0f;
     Row num = zero, den = zero, sw = zero, height = zero, opposed = zero;
+    // The shape operator's sums (ShapeSums), in p's tangent basis (u, v).
+    float u[3], v[3];
+    tangentBasis(p.n, u, v);
+    Row p11 = zero, p12 = zero, p22 = zero, q11 = zero, q12 = zero, q21 = zero, q22 = zero;
+    Row mm = zero;
     Row nearW = zero, nearHeight = zero, nearR2 = zero, height2 = zero, heightR2 = zero, r4 = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
@@ -126,6 +191,19 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         const Row bend = ((nx - p.n[0]) * dx + (ny - p.n[1]) * dy) + (nz - p.n[2]) * dz;
         num += w * bend;
         den += w * r2;
+        const Row d1 = (u[0] * dx + u[1] * dy) + u[2] * dz;
+        const Row d2 = (v[0] * dx + v[1] * dy) + v[2] * dz;
+        const Row mx = nx - p.n[0], my = ny - p.n[1], mz = nz - p.n[2];
+        const Row m1 = (u[0] * mx + u[1] * my) + u[2] * mz;
+        const Row m2 = (v[0] * mx + v[1] * my) + v[2] * mz;
+        p11 += w * (d1 * d1);
+        p12 += w * (d1 * d2);
+        p22 += w * (d2 * d2);
+        q11 += w * (d1 * m1);
+        q12 += w * (d2 * m1);
+        q21 += w * (d1 * m2);
+        q22 += w * (d2 * m2);
+        mm += w * (m1 * m1 + m2 * m2);
         sw += w;
         const Row a = (nx * dx + ny * dy) + nz * dz;
         height += w * a;
@@ -144,6 +222,16 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         const Row along = (p.n[0] * dx + p.n[1] * dy) + p.n[2] * dz;
         const Row close = along < kCoincident && along > -kCoincident ? t2 : zero;
         opposed += cosine <= -kSameSide ? close : zero;
+    }
+    ShapeSums shape{};
+    for (int l = 0; l < 8; ++l) {
+        shape.p11 += p11[l];
+        shape.p12 += p12[l];
+        shape.p22 += p22[l];
+        shape.q11 += q11[l];
+        shape.q12 += q12[l] + q21[l];
+        shape.q22 += q22[l];
+        shape.mm += mm[l];
     }
     float n = 0, d = 0, s = 0, above = 0, against = 0;
     float sc = 0, aboveC = 0, dc = 0, above2 = 0, aboveR2 = 0, d2 = 0;
@@ -168,14 +256,16 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
     if (against > kOutweighed * s) return {NAN, 0.0f};
     if (!(d > 0.0f)) return {0.0f, kNoisySpread};
     const float k = 0.5f * std::clamp(n / d, -limit, limit);
+    float aniso[2] = {0.0f, 0.0f};
+    anisotropy(shape, limit - std::abs(2.0f * k), aniso);
     // How far the point lies off its neighbours' surface: the mean over them of its distance
     // to their tangent spheres (with its own curvature), e_j = n_j . (p - p_j) + k |p - p_j|^2.
     const float off = (k * d - above) / (s - 1.0f);
     if (!(std::abs(off) <= kOffSurface)) return {NAN, 0.0f};
     // Within the core radius: e_j's root mean square, from the sums of e_j^2's terms.
-    if (!(sc > 1.0f)) return {k, kNoisySpread};
+    if (!(sc > 1.0f)) return {k, kNoisySpread, {aniso[0], aniso[1]}};
     const float mean2 = (above2 - 2.0f * k * aboveR2 + k * k * d2) / (sc - 1.0f);
-    return {k, std::sqrt(std::max(0.0f, mean2))};
+    return {k, std::sqrt(std::max(0.0f, mean2)), {aniso[0], aniso[1]}};
 }
 
 }  // namespace
@@ -209,6 +299,8 @@ std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float ra
             keep[i] = !std::isnan(fits[i].halfCurvature);
             isolated += !keep[i];
             bucketed.points[i].k = keep[i] ? fits[i].halfCurvature : 0.0f;
+            bucketed.points[i].aniso[0] = keep[i] ? fits[i].aniso[0] : 0.0f;
+            bucketed.points[i].aniso[1] = keep[i] ? fits[i].aniso[1] : 0.0f;
             if (keep[i]) spread += fits[i].spread, ++kept;
         }
         float noisy = 1;

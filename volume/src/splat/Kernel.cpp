@@ -106,6 +106,18 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
 
 }  // namespace
 
+PointQuadric pointQuadric(const LocalPoint& p) {
+    float u[3], v[3];
+    tangentBasis(p.n, u, v);
+    const float a = 0.5f * p.aniso[0], b = 0.5f * p.aniso[1];
+    // A / 2 = a (u u^T - v v^T) + b (u v^T + v u^T), halves of aniso's.
+    auto form = [&](int i, int j) {
+        return a * (u[i] * u[j] - v[i] * v[j]) + b * (u[i] * v[j] + v[i] * u[j]);
+    };
+    return {p.k + form(0, 0), p.k + form(1, 1), p.k + form(2, 2),
+            form(0, 1),       form(0, 2),       form(1, 2)};
+}
+
 // slabLists, or slabLists16 where it is built, `compress` asks for it and the leaf has one
 // normal group: the same lists either way.
 void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group,
@@ -132,22 +144,28 @@ struct Acc {
 };
 
 // One point's terms for one vector of voxels: w += weight, (1 - r^2 / R^2)^4 inside R, wd +=
-// weight * the point's distance f, n . d + k |d|^2 (d = x - p; the algebraic distance to the
-// sphere of curvature 2k tangent to the point, the plane where k = 0); with a core, the same
-// over the core's weight, and nw += weight * the point's noise share; near = min(near, r^2).
-// dy is the rows' y offsets (a vector, or one float for a whole row); both kernels use this,
-// so they round alike.
+// weight * the point's distance f (PointQuadric); with a core, the same over the core's
+// weight, and nw += weight * the point's noise share; near = min(near, r^2). The row's terms
+// of f (those without dz) are rowPart + rowY dy + q.yy dy^2, its factor of dz is inZ + 2 q.yz dy
+// (the factors of one point and x, RowTerms), and that of dz^2 is q.zz. dy is the rows' y
+// offsets (a vector, or one float for a whole row); both kernels use this, so they round alike.
+struct RowTerms {
+    float rowPart, rowY, inZ;
+};
+
 template <bool TrackNearest, bool Core, typename V, typename Y>
-[[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, float dx2, float ndx,
-                                            Y dy, const V& dz2, const V& ndz,
-                                            const KernelWeights& kw) {
+[[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, const PointQuadric& q,
+                                            const RowTerms& rt, float dx2, Y dy, const V& dz,
+                                            const V& dz2, const KernelWeights& kw) {
     const V zero = {};
     const V r2 = (dx2 + dy * dy) + dz2;
     V t = 1.0f - r2 * kw.invR2;
     t = t > zero ? t : zero;
     const V t2 = t * t;
     const V weight = t2 * t2;
-    const V f = ((ndx + p.n[1] * dy) + ndz) + p.k * r2;
+    const Y row = rt.rowPart + dy * (rt.rowY + q.yy * dy);
+    const Y inZ = rt.inZ + (2.0f * q.yz) * dy;
+    const V f = row + dz * (inZ + q.zz * dz);
     a.w += weight;
     a.wd += weight * f;
     if constexpr (Core) {
@@ -166,9 +184,9 @@ template <bool TrackNearest, bool Core, typename V, typename Y>
 // voxels per vector) or a Row16 (two rows).
 template <typename V, bool TrackNearest, bool Core>
 [[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2,
-                                            const LocalPoint* points, const std::uint32_t* lists,
-                                            std::size_t capacity, const int counts[kLists],
-                                            const KernelWeights& kw) {
+                                            const LocalPoint* points, const PointQuadric* quadrics,
+                                            const std::uint32_t* lists, std::size_t capacity,
+                                            const int counts[kLists], const KernelWeights& kw) {
     constexpr int kLanes = sizeof(V) / sizeof(float), kRowsPerVector = kLanes / kLeafDim;
     constexpr int kVectors = 4 / kRowsPerVector;  // per half slab
     V z, rowY;  // each lane's z, and its row's y within the vector
@@ -196,16 +214,20 @@ template <typename V, bool TrackNearest, bool Core>
             for (int j = 0; j < counts[l]; ++j) {
                 const LocalPoint& p = points[list[j]];
                 const float dx = static_cast<float>(x) - p.q[0];
-                const float dx2 = dx * dx, ndx = p.n[0] * dx;
+                const float dx2 = dx * dx;
                 const V dz = z - p.q[2];
-                const V dz2 = dz * dz, ndz = p.n[2] * dz;
+                const V dz2 = dz * dz;
+                const PointQuadric& q = quadrics[list[j]];
+                const RowTerms rt{p.n[0] * dx + q.xx * dx2, p.n[1] + (2.0f * q.xy) * dx,
+                                  p.n[2] + (2.0f * q.xz) * dx};
                 for (int k = 0; k < kVectors; ++k) {
                     const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
                     if constexpr (kRowsPerVector == 1) {
-                        addTerms<TrackNearest, Core>(acc[k], p, dx2, ndx, y - p.q[1], dz2, ndz, kw);
+                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, y - p.q[1], dz, dz2,
+                                                     kw);
                     } else {
                         const V dy = (rowY + y) - p.q[1];
-                        addTerms<TrackNearest, Core>(acc[k], p, dx2, ndx, dy, dz2, ndz, kw);
+                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, dy, dz, dz2, kw);
                     }
                 }
             }
@@ -228,18 +250,19 @@ template <typename V, bool TrackNearest, bool Core>
 // core's sums are made (a tail weight).
 template <typename V>
 [[gnu::always_inline]] inline void addSlabsFor(GroupSums& sums, Row* nearest2, bool trackNearest,
-                                               const LocalPoint* points, const std::uint32_t* lists,
-                                               std::size_t capacity, const int counts[kLists],
-                                               const KernelWeights& kw) {
+                                               const LocalPoint* points,
+                                               const PointQuadric* quadrics,
+                                               const std::uint32_t* lists, std::size_t capacity,
+                                               const int counts[kLists], const KernelWeights& kw) {
     const bool core = kw.tail > 0;
     if (trackNearest && core) {
-        addSlabs<V, true, true>(sums, nearest2, points, lists, capacity, counts, kw);
+        addSlabs<V, true, true>(sums, nearest2, points, quadrics, lists, capacity, counts, kw);
     } else if (trackNearest) {
-        addSlabs<V, true, false>(sums, nearest2, points, lists, capacity, counts, kw);
+        addSlabs<V, true, false>(sums, nearest2, points, quadrics, lists, capacity, counts, kw);
     } else if (core) {
-        addSlabs<V, false, true>(sums, nearest2, points, lists, capacity, counts, kw);
+        addSlabs<V, false, true>(sums, nearest2, points, quadrics, lists, capacity, counts, kw);
     } else {
-        addSlabs<V, false, false>(sums, nearest2, points, lists, capacity, counts, kw);
+        addSlabs<V, false, false>(sums, nearest2, points, quadrics, lists, capacity, counts, kw);
     }
 }
 
@@ -249,16 +272,16 @@ template <typename V>
 // SplatParts.h), each picked at run time; the kernels are inlined into these builds.
 VDBRECON_SPLAT_CLONES
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                      const KernelWeights& kw) {
-    addSlabsFor<Row>(sums, nearest2, trackNearest, points, lists, capacity, counts, kw);
+                      const PointQuadric* quadrics, const std::uint32_t* lists,
+                      std::size_t capacity, const int counts[kLists], const KernelWeights& kw) {
+    addSlabsFor<Row>(sums, nearest2, trackNearest, points, quadrics, lists, capacity, counts, kw);
 }
 
 VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                       const KernelWeights& kw) {
-    addSlabsFor<Row16>(sums, nearest2, trackNearest, points, lists, capacity, counts, kw);
+                       const PointQuadric* quadrics, const std::uint32_t* lists,
+                       std::size_t capacity, const int counts[kLists], const KernelWeights& kw) {
+    addSlabsFor<Row16>(sums, nearest2, trackNearest, points, quadrics, lists, capacity, counts, kw);
 }
 
 // The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512 (all of

@@ -3,7 +3,7 @@
 // the passes themselves, in the order splatOnce() runs them.
 //   Bucketing.cpp  step 1, points into cells (a radix sort); step 2, the leaves they reach;
 //                  for step 3, the points that reach one leaf
-//   Curvature.cpp  step 1b, each point's mean curvature from its neighbours' normals
+//   Curvature.cpp  step 1b, each point's curvature from its neighbours' normals
 //   Creases.cpp    step 3, a leaf's normal groups
 //   Kernel.cpp     step 3, a leaf's sums and values (the SIMD kernels)
 //   Splat.cpp      the steps in order, hole filling, checks and the public functions
@@ -63,15 +63,32 @@ constexpr std::uint32_t kMixedBins = 0xffffffffu;
 
 // A point in bucket order, in index units relative to its own cell's origin (so in [0, 4)),
 // with its unit normal, half its mean curvature (1 / voxels, positive where the surface
-// curves away from the normal, as a sphere's outside does) and its noise share (Splat.h; 0
-// for clean samples, 1 for noisy ones): the kernel reads these sequentially. (Its direction
+// curves away from the normal, as a sphere's outside does), its noise share (Splat.h; 0
+// for clean samples, 1 for noisy ones) and its shape operator's anisotropy: (s11 - s22) / 2
+// and s12 in tangentBasis(n), so that its principal curvatures are 2k plus and minus
+// |aniso| (0 where it is not fitted): the kernel reads these sequentially. (Its direction
 // bin is kept in an array of its own, read only for leaves at creases.)
 struct LocalPoint {
     float q[3];
     float n[3];
     float k;
     float noisy;
+    float aniso[2];
 };
+
+// An orthonormal basis (t1, t2) of the plane normal to the unit vector n, a function of n alone
+// (Duff et al. 2017, "Building an orthonormal basis, revisited": no branch but on n's z sign).
+inline void tangentBasis(const float n[3], float t1[3], float t2[3]) {
+    const float sign = n[2] >= 0.0f ? 1.0f : -1.0f;
+    const float a = -1.0f / (sign + n[2]);
+    const float b = n[0] * n[1] * a;
+    t1[0] = 1.0f + sign * n[0] * n[0] * a;
+    t1[1] = sign * b;
+    t1[2] = -sign * n[0];
+    t2[0] = b;
+    t2[1] = sign + n[1] * n[1] * a;
+    t2[2] = -n[1];
+}
 
 // Normal directions fall in 54 bins: the cube face the normal points through, cut 3 x 3.
 // A leaf's points are grouped by merging bins whose mean normals are close (see leafGroups).
@@ -120,8 +137,16 @@ struct LeafSums {
 // The points that reach one leaf, relative to the leaf's origin, in the leaf's fixed order
 // (its cells in `near` order, each in its bucket's order), with their direction bins. Reused
 // from leaf to leaf by one thread.
+// A point's distance as a quadric in d = x - p (Splat.h): f = n . d + d^T Q d, with the
+// symmetric Q = k I + A / 2, A its anisotropy (LocalPoint::aniso) as a 3 x 3 form.
+struct PointQuadric {
+    float xx, yy, zz, xy, xz, yz;
+};
+PointQuadric pointQuadric(const LocalPoint& p);
+
 struct LeafPoints {
-    Buffer<LocalPoint> points;  // the first `size` hold the leaf's points
+    Buffer<LocalPoint> points;      // the first `size` hold the leaf's points
+    Buffer<PointQuadric> quadrics;  // theirs
     Buffer<std::uint8_t> bins;
     Buffer<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
     std::size_t size = 0;
@@ -164,11 +189,11 @@ struct BucketedPoints {
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                   const Lattice& lattice, float reach, BucketedPoints& out);
 
-// Step 1b (Curvature.cpp): each point's mean curvature, from the normals of the points within
-// `radius` voxels of it (Splat.h states the rule), into LocalPoint::k; returns the number of
-// isolated points, whose `keep` flag is 0 (keep is sized and filled for every point).
-// With core > 0 (the core radius, voxels), also each point's noise share (LocalPoint::noisy)
-// from the spread of its cell's points; without, every share is 1.
+// Step 1b (Curvature.cpp): each point's mean curvature and anisotropy, from the normals of the
+// points within `radius` voxels of it (Splat.h states the rule), into LocalPoint::k and aniso;
+// returns the number of isolated points, whose `keep` flag is 0 (keep is sized and filled for every
+// point). With core > 0 (the core radius, voxels), also each point's noise share
+// (LocalPoint::noisy) from the spread of its cell's points; without, every share is 1.
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                Buffer<std::uint8_t>& keep);
 // Step 1c: drops the points whose `keep` is 0, keeping the order of the others, and remakes
@@ -221,10 +246,11 @@ void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups&
                     float reach, std::uint32_t* lists, std::size_t stride, int counts[kLists]);
 // Adds the listed points to every voxel of their slab halves: 8 or 16 lanes, the same sums.
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
-                      const KernelWeights& weights);
+                      const PointQuadric* quadrics, const std::uint32_t* lists,
+                      std::size_t capacity, const int counts[kLists], const KernelWeights& weights);
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
-                       const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                       const PointQuadric* quadrics, const std::uint32_t* lists,
+                       std::size_t capacity, const int counts[kLists],
                        const KernelWeights& weights);
 // A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
 // x) from its sums; false when no voxel is active.

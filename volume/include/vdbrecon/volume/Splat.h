@@ -5,12 +5,17 @@
 /// Method (weighted tangent spheres, in the spirit of Hoppe et al. 1992 with a curvature
 /// term): each voxel centre x near the points gets
 ///     d(x) = sum_i w_i f_i(x) / sum_i w_i,   w_i = (1 - |x - p_i|^2 / R^2)^4,
-///     f_i(x) = n_i . (x - p_i) + (k_i / 2) |x - p_i|^2,
-/// over the points p_i (unit normals n_i) within the support radius R. f_i is the algebraic
-/// distance to the sphere of curvature k_i tangent to the surface at p_i (the tangent plane
-/// where k_i = 0). Its zero set is that sphere, so d is exact on spheres; on other surfaces
-/// the isotropic average removes the leading error of tangent planes, which move a surface
-/// off by about R^2 k / 6.
+///     f_i(x) = n_i . (x - p_i) + (k_i / 2) |x - p_i|^2 + q_i(x - p_i),
+/// over the points p_i (unit normals n_i) within the support radius R. Without q_i, f_i is the
+/// algebraic distance to the sphere of curvature k_i tangent to the surface at p_i (the tangent
+/// plane where k_i = 0): its zero set is that sphere, so d is exact on spheres, and the
+/// isotropic average removes the leading error of tangent planes, which move a surface off by
+/// about R^2 k / 6. q_i(d) = (a_i / 2)(d_u^2 - d_v^2) + b_i d_u d_v, with d_u, d_v the
+/// components of d along an orthonormal basis (u, v) of the plane normal to n_i, is the
+/// point's anisotropy: with it the zero set of f_i follows the surface's two principal
+/// curvatures k_i +- |(a_i, b_i)| to second order, as on a cylinder or a torus, where a sphere
+/// follows only their mean, and the averages of unevenly placed samples did not cancel the
+/// difference.
 ///
 /// Core (SplatSettings::coreVoxels = C < R, default 2 voxels): the voxel also gets D_C, the
 /// same average with weights (1 - |x - p_i|^2 / C^2)^4 (0 beyond C) + 0.02 w_i, and its value
@@ -28,6 +33,15 @@
 ///     k_i = sum_j w_ij (n_j - n_i) . (p_j - p_i) / sum_j w_ij |p_j - p_i|^2,
 /// 0 where the denominator is 0, and clamped to 2 / R in magnitude (a radius of curvature
 /// below half the support is not resolved).
+/// Anisotropy: (a_i, b_i) = ((s11 - s22) / 2, s12) of the symmetric 2 x 2 S that fits
+/// (n_j - n_i) = S (p_j - p_i) best in (u, v) (weighted least squares, same neighbours and
+/// weights), with its share: 1 where S leaves at most 5 % of sum_j w_ij |n_j - n_i|^2
+/// unexplained, 0 from 10 % (noisy normals, or the face normals of a faceted mesh, which
+/// leave 30 % or more), linear between; times 0 where the neighbours' spread across their
+/// main tangent direction (the smaller eigenvalue of sum_j w_ij d d^T) is at most a tenth of
+/// that along it (a scan line, across which the fit is not determined) and 1 from a fifth,
+/// linear between. Its size is limited to 2 / R - |k_i|, so no principal curvature passes
+/// the limit.
 ///
 /// Isolated points are dropped before the sums. Alone, such a point (an outlier, or a normal
 /// at odds with all around it) would make a disc of its own. A point is isolated when
