@@ -170,8 +170,7 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
     // The shape operator's sums (ShapeSums), in p's tangent basis (u, v).
     float u[3], v[3];
     tangentBasis(p.n, u, v);
-    Row p11 = zero, p12 = zero, p22 = zero, q11 = zero, q12 = zero, q21 = zero, q22 = zero;
-    Row mm = zero;
+    Row p11 = zero, p12 = zero, p22 = zero, q11 = zero, q12 = zero, q22 = zero, mm = zero;
     Row nearW = zero, nearHeight = zero, nearR2 = zero, height2 = zero, heightR2 = zero, r4 = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
@@ -196,13 +195,13 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         const Row mx = nx - p.n[0], my = ny - p.n[1], mz = nz - p.n[2];
         const Row m1 = (u[0] * mx + u[1] * my) + u[2] * mz;
         const Row m2 = (v[0] * mx + v[1] * my) + v[2] * mz;
-        p11 += w * (d1 * d1);
-        p12 += w * (d1 * d2);
-        p22 += w * (d2 * d2);
-        q11 += w * (d1 * m1);
-        q12 += w * (d2 * m1);
-        q21 += w * (d1 * m2);
-        q22 += w * (d2 * m2);
+        const Row wd1 = w * d1, wd2 = w * d2;
+        p11 += wd1 * d1;
+        p12 += wd1 * d2;
+        p22 += wd2 * d2;
+        q11 += wd1 * m1;
+        q12 += wd2 * m1 + wd1 * m2;
+        q22 += wd2 * m2;
         mm += w * (m1 * m1 + m2 * m2);
         sw += w;
         const Row a = (nx * dx + ny * dy) + nz * dz;
@@ -229,7 +228,7 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         shape.p12 += p12[l];
         shape.p22 += p22[l];
         shape.q11 += q11[l];
-        shape.q12 += q12[l] + q21[l];
+        shape.q12 += q12[l];
         shape.q22 += q22[l];
         shape.mm += mm[l];
     }
