@@ -107,6 +107,8 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
 }  // namespace
 
 PointQuadric pointQuadric(const LocalPoint& p) {
+    // Most points of scans have none (a plane's, or noisy normals'): no basis to make.
+    if (p.aniso[0] == 0.0f && p.aniso[1] == 0.0f) return {p.k, p.k, p.k, 0.0f, 0.0f, 0.0f};
     float u[3], v[3];
     tangentBasis(p.n, u, v);
     const float a = 0.5f * p.aniso[0], b = 0.5f * p.aniso[1];
