@@ -101,10 +101,10 @@ struct PointFit {
     float aniso[2] = {0.0f, 0.0f};
 };
 
-// The weighted sums in the tangent basis (t1, t2) of a point's normal from which its shape
-// operator is fitted: d = (t . (p_j - p_i)) and m = (t . (n_j - n_i)) per neighbour j, and
-// P = sum w d d^T, (q11, q12 + q21, q22) = the sums of w d1 m1, w (d2 m1 + d1 m2), w d2 m2, and
-// mm = the sum of w |m|^2.
+// The weighted sums from which a point's shape operator is fitted, in the tangent basis (u, v)
+// of its normal: per neighbour j, d = (u, v) . (p_j - p_i) and m = (u, v) . (n_j - n_i);
+// P = sum w d d^T (p11, p12, p22), q11, q12, q22 the sums of w d1 m1, w (d2 m1 + d1 m2) and
+// w d2 m2, and mm that of w |m|^2.
 struct ShapeSums {
     double p11, p12, p22, q11, q12, q22, mm;
 };
@@ -255,12 +255,12 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
     if (against > kOutweighed * s) return {NAN, 0.0f};
     if (!(d > 0.0f)) return {0.0f, kNoisySpread};
     const float k = 0.5f * std::clamp(n / d, -limit, limit);
-    float aniso[2] = {0.0f, 0.0f};
-    anisotropy(shape, limit - std::abs(2.0f * k), aniso);
     // How far the point lies off its neighbours' surface: the mean over them of its distance
     // to their tangent spheres (with its own curvature), e_j = n_j . (p - p_j) + k |p - p_j|^2.
     const float off = (k * d - above) / (s - 1.0f);
     if (!(std::abs(off) <= kOffSurface)) return {NAN, 0.0f};
+    float aniso[2] = {0.0f, 0.0f};
+    anisotropy(shape, limit - std::abs(2.0f * k), aniso);
     // Within the core radius: e_j's root mean square, from the sums of e_j^2's terms.
     if (!(sc > 1.0f)) return {k, kNoisySpread, {aniso[0], aniso[1]}};
     const float mean2 = (above2 - 2.0f * k * aboveR2 + k * k * d2) / (sc - 1.0f);

@@ -145,16 +145,16 @@ struct Acc {
     V w, wd, c, cd, nw, near;
 };
 
-// One point's terms for one vector of voxels: w += weight, (1 - r^2 / R^2)^4 inside R, wd +=
-// weight * the point's distance f (PointQuadric); with a core, the same over the core's
-// weight, and nw += weight * the point's noise share; near = min(near, r^2). The row's terms
-// of f (those without dz) are rowPart + rowY dy + q.yy dy^2, its factor of dz is inZ + 2 q.yz dy
-// (the factors of one point and x, RowTerms), and that of dz^2 is q.zz. dy is the rows' y
-// offsets (a vector, or one float for a whole row); both kernels use this, so they round alike.
+// One point's factors of f (PointQuadric) for one x of a slab: a row's terms without dz are
+// rowPart + rowY dy + q.yy dy^2, its factor of dz is inZ + 2 q.yz dy, and that of dz^2 is q.zz.
 struct RowTerms {
     float rowPart, rowY, inZ;
 };
 
+// One point's terms for one vector of voxels: w += weight, (1 - r^2 / R^2)^4 inside R, wd +=
+// weight * the point's distance f (RowTerms); with a core, the same over the core's weight,
+// and nw += weight * the point's noise share; near = min(near, r^2). dy is the rows' y offsets
+// (a vector, or one float for a whole row); both kernels use this, so they round alike.
 template <bool TrackNearest, bool Core, typename V, typename Y>
 [[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, const PointQuadric& q,
                                             const RowTerms& rt, float dx2, Y dy, const V& dz,

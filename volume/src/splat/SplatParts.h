@@ -134,9 +134,6 @@ struct LeafSums {
     Row nearest2[64];
 };
 
-// The points that reach one leaf, relative to the leaf's origin, in the leaf's fixed order
-// (its cells in `near` order, each in its bucket's order), with their direction bins. Reused
-// from leaf to leaf by one thread.
 // A point's distance as a quadric in d = x - p (Splat.h): f = n . d + d^T Q d, with the
 // symmetric Q = k I + A / 2, A its anisotropy (LocalPoint::aniso) as a 3 x 3 form.
 struct PointQuadric {
@@ -144,6 +141,9 @@ struct PointQuadric {
 };
 PointQuadric pointQuadric(const LocalPoint& p);
 
+// The points that reach one leaf, relative to the leaf's origin, in the leaf's fixed order
+// (its cells in `near` order, each in its bucket's order), with their quadrics and direction
+// bins. Reused from leaf to leaf by one thread.
 struct LeafPoints {
     Buffer<LocalPoint> points;      // the first `size` hold the leaf's points
     Buffer<PointQuadric> quadrics;  // theirs
@@ -191,8 +191,8 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
 
 // Step 1b (Curvature.cpp): each point's mean curvature and anisotropy, from the normals of the
 // points within `radius` voxels of it (Splat.h states the rule), into LocalPoint::k and aniso;
-// returns the number of isolated points, whose `keep` flag is 0 (keep is sized and filled for every
-// point). With core > 0 (the core radius, voxels), also each point's noise share
+// returns the number of isolated points, whose `keep` flag is 0 (keep is sized and filled for
+// every point). With core > 0 (the core radius, voxels), also each point's noise share
 // (LocalPoint::noisy) from the spread of its cell's points; without, every share is 1.
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                Buffer<std::uint8_t>& keep);

@@ -13,8 +13,8 @@
 /// about R^2 k / 6. q_i(d) = (a_i / 2)(d_u^2 - d_v^2) + b_i d_u d_v, with d_u, d_v the
 /// components of d along an orthonormal basis (u, v) of the plane normal to n_i, is the
 /// point's anisotropy: with it the zero set of f_i follows the surface's two principal
-/// curvatures k_i +- |(a_i, b_i)| to second order, as on a cylinder or a torus, where a sphere
-/// follows only their mean, and the averages of unevenly placed samples did not cancel the
+/// curvatures k_i +- |(a_i, b_i)| to second order, as on a cylinder or a torus. A sphere
+/// follows only their mean, and averages over unevenly placed samples do not cancel the
 /// difference.
 ///
 /// Core (SplatSettings::coreVoxels = C < R, default 2 voxels): the voxel also gets D_C, the
