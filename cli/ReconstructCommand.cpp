@@ -19,7 +19,7 @@ struct Options {
                                             compression = "blosc";
     bool half = false, local = false, noPreview = false, allowEmpty = false;
     ReconstructSettings settings;
-    bool skipInvalid = false;
+    bool skipInvalid = false, keepGaps = false;
     TileSettings tiles;
     std::string memoryLimit, workDir;
 };
@@ -161,6 +161,9 @@ Command addReconstructCommand(CLI::App& app) {
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png next to the mesh");
     addVerticesOption(sub, o->settings.vertices);
+    sub->add_flag("--keep-gaps", o->keepGaps,
+                  "Keep the mesh as marching cubes makes it: no removal of pieces of 16 triangles "
+                  "or fewer, no filling of holes up to 2 pi R around (R: the support radius)");
     CLI::App* tiling = sub->add_option_group("Tiles", "Inputs larger than memory; see the README");
     tiling
         ->add_option("--tile-size", o->tiles.tileSize,
@@ -187,6 +190,7 @@ Command addReconstructCommand(CLI::App& app) {
             o->settings.method =
                 o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
             o->settings.read.skipInvalid = o->skipInvalid;
+            o->settings.closeGaps = !o->keepGaps;
             if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
             o->tiles.workDir = o->workDir;
             o->tiles.progress = tileProgressPrinter();

@@ -1,6 +1,7 @@
 # vdbrecon::mesh — triangle meshes and their files (PLY, OBJ, STL), the marching-cubes table
 # and extractor, mesh checks, convex hulls and planar polygons.
 vdbrecon_add_module(mesh SOURCES
+    src/GapClosing.cpp
     src/Hull.cpp
     src/MarchingCubes.cpp
     src/MarchingCubesTable.cpp

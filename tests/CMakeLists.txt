@@ -26,7 +26,8 @@ vdbrecon_add_suite(vdbrecon_volume_tests
     LIBS vdbrecon::volume vdbrecon::engine TBB::tbb Eigen3::Eigen)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
-    SOURCES mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp mesh/MeshCheckTest.cpp
+    SOURCES mesh/GapClosingTest.cpp mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp
+            mesh/MeshCheckTest.cpp
             mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp
     LIBS vdbrecon::mesh TBB::tbb)
 

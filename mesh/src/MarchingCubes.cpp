@@ -111,6 +111,10 @@ public:
             fillInto(*sink, vertices, triangles);
             return TriangleMesh{};
         }
+        // Room for a few more without a copy: closeGaps() appends its fills (GapClosing.h).
+        mesh.positions.reserve(vertices + vertices / 512 + 64);
+        mesh.normals.reserve(vertices + vertices / 512 + 64);
+        mesh.triangles.reserve(triangles + triangles / 64 + 64);
         mesh.positions.resize(vertices);
         mesh.normals.resize(vertices);
         mesh.triangles.resize(triangles);

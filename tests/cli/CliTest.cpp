@@ -314,8 +314,8 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("voxel 0.25"), std::string::npos) << r.output;
     const std::string report = test::readBytes(dir / "r.json");
-    for (const char* key :
-         {"\"splat\"", "\"extract\"", "\"voxel_size\": 0.25", "\"peak_rss_bytes\""}) {
+    for (const char* key : {"\"splat\"", "\"extract\"", "\"close_gaps\"", "\"holes_filled\"",
+                            "\"voxel_size\": 0.25", "\"peak_rss_bytes\""}) {
         EXPECT_NE(report.find(key), std::string::npos) << key;
     }
     const TriangleMesh m = readMesh(dir / "m.obj");
@@ -327,6 +327,15 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
               0);
     EXPECT_EQ(test::readBytes(dir / "s.vdb").substr(0, 8),
               test::readBytes(dir / "m.vdb").substr(0, 8));
+    // --keep-gaps: marching cubes' mesh of the level set as it is, which `mesh` makes too.
+    const CliRun k =
+        runCli("reconstruct " + quote(points) + " -o " + quote(dir / "k.ply") +
+               " --voxel 0.25 --keep-gaps --no-preview --report " + quote(dir / "k.json"));
+    ASSERT_EQ(k.code, 0) << k.output;
+    EXPECT_EQ(test::readBytes(dir / "k.json").find("close_gaps"), std::string::npos);
+    const TriangleMesh kept = readMesh(dir / "k.ply"), again = readMesh(dir / "again.ply");
+    EXPECT_EQ(kept.triangleCount(), again.triangleCount());
+    EXPECT_EQ(kept.vertexCount(), again.vertexCount());
 }
 
 TEST(Cli, TheHeapIsMimallocOnLargePagesUnlessToldNotTo) {

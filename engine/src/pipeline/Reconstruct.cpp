@@ -192,6 +192,9 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
     ScopedStage stage(report, "splat_and_extract");
     const std::vector<std::vector<std::uint32_t>> members = pointsByCluster(seg);
     const SplatSettings splat = detail::splatSettingsOf(s, voxelSize);
+    // Each cluster's mesh closes its own gaps: the clusters' meshes are separate pieces.
+    const GapSettings gaps = detail::gapSettingsOf(s, voxelSize);
+    GapStats closed;
     auto addPart = [&](std::int32_t id, const PlaneCluster* plane,
                        const std::vector<std::uint32_t>& points) {
         const PointCloud part = pointsOf(cloud, points);
@@ -213,12 +216,24 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         }
         MarchingCubesSettings mc;
         mc.vertices = s.vertices;
-        r.mesh.append(extractSurface(*grid, mc), id);
+        TriangleMesh mesh = extractSurface(*grid, mc);
+        if (s.closeGaps) {
+            const GapStats g = closeGaps(mesh, gaps);
+            for (auto [sum, add] : {std::pair{&closed.fragments, g.fragments},
+                                    {&closed.fragmentTriangles, g.fragmentTriangles},
+                                    {&closed.holesFilled, g.holesFilled},
+                                    {&closed.fillTriangles, g.fillTriangles},
+                                    {&closed.loopsLeft, g.loopsLeft},
+                                    {&closed.boundaryEdgesLeft, g.boundaryEdgesLeft}})
+                *sum += add;
+        }
+        r.mesh.append(mesh, id);
         r.grids.push_back(grid);
     };
     for (std::size_t k = 0; k < seg.clusters.size(); ++k)
         addPart(seg.clusters[k].id, &seg.clusters[k], members[k]);
     addPart(-1, nullptr, members.back());
+    if (s.closeGaps) detail::reportGaps(closed, report);
 }
 
 // The whole cloud at once: reconstructCloud(); with @p file (not with s.segment), the mesh
@@ -262,6 +277,10 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         r.grid = std::move(surface.grid);
         r.mesh = std::move(surface.mesh);
         r.grids = {r.grid};
+        if (s.closeGaps && !file) {
+            ScopedStage stage(report, "close_gaps");
+            detail::reportGaps(closeGaps(r.mesh, detail::gapSettingsOf(s, r.voxelSize)), report);
+        }
     });
     std::int64_t active = 0, leaves = 0;
     for (const auto& g : r.grids) {
@@ -321,12 +340,12 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
                                   const ReconstructOutputs& outputs, Report& report,
                                   std::uint64_t memoryLimit) {
     checkOutputs(outputs);
-    // A PLY mesh of one grid goes to its file while marching cubes makes it: the mesh is never
-    // held (about 48 bytes per vertex), and its records are encoded by the extraction's
-    // workers.
+    // Without gap closing, which needs the whole mesh, a PLY mesh of one grid goes to its file
+    // while marching cubes makes it: the mesh is never held (about 48 bytes per vertex), and
+    // its records are encoded by the extraction's workers.
     std::optional<PlyMeshFile> streamed;
     if (!outputs.mesh.empty() && meshFormatFromPath(outputs.mesh) == MeshFormat::Ply &&
-        !s.segment) {
+        !s.segment && !s.closeGaps) {
         streamed.emplace(outputs.mesh);
     }
     PointCloud cloud = readPointCloud(input, s.read, report);

@@ -62,6 +62,23 @@ SplatSettings splatSettingsOf(const ReconstructSettings& s, double voxelSize) {
     return splat;
 }
 
+GapSettings gapSettingsOf(const ReconstructSettings& s, double voxelSize) {
+    GapSettings g;
+    const double R = s.method == SplatMethod::Oriented
+                         ? supportRadius(splatSettingsOf(s, voxelSize))
+                         : std::max(1.5, s.radiusVoxels);
+    g.holePerimeter = 2.0 * 3.14159265358979323846 * R * voxelSize;
+    return g;
+}
+
+void reportGaps(const GapStats& g, Report& report) {
+    report.setCount("fragments_removed", static_cast<std::int64_t>(g.fragments));
+    report.setCount("fragment_triangles_removed", static_cast<std::int64_t>(g.fragmentTriangles));
+    report.setCount("holes_filled", static_cast<std::int64_t>(g.holesFilled));
+    report.setCount("fill_triangles", static_cast<std::int64_t>(g.fillTriangles));
+    report.setCount("boundary_loops_left", static_cast<std::int64_t>(g.loopsLeft));
+}
+
 std::optional<NamedSetting> wholeCloudSetting(const ReconstructSettings& s) {
     if (s.segment) return NamedSetting{"segment", "segmentation"};
     if (s.smoothSteps > 0) return NamedSetting{"smoothSteps", "smoothing"};

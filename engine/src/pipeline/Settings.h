@@ -8,6 +8,8 @@
 #include <utility>
 
 #include "vdbrecon/engine/Reconstruct.h"
+#include "vdbrecon/engine/Report.h"
+#include "vdbrecon/mesh/GapClosing.h"
 #include "vdbrecon/volume/SplatSettings.h"
 
 namespace vdbrecon::detail {
@@ -29,6 +31,14 @@ double estimateSpacing(const PointCloud& cloud, std::size_t stride);
 /// @brief The splat of a run at @p voxelSize: the one mapping from reconstruct settings to
 /// splat settings.
 SplatSettings splatSettingsOf(const ReconstructSettings& settings, double voxelSize);
+
+/// @brief The gap closing of a run at @p voxelSize (settings.closeGaps): holes up to 2 pi R
+/// around, R the splat's support radius (the spheres' radius for that method).
+GapSettings gapSettingsOf(const ReconstructSettings& settings, double voxelSize);
+
+/// @brief Adds what closing the gaps did to @p report: counts "fragments_removed",
+/// "fragment_triangles_removed", "holes_filled", "fill_triangles", "boundary_loops_left".
+void reportGaps(const GapStats& stats, Report& report);
 
 /// A setting by its field name and in words.
 struct NamedSetting {

@@ -1,6 +1,7 @@
 // The end of a tiled run: the tiles' meshes joined vertex for vertex (or written one per
 // tile), their grids joined leaf for leaf, the report's figures, the work folder removed.
 #include <algorithm>
+#include <functional>
 #include <optional>
 #include <unordered_map>
 #include <unordered_set>
@@ -8,10 +9,12 @@
 #include <openvdb/tools/SignedFloodFill.h>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/Settings.h"
 #include "pipeline/VolumeGrids.h"
 #include "tiles/TileFiles.h"
 #include "tiles/TileRun.h"
 #include "vdbrecon/base/AtomicFile.h"
+#include "vdbrecon/mesh/GapClosing.h"
 #include "vdbrecon/mesh/MeshIo.h"
 #include "vdbrecon/volume/VdbIo.h"
 
@@ -40,9 +43,10 @@ struct EdgeKeyHash {
 // edge) gets its number from the first tile that writes it.
 class VertexJoiner {
 public:
-    void append(MeshStreamWriter& writer, const TileResult& r) {
+    /// The merged numbers of @p r's vertices, the tiles before it having been numbered.
+    const std::vector<std::uint64_t>& number(const TileResult& r) {
         mIndex.resize(r.mesh.vertexCount());
-        std::uint64_t next = writer.vertexCount();
+        std::uint64_t next = mCount;
         std::size_t b = 0;
         for (std::size_t v = 0; v < mIndex.size(); ++v) {
             if (b < r.border.size() && r.border[b].vertex == v) {
@@ -55,13 +59,32 @@ public:
                 mIndex[v] = next++;
             }
         }
-        writer.append(r.mesh, mIndex);
+        mCount = next;
+        return mIndex;
     }
+
+    std::uint64_t count() const { return mCount; }
 
 private:
     std::unordered_map<EdgeKey, std::uint64_t, EdgeKeyHash> mShared;
     std::vector<std::uint64_t> mIndex;
+    std::uint64_t mCount = 0;
 };
+
+// Pass 1 of gap closing over the tiles' meshes, in merge order (GapCloser): the result is
+// that of closeGaps() on the merged mesh, as an untiled run makes it.
+void scanGaps(const TilePlan& plan, const std::function<TileResult(const TileIndex&)>& read,
+              GapCloser& closer) {
+    VertexJoiner joiner;
+    std::vector<std::uint32_t> shared;
+    for (const PlannedTile& t : plan.tiles) {
+        const TileResult r = read(t.index);
+        shared.clear();
+        for (const BorderVertex& b : r.border) shared.push_back(b.vertex);
+        closer.scan(r.mesh, joiner.number(r), shared);
+    }
+    closer.decide();
+}
 
 // The report's entry for one tile: its figures and its box, the column's x, y and the data's
 // z widened by the band.
@@ -137,6 +160,7 @@ void TileRun::merge() {
         }
     }
     std::optional<MeshStreamWriter> writer;
+    std::optional<GapCloser> closer;
     std::filesystem::path splitDir;
     const std::string ext = mOutputs.mesh.extension().string();
     if (split) {
@@ -146,11 +170,18 @@ void TileRun::merge() {
         std::filesystem::create_directories(splitDir, ec);
         if (ec) throw IoError(splitDir, "cannot create the tiles' folder: " + ec.message());
     } else if (!mOutputs.mesh.empty()) {
+        if (mSettings.closeGaps) {
+            closer.emplace(gapSettingsOf(mSettings, mPlan.voxelSize));
+            scanGaps(
+                mPlan, [&](const TileIndex& i) { return readResult(resultFile(i)); }, *closer);
+        }
         // Knowing the vertex count up front, the PLY writer puts every face in place.
-        writer.emplace(mOutputs.mesh, mPlan.origin, true, mergedVertices);
+        writer.emplace(mOutputs.mesh, mPlan.origin, true,
+                       closer ? closer->editedVertexCount(mergedVertices) : mergedVertices);
     }
     openvdb::FloatGrid::Ptr merged;
     VertexJoiner joiner;
+    std::vector<std::uint64_t> index;
     nlohmann::json tiles = nlohmann::json::array();
     std::uint64_t vertices = 0, triangles = 0, active = 0, leaves = 0;
     for (std::size_t t = 0; t < mPlan.tiles.size(); ++t) {
@@ -168,8 +199,15 @@ void TileRun::merge() {
             }
             vertices += r.mesh.vertexCount();
             triangles += r.mesh.triangleCount();
+        } else if (writer && closer) {
+            TriangleMesh edited;
+            if (closer->edit(t, r.mesh, joiner.number(r), edited, index)) {
+                writer->append(edited, index);
+            } else {
+                writer->append(r.mesh, index);
+            }
         } else if (writer) {
-            joiner.append(*writer, r);
+            writer->append(r.mesh, joiner.number(r));
         }
         if (!mOutputs.vdb.empty()) {
             const openvdb::GridPtrVec g = readVdbFile(gridFile(ti));
@@ -188,6 +226,12 @@ void TileRun::merge() {
         progress("merge", t + 1, mPlan.tiles.size(), 0);
     }
     if (writer) {
+        if (closer) {
+            TriangleMesh fills = closer->fills(mPlan.origin, writer->vertexCount(), index);
+            fills.segments.clear();  // a tiled run has no segments
+            writer->append(fills, index);
+            reportGaps(closer->stats(), mReport);
+        }
         writer->commit();
         vertices = writer->vertexCount();
         triangles = writer->triangleCount();

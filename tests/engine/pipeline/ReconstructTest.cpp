@@ -110,6 +110,18 @@ ReconstructSettings voxel(double v) {
     return s;
 }
 
+// @p all without its points of z > 0 within @p radius of the z axis.
+PointCloud withoutPolarCap(const PointCloud& all, double radius) {
+    PointCloud out;
+    for (std::size_t i = 0; i < all.size(); ++i) {
+        const Vec3f& p = all.positions[i];
+        if (p[2] > 0 && std::hypot(p[0], p[1]) < radius) continue;
+        out.positions.push_back(p);
+        out.normals.push_back(all.normals[i]);
+    }
+    return out;
+}
+
 }  // namespace
 
 TEST(Reconstruct, VoxelSizesAndThreadCountsOutOfRangeAreRefusedByName) {
@@ -414,17 +426,14 @@ TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
     // A unit sphere without its polar cap: a hole 12 voxels across.
     const double h = 0.01;
     const PointCloud all = spherePoints(150'000, 1.0, 0.0, 15);
-    PointCloud holed;
-    for (std::size_t i = 0; i < all.size(); ++i) {
-        const Vec3f& p = all.positions[i];
-        if (p[2] > 0 && std::hypot(p[0], p[1]) < 6 * h) continue;
-        holed.positions.push_back(p);
-        holed.normals.push_back(all.normals[i]);
-    }
+    const PointCloud holed = withoutPolarCap(all, 6 * h);
     Report report;
-    const MeshCheck open = checkMesh(reconstructCloud(holed, voxel(h), report).mesh);
+    // The splat's hole filling alone: gap closing would close this hole too.
+    ReconstructSettings plain = voxel(h);
+    plain.closeGaps = false;
+    const MeshCheck open = checkMesh(reconstructCloud(holed, plain, report).mesh);
     EXPECT_GT(open.boundaryEdges, 0u);
-    ReconstructSettings fill = voxel(h);
+    ReconstructSettings fill = plain;
     fill.fillHolesVoxels = 12;
     const TriangleMesh m = reconstructCloud(holed, fill, report).mesh;
     expectOneClosedSurface(m, 2);
@@ -435,6 +444,30 @@ TEST(Reconstruct, FillHolesClosesAPolarHoleOfTwelveVoxels) {
     // A smaller setting leaves the hole open.
     fill.fillHolesVoxels = 6;
     EXPECT_GT(checkMesh(reconstructCloud(holed, fill, report).mesh).boundaryEdges, 0u);
+}
+
+TEST(Reconstruct, GapClosingClosesWhatTheSupportCouldBridgeAndNoMore) {
+    // A unit sphere without a polar cap 10 voxels across: the band does not reach the hole's
+    // middle, so marching cubes leaves a hole about 4 voxels across, well within 2 pi R.
+    const double h = 0.01;
+    const PointCloud all = spherePoints(150'000, 1.0, 0.0, 15);
+    const PointCloud holed = withoutPolarCap(all, 5 * h);
+    ReconstructSettings keep = voxel(h);
+    keep.closeGaps = false;
+    Report report;
+    EXPECT_GT(checkMesh(reconstructCloud(holed, keep, report).mesh).boundaryEdges, 0u);
+    const TriangleMesh m = reconstructCloud(holed, voxel(h), report).mesh;
+    expectOneClosedSurface(m, 2);
+    EXPECT_EQ(report.count("holes_filled"), 1);
+    // The fan's centre lies below the sphere by about its rim's sagitta, r^2 / 2 (0.05 voxel
+    // for a rim of 3 voxels on this sphere of 100); every other vertex is the splat's.
+    EXPECT_LE(sphereError(m, 1.0).worst, 0.08 * h);
+    // A hole of 40 voxels stays open: it is larger than the support reaches across.
+    const PointCloud wide = withoutPolarCap(all, 20 * h);
+    const MeshCheck open = checkMesh(reconstructCloud(wide, voxel(h), report).mesh);
+    EXPECT_GT(open.boundaryEdges, 0u);
+    EXPECT_EQ(report.count("holes_filled"), 0);
+    EXPECT_EQ(open.components, 1u);
 }
 
 // The lattice is anchored to world coordinates (latticeAnchor), so the tree's nodes, and with

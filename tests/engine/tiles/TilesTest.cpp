@@ -134,6 +134,11 @@ TEST(Tiles, TiledMeshAndGridAreTheUntiledOnes) {
         << "the spacing is measured over all tiles";
     EXPECT_EQ(rt.count("active_voxels"), rw.count("active_voxels"));
     expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
+    // The same gaps were closed: the seams do not change what is a fragment or a hole.
+    EXPECT_GT(rw.count("holes_filled"), 0);
+    for (const char* c : {"fragments_removed", "fragment_triangles_removed", "holes_filled",
+                          "fill_triangles", "boundary_loops_left"})
+        EXPECT_EQ(rt.count(c), rw.count(c)) << c;
 
     // The merged grid holds the untiled grid's active voxels, with the same values.
     const auto gw = openvdb::GridBase::grid<openvdb::FloatGrid>(readVdbFile(whole.vdb).front());
@@ -175,6 +180,10 @@ TEST(Tiles, EstimatedAndPropagatedNormalsAgreeAcrossSeams) {
     reconstructToFiles(bareCityFile(), s, whole, rw);
     ASSERT_TRUE(reconstructTiles(bareCityFile(), s, gridOf(20.0), tilesOf(20.0), tiled, rt));
     expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
+    // The same gaps were closed.
+    for (const char* c : {"fragments_removed", "fragment_triangles_removed", "holes_filled",
+                          "fill_triangles", "boundary_loops_left"})
+        EXPECT_EQ(rt.count(c), rw.count(c)) << c;
 }
 
 TEST(Tiles, AnInterruptedRunResumesToTheSameFiles) {
@@ -296,6 +305,8 @@ TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
     test::TempDir dir;
     ReconstructSettings s;
     s.voxelSize = 0.25;
+    // Split tiles are marching cubes' meshes as they are: gap closing needs the merged mesh.
+    s.closeGaps = false;
     ReconstructOutputs merged, split;
     merged.mesh = dir / "merged.ply";
     split.mesh = dir / "city.ply";

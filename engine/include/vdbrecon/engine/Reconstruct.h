@@ -55,6 +55,10 @@ struct ReconstructSettings {
     /// Marching cubes' vertices: Fitted centres the facets on the curved surface the points
     /// sample (VertexPlacement); Linear is the classic interpolation.
     VertexPlacement vertices = VertexPlacement::Fitted;
+    /// Close the mesh's small gaps (closeGaps(), GapClosing.h): components of 16 triangles or
+    /// fewer go, and holes whose rim is at most 2 pi R long (R: the splat's support radius)
+    /// are filled. False: the mesh is marching cubes' as it is.
+    bool closeGaps = true;
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count

@@ -1,0 +1,341 @@
+// Gap closing against meshes whose topology is known by construction: a subdivided
+// icosahedron (closed, oriented, genus 0), holes cut into it, islands and fragments beside it.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "vdbrecon/mesh/GapClosing.h"
+#include "vdbrecon/mesh/MeshCheck.h"
+
+namespace vdbrecon {
+namespace {
+
+// The unit sphere as an icosahedron subdivided `levels` times, welded, counter-clockwise seen
+// from outside.
+TriangleMesh icosphere(int levels) {
+    const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+    std::vector<Vec3d> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0},
+                            {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
+                            {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+    std::vector<std::array<std::uint32_t, 3>> f = {
+        {0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+        {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+        {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+    auto unit = [](Vec3d p) {
+        const double l = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+        return Vec3d{p[0] / l, p[1] / l, p[2] / l};
+    };
+    for (auto& p : v) p = unit(p);
+    for (int l = 0; l < levels; ++l) {
+        std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
+        auto middle = [&](std::uint32_t a, std::uint32_t b) {
+            const auto key = std::minmax(a, b);
+            auto it = mid.find(key);
+            if (it != mid.end()) return it->second;
+            v.push_back(unit({v[a][0] + v[b][0], v[a][1] + v[b][1], v[a][2] + v[b][2]}));
+            const auto i = static_cast<std::uint32_t>(v.size() - 1);
+            mid.emplace(key, i);
+            return i;
+        };
+        std::vector<std::array<std::uint32_t, 3>> next;
+        for (const auto& [a, b, c] : f) {
+            const std::uint32_t ab = middle(a, b), bc = middle(b, c), ca = middle(c, a);
+            next.push_back({a, ab, ca});
+            next.push_back({b, bc, ab});
+            next.push_back({c, ca, bc});
+            next.push_back({ab, bc, ca});
+        }
+        f = std::move(next);
+    }
+    TriangleMesh m;
+    for (const auto& p : v) {
+        m.positions.push_back({float(p[0]), float(p[1]), float(p[2])});
+        m.normals.push_back({float(p[0]), float(p[1]), float(p[2])});
+    }
+    for (const auto& t3 : f) m.triangles.push_back(t3);
+    return m;
+}
+
+Vec3d centroid(const TriangleMesh& m, std::size_t t) {
+    Vec3d c{0, 0, 0};
+    for (const std::uint32_t v : m.triangles[t]) {
+        for (int a = 0; a < 3; ++a) c[a] += m.world(v)[a] / 3.0;
+    }
+    return c;
+}
+
+// @p m without the triangles whose centroid lies within @p radius of @p centre, and without
+// the vertices they alone used.
+TriangleMesh withHole(const TriangleMesh& m, const Vec3d& centre, double radius) {
+    TriangleMesh out;
+    out.origin = m.origin;
+    std::vector<std::int64_t> to(m.vertexCount(), -1);
+    for (std::size_t t = 0; t < m.triangleCount(); ++t) {
+        const Vec3d c = centroid(m, t);
+        if (std::hypot(c[0] - centre[0], c[1] - centre[1], c[2] - centre[2]) <= radius) continue;
+        std::array<std::uint32_t, 3> tri{};
+        for (int k = 0; k < 3; ++k) {
+            const std::uint32_t v = m.triangles[t][k];
+            if (to[v] < 0) {
+                to[v] = static_cast<std::int64_t>(out.vertexCount());
+                out.positions.push_back(m.positions[v]);
+                out.normals.push_back(m.normals[v]);
+            }
+            tri[k] = static_cast<std::uint32_t>(to[v]);
+        }
+        out.triangles.push_back(tri);
+    }
+    return out;
+}
+
+// Appends a flat grid of nx x ny squares (2 nx ny triangles, 2 (nx + ny) boundary edges) of
+// side s, from (x0, 0, z0).
+void addIsland(TriangleMesh& m, int nx, int ny, double s, double z0, double x0 = 3.0) {
+    const auto base = static_cast<std::uint32_t>(m.vertexCount());
+    for (int i = 0; i <= nx; ++i) {
+        for (int j = 0; j <= ny; ++j) {
+            m.positions.push_back({float(x0 + i * s), float(j * s), float(z0)});
+            m.normals.push_back({0, 0, 1});
+        }
+    }
+    auto at = [&](int i, int j) { return base + static_cast<std::uint32_t>(i * (ny + 1) + j); };
+    for (int i = 0; i < nx; ++i) {
+        for (int j = 0; j < ny; ++j) {
+            m.triangles.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+            m.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+        }
+    }
+}
+
+// Triangles as their corners' world positions, rotated to start at the least.
+std::multiset<std::array<Vec3d, 3>> cornerTriangles(const TriangleMesh& m) {
+    std::multiset<std::array<Vec3d, 3>> out;
+    for (const auto& t : m.triangles) {
+        std::array<Vec3d, 3> c = {m.world(t[0]), m.world(t[1]), m.world(t[2])};
+        std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
+        out.insert(c);
+    }
+    return out;
+}
+
+GapSettings limits(double perimeter) {
+    GapSettings s;
+    s.fragmentTriangles = 8;
+    s.holePerimeter = perimeter;
+    return s;
+}
+
+TEST(GapClosing, FillsASmallHoleSoTheSphereIsClosedAgain) {
+    const TriangleMesh sphere = icosphere(4);  // 5,120 triangles, edges of about 0.06
+    TriangleMesh m = withHole(sphere, {0, 0, 1}, 0.15);
+    const MeshCheck before = checkMesh(m);
+    ASSERT_GT(before.boundaryEdges, 10u);
+    const std::size_t vertices = m.vertexCount(), triangles = m.triangleCount();
+    const GapStats g = closeGaps(m, limits(1.5));  // the rim is about 2 pi 0.15 = 0.94 long
+    EXPECT_EQ(g.holesFilled, 1u);
+    EXPECT_EQ(g.fillTriangles, before.boundaryEdges);
+    EXPECT_EQ(g.loopsLeft, 0u);
+    EXPECT_EQ(g.fragments, 0u);
+    EXPECT_EQ(m.vertexCount(), vertices + 1);
+    EXPECT_EQ(m.triangleCount(), triangles + before.boundaryEdges);
+    const MeshCheck after = checkMesh(m);
+    EXPECT_TRUE(after.closed());
+    EXPECT_TRUE(after.manifold());
+    EXPECT_TRUE(after.oriented());
+    EXPECT_EQ(after.components, 1u);
+    EXPECT_EQ(after.eulerCharacteristic, 2);
+    EXPECT_EQ(after.degenerateTriangles, 0u);
+    // The new vertex lies in the hole, below the cap by at most its sagitta (about 0.012 for
+    // a rim of radius 0.15), and faces out.
+    const Vec3d c = m.world(m.vertexCount() - 1);
+    EXPECT_NEAR(c[0], 0.0, 0.01);
+    EXPECT_NEAR(c[1], 0.0, 0.01);
+    EXPECT_GT(c[2], 1.0 - 0.02);
+    EXPECT_LT(c[2], 1.0);
+    EXPECT_GT(m.normals.back()[2], 0.99f);
+}
+
+TEST(GapClosing, LeavesALongerHoleOpen) {
+    TriangleMesh m = withHole(icosphere(4), {0, 0, 1}, 0.15);
+    const TriangleMesh before = m;
+    const GapStats g = closeGaps(m, limits(0.8));
+    EXPECT_EQ(g.holesFilled, 0u);
+    EXPECT_EQ(g.loopsLeft, 1u);
+    EXPECT_EQ(g.boundaryEdgesLeft, checkMesh(before).boundaryEdges);
+    EXPECT_EQ(cornerTriangles(m), cornerTriangles(before));
+    EXPECT_EQ(m.vertexCount(), before.vertexCount());
+}
+
+TEST(GapClosing, KeepsAnOpenIslandOpenAndRemovesFragments) {
+    TriangleMesh m = icosphere(3);
+    const TriangleMesh sphere = m;
+    // An island of 4 x 4 squares: 32 triangles, a rim of 16 edges (0.8 long), fewer than 8
+    // triangles per rim edge: it is a piece of open surface, not a hole.
+    addIsland(m, 4, 4, 0.05, 0.0);
+    // A triangle and a closed tetrahedron, far off: fragments.
+    const auto t0 = static_cast<std::uint32_t>(m.vertexCount());
+    for (const Vec3f p : {Vec3f{5, 0, 0}, Vec3f{5.1f, 0, 0}, Vec3f{5, 0.1f, 0}, Vec3f{6, 0, 0},
+                          Vec3f{6.1f, 0, 0}, Vec3f{6, 0.1f, 0}, Vec3f{6, 0, 0.1f}}) {
+        m.positions.push_back(p);
+        m.normals.push_back({0, 0, 1});
+    }
+    m.triangles.push_back({t0, t0 + 1, t0 + 2});
+    for (const auto& f : {std::array<std::uint32_t, 3>{3, 5, 4}, {3, 4, 6}, {4, 5, 6}, {3, 6, 5}})
+        m.triangles.push_back({t0 + f[0], t0 + f[1], t0 + f[2]});
+    // An unreferenced vertex goes too.
+    m.positions.push_back({9, 9, 9});
+    m.normals.push_back({0, 0, 1});
+    const std::size_t islandVertices = 25;
+    const GapStats g = closeGaps(m, limits(1.0));
+    EXPECT_EQ(g.fragments, 2u);
+    EXPECT_EQ(g.fragmentTriangles, 5u);
+    EXPECT_EQ(g.holesFilled, 0u);
+    EXPECT_EQ(g.loopsLeft, 1u);
+    EXPECT_EQ(g.boundaryEdgesLeft, 16u);
+    EXPECT_EQ(m.vertexCount(), sphere.vertexCount() + islandVertices);
+    const MeshCheck c = checkMesh(m);
+    EXPECT_EQ(c.unreferencedVertices, 0u);
+    EXPECT_EQ(c.components, 2u);
+    EXPECT_EQ(c.boundaryEdges, 16u);
+    EXPECT_TRUE(m.consistent());
+}
+
+TEST(GapClosing, LoopsThatTouchAtAVertexStayOpen) {
+    TriangleMesh m = icosphere(3);
+    // Two triangles that share one vertex and no edge: their holes meet at that vertex.
+    std::size_t a = 0, b = 0;
+    for (std::size_t t = 1; t < m.triangleCount() && b == 0; ++t) {
+        int shared = 0;
+        for (const std::uint32_t u : m.triangles[0])
+            shared += std::count(m.triangles[t].begin(), m.triangles[t].end(), u);
+        if (shared == 1) b = t;
+    }
+    ASSERT_GT(b, a);
+    m.triangles.erase(m.triangles.begin() + static_cast<std::ptrdiff_t>(b));
+    m.triangles.erase(m.triangles.begin() + static_cast<std::ptrdiff_t>(a));
+    const GapStats g = closeGaps(m, limits(10.0));
+    EXPECT_EQ(g.holesFilled, 0u);
+    EXPECT_EQ(g.boundaryEdgesLeft, 6u);
+    EXPECT_EQ(checkMesh(m).boundaryEdges, 6u);
+}
+
+// The mesh cut into two parts by the x of each triangle's centroid (relative to the origin),
+// numbered as a stream writer numbers them; the edited parts and the fills joined back into
+// one mesh.
+TriangleMesh closeInParts(const TriangleMesh& whole, const GapSettings& settings, GapStats& stats) {
+    struct Part {
+        TriangleMesh mesh;
+        std::vector<std::uint64_t> index;
+        std::vector<std::uint32_t> shared;
+    };
+    std::vector<std::uint8_t> side(whole.triangleCount());
+    std::vector<std::uint8_t> uses(whole.vertexCount(), 0);
+    for (std::size_t t = 0; t < whole.triangleCount(); ++t) {
+        side[t] = centroid(whole, t)[0] - whole.origin[0] < 0.01 ? 0 : 1;
+        for (const std::uint32_t v : whole.triangles[t]) uses[v] |= 1 << side[t];
+    }
+    std::vector<std::int64_t> number(whole.vertexCount(), -1);
+    std::uint64_t next = 0;
+    Part parts[2];
+    for (int p = 0; p < 2; ++p) {
+        Part& part = parts[p];
+        EXPECT_GT(std::count(side.begin(), side.end(), p), 1000) << "the cut misses the mesh";
+        part.mesh.origin = whole.origin;
+        std::vector<std::int64_t> local(whole.vertexCount(), -1);
+        for (std::size_t t = 0; t < whole.triangleCount(); ++t) {
+            if (side[t] != p) continue;
+            std::array<std::uint32_t, 3> tri{};
+            for (int k = 0; k < 3; ++k) {
+                const std::uint32_t v = whole.triangles[t][k];
+                if (local[v] < 0) {
+                    local[v] = static_cast<std::int64_t>(part.mesh.vertexCount());
+                    part.mesh.positions.push_back(whole.positions[v]);
+                    part.mesh.normals.push_back(whole.normals[v]);
+                    if (number[v] < 0) number[v] = static_cast<std::int64_t>(next++);
+                    part.index.push_back(static_cast<std::uint64_t>(number[v]));
+                }
+                tri[k] = static_cast<std::uint32_t>(local[v]);
+            }
+            part.mesh.triangles.push_back(tri);
+        }
+        for (std::size_t v = 0; v < whole.vertexCount(); ++v) {
+            if (local[v] >= 0 && uses[v] == 3) part.shared.push_back(std::uint32_t(local[v]));
+        }
+        std::sort(part.shared.begin(), part.shared.end());
+    }
+    GapCloser closer(settings);
+    for (const Part& p : parts) closer.scan(p.mesh, p.index, p.shared);
+    closer.decide();
+    TriangleMesh out;
+    out.origin = whole.origin;
+    auto join = [&](const TriangleMesh& part, const std::vector<std::uint64_t>& index) {
+        for (std::size_t v = 0; v < part.vertexCount(); ++v) {
+            if (index[v] == out.vertexCount()) {
+                out.positions.push_back(part.positions[v]);
+                out.normals.push_back(part.normals[v]);
+            }
+            EXPECT_LT(index[v], out.vertexCount()) << "a vertex numbered out of order";
+        }
+        for (const auto& t : part.triangles) {
+            out.triangles.push_back({std::uint32_t(index[t[0]]), std::uint32_t(index[t[1]]),
+                                     std::uint32_t(index[t[2]])});
+        }
+    };
+    for (int p = 0; p < 2; ++p) {
+        TriangleMesh edited;
+        std::vector<std::uint64_t> index;
+        const bool changed = closer.edit(p, parts[p].mesh, parts[p].index, edited, index);
+        join(changed ? edited : parts[p].mesh, index);
+    }
+    EXPECT_EQ(closer.editedVertexCount(next), out.vertexCount() + closer.stats().holesFilled);
+    std::vector<std::uint64_t> index;
+    join(closer.fills(out.origin, out.vertexCount(), index), index);
+    stats = closer.stats();
+    return out;
+}
+
+TEST(GapClosing, APartedMeshGetsTheWholeMeshesResult) {
+    // A hole, a fragment and an island that the cut at x = 0.01 runs through, a hole on one
+    // side only, and a hole too long to fill that the cut runs through as well.
+    TriangleMesh m = withHole(icosphere(4), {0, 0, 1}, 0.15);
+    m = withHole(m, {0.8, 0, -0.6}, 0.12);
+    m = withHole(m, {0, 0, -1}, 0.3);
+    m.origin = {6.3e5, 4.9e6, 2.3e3};
+    const auto f0 = static_cast<std::uint32_t>(m.vertexCount());
+    for (const Vec3f p :
+         {Vec3f{-0.05f, 2, 0}, Vec3f{0.05f, 2, 0}, Vec3f{-0.05f, 2.1f, 0}, Vec3f{0.05f, 2.1f, 0}}) {
+        m.positions.push_back(p);
+        m.normals.push_back({0, 0, 1});
+    }
+    m.triangles.push_back({f0, f0 + 1, f0 + 2});  // centroid x < 0.01
+    m.triangles.push_back({f0 + 1, f0 + 3, f0 + 2});
+    // An island of 12 triangles across the cut, 6 on either side: one component, too large
+    // for a fragment, whose halves would be fragments if the parts were not joined.
+    addIsland(m, 2, 3, 0.1, 3.0, -0.09);
+    const GapSettings s = limits(1.5);  // the jagged rims of the small holes are under 1.5
+    GapStats parted;
+    const TriangleMesh joined = closeInParts(m, s, parted);
+    TriangleMesh whole = m;
+    const GapStats g = closeGaps(whole, s);
+    EXPECT_EQ(g.holesFilled, 2u);
+    EXPECT_EQ(g.fragments, 1u);
+    EXPECT_EQ(g.loopsLeft, 2u);
+    EXPECT_EQ(parted.holesFilled, g.holesFilled);
+    EXPECT_EQ(parted.fragments, g.fragments);
+    EXPECT_EQ(parted.fragmentTriangles, g.fragmentTriangles);
+    EXPECT_EQ(parted.loopsLeft, g.loopsLeft);
+    EXPECT_EQ(parted.boundaryEdgesLeft, g.boundaryEdgesLeft);
+    EXPECT_EQ(joined.vertexCount(), whole.vertexCount());
+    EXPECT_EQ(cornerTriangles(joined), cornerTriangles(whole));
+    const MeshCheck c = checkMesh(joined);
+    EXPECT_EQ(c.boundaryEdges, g.boundaryEdgesLeft);
+    EXPECT_TRUE(c.oriented());
+    EXPECT_EQ(c.unreferencedVertices, 0u);
+}
+
+}  // namespace
+}  // namespace vdbrecon
