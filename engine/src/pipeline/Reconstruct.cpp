@@ -344,10 +344,9 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
     // while marching cubes makes it: the mesh is never held (about 48 bytes per vertex), and
     // its records are encoded by the extraction's workers.
     std::optional<PlyMeshFile> streamed;
-    if (!outputs.mesh.empty() && meshFormatFromPath(outputs.mesh) == MeshFormat::Ply &&
-        !s.segment && !s.closeGaps) {
-        streamed.emplace(outputs.mesh);
-    }
+    const bool plyOfOneGrid =
+        !outputs.mesh.empty() && meshFormatFromPath(outputs.mesh) == MeshFormat::Ply && !s.segment;
+    if (plyOfOneGrid && !s.closeGaps) streamed.emplace(outputs.mesh);
     PointCloud cloud = readPointCloud(input, s.read, report);
     if (cloud.empty()) throw InputError(input, "no points to reconstruct");
     checkGridMemory(input, cloud, s, memoryLimit);
@@ -368,8 +367,11 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
                                "it: check the normals (zero or invalid ones are left out) and "
                                "the voxel size; --allow-empty writes the empty result");
     }
-    // Its preview is ray-cast from the level set, which is the same surface (Render.h).
-    if (streamed && !outputs.preview.empty() && r.grid) {
+    // A PLY mesh's preview is ray-cast from the level set, the same surface but for the
+    // closed gaps (Render.h): at no memory beside the grid, where rasterizing the mesh
+    // takes more.
+    const bool rayCast = plyOfOneGrid && r.grid;
+    if (rayCast && !outputs.preview.empty()) {
         ScopedStage stage(report, "preview");
         detail::runWithThreads(s.threads, [&] { writeLevelSetPreview(r.grids, outputs.preview); });
     }
@@ -392,7 +394,7 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
             streamed->commit();
         } else {
             if (!outputs.mesh.empty()) writeMesh(r.mesh, outputs.mesh);
-            if (!outputs.preview.empty() && r.mesh.triangleCount() > 0)
+            if (!rayCast && !outputs.preview.empty() && r.mesh.triangleCount() > 0)
                 writePreview(r.mesh, outputs.preview);
         }
         if (!outputs.vdb.empty())
