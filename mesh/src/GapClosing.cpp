@@ -357,9 +357,24 @@ void GapCloser::decide() {
                 n[a] += r->normal[a];
             }
         }
+        const double count = static_cast<double>(loop.size());
+        const Vec3d mean{c[0] / count, c[1] / count, c[2] / count};
+        if (n[0] == 0 && n[1] == 0 && n[2] == 0) {
+            // No vertex normals (or they cancel): the fan's own normal, the area vector of the
+            // loop run backwards (Newell), as the fan's triangles run it.
+            for (std::size_t k = 0; k < f.loop.size(); ++k) {
+                const Vec3d& p = m.record(f.loop[k]).world;
+                const Vec3d& q = m.record(f.loop[(k + 1) % f.loop.size()]).world;
+                const Vec3d a{p[0] - mean[0], p[1] - mean[1], p[2] - mean[2]};
+                const Vec3d b{q[0] - mean[0], q[1] - mean[1], q[2] - mean[2]};
+                n[0] -= a[1] * b[2] - a[2] * b[1];
+                n[1] -= a[2] * b[0] - a[0] * b[2];
+                n[2] -= a[0] * b[1] - a[1] * b[0];
+            }
+        }
         const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
         for (int a = 0; a < 3; ++a) {
-            f.centre[a] = c[a] / static_cast<double>(loop.size());
+            f.centre[a] = mean[a];
             f.normal[a] = length > 0 ? static_cast<float>(n[a] / length) : 0.0f;
         }
         ++m.stats.holesFilled;

@@ -159,6 +159,24 @@ TEST(GapClosing, FillsASmallHoleSoTheSphereIsClosedAgain) {
     EXPECT_GT(m.normals.back()[2], 0.99f);
 }
 
+TEST(GapClosing, AFillWithoutVertexNormalsFacesTheWayItsTrianglesDo) {
+    TriangleMesh m = withHole(icosphere(4), {0, 0, 1}, 0.15);
+    m.normals.clear();
+    GapCloser closer(limits(1.5));
+    closer.scan(m, {}, {});
+    closer.decide();
+    std::vector<std::uint64_t> index;
+    const TriangleMesh f = closer.fills(m.origin, m.vertexCount(), index);
+    ASSERT_EQ(f.normals.size(), f.vertexCount());
+    EXPECT_GT(f.normals.back()[2], 0.99f);
+    // The fan's triangles face out too: their corners run counter-clockwise seen from +z.
+    for (const auto& t : f.triangles) {
+        const Vec3f &a = f.positions[t[0]], &b = f.positions[t[1]], &c = f.positions[t[2]];
+        const float z = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        EXPECT_GT(z, 0.0f);
+    }
+}
+
 TEST(GapClosing, LeavesALongerHoleOpen) {
     TriangleMesh m = withHole(icosphere(4), {0, 0, 1}, 0.15);
     const TriangleMesh before = m;
