@@ -33,6 +33,53 @@ using KdTree =
     nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, CloudAdaptor>,
                                         CloudAdaptor, 3, std::uint32_t>;
 
+// The squared distance as every user of the lists computes it: float, summed over x, y, z.
+inline float distance2(const Vec3f& p, const Vec3f& q) {
+    float d = 0.0f;
+    for (int axis = 0; axis < 3; ++axis) {
+        const float diff = p[axis] - q[axis];
+        d += diff * diff;
+    }
+    return d;
+}
+
+// Every point's list by the k-d tree: the point itself, then the others by distance and
+// index. nanoflann orders equal distances as its tree meets them, so a coincident point could
+// come before the point itself, or push it off the list: its k + 1 nearest are taken and put
+// in that order.
+void treeNeighbours(const PointCloud& cloud, NeighbourGraph& g, bool threaded) {
+    const std::size_t n = cloud.size(), k = g.k;
+    const CloudAdaptor adaptor{cloud};
+    // Leaves of 16 points suit k = 16 queries better than nanoflann's default of 10.
+    const KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+    // k + 1 found, so that k - 1 others remain even where equal points hide the point itself.
+    const std::size_t want = std::min(n, k + 1);
+    // Queries go in the tree's leaf order (its index permutation), so that consecutive queries
+    // walk the same nodes and points from cache, whatever the file's order.
+    detail::forRange(threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
+        std::vector<std::uint32_t> found(want);
+        std::vector<float> dist(want);
+        std::vector<std::pair<float, std::uint32_t>> others;
+        for (std::size_t t = r.begin(); t != r.end(); ++t) {
+            const std::size_t i = tree.vAcc[t];
+            const std::size_t got =
+                tree.knnSearch(cloud.positions[i].data(), want, found.data(), dist.data());
+            others.clear();
+            for (std::size_t j = 0; j < got; ++j) {
+                if (found[j] == i) continue;
+                others.emplace_back(distance2(cloud.positions[i], cloud.positions[found[j]]),
+                                    found[j]);
+            }
+            std::sort(others.begin(), others.end());
+            std::uint32_t* row = &g.index[i * k];
+            row[0] = static_cast<std::uint32_t>(i);
+            std::size_t j = 1;
+            for (; j < k && j - 1 < others.size(); ++j) row[j] = others[j - 1].second;
+            for (; j < k; ++j) row[j] = static_cast<std::uint32_t>(i);
+        }
+    });
+}
+
 }  // namespace
 
 NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded) {
@@ -44,21 +91,7 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
     if (n * g.k > 0xffffffffu)
         throw InputError("more than 2^32 neighbour entries (points x k); tile the input");
     g.index.resize(n * g.k);
-    const CloudAdaptor adaptor{cloud};
-    // Leaves of 16 points suit k = 16 queries better than nanoflann's default of 10.
-    const KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-    // Queries go in the tree's leaf order (its index permutation), so that consecutive queries
-    // walk the same nodes and points from cache, whatever the file's order.
-    detail::forRange(threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
-        std::vector<float> dist(g.k);
-        for (std::size_t t = r.begin(); t != r.end(); ++t) {
-            const std::size_t i = tree.vAcc[t];
-            std::uint32_t* row = &g.index[i * g.k];
-            const std::size_t found =
-                tree.knnSearch(cloud.positions[i].data(), g.k, row, dist.data());
-            for (std::size_t j = found; j < g.k; ++j) row[j] = static_cast<std::uint32_t>(i);
-        }
-    });
+    treeNeighbours(cloud, g, threaded);
     return g;
 }
 

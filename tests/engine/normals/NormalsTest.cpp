@@ -127,3 +127,94 @@ TEST(Normals, CloudsSmallerThanKStillGetNormals) {
     propagateOrientation(square, g);
     for (const Vec3f& n : square.normals) EXPECT_EQ(n, (Vec3f{0, 0, 1}));
 }
+
+namespace {
+
+// Brute force: every other point by (squared distance as float over x, y, z, index).
+void expectExactLists(const PointCloud& c, int k) {
+    const NeighbourGraph g = findNeighbours(c, k);
+    const std::size_t n = c.size(), kk = g.k;
+    ASSERT_EQ(kk, std::min<std::size_t>(k, n));
+    auto d2 = [&](std::size_t a, std::size_t b) {
+        float d = 0.0f;
+        for (int axis = 0; axis < 3; ++axis) {
+            const float diff = c.positions[a][axis] - c.positions[b][axis];
+            d += diff * diff;
+        }
+        return d;
+    };
+    std::vector<std::pair<float, std::uint32_t>> all;
+    std::size_t wrong = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        all.clear();
+        for (std::size_t j = 0; j < n; ++j) {
+            if (j != i) all.emplace_back(d2(i, j), static_cast<std::uint32_t>(j));
+        }
+        std::partial_sort(all.begin(), all.begin() + (kk - 1), all.end());
+        const std::uint32_t* row = &g.index[i * kk];
+        bool ok = row[0] == i;
+        for (std::size_t s = 1; s < kk && ok; ++s) {
+            // The same distances; the same points except among ties with the last one.
+            ok = d2(i, row[s]) == all[s - 1].first && row[s] != i &&
+                 (all[s - 1].first == all[kk - 2].first || row[s] == all[s - 1].second);
+        }
+        wrong += !ok;
+    }
+    EXPECT_EQ(wrong, 0u);
+}
+
+}  // namespace
+
+TEST(Normals, NeighbourListsAreTheExactNearestOnesForAnyCloud) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    // A surface sample (the grid's case), a volume, and a cloud of dense clusters with
+    // coincident points, sparse points between them and one far outlier (the tree's cases).
+    PointCloud sphere = test::spherePoints(4000, 1.0, 0.0, 3);
+    expectExactLists(sphere, 16);
+    PointCloud volume;
+    for (int i = 0; i < 3000; ++i) volume.positions.push_back({u(rng), u(rng), u(rng)});
+    expectExactLists(volume, 16);
+    PointCloud mixed;
+    for (int c = 0; c < 6; ++c) {
+        const Vec3f centre{u(rng), u(rng), u(rng)};
+        for (int i = 0; i < 400; ++i) {
+            const Vec3f p{centre[0] + 0.002f * u(rng), centre[1] + 0.002f * u(rng),
+                          centre[2] + 0.002f * u(rng)};
+            mixed.positions.push_back(p);
+            if (i % 10 == 0) mixed.positions.push_back(p);  // coincident
+        }
+    }
+    for (int i = 0; i < 300; ++i) mixed.positions.push_back({u(rng), u(rng), u(rng)});
+    mixed.positions.push_back({500.0f, 0.0f, 0.0f});
+    expectExactLists(mixed, 16);
+    expectExactLists(mixed, 2);
+    // A lattice: every distance a tie.
+    PointCloud lattice;
+    for (int x = 0; x < 12; ++x) {
+        for (int y = 0; y < 12; ++y) lattice.positions.push_back({float(x), float(y), 0.0f});
+    }
+    std::shuffle(lattice.positions.begin(), lattice.positions.end(), rng);  // index != place
+    expectExactLists(lattice, 9);
+    PointCloud few;
+    few.positions = {{0, 0, 0}, {1, 0, 0}, {0, 2, 0}};
+    expectExactLists(few, 16);
+}
+
+TEST(Normals, CoincidentPointsKeepTheirNeighbours) {
+    // Every point twice, as merged scans and some exporters write them: a point's twin is as
+    // near as the point itself, and must not take its place at the head of its list.
+    const PointCloud once = test::spherePoints(3000, 1.0, 0.0, 5);
+    PointCloud twice;
+    for (const Vec3f& p : once.positions) {
+        twice.positions.push_back(p);
+        twice.positions.push_back(p);
+    }
+    EXPECT_EQ(estimateNormals(twice), 0u);
+    std::size_t off = 0;
+    for (std::size_t i = 0; i < twice.size(); ++i) {
+        const Vec3f &p = twice.positions[i], &n = twice.normals[i];
+        off += std::abs(p[0] * n[0] + p[1] * n[1] + p[2] * n[2]) < 0.99f;
+    }
+    EXPECT_EQ(off, 0u);
+}

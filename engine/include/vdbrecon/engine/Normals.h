@@ -17,9 +17,10 @@ struct NormalSettings {
     bool threaded = true;  ///< in the caller's task arena; results are identical either way
 };
 
-/// The k nearest neighbours of every point (the point itself first), k per point: point i's
-/// list is index[i * k, (i + 1) * k). Where the cloud has fewer than k points the list is
-/// padded with i. Normal estimation and orientation share one.
+/// The k nearest neighbours of every point, k per point: point i's list is index[i * k,
+/// (i + 1) * k), the point itself first, then the others by distance, equal distances by index
+/// (a coincident point comes after the point, never in its place). Where the cloud has fewer
+/// than k points the list is padded with i. Normal estimation and orientation share one.
 struct NeighbourGraph {
     std::size_t k = 0;
     std::vector<std::uint32_t> index;
