@@ -373,9 +373,34 @@ void GapCloser::decide() {
             }
         }
         const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        Vec3d unit{0, 0, 0};
+        if (length > 0) unit = {n[0] / length, n[1] / length, n[2] / length};
+        // The rim lies off the surface's tangent plane at the hole's middle by about
+        // kappa r^2 / 2, so their mean does too: lift it back, with the curvature the rim's
+        // normals give (kappa = sum (n_i - n) . (p_i - c) / sum |p_i - c|^2, exact on a
+        // sphere), the lift at most half the rim's mean radius.
+        double bend = 0, spread = 0;
+        bool normals = length > 0;
+        for (const VertexRecord* r : byPosition) {
+            const Vec3f& ni = r->normal;
+            normals &= ni[0] != 0 || ni[1] != 0 || ni[2] != 0;
+            double d2 = 0;
+            for (int a = 0; a < 3; ++a) {
+                const double d = r->world[a] - mean[a];
+                bend += (ni[a] - unit[a]) * d;
+                d2 += d * d;
+            }
+            spread += d2;
+        }
+        double lift = 0;
+        if (normals && spread > 0) {
+            const double meanR2 = spread / count;
+            lift = std::clamp(0.5 * (bend / spread) * meanR2, -0.5 * std::sqrt(meanR2),
+                              0.5 * std::sqrt(meanR2));
+        }
         for (int a = 0; a < 3; ++a) {
-            f.centre[a] = mean[a];
-            f.normal[a] = length > 0 ? static_cast<float>(n[a] / length) : 0.0f;
+            f.centre[a] = mean[a] + lift * unit[a];
+            f.normal[a] = static_cast<float>(unit[a]);
         }
         ++m.stats.holesFilled;
         m.stats.fillTriangles += loop.size();

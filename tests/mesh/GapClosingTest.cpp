@@ -149,13 +149,12 @@ TEST(GapClosing, FillsASmallHoleSoTheSphereIsClosedAgain) {
     EXPECT_EQ(after.components, 1u);
     EXPECT_EQ(after.eulerCharacteristic, 2);
     EXPECT_EQ(after.degenerateTriangles, 0u);
-    // The new vertex lies in the hole, below the cap by at most its sagitta (about 0.012 for
-    // a rim of radius 0.15), and faces out.
+    // The new vertex lies in the hole, lifted from the rim's mean (about 0.012 below the cap,
+    // its sagitta) back onto the sphere by the curvature of the rim's normals, and faces out.
     const Vec3d c = m.world(m.vertexCount() - 1);
     EXPECT_NEAR(c[0], 0.0, 0.01);
     EXPECT_NEAR(c[1], 0.0, 0.01);
-    EXPECT_GT(c[2], 1.0 - 0.02);
-    EXPECT_LT(c[2], 1.0);
+    EXPECT_NEAR(std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]), 1.0, 0.001);
     EXPECT_GT(m.normals.back()[2], 0.99f);
 }
 

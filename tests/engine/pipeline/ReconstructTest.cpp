@@ -459,9 +459,9 @@ TEST(Reconstruct, GapClosingClosesWhatTheSupportCouldBridgeAndNoMore) {
     const TriangleMesh m = reconstructCloud(holed, voxel(h), report).mesh;
     expectOneClosedSurface(m, 2);
     EXPECT_EQ(report.count("holes_filled"), 1);
-    // The fan's centre lies below the sphere by about its rim's sagitta, r^2 / 2 (0.05 voxel
-    // for a rim of 3 voxels on this sphere of 100); every other vertex is the splat's.
-    EXPECT_LE(sphereError(m, 1.0).worst, 0.08 * h);
+    // The fan's centre is lifted from the rim's mean (0.05 voxel inside the sphere, the rim's
+    // sagitta) onto the sphere by the rim normals' curvature; every other vertex is the splat's.
+    EXPECT_LE(sphereError(m, 1.0).worst, 0.02 * h);
     // A hole of 40 voxels stays open: it is larger than the support reaches across.
     const PointCloud wide = withoutPolarCap(all, 20 * h);
     const MeshCheck open = checkMesh(reconstructCloud(wide, voxel(h), report).mesh);

@@ -12,7 +12,8 @@
 ///    GapSettings::holePerimeter long, and its component has at least
 ///    GapSettings::trianglesPerHoleEdge triangles per edge of the loop. The fill is a fan of
 ///    triangles around one new vertex: the mean of the loop's vertices, with the normalized mean
-///    of their normals.
+///    of their normals, moved along that normal onto the sphere that the rim's normals describe
+///    (exact to second order; the move at most half the rim's mean radius).
 /// The last condition keeps open pieces open: a small island's outline is its only boundary,
 /// about as long as the island is wide, and capping it would give it a second wall.
 
