@@ -52,10 +52,6 @@ inline std::uint64_t mix(std::uint64_t x) {
     return x ^ (x >> 31);
 }
 
-bool lessPosition(const Vec3d& a, const Vec3d& b) {
-    return a < b;
-}
-
 struct BoundaryEdge {
     std::uint64_t from, to;
     std::uint32_t node;  // the component node of its part
@@ -82,6 +78,42 @@ struct Fill {
     Vec3d centre;
     Vec3f normal;
 };
+
+// Removes the listed vertices and triangles (ascending local indices) from @p mesh in place,
+// keeping the order of the rest; the triangles left must not use a removed vertex.
+void removeListed(TriangleMesh& mesh, const std::vector<std::uint32_t>& vertices,
+                  const std::vector<std::uint32_t>& triangles) {
+    if (vertices.empty() && triangles.empty()) return;
+    const bool normals = !mesh.normals.empty(), segments = !mesh.segments.empty();
+    std::vector<std::uint32_t> to(mesh.vertexCount());
+    std::size_t d = 0, kept = 0;
+    for (std::size_t v = 0; v < mesh.vertexCount(); ++v) {
+        if (d < vertices.size() && vertices[d] == v) {
+            ++d;
+            continue;
+        }
+        to[v] = static_cast<std::uint32_t>(kept);
+        mesh.positions[kept] = mesh.positions[v];
+        if (normals) mesh.normals[kept] = mesh.normals[v];
+        ++kept;
+    }
+    mesh.positions.resize(kept);
+    if (normals) mesh.normals.resize(kept);
+    d = 0;
+    kept = 0;
+    for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
+        if (d < triangles.size() && triangles[d] == t) {
+            ++d;
+            continue;
+        }
+        const auto tri = mesh.triangles[t];
+        mesh.triangles[kept] = {to[tri[0]], to[tri[1]], to[tri[2]]};
+        if (segments) mesh.segments[kept] = mesh.segments[t];
+        ++kept;
+    }
+    mesh.triangles.resize(kept);
+    if (segments) mesh.segments.resize(kept);
+}
 
 }  // namespace
 
@@ -335,8 +367,7 @@ void GapCloser::decide() {
         // vertices' order by position for the same reason.
         std::size_t start = 0;
         for (std::size_t k = 1; k < loop.size(); ++k) {
-            if (lessPosition(m.record(E[loop[k]].from).world, m.record(E[loop[start]].from).world))
-                start = k;
+            if (m.record(E[loop[k]].from).world < m.record(E[loop[start]].from).world) start = k;
         }
         Fill f;
         std::vector<const VertexRecord*> byPosition;
@@ -347,9 +378,7 @@ void GapCloser::decide() {
             byPosition.push_back(&m.record(edge.from));
         }
         std::sort(byPosition.begin(), byPosition.end(),
-                  [](const VertexRecord* a, const VertexRecord* b) {
-                      return lessPosition(a->world, b->world);
-                  });
+                  [](const VertexRecord* a, const VertexRecord* b) { return a->world < b->world; });
         Vec3d c{0, 0, 0}, n{0, 0, 0};
         for (const VertexRecord* r : byPosition) {
             for (int a = 0; a < 3; ++a) {
@@ -407,7 +436,7 @@ void GapCloser::decide() {
         m.fills.push_back(std::move(f));
     }
     std::sort(m.fills.begin(), m.fills.end(), [&](const Fill& a, const Fill& b) {
-        return lessPosition(m.record(a.loop.front()).world, m.record(b.loop.front()).world);
+        return m.record(a.loop.front()).world < m.record(b.loop.front()).world;
     });
 }
 
@@ -423,43 +452,16 @@ bool GapCloser::edit(std::size_t p, const TriangleMesh& part, std::span<const st
         for (const std::uint64_t id : index) outIndex.push_back(m.renumber(id));
         return false;
     }
-    std::vector<std::uint32_t> local(part.vertexCount(), UINT32_MAX);
-    out = TriangleMesh{};
-    out.origin = part.origin;
-    const bool normals = !part.normals.empty();
     std::size_t d = 0;
-    std::uint32_t kept = 0;
-    for (std::size_t v = 0; v < part.vertexCount(); ++v) {
+    for (std::size_t v = 0; v < index.size(); ++v) {
         if (d < dropV.size() && dropV[d] == v) {
             ++d;
-            continue;
+        } else {
+            outIndex.push_back(m.renumber(index[v]));
         }
-        local[v] = kept++;
     }
-    out.positions.resize(kept);
-    if (normals) out.normals.resize(kept);
-    outIndex.resize(kept);
-    for (std::size_t v = 0; v < part.vertexCount(); ++v) {
-        if (local[v] == UINT32_MAX) continue;
-        out.positions[local[v]] = part.positions[v];
-        if (normals) out.normals[local[v]] = part.normals[v];
-        outIndex[local[v]] = m.renumber(index[v]);
-    }
-    std::size_t keptTriangles = part.triangleCount() - dropT.size();
-    out.triangles.resize(keptTriangles);
-    if (!part.segments.empty()) out.segments.resize(keptTriangles);
-    d = 0;
-    std::size_t k = 0;
-    for (std::size_t t = 0; t < part.triangleCount(); ++t) {
-        if (d < dropT.size() && dropT[d] == t) {
-            ++d;
-            continue;
-        }
-        const auto& tri = part.triangles[t];
-        out.triangles[k] = {local[tri[0]], local[tri[1]], local[tri[2]]};
-        if (!part.segments.empty()) out.segments[k] = part.segments[t];
-        ++k;
-    }
+    out = part;
+    removeListed(out, dropV, dropT);
     return true;
 }
 
@@ -505,40 +507,9 @@ GapStats closeGaps(TriangleMesh& mesh, const GapSettings& settings) {
     closer.scan(mesh, {}, {});
     closer.decide();
     const GapCloser::Impl& m = *closer.mImpl;
-    // The edits in place (a copy would double the mesh's memory for a few triangles).
-    const auto& dropT = m.dropTriangles[0];
-    const auto& dropV = m.dropVertices[0];
+    // In place: a copy would double the mesh's memory for a few triangles.
+    removeListed(mesh, m.dropVertices[0], m.dropTriangles[0]);
     const bool normals = !mesh.normals.empty(), segments = !mesh.segments.empty();
-    if (!dropV.empty()) {
-        std::vector<std::uint32_t> to(mesh.vertexCount());
-        std::size_t d = 0, kept = 0;
-        for (std::size_t v = 0; v < mesh.vertexCount(); ++v) {
-            if (d < dropV.size() && dropV[d] == v) {
-                ++d;
-                continue;
-            }
-            to[v] = static_cast<std::uint32_t>(kept);
-            mesh.positions[kept] = mesh.positions[v];
-            if (normals) mesh.normals[kept] = mesh.normals[v];
-            ++kept;
-        }
-        mesh.positions.resize(kept);
-        if (normals) mesh.normals.resize(kept);
-        d = 0;
-        kept = 0;
-        for (std::size_t t = 0; t < mesh.triangleCount(); ++t) {
-            if (d < dropT.size() && dropT[d] == t) {
-                ++d;
-                continue;
-            }
-            const auto tri = mesh.triangles[t];
-            mesh.triangles[kept] = {to[tri[0]], to[tri[1]], to[tri[2]]};
-            if (segments) mesh.segments[kept] = mesh.segments[t];
-            ++kept;
-        }
-        mesh.triangles.resize(kept);
-        if (segments) mesh.segments.resize(kept);
-    }
     const std::uint64_t before = mesh.vertexCount();
     std::vector<std::uint64_t> fillIndex;
     const TriangleMesh f = closer.fills(mesh.origin, before, fillIndex);

@@ -245,28 +245,21 @@ std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourG
     auto valid = [&](std::size_t i) { return hasNormal(cloud, i); };
     // Whether j's list holds i. The lists are exact k-nearest (findNeighbours), so a point
     // nearer to j than j's last neighbour is on it and one farther is not; the distances are
-    // computed as nanoflann computes them (float, summed over x, y, z), so the comparison is
-    // exact. Ties with the last neighbour, and lists padded with the point itself, are
-    // searched.
-    auto distance2 = [&](std::size_t a, std::size_t b) {
-        const Vec3f &p = cloud.positions[a], &q = cloud.positions[b];
-        float d = 0.0f;
-        for (int axis = 0; axis < 3; ++axis) {
-            const float diff = p[axis] - q[axis];
-            d += diff * diff;
-        }
-        return d;
+    // distance2()'s, by which the lists were ordered, so the comparison is exact. Ties with the
+    // last neighbour, and lists padded with the point itself, are searched.
+    auto distanceOf = [&](std::size_t a, std::size_t b) {
+        return distance2(cloud.positions[a], cloud.positions[b]);
     };
     std::vector<float> reach(n);
     detail::forRange(settings.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t j = r.begin(); j != r.end(); ++j) {
             const std::uint32_t last = graph.index[j * k + k - 1];
             // A padded list ends with the point itself: no radius to compare with.
-            reach[j] = last == j ? -1.0f : distance2(j, last);
+            reach[j] = last == j ? -1.0f : distanceOf(j, last);
         }
     });
     auto lists = [&](std::uint32_t j, std::size_t i) {
-        const float d = distance2(j, i);
+        const float d = distanceOf(j, i);
         if (reach[j] >= 0.0f && d != reach[j]) return d < reach[j];
         const std::uint32_t* back = &graph.index[static_cast<std::size_t>(j) * k];
         return std::find(back, back + k, static_cast<std::uint32_t>(i)) != back + k;

@@ -89,10 +89,8 @@ Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, dou
             out.grid = splatPoints(std::move(cloud.positions), std::move(cloud.normals),
                                    cloud.origin, splat);
         } else {
-            // Sphere radius: the splat radius when set, else 1.5 voxels, OpenVDB's smallest
-            // (with points about a voxel apart the spheres overlap along the surface).
-            const double radius = std::max(1.5, s.radiusVoxels);
-            out.grid = splatSpheres(cloud.positions, cloud.origin, voxelSize, radius, s.bandVoxels);
+            out.grid = splatSpheres(cloud.positions, cloud.origin, voxelSize, sphereRadiusVoxels(s),
+                                    s.bandVoxels);
         }
     }
     // The mesh in the cloud's frame, which every tile of the same cloud shares.
@@ -217,16 +215,7 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         MarchingCubesSettings mc;
         mc.vertices = s.vertices;
         TriangleMesh mesh = extractSurface(*grid, mc);
-        if (s.closeGaps) {
-            const GapStats g = closeGaps(mesh, gaps);
-            for (auto [sum, add] : {std::pair{&closed.fragments, g.fragments},
-                                    {&closed.fragmentTriangles, g.fragmentTriangles},
-                                    {&closed.holesFilled, g.holesFilled},
-                                    {&closed.fillTriangles, g.fillTriangles},
-                                    {&closed.loopsLeft, g.loopsLeft},
-                                    {&closed.boundaryEdgesLeft, g.boundaryEdgesLeft}})
-                *sum += add;
-        }
+        if (s.closeGaps) closed += closeGaps(mesh, gaps);
         r.mesh.append(mesh, id);
         r.grids.push_back(grid);
     };

@@ -62,11 +62,15 @@ SplatSettings splatSettingsOf(const ReconstructSettings& s, double voxelSize) {
     return splat;
 }
 
+double sphereRadiusVoxels(const ReconstructSettings& s) {
+    return std::max(1.5, s.radiusVoxels);
+}
+
 GapSettings gapSettingsOf(const ReconstructSettings& s, double voxelSize) {
     GapSettings g;
     const double R = s.method == SplatMethod::Oriented
                          ? supportRadius(splatSettingsOf(s, voxelSize))
-                         : std::max(1.5, s.radiusVoxels);
+                         : sphereRadiusVoxels(s);
     g.holePerimeter = 2.0 * 3.14159265358979323846 * R * voxelSize;
     return g;
 }

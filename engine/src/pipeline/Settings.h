@@ -32,6 +32,10 @@ double estimateSpacing(const PointCloud& cloud, std::size_t stride);
 /// splat settings.
 SplatSettings splatSettingsOf(const ReconstructSettings& settings, double voxelSize);
 
+/// @brief The spheres method's sphere radius, voxels: the splat radius when set, else 1.5,
+/// OpenVDB's smallest (with points about a voxel apart the spheres overlap along the surface).
+double sphereRadiusVoxels(const ReconstructSettings& settings);
+
 /// @brief The gap closing of a run at @p voxelSize (settings.closeGaps): holes up to 2 pi R
 /// around, R the splat's support radius (the spheres' radius for that method).
 GapSettings gapSettingsOf(const ReconstructSettings& settings, double voxelSize);

@@ -63,8 +63,6 @@ public:
         return mIndex;
     }
 
-    std::uint64_t count() const { return mCount; }
-
 private:
     std::unordered_map<EdgeKey, std::uint64_t, EdgeKeyHash> mShared;
     std::vector<std::uint64_t> mIndex;

@@ -41,6 +41,17 @@ struct GapStats {
     std::uint64_t fillTriangles = 0;  ///< triangles added (one per edge of a filled loop)
     std::uint64_t loopsLeft = 0;      ///< boundary loops left open
     std::uint64_t boundaryEdgesLeft = 0;
+
+    /// Adds @p o's counts (meshes closed one by one, e.g. one per segment).
+    GapStats& operator+=(const GapStats& o) {
+        fragments += o.fragments;
+        fragmentTriangles += o.fragmentTriangles;
+        holesFilled += o.holesFilled;
+        fillTriangles += o.fillTriangles;
+        loopsLeft += o.loopsLeft;
+        boundaryEdgesLeft += o.boundaryEdgesLeft;
+        return *this;
+    }
 };
 
 /// @brief Closes the gaps of @p mesh in place (the rules above). Vertices keep their order,
