@@ -49,6 +49,7 @@ Command addCheckCommand(CLI::App& app) {
             j["misoriented_edges"] = c.misorientedEdges;
             j["degenerate_triangles"] = c.degenerateTriangles;
             j["duplicate_triangles"] = c.duplicateTriangles;
+            j["coincident_vertices"] = c.coincidentVertices;
             j["components"] = c.components;
             j["euler_characteristic"] = c.eulerCharacteristic;
             j["area"] = c.area;

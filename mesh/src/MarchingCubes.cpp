@@ -519,6 +519,10 @@ private:
                 const double v1 = s.value[valueIndex(x1, y1, z1)];
                 double t = (double(mIso) - v0) / (v1 - v0);
                 if (mFitted) t = fittedCrossing(s, axis, x, y, z, t);
+                // Off a corner that another crossing shares (MarchingCubes.h).
+                if (t < kCornerGap && s.columns.crossingsAt(x, y, z) > 1) t = kCornerGap;
+                if (t > 1.0 - kCornerGap && s.columns.crossingsAt(x1, y1, z1) > 1)
+                    t = 1.0 - kCornerGap;
                 openvdb::Vec3d p(o.x() + x, o.y() + y, o.z() + z);
                 p[axis] += t;
                 const openvdb::Vec3d g =

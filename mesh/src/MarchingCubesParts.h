@@ -61,6 +61,21 @@ struct Columns {
     std::uint16_t lab(int x, int y) const { return label[x + 1][y + 1]; }
     std::uint16_t act(int x, int y) const { return active[x + 1][y + 1]; }
     bool on(int x, int y, int z) const { return (active[x + 1][y + 1] >> (z + 1)) & 1; }
+    bool in(int x, int y, int z) const { return (label[x + 1][y + 1] >> (z + 1)) & 1; }
+
+    // How many of the six edges at the active corner (x, y, z), each of x, y, z in 0 .. 8,
+    // the surface crosses: to an active neighbour of the other label.
+    int crossingsAt(int x, int y, int z) const {
+        const bool own = in(x, y, z);
+        int n = 0;
+        for (int a = 0; a < 3; ++a) {
+            for (const int s : {-1, 1}) {
+                const int nx = x + (a == 0) * s, ny = y + (a == 1) * s, nz = z + (a == 2) * s;
+                n += on(nx, ny, nz) && in(nx, ny, nz) != own;
+            }
+        }
+        return n;
+    }
 
     // Complete cubes cut by the surface in the cube column at (x, y): bit z + 1 for the cube
     // with minimum corner z, z in -1 .. 7.

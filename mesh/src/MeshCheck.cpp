@@ -322,6 +322,15 @@ MeshCheck checkMesh(const TriangleMesh& mesh) {
         }
     }
     for (char u : used) (u ? r.vertices : r.unreferencedVertices) += 1;
+    // Referenced vertices at the position of another referenced one (their floats as stored,
+    // all relative to the one origin).
+    std::vector<Vec3f> at;
+    at.reserve(r.vertices);
+    for (std::size_t v = 0; v < used.size(); ++v) {
+        if (used[v]) at.push_back(mesh.positions[v]);
+    }
+    std::sort(at.begin(), at.end());
+    for (std::size_t i = 1; i < at.size(); ++i) r.coincidentVertices += at[i] == at[i - 1];
     r.eulerCharacteristic = static_cast<std::int64_t>(r.vertices) -
                             static_cast<std::int64_t>(r.edges) +
                             static_cast<std::int64_t>(r.triangles);

@@ -36,9 +36,8 @@ void expectClosedManifoldOriented(const MeshCheck& c, const std::string& what) {
     EXPECT_EQ(c.duplicateTriangles, 0u) << what;
 }
 
-// Fraction of triangles whose winding agrees with their vertex normals. Zero-area triangles
-// (where a sample equals the isovalue, several edge vertices coincide at the voxel) have no
-// winding and are left out.
+// Fraction of triangles whose winding agrees with their vertex normals. Zero-area triangles,
+// should there be any, have no winding and are left out.
 double windingAgreement(const TriangleMesh& m) {
     std::size_t agree = 0, counted = 0;
     for (const auto& t : m.triangles) {
@@ -319,6 +318,43 @@ TEST(MarchingCubes, ThousandRandomFieldsGiveClosedManifoldOrientedMeshes) {
         ASSERT_EQ(c.degenerateTriangles, 0u) << "run " << run;
     }
     EXPECT_GT(triangles, 1000u * 500u);  // the fields are busy
+}
+
+// Samples equal to the isovalue put the crossings of every edge at that corner on the corner
+// itself: several vertices at one place and zero-area triangles between them. The rule keeps
+// each crossing kCornerGap along its edge from either end (MarchingCubes.h), so no mesh has
+// either, whatever ties its values hold, with either vertex placement.
+TEST(MarchingCubes, TiesWithTheIsovalueGiveNoZeroAreaTrianglesOrCoincidentVertices) {
+    for (const VertexPlacement placement : {VertexPlacement::Linear, VertexPlacement::Fitted}) {
+        MarchingCubesSettings settings;
+        settings.vertices = placement;
+        const std::string what = placement == VertexPlacement::Linear ? "linear" : "fitted";
+        // A sphere centred on a lattice point: its exact distances are 0 at the lattice points
+        // of radius 50, (50, 0, 0), (30, 40, 0), (14, 48, 0), ... and their mirror images.
+        auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+            50.0f, openvdb::Vec3f(0.0f), 1.0f, 3.0f);
+        const TriangleMesh m = extractSurface(*sphere, settings);
+        const MeshCheck c = checkMesh(m);
+        expectClosedManifoldOriented(c, "sphere, " + what);
+        EXPECT_EQ(c.degenerateTriangles, 0u) << what;
+        EXPECT_EQ(c.coincidentVertices, 0u) << what;
+        EXPECT_EQ(windingAgreement(m), 1.0) << what;
+        // Fields of five levels, a fifth of the samples at the isovalue: ties everywhere.
+        std::mt19937 rng(777);
+        std::uniform_int_distribution<int> level(-2, 2);
+        auto grid = blockGrid(0, 11, 1.0f);
+        for (int run = 0; run < 200; ++run) {
+            for (int x = 1; x < 11; ++x)
+                for (int y = 1; y < 11; ++y)
+                    for (int z = 1; z < 11; ++z)
+                        grid->tree().setValueOn(openvdb::Coord(x, y, z), 0.5f * level(rng));
+            const TriangleMesh f = extractSurface(*grid, settings);
+            const MeshCheck fc = checkMesh(f);
+            ASSERT_TRUE(fc.closed()) << what << ", run " << run;
+            ASSERT_EQ(fc.degenerateTriangles, 0u) << what << ", run " << run;
+            ASSERT_EQ(fc.coincidentVertices, 0u) << what << ", run " << run;
+        }
+    }
 }
 
 TEST(MarchingCubes, LeafSeamsHaveNoCracksAndNoDuplicateVertices) {

@@ -58,6 +58,13 @@ TEST(MeshCheck, DefectsAreCountedOneByOne) {
     degenerate.positions.push_back({0.5f, 0, 0});
     degenerate.triangles.push_back({0, 5, 1});  // collinear: zero area
     EXPECT_EQ(checkMesh(degenerate).degenerateTriangles, 2u);
+    EXPECT_EQ(checkMesh(degenerate).coincidentVertices, 0u);
+
+    TriangleMesh apart = tetrahedron();  // a fourth corner split in two at one place
+    apart.positions.push_back(apart.positions[3]);
+    apart.triangles.back()[2] = 4;
+    apart.positions.push_back(apart.positions[3]);  // unreferenced: not counted
+    EXPECT_EQ(checkMesh(apart).coincidentVertices, 1u);
 
     TriangleMesh twice = tetrahedron();
     twice.triangles.push_back(twice.triangles[0]);

@@ -411,6 +411,31 @@ TEST(Reconstruct, CubeEdgesAndCornersStaySharpFromOutsideAndInside) {
     }
 }
 
+// Shapes whose surface passes through lattice points: a cube whose faces lie on lattice planes
+// and a sphere of ten voxels around a lattice point, both sampled without noise. There the
+// splat's values are zero or nearly so at the corners on the surface, and without marching
+// cubes' corner gap (MarchingCubes.h) their edges' vertices coincide at those corners, with
+// zero-area triangles between them.
+TEST(Reconstruct, SurfacesThroughLatticePointsGiveNoZeroAreaTrianglesOrCoincidentVertices) {
+    const double h = 0.1;
+    for (const VertexPlacement placement : {VertexPlacement::Fitted, VertexPlacement::Linear}) {
+        SCOPED_TRACE(placement == VertexPlacement::Fitted ? "fitted" : "linear");
+        ReconstructSettings s = voxel(h);
+        s.vertices = placement;
+        Report report;
+        const TriangleMesh cube =
+            reconstructCloud(cubePoints(2'500, -1.0, 2.0, 0.0, 3), s, report).mesh;
+        const TriangleMesh sphere =
+            reconstructCloud(spherePoints(1'257, 1.0, 0.0, 21), s, report).mesh;
+        for (const TriangleMesh* m : {&cube, &sphere}) {
+            const MeshCheck c = checkMesh(*m);
+            EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
+            EXPECT_EQ(c.degenerateTriangles, 0u);
+            EXPECT_EQ(c.coincidentVertices, 0u);
+        }
+    }
+}
+
 TEST(Reconstruct, TorusIsOneClosedSurfaceOfGenusOne) {
     const double major = 1.0, minor = 0.35, h = 0.01;
     const PointCloud c = torusPoints(200'000, major, minor, 14);
@@ -497,14 +522,16 @@ TEST(Reconstruct, GeoreferencedOffsetGivesTheSameMesh) {
     // Fitted vertices (the default) keep to rounding too, but where a corner sits at the
     // isovalue its cube's case follows the rounding, and the case's triangles span the quad
     // around that corner by its other diagonal: with fitted vertices such quads bend by up to
-    // 0.0044 voxel (measured), with linear ones by 0.0005.
+    // 0.0044 voxel (measured), with linear ones by 0.0005. And the corner gap (MarchingCubes.h)
+    // puts the vertices at such a corner on it in one mesh and kCornerGap (0.004 voxel) off it
+    // in the other: linear vertices then differ by 0.0056 voxel (measured).
     EXPECT_LT(compareMeshes(moved, a).hausdorff, 0.01 * 0.02);
     ReconstructSettings linear = voxel(0.02);
     linear.vertices = VertexPlacement::Linear;
     const TriangleMesh la = reconstructCloud(local, linear, report).mesh;
     TriangleMesh lb = reconstructCloud(geo, linear, report).mesh;
     lb.origin = la.origin;
-    EXPECT_LT(compareMeshes(lb, la).hausdorff, 1e-5);  // 0.0005 voxel
+    EXPECT_LT(compareMeshes(lb, la).hausdorff, 0.0075 * 0.02);
 }
 
 // The default support (R = W + 1.5, where activity needs the nearest point) and R = W (where a

@@ -13,7 +13,15 @@
 ///
 /// Geometry. Vertices interpolate the isovalue crossing linearly along their edge, or, on
 /// request, sit where a cubic along the edge crosses it, moved off the level set to centre the
-/// facets on a curved surface (VertexPlacement). Normals
+/// facets on a curved surface (VertexPlacement). Where a sample equals the isovalue, or
+/// nearly (quantized and half-float grids, exact distances at lattice points), the crossings
+/// of the edges meeting at that corner all lie on it: coincident vertices, and zero-area
+/// triangles between them. So a crossing closer than kCornerGap of its edge to a corner that
+/// the surface crosses at least one other edge of is put kCornerGap from it. A crossing that
+/// is the corner's only one stays, so a plane through lattice points keeps its vertices on
+/// it. The rule moves a vertex by at most kCornerGap voxels and leaves the triangles as they
+/// are: meshes stay closed, manifold and oriented. Its limit: the vertices' float positions
+/// resolve the gap within about 2^16 voxels of the mesh's origin. Normals
 /// are central-difference gradients at the edge's two corners (one-sided where a neighbour is
 /// inactive), interpolated to the crossing, mapped to world space and normalized; they point
 /// toward increasing values (outward for a level set), and triangle winding agrees.
@@ -28,6 +36,9 @@
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
+
+/// How close (a fraction of the edge) a vertex may come to either end of its edge.
+inline constexpr double kCornerGap = 1.0 / 256;
 
 struct MarchingCubesSettings {
     /// Surface value; for a signed-distance level set 0, for a fog volume e.g. 0.5.

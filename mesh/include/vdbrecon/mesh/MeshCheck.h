@@ -2,7 +2,8 @@
 /// @file MeshCheck.h
 /// @brief Topological and geometric checks of triangle meshes, used by `vdbrecon check` and
 /// by the tests: boundary and non-manifold edges, non-manifold vertices, orientation,
-/// components, Euler characteristic, degenerate triangles; distances between two meshes.
+/// components, Euler characteristic, degenerate triangles, coincident vertices; distances
+/// between two meshes.
 
 #include <cstdint>
 
@@ -21,6 +22,7 @@ struct MeshCheck {
     std::uint64_t misorientedEdges = 0;     ///< two triangles traverse them the same way
     std::uint64_t degenerateTriangles = 0;  ///< repeated corner or zero area
     std::uint64_t duplicateTriangles = 0;   ///< same three corners as another triangle
+    std::uint64_t coincidentVertices = 0;   ///< referenced, at an earlier one's position
     std::uint64_t components = 0;           ///< edge-connected components of triangles
     std::int64_t eulerCharacteristic = 0;   ///< vertices - edges + triangles
     double area = 0.0;                      ///< world units squared
