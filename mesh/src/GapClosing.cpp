@@ -143,6 +143,30 @@ struct GapCloser::Impl {
     }
 };
 
+namespace {
+
+// Whether every triangle of the fan from @p centre over the rim @p loop has an area: the
+// sine of its angle at the centre above 1e-6, so that its float corners do not fall on one
+// line either. @p world gives a vertex's position by its id.
+template <typename World>
+bool fanHasArea(const Vec3d& centre, const std::vector<std::uint64_t>& loop, World world) {
+    for (std::size_t k = 0; k < loop.size(); ++k) {
+        const Vec3d& p = world(loop[k]);
+        const Vec3d& q = world(loop[(k + 1) % loop.size()]);
+        const Vec3d a{p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]};
+        const Vec3d b{q[0] - centre[0], q[1] - centre[1], q[2] - centre[2]};
+        const Vec3d n{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                      a[0] * b[1] - a[1] * b[0]};
+        const double n2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+        const double a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+        const double b2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
+        if (!(n2 > 1e-12 * a2 * b2)) return false;
+    }
+    return true;
+}
+
+}  // namespace
+
 GapCloser::GapCloser(const GapSettings& settings) : mImpl(std::make_unique<Impl>()) {
     mImpl->settings = settings;
 }
@@ -430,6 +454,14 @@ void GapCloser::decide() {
         for (int a = 0; a < 3; ++a) {
             f.centre[a] = mean[a] + lift * unit[a];
             f.normal[a] = static_cast<float>(unit[a]);
+        }
+        // A rim that spans no area (a slit: its vertices on one line, the centre with them)
+        // would be filled with zero-area triangles: it stays open.
+        if (!fanHasArea(f.centre, f.loop,
+                        [&](std::uint64_t id) -> const Vec3d& { return m.record(id).world; })) {
+            ++m.stats.loopsLeft;
+            m.stats.boundaryEdgesLeft += loop.size();
+            continue;
         }
         ++m.stats.holesFilled;
         m.stats.fillTriangles += loop.size();

@@ -187,6 +187,23 @@ TEST(GapClosing, LeavesALongerHoleOpen) {
     EXPECT_EQ(m.vertexCount(), before.vertexCount());
 }
 
+// A hole that spans no area, a slit: one triangle gone and its corners moved onto one line,
+// with one normal (no curvature to lift the fan's centre off the line). Its fan would be
+// three zero-area triangles: it stays open, and the mesh has none.
+TEST(GapClosing, ASlitThatSpansNoAreaStaysOpen) {
+    TriangleMesh m = icosphere(3);
+    const auto [a, b, c] = m.triangles.back();
+    m.triangles.pop_back();
+    for (int k = 0; k < 3; ++k) m.positions[c][k] = 0.5f * (m.positions[a][k] + m.positions[b][k]);
+    m.normals[a] = m.normals[b] = m.normals[c] = m.normals[a];
+    ASSERT_EQ(checkMesh(m).boundaryEdges, 3u);
+    const GapStats g = closeGaps(m, limits(1.5));
+    EXPECT_EQ(g.holesFilled, 0u);
+    EXPECT_EQ(g.loopsLeft, 1u);
+    EXPECT_EQ(g.boundaryEdgesLeft, 3u);
+    EXPECT_EQ(checkMesh(m).degenerateTriangles, 0u);
+}
+
 TEST(GapClosing, KeepsAnOpenIslandOpenAndRemovesFragments) {
     TriangleMesh m = icosphere(3);
     const TriangleMesh sphere = m;

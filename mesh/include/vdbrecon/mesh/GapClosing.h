@@ -10,7 +10,8 @@
 /// 2. Each boundary loop (directed boundary edges joined end to start) of what is left is
 ///    filled when it is simple (no vertex of it starts or ends a second boundary edge), at most
 ///    GapSettings::holePerimeter long, and its component has at least
-///    GapSettings::trianglesPerHoleEdge triangles per edge of the loop. The fill is a fan of
+///    GapSettings::trianglesPerHoleEdge triangles per edge of the loop, and its fan has an
+///    area everywhere (no slit whose rim lies on one line with the centre). The fill is a fan of
 ///    triangles around one new vertex: the mean of the loop's vertices, with the normalized mean
 ///    of their normals, moved along that normal onto the sphere that the rim's normals describe
 ///    (exact to second order; the move at most half the rim's mean radius).
