@@ -51,8 +51,12 @@ TEST(OtherTools, Open3dPointFilesReadValueForValue) {
         ASSERT_EQ(r.points.colors.size(), f.colors ? 64u : 0u);
         for (int i = 0; i < 64; ++i) {
             EXPECT_EQ(r.points.positions[i], latticePoint(i)) << i;
-            if (f.normals) EXPECT_EQ(r.points.normals[i], latticeNormal(i)) << i;
-            if (f.colors) EXPECT_EQ(r.points.colors[i], latticeColor(i)) << i;
+            if (f.normals) {
+                EXPECT_EQ(r.points.normals[i], latticeNormal(i)) << i;
+            }
+            if (f.colors) {
+                EXPECT_EQ(r.points.colors[i], latticeColor(i)) << i;
+            }
         }
     }
 }

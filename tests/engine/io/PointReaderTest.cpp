@@ -339,6 +339,8 @@ TEST(PointReaderFromMemory, EveryFormatReadsAsFromTheFileAndErrorsNameTheInput) 
         ASSERT_FALSE(memoryError.empty());
         EXPECT_NE(memoryError.find((dir / name).string()), std::string::npos) << memoryError;
         const auto detail = [](const std::string& m) { return m.substr(m.find(": ")); };
-        if (!fileError.empty()) EXPECT_EQ(detail(memoryError), detail(fileError));
+        if (!fileError.empty()) {
+            EXPECT_EQ(detail(memoryError), detail(fileError));
+        }
     }
 }

@@ -131,15 +131,15 @@ TEST(Georeference, FilesOfOneSurveyShareTheWorldLatticeWhateverTheirOrigin) {
     for (const test::TestPoint& p : pts) (p.position[0] < utm[0] + 13.7 ? west : east).push_back(p);
     test::writePly(dir / "west.ply", west, ply);
     test::writePly(dir / "east.ply", east, ply);
-    for (const char* half : {"west", "east"}) {
+    for (const char* side : {"west", "east"}) {
         ReconstructOutputs vdb;
-        vdb.vdb = dir / (std::string(half) + ".vdb");
+        vdb.vdb = dir / (std::string(side) + ".vdb");
         Report r;
-        reconstructToFiles(dir / (std::string(half) + ".ply"), s, vdb, r);
+        reconstructToFiles(dir / (std::string(side) + ".ply"), s, vdb, r);
         const openvdb::GridPtrVec grids = readVdbFile(vdb.vdb);
         ASSERT_EQ(grids.size(), 1u);
         const openvdb::Vec3d zero = grids[0]->indexToWorld(openvdb::Vec3d(0.0));
         for (int k = 0; k < 3; ++k)
-            EXPECT_NEAR(std::remainder(zero[k], voxel), 0.0, 1e-6) << half << " axis " << k;
+            EXPECT_NEAR(std::remainder(zero[k], voxel), 0.0, 1e-6) << side << " axis " << k;
     }
 }
