@@ -363,10 +363,10 @@ TEST(MarchingCubes, LeafSeamsHaveNoCracksAndNoDuplicateVertices) {
         37.0f, openvdb::Vec3f(3.7f, -5.1f, 8.9f), 1.0f, 3.0f);
     EXPECT_GT(grid->tree().leafCount(), 300u);
     const TriangleMesh m = extractSurface(*grid);
-    EXPECT_TRUE(checkMesh(m).closed());
-    auto p = m.positions;
-    std::sort(p.begin(), p.end());
-    EXPECT_EQ(std::adjacent_find(p.begin(), p.end()), p.end()) << "a vertex was created twice";
+    const MeshCheck c = checkMesh(m);
+    EXPECT_TRUE(c.closed());
+    EXPECT_EQ(c.unreferencedVertices, 0u);
+    EXPECT_EQ(c.coincidentVertices, 0u) << "a vertex was created twice";
 }
 
 TEST(MarchingCubes, AgreesWithOpenVdbVolumeToMesh) {

@@ -411,11 +411,12 @@ TEST(Reconstruct, CubeEdgesAndCornersStaySharpFromOutsideAndInside) {
     }
 }
 
-// Shapes whose surface passes through lattice points: a cube whose faces lie on lattice planes
-// and a sphere of ten voxels around a lattice point, both sampled without noise. There the
-// splat's values are zero or nearly so at the corners on the surface, and without marching
-// cubes' corner gap (MarchingCubes.h) their edges' vertices coincide at those corners, with
-// zero-area triangles between them.
+// Shapes whose surface passes through lattice points, sampled without noise: a sphere of ten
+// voxels around a lattice point, where the splat's values are zero or nearly so at corners
+// on the surface, and without marching cubes' corner gap (MarchingCubes.h) the vertices of
+// several edges coincide there, with zero-area triangles between them (17 fitted, 32 linear,
+// measured); and a cube whose faces lie on lattice planes, whose corners on the surface have
+// one crossing each, so the rule must leave them where they are.
 TEST(Reconstruct, SurfacesThroughLatticePointsGiveNoZeroAreaTrianglesOrCoincidentVertices) {
     const double h = 0.1;
     for (const VertexPlacement placement : {VertexPlacement::Fitted, VertexPlacement::Linear}) {
