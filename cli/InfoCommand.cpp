@@ -70,7 +70,8 @@ Command addInfoCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand(
         "info",
         "Print kind, counts, bounding box, properties and header facts of a point "
-        "cloud (PLY, XYZ/PTS/TXT/CSV, LAS, PCD) or mesh (PLY, OBJ, STL); the grids of a .vdb file");
+        "cloud (PLY, XYZ/PTS/TXT/CSV, LAS/LAZ/COPC, PCD) or mesh (PLY, OBJ, STL); the grids of a "
+        ".vdb file");
     sub->add_option("file", o->input, "Input file")->required();
     sub->add_flag("--json", o->json, "Print JSON instead of text");
     sub->add_flag("--skip-invalid", o->skipInvalid,

@@ -25,7 +25,8 @@ struct Options {
 };
 
 void addCommonOptions(CLI::App* sub, Options& o) {
-    sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
+    sub->add_option("input", o.input, "Input point file (PLY, XYZ/PTS/CSV, LAS/LAZ/COPC, PCD)")
+        ->required();
     sub->add_option("--voxel", o.settings.voxelSize,
                     "Voxel size, world units (default: the mean point spacing)")
         ->check(positiveFinite());

@@ -42,7 +42,8 @@ Command addSegmentCommand(CLI::App& app) {
         "segment",
         "Planar clusters: points with similar normals, connected in space and on one plane; "
         "writes the points with a segment id (-1: none)");
-    sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
+    sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS/LAZ/COPC, PCD)")
+        ->required();
     sub->add_option("-o,--output", o->output, "Output .ply point file with an int segment property")
         ->required();
     sub->add_option("--polygons", o->polygons,
@@ -82,7 +83,8 @@ Command addHullCommand(CLI::App& app) {
     CLI::App* sub = app.add_subcommand("hull",
                                        "Hulls: the 3D convex hull of the points, or the concave "
                                        "planar outline of each planar cluster");
-    sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS, PCD)")->required();
+    sub->add_option("input", o->input, "Input point file (PLY, XYZ/PTS/CSV, LAS/LAZ/COPC, PCD)")
+        ->required();
     sub->add_option("-o,--output", o->output, "Output mesh (.ply, .obj or .stl)")->required();
     // Exactly one kind: a parse error (exit 1) otherwise.
     CLI::Option_group* kinds = sub->add_option_group("kind", "Which hull (one of them)");

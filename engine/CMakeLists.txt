@@ -6,6 +6,8 @@ vdbrecon_add_module(engine SOURCES
     src/demo/DemoScene.cpp
     src/io/FileSummary.cpp
     src/io/LasPointReader.cpp
+    src/io/LazDecoder.cpp
+    src/io/LazLayered.cpp
     src/io/PcdPointReader.cpp
     src/io/PlyPointReader.cpp
     src/io/PointCloud.cpp

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests). Usage:
 #   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]
-#                    | quality [REPEATS] | heap [POINTS]
+#                    | quality [REPEATS] | heap [POINTS] | laz [REPEATS]
+#   laz:  LAZ decoding against the independent laz-perf decoder (npm), record for record and
+#         in points per second on 1 and 2 threads: scripts/check-laz.sh (its header says more).
 #   quality: accuracy against Open3D's Screened Poisson (depths 9 and 10; Debian
 #         python3-open3d, installed here when missing) on the same points with the same
 #         normals: a sphere of radius 10 voxels and a torus whose tube is 4 voxels (generated,
@@ -62,6 +64,9 @@ median_read() {  # prints "seconds MB/s Mpoints/s" of the median of three `info`
 }
 
 case "$what" in
+    laz)
+        exec "$root/scripts/check-laz.sh" "${2:-3}"
+        ;;
     read)
         points=${2:-10000000}
         ply="$work/demo/demo_points.ply"

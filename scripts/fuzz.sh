@@ -4,7 +4,7 @@
 # SECONDS (default 20) on its growing corpus, the seeds and the committed reproducers, or
 # until VDBRECON_FUZZ_RUNS executions when that is set.
 # Usage: scripts/fuzz.sh [SECONDS] [TARGET...]   (targets: ply_points text_points las_points
-# pcd_points ply_mesh obj_mesh stl_mesh; default all)
+# laz_points pcd_points ply_mesh obj_mesh stl_mesh; default all)
 #
 # A finding (crash, sanitizer report, broken contract, allocation over 2 GiB, an input that
 # takes over 10 s) is written to build-fuzz/findings/TARGET/ and makes the script fail. Fix it,
@@ -15,8 +15,8 @@ build=${VDBRECON_FUZZ_DIR:-$root/build-fuzz}
 seconds=${1:-20}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(ply_points text_points las_points pcd_points ply_mesh
-                                     obj_mesh stl_mesh)
+[ ${#targets[@]} -gt 0 ] || targets=(ply_points text_points las_points laz_points pcd_points
+                                     ply_mesh obj_mesh stl_mesh)
 "$root/scripts/install-deps.sh"
 if [ ! -f "$build/CMakeCache.txt" ]; then
     cmake -S "$root" -B "$build" -G Ninja -DVDBRECON_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \

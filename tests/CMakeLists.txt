@@ -6,6 +6,9 @@ add_library(vdbrecon_test_support STATIC support/AnalyticGrids.cpp support/Malfo
     support/TestData.cpp)
 target_include_directories(vdbrecon_test_support PUBLIC support)
 target_link_libraries(vdbrecon_test_support PUBLIC vdbrecon::mesh PRIVATE vdbrecon_warnings)
+# The files other tools wrote (tests/data); the malformed LAZ cases are made from some.
+target_compile_definitions(vdbrecon_test_support PUBLIC
+    VDBRECON_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # One executable per module; each source file holds the tests of one unit.
 function(vdbrecon_add_suite name)
@@ -34,7 +37,7 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
 # Mirrors engine/src: one folder per stage.
 vdbrecon_add_suite(vdbrecon_engine_tests
     SOURCES engine/Clouds.cpp engine/demo/DemoSceneTest.cpp engine/io/MalformedInputTest.cpp
-            engine/io/OtherToolsTest.cpp engine/io/PointCloudTest.cpp
+            engine/io/LazReaderTest.cpp engine/io/OtherToolsTest.cpp engine/io/PointCloudTest.cpp
             engine/io/PointReaderTest.cpp
             engine/normals/NormalsTest.cpp
             engine/pipeline/GeoreferenceTest.cpp engine/pipeline/ReconstructTest.cpp
@@ -42,8 +45,6 @@ vdbrecon_add_suite(vdbrecon_engine_tests
             engine/tiles/TilesTest.cpp
     LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json PNG::PNG OpenEXR::OpenEXR)
 target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
-target_compile_definitions(vdbrecon_engine_tests PRIVATE
-    VDBRECON_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 vdbrecon_add_suite(vdbrecon_cli_tests
     SOURCES cli/CliTest.cpp
@@ -96,6 +97,10 @@ if(VDBRECON_BUILD_BENCHMARKS)
         vdbrecon::engine vdbrecon_warnings)
     add_executable(vdbrecon_mc_bench bench/McBench.cpp)
     target_link_libraries(vdbrecon_mc_bench PRIVATE vdbrecon::engine TBB::tbb vdbrecon_warnings)
+    add_executable(vdbrecon_laz_bench bench/LazBench.cpp)
+    target_link_libraries(vdbrecon_laz_bench PRIVATE vdbrecon_test_support vdbrecon::engine
+        TBB::tbb vdbrecon_warnings)
+    target_include_directories(vdbrecon_laz_bench PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
     add_executable(vdbrecon_splat_bench bench/SplatBench.cpp)
     target_link_libraries(vdbrecon_splat_bench PRIVATE vdbrecon::engine TBB::tbb
         vdbrecon_warnings)

@@ -19,6 +19,8 @@ add_library(vdbrecon_fuzz_readers STATIC
     ${root}/volume/base/src/Memory.cpp
     ${root}/volume/base/src/PlyFormat.cpp
     ${root}/engine/src/io/LasPointReader.cpp
+    ${root}/engine/src/io/LazDecoder.cpp
+    ${root}/engine/src/io/LazLayered.cpp
     ${root}/engine/src/io/PcdPointReader.cpp
     ${root}/engine/src/io/PlyPointReader.cpp
     ${root}/engine/src/io/PointReader.cpp
@@ -34,6 +36,8 @@ target_include_directories(vdbrecon_fuzz_readers PUBLIC
 target_compile_options(vdbrecon_fuzz_readers PUBLIC ${sanitize} -fsanitize=fuzzer-no-link)
 target_link_options(vdbrecon_fuzz_readers PUBLIC -fsanitize=${VDBRECON_SANITIZERS})
 target_link_libraries(vdbrecon_fuzz_readers PUBLIC TBB::tbb)
+target_compile_definitions(vdbrecon_fuzz_readers PUBLIC
+    VDBRECON_TEST_DATA="${root}/tests/data")
 target_compile_definitions(vdbrecon_fuzz_readers PRIVATE VDBRECON_VERSION="${PROJECT_VERSION}")
 
 add_executable(vdbrecon_fuzz_seeds MakeSeeds.cpp)
@@ -41,7 +45,7 @@ target_link_libraries(vdbrecon_fuzz_seeds PRIVATE vdbrecon_fuzz_readers)
 
 # fuzz_<name> from <Source>Fuzz.cpp; the names are the corpus folders of scripts/fuzz.sh.
 set(VDBRECON_FUZZ_TARGETS ply_points:PlyPoints text_points:TextPoints las_points:LasPoints
-    pcd_points:PcdPoints ply_mesh:PlyMesh obj_mesh:ObjMesh stl_mesh:StlMesh)
+    laz_points:LazPoints pcd_points:PcdPoints ply_mesh:PlyMesh obj_mesh:ObjMesh stl_mesh:StlMesh)
 foreach(pair ${VDBRECON_FUZZ_TARGETS})
     string(REPLACE ":" ";" pair ${pair})
     list(GET pair 0 name)

@@ -2,11 +2,14 @@
 // independent writers in each encoding, layout and version they know, the malformed cases of
 // the reader tests, and hand-written meshes in the encodings writeMesh() does not produce.
 // Usage: vdbrecon_fuzz_seeds FOLDER (creates FOLDER/<target>/ for each target).
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <string>
 
+#include "LazFiles.h"
 #include "MalformedCases.h"
 #include "TestData.h"
 #include "vdbrecon/mesh/MeshIo.h"
@@ -17,11 +20,36 @@ using namespace vdbrecon::test;
 
 namespace {
 
+// A LAZ file of its first chunk's first @p points points: the header's count, the chunk's
+// own count (layered), variable chunks, and a new table; the chunk keeps at most 1,500 bytes
+// (its layers whole).
+std::string shrinkLaz(std::string b, std::uint32_t points) {
+    const auto pointOffset = test::loadAt<std::uint32_t>(b, 96);
+    const auto table = test::loadAt<std::uint64_t>(b, pointOffset);
+    const std::size_t vlr = test::laszipVlrPayload(b);
+    const bool layered = test::loadAt<std::uint16_t>(b, vlr) == 3;
+    const std::size_t first = pointOffset + 8;
+    std::size_t bytes = std::min<std::size_t>(table - first, 1500);
+    if (layered) {  // the first record, the count, nine layer sizes, the layers
+        bytes = 30 + 4 + 36;
+        for (int l = 0; l < 9; ++l) bytes += test::loadAt<std::uint32_t>(b, first + 34 + 4 * l);
+        test::storeAt<std::uint32_t>(b, first + 30, points);
+    }
+    test::storeAt<std::uint32_t>(b, vlr + 12, 0xFFFFFFFFu);
+    test::storeAt<std::uint32_t>(b, 107, b[25] >= 4 ? 0u : points);
+    if (b[25] >= 4) test::storeAt<std::uint64_t>(b, 247, points);
+    test::storeAt<std::uint64_t>(b, pointOffset, first + bytes);
+    return b.substr(0, first + bytes) +
+           encodeLazChunkTable({points}, {static_cast<std::uint32_t>(bytes)}, true);
+}
+
 void writeSeeds(const fs::path& root) {
     const fs::path ply = root / "ply_points", text = root / "text_points",
-                   las = root / "las_points", pcd = root / "pcd_points",
+                   las = root / "las_points", laz = root / "laz_points", pcd = root / "pcd_points",
                    plyMesh = root / "ply_mesh", obj = root / "obj_mesh", stl = root / "stl_mesh";
-    for (const fs::path& d : {ply, text, las, pcd, plyMesh, obj, stl}) fs::create_directories(d);
+    for (const fs::path& d : {ply, text, las, laz, pcd, plyMesh, obj, stl}) {
+        fs::create_directories(d);
+    }
 
     // Few points: the fuzzer mutates small inputs fastest, and each layout still shows every
     // field. Coordinates near a georeferenced offset exercise the double parsing.
@@ -60,6 +88,11 @@ void writeSeeds(const fs::path& root) {
             o.withVlr = format != 0;
             writeLas(las / name(".las"), pts, o);
         }
+    }
+    // LAZ has no writer here: LASzip's own files, both compressors, shrunk to the first 60
+    // points of their first chunk so that each run decodes in a millisecond, not 70.
+    for (const char* f : {"autzen-3.laz", "lone-star-6.laz"}) {
+        writeBytes(laz / f, shrinkLaz(readBytes(fs::path(VDBRECON_TEST_DATA) / "pdal" / f), 60));
     }
     for (const char* data : {"ascii", "binary", "binary_compressed"}) {
         for (int variant = 0; variant < 2; ++variant) {
@@ -102,9 +135,11 @@ void writeSeeds(const fs::path& root) {
         const std::string ext = c.file.extension().string();
         const fs::path target = ext == ".ply"   ? ply
                                 : ext == ".las" ? las
+                                : ext == ".laz" ? laz
                                 : ext == ".pcd" ? pcd
                                                 : text;
-        if (fs::file_size(c.file) <= (64u << 10)) {
+        // (The malformed LAZ files are whole test files: too slow to mutate.)
+        if (fs::file_size(c.file) <= (64u << 10) && ext != ".laz") {
             fs::copy_file(c.file, target / ("malformed_" + c.name + ext),
                           fs::copy_options::overwrite_existing);
         }

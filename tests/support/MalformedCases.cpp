@@ -95,9 +95,25 @@ std::vector<MalformedCase> makeMalformedCases(const std::filesystem::path& folde
     }
     add("LasTruncatedHeader", "header.las", las.substr(0, 100), "truncated LAS header");
     {
+        // LAZ: LASzip's files cut to a few chunks (tests/data/pdal), broken three ways.
+        const std::string laz =
+            readBytes(std::filesystem::path(VDBRECON_TEST_DATA) / "pdal" / "autzen-3.laz");
+        std::uint32_t pointOffset = 0;
+        std::uint64_t table = 0;
+        std::memcpy(&pointOffset, laz.data() + 96, 4);
+        std::memcpy(&table, laz.data() + pointOffset, 8);
+        add("LazTruncated", "truncated.laz", laz.substr(0, table - 100), "outside the file");
         std::string v = las;
         v[104] = static_cast<char>(v[104] | 0x80);
-        add("LazRefused", "compressed.laz", v, "LAZ");
+        add("LazWithoutItsVlr", "novlr.laz", v, "no 'laszip encoded' VLR");
+        const std::string layered =
+            readBytes(std::filesystem::path(VDBRECON_TEST_DATA) / "pdal" / "lone-star-6.laz");
+        std::memcpy(&pointOffset, layered.data() + 96, 4);
+        v = layered;
+        // The first chunk's point count (after its raw first record): 212, made 211.
+        v[pointOffset + 8 + 30] = static_cast<char>(211);
+        add("LazChunkCountDisagrees", "count.laz", v,
+            "holds 211 points but the chunk table says 212");
     }
     // Found by fuzz_pcd_points: a float field of 2 bytes was decoded as 4.
     add("PcdFloatOfTwoBytes", "halffloat.pcd", replace(pcd, "SIZE 4 4 4", "SIZE 4 4 2"),

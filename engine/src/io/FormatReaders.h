@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <limits>
 #include <memory>
+#include <vector>
 
 #include "vdbrecon/base/InputFile.h"
 #include "vdbrecon/engine/PointReader.h"
@@ -31,6 +32,12 @@ std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options);
 std::unique_ptr<PointReader> openPcdPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options);
+
+/// @brief Every point record of a LAS or LAZ file, as uncompressed LAS bytes (record length
+/// each, extra bytes included), read as the LAS reader reads them: LAZ through its chunk
+/// table, several chunks at once. For the tests and the decoder's benchmark.
+/// @throw InputError, IoError as openPointReader().
+std::vector<unsigned char> readLasRecords(const std::filesystem::path& path);
 
 /// LZF decompression (the format of liblzf, used by PCD binary_compressed).
 /// @p out must hold exactly @p outSize bytes; the data must decode to exactly that many.

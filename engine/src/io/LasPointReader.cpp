@@ -1,10 +1,21 @@
-// LAS 1.0–1.4 point reader (ASPRS LAS specification R15), point data record formats 0–10.
+// LAS 1.0–1.4 point reader (ASPRS LAS specification R15), point data record formats 0–10,
+// and LAZ / COPC (LASzip-compressed LAS), decoded chunk by chunk and several chunks at once.
 // Integer coordinates are scaled and offset in double; extra bytes after the standard
 // fields of a record are skipped; waveform data and extended VLRs are ignored.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
+
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <optional>
+#include <string_view>
 
 #include "io/FormatReaders.h"
+#include "io/LazDecoder.h"
 #include "vdbrecon/base/BinaryIo.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/InputFile.h"
@@ -30,7 +41,11 @@ struct LasHeader {
     std::uint64_t pointCount = 0;
     std::uint32_t legacyCount = 0;
     Vec3d scale{}, offset{}, min{}, max{};
+    bool compressed = false;  ///< LASzip marks LAZ by bits 7 and 6 of the point format
 };
+
+constexpr std::size_t kVlrHeaderBytes = 54;
+constexpr std::uint16_t kLaszipRecordId = 22204;
 
 std::string formatDouble(double v) {
     char buf[64];
@@ -42,22 +57,275 @@ std::string formatVec(const Vec3d& v) {
     return formatDouble(v[0]) + " " + formatDouble(v[1]) + " " + formatDouble(v[2]);
 }
 
+// LAZ point data: the chunk table, and the chunks decoded in groups. A group's chunks are
+// read one after the other (the file is sequential, and only the caller's thread touches it)
+// and decoded in parallel; while the caller consumes one group, the next one decodes in the
+// background, so the caller's own work overlaps decoding. A chunk of more than kStepPoints
+// points is decoded alone, kStepPoints at a time, so memory stays bounded whatever the chunk
+// table says. Output never depends on the thread count: chunks are independent and land in
+// file order.
+class LazPoints {
+public:
+    static constexpr std::uint32_t kStepPoints = 1u << 20;
+    static constexpr std::uint64_t kGroupPoints = 1u << 22;
+
+    LazPoints(InputFile& file, const LasHeader& hd, laz::Layout layout)
+        : mFile(file), mHeader(hd), mLayout(std::move(layout)) {
+        readChunkTable();
+    }
+    ~LazPoints() { mTasks.wait(); }
+    LazPoints(const LazPoints&) = delete;
+    LazPoints& operator=(const LazPoints&) = delete;
+
+    std::size_t chunkCount() const { return mChunks.size(); }
+    const laz::Layout& layout() const { return mLayout; }
+
+    // Up to @p n records, pointing into a buffer valid until the next call; 0 at the end.
+    std::size_t next(std::size_t n, const unsigned char*& records) {
+        if (mPos == mCount && !refill()) return 0;
+        n = std::min(n, mCount - mPos);
+        records = mRecords->data() + mPos * mHeader.recordLength;
+        mPos += n;
+        return n;
+    }
+
+private:
+    [[noreturn]] void fail(const std::string& what) const {
+        throw InputError(mFile.path(), "LAZ: " + what);
+    }
+    [[noreturn]] void failChunk(std::size_t i, const std::string& what) const {
+        fail("chunk " + std::to_string(i) + " of " + std::to_string(mChunks.size()) +
+             " (byte offset " + std::to_string(mChunks[i].offset) + ", " +
+             std::to_string(mChunks[i].bytes) + " bytes, " + std::to_string(mChunks[i].points) +
+             " points): " + what);
+    }
+
+    void readChunkTable() {
+        const std::uint64_t size = mFile.size();
+        const std::uint64_t first = std::uint64_t(mHeader.pointOffset) + 8;
+        if (first > size) fail("the file ends before its point data starts");
+        mFile.seek(mHeader.pointOffset);
+        unsigned char b[8];
+        mFile.readExact(b, 8, "the LAZ chunk table offset");
+        auto table = loadLittle<std::int64_t>(b);
+        if (table == -1) {  // a streaming writer puts the offset at the very end
+            mFile.seek(size - 8);
+            mFile.readExact(b, 8, "the LAZ chunk table offset at the end of the file");
+            table = loadLittle<std::int64_t>(b);
+        }
+        if (mHeader.pointCount == 0) return;
+        if (table == std::int64_t(mHeader.pointOffset)) {
+            fail("no chunk table: the writer was interrupted before it wrote one");
+        }
+        if (table < std::int64_t(first) ||
+            std::uint64_t(table) > size - std::min<std::uint64_t>(size, 8)) {
+            fail("the chunk table offset " + std::to_string(table) + " lies outside the file's " +
+                 std::to_string(first) + " to " + std::to_string(size) +
+                 " bytes (a truncated or corrupt file)");
+        }
+        const auto tableAt = static_cast<std::uint64_t>(table);
+        mFile.seek(tableAt);
+        mFile.readExact(b, 8, "the LAZ chunk table header");
+        const auto version = loadLittle<std::uint32_t>(b);
+        const auto count = loadLittle<std::uint32_t>(b + 4);
+        const std::string where = "chunk table at byte offset " + std::to_string(tableAt);
+        if (version != 0) fail(where + ": unsupported version " + std::to_string(version));
+        // Every chunk has at least one byte, and at least one point: a count above either
+        // is corrupt (and must not size an allocation).
+        if (count == 0 || count > tableAt - first || count > mHeader.pointCount) {
+            fail(where + ": " + std::to_string(count) + " chunks cannot hold " +
+                 std::to_string(mHeader.pointCount) + " points in " +
+                 std::to_string(tableAt - first) + " bytes");
+        }
+        const bool variable = mLayout.chunkSize == laz::kVariableChunks;
+        if (!variable) {
+            const std::uint64_t need =
+                (mHeader.pointCount + mLayout.chunkSize - 1) / mLayout.chunkSize;
+            if (count != need) {
+                fail(where + ": " + std::to_string(count) + " chunks, but " +
+                     std::to_string(mHeader.pointCount) + " points in chunks of " +
+                     std::to_string(mLayout.chunkSize) + " need " + std::to_string(need));
+            }
+        }
+        // An entry takes at most 10 coded bytes; read no more than that from the file.
+        const std::uint64_t most = std::min<std::uint64_t>(size - tableAt - 8, 10ull * count + 16);
+        std::vector<unsigned char> data(static_cast<std::size_t>(most));
+        mFile.readExact(data.data(), data.size(), "the LAZ chunk table");
+        if (!laz::decodeChunkTable(data.data(), data.size(), count, mLayout.chunkSize, first,
+                                   mChunks)) {
+            fail(where + ": its entries end before its " + std::to_string(count) + " chunks do");
+        }
+        if (!variable) {
+            mChunks.back().points = static_cast<std::uint32_t>(
+                mHeader.pointCount - std::uint64_t(count - 1) * mLayout.chunkSize);
+        }
+        std::uint64_t points = 0;
+        for (std::size_t i = 0; i < mChunks.size(); ++i) {
+            const laz::Chunk& c = mChunks[i];
+            if (c.offset + c.bytes > tableAt) {
+                fail(where + ": chunk " + std::to_string(i) + " (" + std::to_string(c.bytes) +
+                     " bytes at byte offset " + std::to_string(c.offset) +
+                     ") runs past the table's own offset (a corrupt chunk table)");
+            }
+            points += c.points;
+        }
+        if (points != mHeader.pointCount) {
+            fail(where + ": its chunks hold " + std::to_string(points) +
+                 " points but the header declares " + std::to_string(mHeader.pointCount));
+        }
+    }
+
+    // Chunks [first, first + count): their compressed bytes, then their records.
+    struct Group {
+        std::size_t first = 0, count = 0, points = 0;
+        std::vector<std::vector<unsigned char>> bytes;
+        std::vector<unsigned char> records;
+        std::vector<std::string> errors;  ///< per chunk; empty when it decoded
+    };
+
+    // Reads chunk @p i's compressed bytes into @p bytes.
+    void load(std::size_t i, std::vector<unsigned char>& bytes) {
+        bytes.resize(static_cast<std::size_t>(mChunks[i].bytes));
+        mFile.seek(mChunks[i].offset);
+        mFile.readExact(bytes.data(), bytes.size(), "LAZ chunk " + std::to_string(i));
+    }
+
+    // Consecutive small chunks from mNext, four per thread so that chunks of unequal sizes
+    // still balance, within kGroupPoints, their bytes read into @p g.
+    bool prepare(Group& g) {
+        while (mNext < mChunks.size() && mChunks[mNext].points == 0) ++mNext;
+        const std::size_t threads =
+            static_cast<std::size_t>(std::max(1, tbb::this_task_arena::max_concurrency()));
+        std::size_t end = mNext;
+        std::uint64_t points = 0;
+        while (end < mChunks.size() && end - mNext < 4 * threads &&
+               mChunks[end].points <= kStepPoints && points + mChunks[end].points <= kGroupPoints) {
+            points += mChunks[end++].points;
+        }
+        g.first = mNext;
+        g.count = end - mNext;
+        g.points = static_cast<std::size_t>(points);
+        if (g.count == 0) return false;
+        if (g.bytes.size() < g.count) g.bytes.resize(g.count);
+        for (std::size_t i = 0; i < g.count; ++i) load(g.first + i, g.bytes[i]);
+        mNext = end;
+        return true;
+    }
+
+    // Decodes a prepared group; touches nothing but @p g (and reads the layout and table).
+    void decode(Group& g) const {
+        const std::size_t record = mHeader.recordLength;
+        std::vector<std::size_t> start(g.count + 1, 0);
+        for (std::size_t i = 0; i < g.count; ++i)
+            start[i + 1] = start[i] + mChunks[g.first + i].points;
+        g.records.resize(g.points * record);
+        g.errors.assign(g.count, {});
+        tbb::parallel_for(
+            tbb::blocked_range<std::size_t>(0, g.count, 1),
+            [&](const tbb::blocked_range<std::size_t>& range) {
+                for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                    const laz::Chunk& c = mChunks[g.first + i];
+                    g.errors[i] = laz::decodeChunk(mLayout, g.bytes[i].data(), g.bytes[i].size(),
+                                                   c.points, g.records.data() + start[i] * record);
+                }
+            },
+            tbb::simple_partitioner());
+    }
+
+    bool refill() {
+        const std::size_t record = mHeader.recordLength;
+        mPos = mCount = 0;
+        if (mBig) {  // the next step of a large chunk
+            const std::uint32_t n = std::min(mBigLeft, kStepPoints);
+            mBigRecords.resize(std::size_t(n) * record);
+            const std::string error = mBig->decode(n, mBigRecords.data());
+            if (!error.empty()) failChunk(mBigIndex, error);
+            mBigLeft -= n;
+            if (mBigLeft == 0) mBig.reset();
+            mRecords = &mBigRecords;
+            mCount = n;
+            return true;
+        }
+        Group* group = &mGroups[mCurrent];
+        if (mPending) {  // the group decoded in the background
+            mTasks.wait();
+            mPending = false;
+            mCurrent ^= 1;
+            group = &mGroups[mCurrent];
+        } else {
+            while (mNext < mChunks.size() && mChunks[mNext].points == 0) ++mNext;
+            if (mNext == mChunks.size()) return false;
+            if (mChunks[mNext].points > kStepPoints) {
+                mBigIndex = mNext++;
+                load(mBigIndex, mBigBytes);
+                std::string error;
+                mBig = laz::openChunk(mLayout, mBigBytes.data(), mBigBytes.size(),
+                                      mChunks[mBigIndex].points, error);
+                if (!mBig) failChunk(mBigIndex, error);
+                mBigLeft = mChunks[mBigIndex].points;
+                return refill();
+            }
+            prepare(*group);
+            decode(*group);
+        }
+        for (std::size_t i = 0; i < group->count; ++i) {
+            if (!group->errors[i].empty()) failChunk(group->first + i, group->errors[i]);
+        }
+        Group& next = mGroups[mCurrent ^ 1];
+        if (prepare(next)) {
+            mPending = true;
+            mTasks.run([this, &next] { decode(next); });
+        }
+        mRecords = &group->records;
+        mCount = group->points;
+        return true;
+    }
+
+    InputFile& mFile;
+    LasHeader mHeader;
+    laz::Layout mLayout;
+    std::vector<laz::Chunk> mChunks;
+    std::size_t mNext = 0;  ///< the first chunk not yet in a group
+    Group mGroups[2];       ///< the one being consumed, and the next one
+    int mCurrent = 0;
+    bool mPending = false;  ///< the next group is decoding in mTasks
+    tbb::task_group mTasks;
+    const std::vector<unsigned char>* mRecords = nullptr;  ///< the records being consumed
+    std::size_t mCount = 0, mPos = 0;
+    std::unique_ptr<laz::ChunkDecoder> mBig;
+    std::vector<unsigned char> mBigBytes, mBigRecords;
+    std::size_t mBigIndex = 0;
+    std::uint32_t mBigLeft = 0;
+};
+
 class LasPointReader final : public PointReader {
 public:
     LasPointReader(PointFileInfo info, const ReadOptions& options, std::unique_ptr<InputFile> file,
-                   const LasHeader& header)
+                   const LasHeader& header, std::optional<laz::Layout> layout)
         : PointReader(std::move(info), options), mFile(std::move(file)), mHeader(header) {
-        mFile->seek(mHeader.pointOffset);
+        if (layout) {
+            mLaz = std::make_unique<LazPoints>(*mFile, mHeader, std::move(*layout));
+            mInfo.facts.emplace_back("LAZ chunks", std::to_string(mLaz->chunkCount()));
+        } else {
+            mFile->seek(mHeader.pointOffset);
+        }
     }
 
     std::size_t read(PointBatch& batch, std::size_t maxPoints) override {
         batch.clear();
         const std::uint64_t left = mHeader.pointCount - mDone;
-        const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(left, maxPoints));
+        std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(left, maxPoints));
         if (n == 0) return 0;
         const std::size_t len = mHeader.recordLength;
-        mChunk.resize(n * len);
-        mFile->readExact(mChunk.data(), mChunk.size(), "LAS point records");
+        const unsigned char* records = nullptr;
+        if (mLaz) {
+            n = mLaz->next(n, records);
+            if (n == 0) return 0;
+        } else {
+            mChunk.resize(n * len);
+            mFile->readExact(mChunk.data(), mChunk.size(), "LAS point records");
+            records = mChunk.data();
+        }
         const int format = mHeader.pointFormat;
         const bool extended = format >= 6;
         const std::size_t rgb = kRgbOffset[format];
@@ -66,7 +334,7 @@ public:
         batch.classifications.resize(n);
         if (rgb) batch.colors.resize(n);
         for (std::size_t i = 0; i < n; ++i) {
-            const unsigned char* r = mChunk.data() + i * len;
+            const unsigned char* r = records + i * len;
             for (int a = 0; a < 3; ++a) {
                 batch.positions[i][a] =
                     loadLittle<std::int32_t>(r + 4 * a) * mHeader.scale[a] + mHeader.offset[a];
@@ -91,6 +359,7 @@ private:
     LasHeader mHeader;
     std::uint64_t mDone = 0;
     std::vector<unsigned char> mChunk;
+    std::unique_ptr<LazPoints> mLaz;
 };
 
 }  // namespace
@@ -110,7 +379,8 @@ LasHeader parseLasHeader(const unsigned char* h, std::size_t got, std::uint64_t 
     hd.headerSize = loadLittle<std::uint16_t>(h + 94);
     hd.pointOffset = loadLittle<std::uint32_t>(h + 96);
     hd.vlrCount = loadLittle<std::uint32_t>(h + 100);
-    hd.pointFormat = h[104];
+    hd.compressed = (h[104] & 0xC0) != 0;
+    hd.pointFormat = h[104] & 0x3F;
     hd.recordLength = loadLittle<std::uint16_t>(h + 105);
     hd.legacyCount = loadLittle<std::uint32_t>(h + 107);
     for (int a = 0; a < 3; ++a) {
@@ -159,6 +429,8 @@ LasHeader parseLasHeader(const unsigned char* h, std::size_t got, std::uint64_t 
                                        " overflow double precision for 32-bit coordinates");
         }
     }
+    // Compressed points have no fixed size: the chunk table is checked against the file.
+    if (hd.compressed) return hd;
     // Compare by division first so that a hostile count cannot overflow the product.
     const std::uint64_t room = size > hd.pointOffset ? size - hd.pointOffset : 0;
     if (hd.pointCount > room / hd.recordLength) {
@@ -225,8 +497,16 @@ PointFileInfo lasInfo(const std::filesystem::path& path, const LasHeader& hd,
 
 }  // namespace
 
-std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
-                                           const ReadOptions& options) {
+namespace {
+
+struct OpenedLas {
+    LasHeader header;
+    PointFileInfo info;
+    std::optional<laz::Layout> layout;  ///< LAZ only
+};
+
+// Parses the header and, for LAZ, the VLR that describes the compression.
+OpenedLas openLas(InputFile* file) {
     const std::filesystem::path path = file->path();
     unsigned char h[kHeader14Bytes] = {};
     const std::size_t got = file->read(h, sizeof(h));
@@ -238,7 +518,83 @@ std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
                                    std::to_string(kHeader12Bytes));
     }
     const LasHeader hd = parseLasHeader(h, got, file->size(), path);
-    return std::make_unique<LasPointReader>(lasInfo(path, hd, h), options, std::move(file), hd);
+    PointFileInfo info = lasInfo(path, hd, h);
+    std::optional<laz::Layout> layout;
+    if (hd.compressed) {
+        // The VLRs lie between the header and the point data; LASzip describes its items in
+        // one of them. COPC puts its own VLR first.
+        std::uint64_t at = hd.headerSize;
+        bool copc = false;
+        for (std::uint32_t i = 0; i < hd.vlrCount && !layout; ++i) {
+            unsigned char v[kVlrHeaderBytes];
+            if (at + kVlrHeaderBytes > hd.pointOffset) {
+                throw InputError(path, "LAS VLR " + std::to_string(i) + " at byte offset " +
+                                           std::to_string(at) + " runs into the point data");
+            }
+            file->seek(at);
+            file->readExact(v, sizeof v, "a LAS VLR header");
+            const std::string_view user(reinterpret_cast<const char*>(v + 2), 16);
+            const auto record = loadLittle<std::uint16_t>(v + 18);
+            const auto length = loadLittle<std::uint16_t>(v + 20);
+            at += kVlrHeaderBytes;
+            if (at + length > hd.pointOffset) {
+                throw InputError(path, "LAS VLR " + std::to_string(i) + " at byte offset " +
+                                           std::to_string(at - kVlrHeaderBytes) +
+                                           " runs into the point data");
+            }
+            if (i == 0 && user.starts_with(std::string_view("copc\0", 5))) copc = true;
+            if (user.starts_with("laszip encoded") && record == kLaszipRecordId) {
+                std::vector<unsigned char> payload(length);
+                file->readExact(payload.data(), payload.size(), "the 'laszip encoded' VLR");
+                layout = laz::parseLayout(payload.data(), payload.size(), hd.pointFormat,
+                                          hd.recordLength, path);
+            }
+            at += length;
+        }
+        if (!layout) {
+            throw InputError(path,
+                             "LAZ: compressed point data but no 'laszip encoded' VLR "
+                             "describing it");
+        }
+        info.encoding += copc ? ", COPC (LASzip " : ", LAZ (LASzip ";
+        info.encoding += layout->version + ")";
+        info.facts.emplace_back("compression",
+                                std::string(layout->compressor == 3 ? "layered" : "point-wise") +
+                                    " chunked, " +
+                                    (layout->chunkSize == laz::kVariableChunks
+                                         ? std::string("variable chunks")
+                                         : "chunks of " + std::to_string(layout->chunkSize)));
+    }
+    return {hd, std::move(info), std::move(layout)};
+}
+
+}  // namespace
+
+std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
+                                           const ReadOptions& options) {
+    OpenedLas las = openLas(file.get());
+    return std::make_unique<LasPointReader>(std::move(las.info), options, std::move(file),
+                                            las.header, std::move(las.layout));
+}
+
+std::vector<unsigned char> readLasRecords(const std::filesystem::path& path) {
+    InputFile file(path);
+    OpenedLas las = openLas(&file);
+    const std::size_t len = las.header.recordLength;
+    std::vector<unsigned char> records;
+    if (!las.layout) {
+        records.resize(static_cast<std::size_t>(las.header.pointCount) * len);
+        file.seek(las.header.pointOffset);
+        file.readExact(records.data(), records.size(), "LAS point records");
+        return records;
+    }
+    LazPoints points(file, las.header, std::move(*las.layout));
+    records.reserve(static_cast<std::size_t>(las.header.pointCount) * len);  // counts checked
+    const unsigned char* next = nullptr;
+    while (const std::size_t n = points.next(std::size_t(1) << 20, next)) {
+        records.insert(records.end(), next, next + n * len);
+    }
+    return records;
 }
 
 }  // namespace vdbrecon::detail

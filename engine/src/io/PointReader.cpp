@@ -54,17 +54,6 @@ std::string lowerExtension(const std::filesystem::path& path) {
     return ext;
 }
 
-constexpr std::size_t kLasFormatByte = 104;
-constexpr std::size_t kLasHeaderSizeField = 94;
-
-[[noreturn]] void refuseLaz(const std::filesystem::path& path, bool copc) {
-    throw InputError(
-        path, std::string(copc ? "COPC (cloud-optimized LAZ)" : "LAZ (LASzip-compressed LAS)") +
-                  " is not supported: vdbrecon has no LASzip decoder yet; "
-                  "decompress it first, e.g. 'pdal translate in.laz out.las' or "
-                  "'laszip -i in.laz -o out.las'");
-}
-
 // Leaves @p file at its first byte.
 PointFormat detectFormat(InputFile& file) {
     const std::filesystem::path& path = file.path();
@@ -78,22 +67,7 @@ PointFormat detectFormat(InputFile& file) {
         file.seek(0);
         return PointFormat::Ply;
     }
-    if (text.starts_with("LASF")) {
-        // LASzip marks compressed data by setting bit 7 (and 6) of the point format id.
-        const bool compressed = n > kLasFormatByte && (head[kLasFormatByte] & 0xC0) != 0;
-        if (compressed || ext == ".laz") {
-            bool copc = false;
-            if (n >= kLasHeaderSizeField + 2) {
-                const auto headerSize = loadLittle<std::uint16_t>(head + kLasHeaderSizeField);
-                // COPC requires its info VLR first: its user id sits 2 bytes into the VLR.
-                unsigned char userId[16] = {};
-                file.seek(headerSize + 2);
-                if (file.read(userId, sizeof(userId)) == sizeof(userId)) {
-                    copc = std::memcmp(userId, "copc", 5) == 0;
-                }
-            }
-            refuseLaz(path, copc);
-        }
+    if (text.starts_with("LASF")) {  // LAS, or LAZ / COPC: the LAS reader decodes both
         file.seek(0);
         return PointFormat::Las;
     }
@@ -110,9 +84,9 @@ PointFormat detectFormat(InputFile& file) {
         file.seek(0);
         return PointFormat::Text;
     }
-    throw InputError(path,
-                     "unknown point format '" + ext +
-                         "' (expected .ply, .las, .pcd, .xyz, .xyzn, .pts, .txt, .csv or .asc)");
+    throw InputError(
+        path, "unknown point format '" + ext +
+                  "' (expected .ply, .las, .laz, .pcd, .xyz, .xyzn, .pts, .txt, .csv or .asc)");
 }
 
 }  // namespace

@@ -276,7 +276,7 @@ TEST(Lzf, DecodesWhatTheIndependentEncoderWrote) {
     EXPECT_FALSE(detail::lzfDecompress(corrupt.data(), corrupt.size(), out.data(), out.size()));
 }
 
-TEST(PointFormatDetection, ContentWinsOverExtensionAndLazIsRefused) {
+TEST(PointFormatDetection, ContentWinsOverExtensionAndLazIsLas) {
     test::TempDir dir;
     const auto pts = test::randomPoints(10, 16);
     test::writePly(dir / "really_ply.xyz", pts);
@@ -285,11 +285,13 @@ TEST(PointFormatDetection, ContentWinsOverExtensionAndLazIsRefused) {
     std::string las = test::readBytes(dir / "p.las");
     las[104] = static_cast<char>(las[104] | 0x80);  // LASzip's compressed marker
     test::writeBytes(dir / "p.laz", las);
+    EXPECT_EQ(detectPointFormat(dir / "p.laz"), PointFormat::Las);
     try {
-        detectPointFormat(dir / "p.laz");
-        FAIL() << "LAZ accepted";
+        openPointReader(dir / "p.laz");
+        FAIL() << "LAZ without its VLR accepted";
     } catch (const InputError& e) {
-        EXPECT_NE(std::string(e.what()).find("LAZ"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("no 'laszip encoded' VLR"), std::string::npos)
+            << e.what();
     }
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 /// @file PointReader.h
-/// @brief Streaming readers for point files: PLY, XYZ/PTS/TXT/CSV, LAS 1.0–1.4 and PCD 0.7.
+/// @brief Streaming readers for point files: PLY, XYZ/PTS/TXT/CSV, LAS 1.0–1.4 (and LAZ / COPC,
+/// LASzip-compressed LAS) and PCD 0.7.
 ///
 /// A reader parses the header when opened and then hands out points in batches of a size the
 /// caller chooses, so memory never depends on the file. Coordinates are parsed in double and
@@ -117,8 +118,8 @@ protected:
 };
 
 /// @brief Recognizes the format of @p path from its first bytes, then from its extension
-/// (.ply, .las, .pcd, .xyz, .xyzn, .pts, .txt, .csv, .asc).
-/// @throw InputError for LAZ/COPC (recognized but not decodable) and unknown formats.
+/// (.ply, .las, .laz, .pcd, .xyz, .xyzn, .pts, .txt, .csv, .asc). LAZ and COPC are LAS.
+/// @throw InputError for unknown formats.
 /// @throw IoError when the file cannot be opened.
 PointFormat detectPointFormat(const std::filesystem::path& path);
 
