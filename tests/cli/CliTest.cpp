@@ -147,6 +147,38 @@ TEST(Cli, InfoReportsLasHeaderFactsAndJson) {
     EXPECT_NE(json.output.find("\"points\": 123"), std::string::npos) << json.output;
 }
 
+// LAZ is LAS to every command: the same points give the same files (LASzip's file and its LAS
+// equivalent, tests/data/pdal).
+TEST(Cli, LazGivesTheFilesItsLasGives) {
+    test::TempDir dir;
+    const std::filesystem::path data = std::filesystem::path(VDBRECON_TEST_DATA) / "pdal";
+    const CliRun info = runCli("info " + quote(data / "lone-star-6.laz"));
+    EXPECT_EQ(info.code, 0) << info.output;
+    for (const char* s :
+         {"LAS 1.4, point format 6, LAZ (LASzip 3.4 r3)", "points:      1530",
+          "compression: layered chunked, variable chunks", "LAZ chunks: 3", "M points/s"}) {
+        EXPECT_NE(info.output.find(s), std::string::npos) << s << "\n" << info.output;
+    }
+    for (const char* ext : {"las", "laz"}) {
+        const auto in = quote(data / (std::string("autzen-3.") + ext));
+        const auto out = [&](const char* name) { return quote(dir / (std::string(ext) + name)); };
+        for (const std::string& args :
+             {"convert " + in + " -o " + out("_points.ply"),
+              "reconstruct " + in + " -o " + out("_mesh.ply") + " --no-preview",
+              "reconstruct " + in + " -o " + out("_tiled.ply") + " --no-preview --tile-size 400",
+              "segment " + in + " -o " + out("_segments.ply"),
+              "splat " + in + " -o " + out("_surface.vdb")}) {
+            const CliRun r = runCli(args);
+            EXPECT_EQ(r.code, 0) << args << "\n" << r.output;
+        }
+    }
+    for (const char* name : {"_points.ply", "_mesh.ply", "_tiled.ply", "_segments.ply"}) {
+        EXPECT_EQ(test::readBytes(dir / (std::string("laz") + name)),
+                  test::readBytes(dir / (std::string("las") + name)))
+            << name;
+    }
+}
+
 TEST(Cli, ConvertRoundTripsPointsAndMeshes) {
     test::TempDir dir;
     const auto pts = test::randomPoints(500, 3, {632000, 4908000, 100}, 30);
