@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -33,11 +34,16 @@ std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
 std::unique_ptr<PointReader> openPcdPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options);
 
+/// LAZ chunks of more points than this are decoded alone, this many points at a time.
+constexpr std::uint32_t kLazStepPoints = 1u << 20;
+
 /// @brief Every point record of a LAS or LAZ file, as uncompressed LAS bytes (record length
 /// each, extra bytes included), read as the LAS reader reads them: LAZ through its chunk
-/// table, several chunks at once. For the tests and the decoder's benchmark.
+/// table, several chunks at once, and chunks of more than @p stepPoints points (tests make it
+/// small) in steps of that many. For the tests and the decoder's benchmark.
 /// @throw InputError, IoError as openPointReader().
-std::vector<unsigned char> readLasRecords(const std::filesystem::path& path);
+std::vector<unsigned char> readLasRecords(const std::filesystem::path& path,
+                                          std::uint32_t stepPoints = kLazStepPoints);
 
 /// LZF decompression (the format of liblzf, used by PCD binary_compressed).
 /// @p out must hold exactly @p outSize bytes; the data must decode to exactly that many.

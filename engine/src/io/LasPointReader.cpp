@@ -60,17 +60,19 @@ std::string formatVec(const Vec3d& v) {
 // LAZ point data: the chunk table, and the chunks decoded in groups. A group's chunks are
 // read one after the other (the file is sequential, and only the caller's thread touches it)
 // and decoded in parallel; while the caller consumes one group, the next one decodes in the
-// background, so the caller's own work overlaps decoding. A chunk of more than kStepPoints
-// points is decoded alone, kStepPoints at a time, so memory stays bounded whatever the chunk
-// table says. Output never depends on the thread count: chunks are independent and land in
-// file order.
+// background, so the caller's own work overlaps decoding. A chunk of more than the step
+// (kLazStepPoints) is decoded alone, a step at a time, so memory stays bounded whatever the
+// chunk table says. Output never depends on the thread count: chunks are independent and land
+// in file order.
 class LazPoints {
 public:
-    static constexpr std::uint32_t kStepPoints = 1u << 20;
-    static constexpr std::uint64_t kGroupPoints = 1u << 22;
+    // A group holds at most kGroupPoints records, and two groups are in memory at once: with
+    // 34-byte records (format 3), 140 MB at most, whatever the file's size.
+    static constexpr std::uint64_t kGroupPoints = 1u << 21;
 
-    LazPoints(InputFile& file, const LasHeader& hd, laz::Layout layout)
-        : mFile(file), mHeader(hd), mLayout(std::move(layout)) {
+    LazPoints(InputFile& file, const LasHeader& hd, laz::Layout layout,
+              std::uint32_t stepPoints = kLazStepPoints)
+        : mFile(file), mHeader(hd), mLayout(std::move(layout)), mStepPoints(stepPoints) {
         readChunkTable();
     }
     ~LazPoints() { mTasks.wait(); }
@@ -199,7 +201,7 @@ private:
         std::size_t end = mNext;
         std::uint64_t points = 0;
         while (end < mChunks.size() && end - mNext < 4 * threads &&
-               mChunks[end].points <= kStepPoints && points + mChunks[end].points <= kGroupPoints) {
+               mChunks[end].points <= mStepPoints && points + mChunks[end].points <= kGroupPoints) {
             points += mChunks[end++].points;
         }
         g.first = mNext;
@@ -236,7 +238,7 @@ private:
         const std::size_t record = mHeader.recordLength;
         mPos = mCount = 0;
         if (mBig) {  // the next step of a large chunk
-            const std::uint32_t n = std::min(mBigLeft, kStepPoints);
+            const std::uint32_t n = std::min(mBigLeft, mStepPoints);
             mBigRecords.resize(std::size_t(n) * record);
             const std::string error = mBig->decode(n, mBigRecords.data());
             if (!error.empty()) failChunk(mBigIndex, error);
@@ -255,7 +257,7 @@ private:
         } else {
             while (mNext < mChunks.size() && mChunks[mNext].points == 0) ++mNext;
             if (mNext == mChunks.size()) return false;
-            if (mChunks[mNext].points > kStepPoints) {
+            if (mChunks[mNext].points > mStepPoints) {
                 mBigIndex = mNext++;
                 load(mBigIndex, mBigBytes);
                 std::string error;
@@ -284,6 +286,7 @@ private:
     InputFile& mFile;
     LasHeader mHeader;
     laz::Layout mLayout;
+    const std::uint32_t mStepPoints;  ///< a chunk above it is decoded alone, this many at a time
     std::vector<laz::Chunk> mChunks;
     std::size_t mNext = 0;  ///< the first chunk not yet in a group
     Group mGroups[2];       ///< the one being consumed, and the next one
@@ -577,7 +580,8 @@ std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
                                             las.header, std::move(las.layout));
 }
 
-std::vector<unsigned char> readLasRecords(const std::filesystem::path& path) {
+std::vector<unsigned char> readLasRecords(const std::filesystem::path& path,
+                                          std::uint32_t stepPoints) {
     InputFile file(path);
     OpenedLas las = openLas(&file);
     const std::size_t len = las.header.recordLength;
@@ -588,7 +592,7 @@ std::vector<unsigned char> readLasRecords(const std::filesystem::path& path) {
         file.readExact(records.data(), records.size(), "LAS point records");
         return records;
     }
-    LazPoints points(file, las.header, std::move(*las.layout));
+    LazPoints points(file, las.header, std::move(*las.layout), std::max(stepPoints, 1u));
     records.reserve(static_cast<std::size_t>(las.header.pointCount) * len);  // counts checked
     const unsigned char* next = nullptr;
     while (const std::size_t n = points.next(std::size_t(1) << 20, next)) {

@@ -130,6 +130,18 @@ TEST(Laz, ReadsAsItsLasThroughThePointReader) {
     }
 }
 
+// Chunks above the step size are decoded alone, a step at a time (at the default of 2^20
+// points only corrupt tables reach that path here).
+TEST(Laz, LargeChunksDecodedInStepsGiveTheSameRecords) {
+    for (const Pair& p : kPairs) {
+        for (std::uint32_t step : {1u, 7u, 100u, 999u}) {
+            EXPECT_EQ(detail::readLasRecords(kPdal / p.laz, step),
+                      detail::readLasRecords(kPdal / p.las))
+                << p.laz << " in steps of " << step;
+        }
+    }
+}
+
 TEST(Laz, OneThreadAndTwoDecodeTheSame) {
     for (const Pair& p : kPairs) {
         std::vector<unsigned char> one, two;
