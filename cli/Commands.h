@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <optional>
 #include <string>
 
 #include "vdbrecon/engine/Reconstruct.h"
@@ -51,6 +52,11 @@ void addOrientOptions(CLI::App* sub, std::string& orient, ReconstructSettings& s
 /// "auto", "keep", "up", "propagate", "sensor" or "sensor:x,y,z" into settings.orientation
 /// (and settings.sensor). @throw InputError for anything else.
 void parseOrientation(const std::string& text, ReconstructSettings& settings);
+/// --box into @p text, parsed later by parseBox().
+void addBoxOption(CLI::App* sub, std::string& text);
+/// "xmin,ymin,xmax,ymax" (every z) or "xmin,ymin,zmin,xmax,ymax,zmax", world units; none for
+/// an empty @p text. @throw InputError (setting "box") for anything else.
+std::optional<BBoxd> parseBox(const std::string& text);
 /// --angle, --distance, --tolerance, --min-points.
 void addSegmentOptions(CLI::App* sub, SegmentSettings& settings);
 

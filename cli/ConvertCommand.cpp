@@ -15,6 +15,7 @@ Command addConvertCommand(CLI::App& app) {
     struct Options {
         std::string input, output, report;
         bool skipInvalid = false;
+        std::string box;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
@@ -26,6 +27,7 @@ Command addConvertCommand(CLI::App& app) {
                     "Output file (.ply for points; .ply/.obj/.stl "
                     "for meshes)")
         ->required();
+    addBoxOption(sub, o->box);
     sub->add_flag("--skip-invalid", o->skipInvalid,
                   "Drop points with NaN/Inf coordinates instead of refusing the file");
     sub->add_option("--report", o->report, "Write a JSON report of the run to this file");
@@ -44,6 +46,7 @@ Command addConvertCommand(CLI::App& app) {
                     }
                     ReadOptions options;
                     options.skipInvalid = o->skipInvalid;
+                    options.box = parseBox(o->box);
                     const PointCloud cloud = readPointCloud(o->input, options, report);
                     if (cloud.empty()) throw InputError(o->input, "no points to convert");
                     ScopedStage stage(report, "write");

@@ -65,6 +65,7 @@ Command addInfoCommand(CLI::App& app) {
         std::string input;
         bool json = false;
         bool skipInvalid = false;
+        std::string box;
     };
     auto o = std::make_shared<Options>();
     CLI::App* sub = app.add_subcommand(
@@ -74,6 +75,7 @@ Command addInfoCommand(CLI::App& app) {
         ".vdb file");
     sub->add_option("file", o->input, "Input file")->required();
     sub->add_flag("--json", o->json, "Print JSON instead of text");
+    addBoxOption(sub, o->box);
     sub->add_flag("--skip-invalid", o->skipInvalid,
                   "Count points with NaN/Inf coordinates instead of refusing the file");
     return {sub, [o] {
@@ -83,6 +85,7 @@ Command addInfoCommand(CLI::App& app) {
                 }
                 ReadOptions options;
                 options.skipInvalid = o->skipInvalid;
+                options.box = parseBox(o->box);
                 const FileSummary s = summarizeFile(o->input, options);
                 if (o->json) {
                     std::cout << summaryJson(s) << "\n";

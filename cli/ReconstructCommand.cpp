@@ -1,7 +1,10 @@
 // vdbrecon splat IN -o OUT.vdb and vdbrecon reconstruct IN -o OUT.{ply,obj,stl}.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 #include <sstream>
+#include <vector>
 
 #include "Commands.h"
 #include "Output.h"
@@ -20,6 +23,7 @@ struct Options {
     bool half = false, local = false, noPreview = false, allowEmpty = false;
     ReconstructSettings settings;
     bool skipInvalid = false, keepGaps = false;
+    std::string box;
     TileSettings tiles;
     std::string memoryLimit, workDir;
 };
@@ -82,6 +86,7 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                   "metadata world_offset "
                   "(default: in the grids' transform, at the true coordinates)");
     sub->add_flag("--skip-invalid", o.skipInvalid, "Drop points with NaN/Inf coordinates");
+    addBoxOption(sub, o.box);
     sub->add_option("--report", o.report, "Write a JSON report of the run to this file");
 }
 
@@ -120,6 +125,50 @@ void addOrientOptions(CLI::App* sub, std::string& orient, ReconstructSettings& s
     sub->add_option("--threads", settings.threads, "Worker threads (0: all cores)")
         ->check(threadCount())
         ->capture_default_str();
+}
+
+void addBoxOption(CLI::App* sub, std::string& text) {
+    sub->add_option("--box", text,
+                    "Read only the points in this box, world units: xmin,ymin,xmax,ymax (any z) "
+                    "or xmin,ymin,zmin,xmax,ymax,zmax; a COPC file reads only the octree nodes "
+                    "that meet it");
+}
+
+std::optional<BBoxd> parseBox(const std::string& text) {
+    if (text.empty()) return std::nullopt;
+    std::vector<double> v;
+    std::istringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        std::size_t used = 0;
+        double d = 0;
+        try {
+            d = std::stod(item, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used == 0 || used != item.size() || std::isnan(d)) {
+            v.clear();
+            break;
+        }
+        v.push_back(d);
+    }
+    if (v.size() != 4 && v.size() != 6) {
+        throw InputError::ofSetting("box",
+                                    "expected xmin,ymin,xmax,ymax or "
+                                    "xmin,ymin,zmin,xmax,ymax,zmax, got '" +
+                                        text + "'");
+    }
+    const double inf = std::numeric_limits<double>::infinity();
+    BBoxd box;
+    box.min = v.size() == 4 ? Vec3d{v[0], v[1], -inf} : Vec3d{v[0], v[1], v[2]};
+    box.max = v.size() == 4 ? Vec3d{v[2], v[3], inf} : Vec3d{v[3], v[4], v[5]};
+    for (int a = 0; a < 3; ++a) {
+        if (!(box.min[a] <= box.max[a])) {
+            throw InputError::ofSetting("box", "its minimum exceeds its maximum: '" + text + "'");
+        }
+    }
+    return box;
 }
 
 void parseOrientation(const std::string& text, ReconstructSettings& s) {
@@ -191,6 +240,7 @@ Command addReconstructCommand(CLI::App& app) {
             o->settings.method =
                 o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
             o->settings.read.skipInvalid = o->skipInvalid;
+            o->settings.read.box = parseBox(o->box);
             o->settings.closeGaps = !o->keepGaps;
             if (!o->memoryLimit.empty()) o->tiles.memoryLimit = parseByteSize(o->memoryLimit);
             o->tiles.workDir = o->workDir;
@@ -233,6 +283,7 @@ Command addSplatCommand(CLI::App& app) {
                 o->settings.method =
                     o->method == "spheres" ? SplatMethod::Spheres : SplatMethod::Oriented;
                 o->settings.read.skipInvalid = o->skipInvalid;
+                o->settings.read.box = parseBox(o->box);
                 if (std::filesystem::path(o->output).extension() != ".vdb") {
                     throw InputError(o->output, "splat writes a .vdb file");
                 }

@@ -15,6 +15,7 @@ struct Options {
     double cell = 0.0;
     ReconstructSettings settings;
     bool skipInvalid = false;
+    std::string box;
 };
 
 }  // namespace
@@ -56,10 +57,12 @@ Command addSegmentCommand(CLI::App& app) {
     addSegmentOptions(sub, o->settings.segmentation);
     addOrientOptions(sub, o->orient, o->settings);
     sub->add_flag("--skip-invalid", o->skipInvalid, "Drop points with NaN/Inf coordinates");
+    addBoxOption(sub, o->box);
     sub->add_option("--report", o->report, "Write a JSON report (with every cluster) to this file");
     return {sub, [o] {
                 parseOrientation(o->orient, o->settings);
                 o->settings.read.skipInvalid = o->skipInvalid;
+                o->settings.read.box = parseBox(o->box);
                 Report report;
                 segmentToFiles(o->input, o->settings, {o->output, o->polygons, o->cell}, report);
                 printWarnings(report);
@@ -99,10 +102,12 @@ Command addHullCommand(CLI::App& app) {
     addSegmentOptions(sub, o->settings.segmentation);
     addOrientOptions(sub, o->orient, o->settings);
     sub->add_flag("--skip-invalid", o->skipInvalid, "Drop points with NaN/Inf coordinates");
+    addBoxOption(sub, o->box);
     sub->add_option("--report", o->report, "Write a JSON report to this file");
     return {sub, [o, convex, concave] {
                 parseOrientation(o->orient, o->settings);
                 o->settings.read.skipInvalid = o->skipInvalid;
+                o->settings.read.box = parseBox(o->box);
                 Report report;
                 hullToFiles(o->input, o->settings, *convex ? HullKind::Convex : HullKind::Concave,
                             o->output, o->cell, report);

@@ -73,6 +73,7 @@ std::string vdbrecon::cli::optionForSetting(const std::string& field) {
         {"smoothSteps", "--smooth"},
         {"segment", "--segment"},
         {"skipInvalid", "--skip-invalid"},
+        {"box", "--box"},
         {"distance", "--distance"},
         {"tileSize", "--tile-size"},
         {"memoryLimit", "--memory-limit"},

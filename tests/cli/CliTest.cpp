@@ -159,6 +159,7 @@ TEST(Cli, LazGivesTheFilesItsLasGives) {
           "compression: layered chunked, variable chunks", "LAZ chunks: 3", "M points/s"}) {
         EXPECT_NE(info.output.find(s), std::string::npos) << s << "\n" << info.output;
     }
+    const std::string box = "636000,849000,636700,849500";  // about half of the points
     for (const char* ext : {"las", "laz"}) {
         const auto in = quote(data / (std::string("autzen-3.") + ext));
         const auto out = [&](const char* name) { return quote(dir / (std::string(ext) + name)); };
@@ -167,16 +168,25 @@ TEST(Cli, LazGivesTheFilesItsLasGives) {
               "reconstruct " + in + " -o " + out("_mesh.ply") + " --no-preview",
               "reconstruct " + in + " -o " + out("_tiled.ply") + " --no-preview --tile-size 400",
               "segment " + in + " -o " + out("_segments.ply"),
-              "splat " + in + " -o " + out("_surface.vdb")}) {
+              "splat " + in + " -o " + out("_surface.vdb"),
+              "reconstruct " + in + " -o " + out("_box.ply") + " --no-preview --box " + box,
+              "reconstruct " + in + " -o " + out("_boxtiled.ply") +
+                  " --no-preview --tile-size 300 --box " + box}) {
             const CliRun r = runCli(args);
             EXPECT_EQ(r.code, 0) << args << "\n" << r.output;
         }
     }
-    for (const char* name : {"_points.ply", "_mesh.ply", "_tiled.ply", "_segments.ply"}) {
+    for (const char* name :
+         {"_points.ply", "_mesh.ply", "_tiled.ply", "_segments.ply", "_box.ply", "_boxtiled.ply"}) {
         EXPECT_EQ(test::readBytes(dir / (std::string("laz") + name)),
                   test::readBytes(dir / (std::string("las") + name)))
             << name;
     }
+    EXPECT_LT(test::readBytes(dir / "laz_box.ply").size(),
+              test::readBytes(dir / "laz_mesh.ply").size());
+    const CliRun bad = runCli("info " + quote(data / "autzen-3.laz") + " --box 1,2,3");
+    EXPECT_EQ(bad.code, 2);
+    EXPECT_NE(bad.output.find("(option --box)"), std::string::npos) << bad.output;
 }
 
 TEST(Cli, ConvertRoundTripsPointsAndMeshes) {

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <optional>
 #include <string_view>
 
@@ -44,7 +45,17 @@ struct LasHeader {
     bool compressed = false;  ///< LASzip marks LAZ by bits 7 and 6 of the point format
 };
 
+// COPC's info VLR (user id "copc", record 1): the octree's root cube and its first
+// hierarchy page.
+struct CopcInfo {
+    Vec3d center{};
+    double halfSize = 0;
+    std::uint64_t rootOffset = 0, rootBytes = 0;
+};
+
 constexpr std::size_t kVlrHeaderBytes = 54;
+constexpr std::size_t kCopcInfoBytes = 160;
+constexpr std::size_t kCopcEntryBytes = 32;
 constexpr std::uint16_t kLaszipRecordId = 22204;
 
 std::string formatDouble(double v) {
@@ -74,7 +85,77 @@ public:
               std::uint32_t stepPoints = kLazStepPoints)
         : mFile(file), mHeader(hd), mLayout(std::move(layout)), mStepPoints(stepPoints) {
         readChunkTable();
+        mTotalChunks = mChunks.size();
     }
+
+    /// Keeps only the chunks of the COPC octree nodes that meet @p box, in file order.
+    void selectCopcNodes(const CopcInfo& copc, const BBoxd& box) {
+        std::map<std::uint64_t, std::size_t> byOffset;
+        for (std::size_t i = 0; i < mChunks.size(); ++i) byOffset[mChunks[i].offset] = i;
+        std::vector<char> picked(mChunks.size(), 0);
+        std::vector<std::pair<std::uint64_t, std::uint64_t>> pages{
+            {copc.rootOffset, copc.rootBytes}};
+        std::size_t visited = 0;
+        std::vector<unsigned char> page;
+        while (!pages.empty()) {
+            const auto [at, bytes] = pages.back();
+            pages.pop_back();
+            const std::string where = "COPC hierarchy page at byte offset " + std::to_string(at);
+            // Each page holds at least one node with points, so there are no more pages than
+            // chunks (a cycle of pages would never end).
+            if (++visited > mChunks.size()) fail(where + ": more pages than the file has chunks");
+            if (bytes % kCopcEntryBytes != 0 || at > mFile.size() || bytes > mFile.size() - at) {
+                fail(where + ": " + std::to_string(bytes) +
+                     " bytes, not whole 32-byte entries inside the file");
+            }
+            page.resize(static_cast<std::size_t>(bytes));
+            mFile.seek(at);
+            mFile.readExact(page.data(), page.size(), "a COPC hierarchy page");
+            for (std::size_t e = 0; e < page.size(); e += kCopcEntryBytes) {
+                const unsigned char* p = page.data() + e;
+                const auto level = loadLittle<std::int32_t>(p);
+                const std::int32_t key[3] = {loadLittle<std::int32_t>(p + 4),
+                                             loadLittle<std::int32_t>(p + 8),
+                                             loadLittle<std::int32_t>(p + 12)};
+                const auto offset = loadLittle<std::uint64_t>(p + 16);
+                const auto size = loadLittle<std::int32_t>(p + 24);
+                const auto count = loadLittle<std::int32_t>(p + 28);
+                if (level < 0 || level > 30 || key[0] < 0 || key[1] < 0 || key[2] < 0 ||
+                    key[0] >> level || key[1] >> level || key[2] >> level) {
+                    fail(where + ": entry " + std::to_string(e / kCopcEntryBytes) +
+                         " has an impossible octree key");
+                }
+                // The node's cube: the root's, split level times.
+                const double side = 2 * copc.halfSize / double(1 << level);
+                bool meets = true;
+                for (int a = 0; a < 3; ++a) {
+                    const double lo = copc.center[a] - copc.halfSize + key[a] * side;
+                    meets = meets && lo <= box.max[a] && lo + side >= box.min[a];
+                }
+                if (!meets) continue;
+                if (count == -1) {
+                    pages.emplace_back(offset, static_cast<std::uint64_t>(std::max(size, 0)));
+                } else if (count > 0) {
+                    const auto it = byOffset.find(offset);
+                    if (it == byOffset.end() || mChunks[it->second].bytes != std::uint64_t(size) ||
+                        mChunks[it->second].points != std::uint32_t(count)) {
+                        fail(where + ": entry " + std::to_string(e / kCopcEntryBytes) + " (" +
+                             std::to_string(count) + " points, " + std::to_string(size) +
+                             " bytes at byte offset " + std::to_string(offset) +
+                             ") is no chunk of the chunk table");
+                    }
+                    picked[it->second] = 1;
+                }
+            }
+        }
+        std::vector<laz::Chunk> kept;
+        for (std::size_t i = 0; i < mChunks.size(); ++i) {
+            if (picked[i]) kept.push_back(mChunks[i]);
+        }
+        mChunks = std::move(kept);
+    }
+
+    std::size_t totalChunks() const { return mTotalChunks; }
     ~LazPoints() { mTasks.wait(); }
     LazPoints(const LazPoints&) = delete;
     LazPoints& operator=(const LazPoints&) = delete;
@@ -287,9 +368,10 @@ private:
     LasHeader mHeader;
     laz::Layout mLayout;
     const std::uint32_t mStepPoints;  ///< a chunk above it is decoded alone, this many at a time
-    std::vector<laz::Chunk> mChunks;
-    std::size_t mNext = 0;  ///< the first chunk not yet in a group
-    Group mGroups[2];       ///< the one being consumed, and the next one
+    std::vector<laz::Chunk> mChunks;  ///< those to read, in file order
+    std::size_t mTotalChunks = 0;     ///< in the chunk table
+    std::size_t mNext = 0;            ///< the first chunk not yet in a group
+    Group mGroups[2];                 ///< the one being consumed, and the next one
     int mCurrent = 0;
     bool mPending = false;  ///< the next group is decoding in mTasks
     tbb::task_group mTasks;
@@ -304,17 +386,24 @@ private:
 class LasPointReader final : public PointReader {
 public:
     LasPointReader(PointFileInfo info, const ReadOptions& options, std::unique_ptr<InputFile> file,
-                   const LasHeader& header, std::optional<laz::Layout> layout)
+                   const LasHeader& header, std::optional<laz::Layout> layout,
+                   const std::optional<CopcInfo>& copc)
         : PointReader(std::move(info), options), mFile(std::move(file)), mHeader(header) {
         if (layout) {
             mLaz = std::make_unique<LazPoints>(*mFile, mHeader, std::move(*layout));
             mInfo.facts.emplace_back("LAZ chunks", std::to_string(mLaz->chunkCount()));
+            if (copc && mOptions.box) {
+                mLaz->selectCopcNodes(*copc, *mOptions.box);
+                mInfo.facts.emplace_back("COPC nodes read (meeting the box)",
+                                         std::to_string(mLaz->chunkCount()) + " of " +
+                                             std::to_string(mLaz->totalChunks()));
+            }
         } else {
             mFile->seek(mHeader.pointOffset);
         }
     }
 
-    std::size_t read(PointBatch& batch, std::size_t maxPoints) override {
+    std::size_t readBatch(PointBatch& batch, std::size_t maxPoints) override {
         batch.clear();
         const std::uint64_t left = mHeader.pointCount - mDone;
         std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(left, maxPoints));
@@ -506,6 +595,7 @@ struct OpenedLas {
     LasHeader header;
     PointFileInfo info;
     std::optional<laz::Layout> layout;  ///< LAZ only
+    std::optional<CopcInfo> copc;       ///< COPC only
 };
 
 // Parses the header and, for LAZ, the VLR that describes the compression.
@@ -523,6 +613,7 @@ OpenedLas openLas(InputFile* file) {
     const LasHeader hd = parseLasHeader(h, got, file->size(), path);
     PointFileInfo info = lasInfo(path, hd, h);
     std::optional<laz::Layout> layout;
+    std::optional<CopcInfo> copcInfo;
     if (hd.compressed) {
         // The VLRs lie between the header and the point data; LASzip describes its items in
         // one of them. COPC puts its own VLR first.
@@ -545,7 +636,22 @@ OpenedLas openLas(InputFile* file) {
                                            std::to_string(at - kVlrHeaderBytes) +
                                            " runs into the point data");
             }
-            if (i == 0 && user.starts_with(std::string_view("copc\0", 5))) copc = true;
+            if (i == 0 && user.starts_with(std::string_view("copc\0", 5))) {
+                copc = true;
+                if (record == 1 && length >= kCopcInfoBytes) {
+                    unsigned char c[kCopcInfoBytes];
+                    file->readExact(c, sizeof c, "the COPC info VLR");
+                    CopcInfo ci;
+                    for (int a = 0; a < 3; ++a) ci.center[a] = loadLittle<double>(c + 8 * a);
+                    ci.halfSize = loadLittle<double>(c + 24);
+                    ci.rootOffset = loadLittle<std::uint64_t>(c + 40);
+                    ci.rootBytes = loadLittle<std::uint64_t>(c + 48);
+                    if (std::isfinite(ci.halfSize) && ci.halfSize > 0 &&
+                        std::isfinite(ci.center[0] + ci.center[1] + ci.center[2])) {
+                        copcInfo = ci;
+                    }
+                }
+            }
             if (user.starts_with("laszip encoded") && record == kLaszipRecordId) {
                 std::vector<unsigned char> payload(length);
                 file->readExact(payload.data(), payload.size(), "the 'laszip encoded' VLR");
@@ -568,7 +674,7 @@ OpenedLas openLas(InputFile* file) {
                                          ? std::string("variable chunks")
                                          : "chunks of " + std::to_string(layout->chunkSize)));
     }
-    return {hd, std::move(info), std::move(layout)};
+    return {hd, std::move(info), std::move(layout), copcInfo};
 }
 
 }  // namespace
@@ -577,7 +683,7 @@ std::unique_ptr<PointReader> openLasPoints(std::unique_ptr<InputFile> file,
                                            const ReadOptions& options) {
     OpenedLas las = openLas(file.get());
     return std::make_unique<LasPointReader>(std::move(las.info), options, std::move(file),
-                                            las.header, std::move(las.layout));
+                                            las.header, std::move(las.layout), las.copc);
 }
 
 std::vector<unsigned char> readLasRecords(const std::filesystem::path& path,

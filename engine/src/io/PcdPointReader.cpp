@@ -102,7 +102,7 @@ public:
           mMap(map),
           mBlock(std::move(block)) {}
 
-    std::size_t read(PointBatch& batch, std::size_t maxPoints) override {
+    std::size_t readBatch(PointBatch& batch, std::size_t maxPoints) override {
         batch.clear();
         while (batch.size() < maxPoints && mNext < mHeader.points) {
             switch (mHeader.data) {

@@ -110,7 +110,7 @@ public:
         }
     }
 
-    std::size_t read(PointBatch& batch, std::size_t maxPoints) override {
+    std::size_t readBatch(PointBatch& batch, std::size_t maxPoints) override {
         batch.clear();
         if (mRecordBytes > 0) {
             // Whole blocks of records, decoded in parallel; a block of only invalid points

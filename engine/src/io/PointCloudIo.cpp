@@ -47,6 +47,9 @@ PointCloud readPointCloud(const std::filesystem::path& path, const ReadOptions& 
     report.setCount("points_skipped_invalid", static_cast<std::int64_t>(reader->skippedInvalid()));
     report.setCount("points_skipped_no_return",
                     static_cast<std::int64_t>(reader->skippedNoReturn()));
+    if (options.box) {
+        report.setCount("points_outside_box", static_cast<std::int64_t>(reader->skippedOutside()));
+    }
     if (reader->skippedInvalid() > 0) {
         report.warn(std::to_string(reader->skippedInvalid()) +
                     " points with non-finite coordinates were dropped");

@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "io/FormatReaders.h"
 #include "vdbrecon/base/BinaryIo.h"
@@ -28,6 +29,35 @@ const char* pointFormatName(PointFormat format) {
 
 void PointBatch::clear() {
     forEachArray([](auto& values) { values.clear(); });
+}
+
+std::size_t PointReader::read(PointBatch& batch, std::size_t maxPoints) {
+    if (!mOptions.box) return readBatch(batch, maxPoints);
+    const BBoxd& box = *mOptions.box;
+    std::vector<char> keep;
+    for (;;) {
+        const std::size_t n = readBatch(batch, maxPoints);
+        if (n == 0) return 0;
+        keep.assign(n, 0);
+        std::size_t kept = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            const Vec3d& p = batch.positions[i];
+            keep[i] = p[0] >= box.min[0] && p[0] <= box.max[0] && p[1] >= box.min[1] &&
+                      p[1] <= box.max[1] && p[2] >= box.min[2] && p[2] <= box.max[2];
+            kept += keep[i] ? 1 : 0;
+        }
+        mSkippedOutside += n - kept;
+        if (kept == n) return n;
+        batch.forEachArray([&](auto& values) {
+            if (values.empty()) return;
+            std::size_t to = 0;
+            for (std::size_t i = 0; i < n; ++i) {
+                if (keep[i]) values[to++] = values[i];
+            }
+            values.resize(to);
+        });
+        if (kept > 0) return kept;
+    }
 }
 
 bool PointReader::finite(const Vec3d& p) {

@@ -94,7 +94,7 @@ public:
           mPending(std::move(firstDataLine)),
           mPtsIntensity(ptsIntensity) {}
 
-    std::size_t read(PointBatch& batch, std::size_t maxPoints) override {
+    std::size_t readBatch(PointBatch& batch, std::size_t maxPoints) override {
         batch.clear();
         const PointAttributes& attr = mInfo.attributes;
         while (batch.size() < maxPoints) {

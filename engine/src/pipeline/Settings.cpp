@@ -109,6 +109,10 @@ std::string describeSettings(const ReconstructSettings& s) {
         for (double v : *s.sensor) f += "|" + exact(v);
     }
     f += std::string("|") + (s.read.skipInvalid ? "skip" : "strict");
+    if (s.read.box) {
+        for (int a = 0; a < 3; ++a)
+            f += "|" + exact(s.read.box->min[a]) + "|" + exact(s.read.box->max[a]);
+    }
     f += std::string("|") + placementName(s.vertices);
     return f;
 }

@@ -6,6 +6,8 @@
 #include <tbb/task_arena.h>
 
 #include <cstring>
+#include <functional>
+#include <limits>
 
 #include "LazFiles.h"
 #include "ReadAll.h"
@@ -151,23 +153,139 @@ TEST(Laz, OneThreadAndTwoDecodeTheSame) {
     }
 }
 
-TEST(Laz, CopcIsReadAsTheLazItIs) {
-    // COPC: a LAZ 1.4 file whose first VLR is the "copc" info record.
+namespace {
+
+// lone-star-6.laz as a COPC file: PDAL's COPC info (its octree's root cube) as the first VLR,
+// and a hierarchy at the end: a root page whose one entry points to a page with the three
+// chunks' nodes, the keys they have in PDAL's lone-star.copc.laz. @p edit may change the
+// child page's entries (32 bytes each) before it is written.
+std::string copcFile(const std::function<void(std::string&)>& edit = {}) {
     const Laz f = lazFile("lone-star-6.laz");
     const std::size_t header = test::loadAt<std::uint16_t>(f.b, 94);
     std::string vlr(54 + 160, '\0');
     vlr.replace(2, 4, "copc");
     test::storeAt<std::uint16_t>(vlr, 18, 1);
     test::storeAt<std::uint16_t>(vlr, 20, 160);
+    const double root[4] = {515388.9821250001, 4918360.743875001, 2343.2761250001004,
+                            20.379875000100583};
+    for (int i = 0; i < 4; ++i) test::storeAt<double>(vlr, 54 + 8 * i, root[i]);
     std::string b = f.b.substr(0, header) + vlr + f.b.substr(header);
-    test::storeAt<std::uint32_t>(b, 96, f.pointOffset() + static_cast<std::uint32_t>(vlr.size()));
+    const std::uint64_t shift = vlr.size();
+    test::storeAt<std::uint32_t>(b, 96, f.pointOffset() + static_cast<std::uint32_t>(shift));
     test::storeAt<std::uint32_t>(b, 100, test::loadAt<std::uint32_t>(f.b, 100) + 1);
-    test::storeAt<std::uint64_t>(b, f.pointOffset() + vlr.size(), f.table() + vlr.size());
+    test::storeAt<std::uint64_t>(b, f.pointOffset() + shift, f.table() + shift);
+    auto entry = [](std::int32_t level, std::int32_t x, std::int32_t y, std::int32_t z,
+                    std::uint64_t offset, std::int32_t bytes, std::int32_t points) {
+        std::string e(32, '\0');
+        const std::int32_t key[4] = {level, x, y, z};
+        for (int i = 0; i < 4; ++i) test::storeAt<std::int32_t>(e, 4 * i, key[i]);
+        test::storeAt<std::uint64_t>(e, 16, offset);
+        test::storeAt<std::int32_t>(e, 24, bytes);
+        test::storeAt<std::int32_t>(e, 28, points);
+        return e;
+    };
+    const auto chunks = f.chunks();
+    const std::int32_t keys[3][3] = {{0, 2, 0}, {1, 2, 0}, {3, 3, 1}};
+    std::string child;
+    for (int i = 0; i < 3; ++i) {
+        child += entry(2, keys[i][0], keys[i][1], keys[i][2], chunks[i].offset + shift,
+                       static_cast<std::int32_t>(chunks[i].bytes),
+                       static_cast<std::int32_t>(chunks[i].points));
+    }
+    if (edit) edit(child);
+    const std::uint64_t childAt = b.size();
+    b += child;
+    const std::uint64_t rootAt = b.size();
+    b += entry(0, 0, 0, 0, childAt, static_cast<std::int32_t>(child.size()), -1);
+    test::storeAt<std::uint64_t>(b, header + 54 + 40, rootAt);
+    test::storeAt<std::uint64_t>(b, header + 54 + 48, 32);
+    return b;
+}
+
+test::ReadResult readBox(const std::filesystem::path& path, const BBoxd& box) {
+    ReadOptions options;
+    options.box = box;
+    return test::readAll(path, options);
+}
+
+std::string factOf(const PointFileInfo& info, const std::string& name) {
+    for (const auto& [k, v] : info.facts) {
+        if (k == name) return v;
+    }
+    return {};
+}
+
+}  // namespace
+
+TEST(Laz, CopcIsReadAsTheLazItIs) {
+    // Without a box the hierarchy is not needed: every point, as the LAZ it is.
     test::TempDir dir;
-    test::writeBytes(dir / "p.copc.laz", b);
+    test::writeBytes(dir / "p.copc.laz", copcFile());
     const test::ReadResult r = test::readAll(dir / "p.copc.laz");
     EXPECT_NE(r.info.encoding.find("COPC"), std::string::npos) << r.info.encoding;
     EXPECT_EQ(r.points.positions, test::readAll(kPdal / "lone-star-6.las").points.positions);
+}
+
+// A box reads only the COPC nodes that meet it, and gives the points that filtering every
+// point by the box gives.
+TEST(Laz, ACopcBoxReadsTheNodesThatMeetIt) {
+    test::TempDir dir;
+    test::writeBytes(dir / "p.copc.laz", copcFile());
+    const double inf = std::numeric_limits<double>::infinity();
+    struct Case {
+        BBoxd box;
+        const char* nodes;
+    };
+    const Case cases[] = {
+        {{{515399.2, 4918371, 2333.2}, {515399.7, 4918375, 2334}}, "1 of 3"},  // node 2-3-3-1
+        {{{515370, 4918360, -inf}, {515385, 4918370, inf}}, "2 of 3"},
+        {{{-inf, -inf, -inf}, {inf, inf, inf}}, "3 of 3"},
+        {{{0, 0, 0}, {1, 1, 1}}, "0 of 3"},
+    };
+    for (const Case& c : cases) {
+        const test::ReadResult copc = readBox(dir / "p.copc.laz", c.box);
+        const test::ReadResult all = readBox(kPdal / "lone-star-6.las", c.box);
+        EXPECT_EQ(copc.points.positions, all.points.positions) << c.nodes;
+        EXPECT_EQ(copc.points.intensities, all.points.intensities) << c.nodes;
+        EXPECT_EQ(factOf(copc.info, "COPC nodes read (meeting the box)"), c.nodes);
+    }
+    EXPECT_GT(readBox(dir / "p.copc.laz", cases[0].box).points.size(), 0u);
+    EXPECT_LT(readBox(dir / "p.copc.laz", cases[1].box).points.size(), 1530u);
+}
+
+TEST(LazMalformed, CorruptCopcHierarchiesAreNamed) {
+    test::TempDir dir;
+    const BBoxd all{{-1e300, -1e300, -1e300}, {1e300, 1e300, 1e300}};
+    auto refused = [&](const std::string& name, const std::string& bytes, const char* phrase) {
+        test::writeBytes(dir / name, bytes);
+        try {
+            readBox(dir / name, all);
+            ADD_FAILURE() << name << ": accepted";
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find(phrase), std::string::npos) << e.what();
+            EXPECT_NE(std::string(e.what()).find("COPC hierarchy page at byte offset"),
+                      std::string::npos)
+                << e.what();
+        }
+    };
+    refused("key.laz", copcFile([](std::string& c) { test::storeAt<std::int32_t>(c, 0, 31); }),
+            "impossible octree key");
+    refused("offset.laz",
+            copcFile([](std::string& c) { test::storeAt<std::uint64_t>(c, 16, 12345); }),
+            "is no chunk of the chunk table");
+    refused("points.laz", copcFile([](std::string& c) { test::storeAt<std::int32_t>(c, 28, 7); }),
+            "is no chunk of the chunk table");
+    refused("page.laz", copcFile([](std::string& c) {
+                test::storeAt<std::int32_t>(c, 28, -1);  // a page far past the end
+                test::storeAt<std::uint64_t>(c, 16, 1u << 30);
+            }),
+            "inside the file");
+    // A page that lists itself would never end.
+    std::string cyclic = copcFile();
+    const std::size_t root = cyclic.size() - 32;
+    test::storeAt<std::uint64_t>(cyclic, root + 16, root);
+    test::storeAt<std::int32_t>(cyclic, root + 24, 32);
+    refused("cycle.laz", cyclic, "more pages than the file has chunks");
 }
 
 TEST(LazMalformed, TruncatedFilesAndTablesAreNamed) {

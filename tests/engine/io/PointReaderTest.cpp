@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -344,5 +345,52 @@ TEST(PointReaderFromMemory, EveryFormatReadsAsFromTheFileAndErrorsNameTheInput) 
         if (!fileError.empty()) {
             EXPECT_EQ(detail(memoryError), detail(fileError));
         }
+    }
+}
+
+// A box keeps exactly the points inside it (faces included), with every attribute, in every
+// reader, and counts the rest.
+TEST(PointReaderBox, KeepsThePointsInsideWithTheirAttributes) {
+    test::TempDir dir;
+    const auto pts = test::randomPoints(5000, 41, {630000, 4900000, 100}, 50.0);
+    test::PlyOptions exact;
+    exact.doubleCoordinates = true;
+    test::writePly(dir / "p.ply", pts, exact);
+    const Vec3d& p7 = pts[7].position;  // on two of the box's faces
+    const BBoxd box{{p7[0], -1e300, p7[2] - 20}, {p7[0] + 20, 4900010, p7[2]}};
+    std::vector<std::size_t> inside;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+        const Vec3d& p = pts[i].position;
+        if (p[0] >= box.min[0] && p[0] <= box.max[0] && p[1] >= box.min[1] && p[1] <= box.max[1] &&
+            p[2] >= box.min[2] && p[2] <= box.max[2]) {
+            inside.push_back(i);
+        }
+    }
+    ASSERT_GT(inside.size(), 100u);
+    ASSERT_LT(inside.size(), 4000u);
+    ASSERT_NE(std::find(inside.begin(), inside.end(), std::size_t(7)), inside.end());
+    ReadOptions options;
+    options.box = box;
+    for (std::size_t batch : {1, 333, 100000}) {
+        auto reader = openPointReader(dir / "p.ply", options);
+        PointBatch b;
+        std::vector<std::size_t> got;
+        std::size_t at = 0;
+        while (const std::size_t n = reader->read(b, batch)) {
+            ASSERT_LE(n, batch);
+            ASSERT_EQ(b.normals.size(), n);
+            ASSERT_EQ(b.colors.size(), n);
+            ASSERT_EQ(b.labels.size(), n);
+            for (std::size_t i = 0; i < n; ++i, ++at) {
+                ASSERT_LT(at, inside.size());
+                const TestPoint& want = pts[inside[at]];
+                EXPECT_EQ(b.positions[i], want.position);
+                EXPECT_EQ(b.normals[i], want.normal);
+                EXPECT_EQ(b.colors[i], want.color);
+                EXPECT_EQ(b.labels[i], want.label);
+            }
+        }
+        EXPECT_EQ(at, inside.size()) << "batch " << batch;
+        EXPECT_EQ(reader->skippedOutside(), pts.size() - inside.size());
     }
 }

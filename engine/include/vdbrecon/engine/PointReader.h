@@ -30,6 +30,9 @@ struct ReadOptions {
     /// Drop points with a NaN or infinite coordinate (counted in skippedInvalid()) instead of
     /// refusing the file.
     bool skipInvalid = false;
+    /// Keep only the points inside this box, world coordinates, its faces included (the rest
+    /// are counted in skippedOutside()). A COPC file reads only the octree nodes that meet it.
+    std::optional<BBoxd> box;
 };
 
 /// @brief Which optional attributes a file provides.
@@ -88,21 +91,27 @@ public:
     const PointFileInfo& info() const { return mInfo; }
 
     /// @brief Reads up to @p maxPoints (must be > 0) valid points into @p batch, which is
-    /// cleared first.
+    /// cleared first; with ReadOptions::box, only points inside it.
     /// @return the number of points read; 0 once the file is exhausted.
     /// @throw InputError for malformed data (naming the byte offset or line) and, unless
     /// ReadOptions::skipInvalid, for the first point with a non-finite coordinate.
-    virtual std::size_t read(PointBatch& batch, std::size_t maxPoints) = 0;
+    std::size_t read(PointBatch& batch, std::size_t maxPoints);
 
     /// @brief Points dropped so far for non-finite coordinates (only with skipInvalid).
     std::uint64_t skippedInvalid() const { return mSkippedInvalid; }
     /// @brief Points dropped so far by the format's convention for "no return" (a PCD
     /// organized cloud's NaN points). Always skipped, never an error.
     std::uint64_t skippedNoReturn() const { return mSkippedNoReturn; }
+    /// @brief Points dropped so far for lying outside ReadOptions::box (not counting those of
+    /// COPC nodes that were never read).
+    std::uint64_t skippedOutside() const { return mSkippedOutside; }
 
 protected:
     PointReader(PointFileInfo info, ReadOptions options)
-        : mInfo(std::move(info)), mOptions(options) {}
+        : mInfo(std::move(info)), mOptions(std::move(options)) {}
+
+    /// @brief The format's own read(): up to @p maxPoints points, the box not applied.
+    virtual std::size_t readBatch(PointBatch& batch, std::size_t maxPoints) = 0;
 
     /// @brief Deals with a point that has a non-finite coordinate: counts it when
     /// skipInvalid is set, otherwise throws an InputError naming point @p index (0-based,
@@ -115,6 +124,7 @@ protected:
     ReadOptions mOptions;
     std::uint64_t mSkippedInvalid = 0;
     std::uint64_t mSkippedNoReturn = 0;
+    std::uint64_t mSkippedOutside = 0;
 };
 
 /// @brief Recognizes the format of @p path from its first bytes, then from its extension
