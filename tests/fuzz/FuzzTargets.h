@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 
@@ -32,10 +33,12 @@ inline std::span<const char> bytesOf(const std::uint8_t* data, std::size_t size)
 /// Reads every point of @p name's bytes. Contract checked: positions are finite (the readers
 /// refuse or skip anything else), every attribute array is empty or as long as the batch,
 /// and no batch is longer than asked for.
-inline void readPoints(const std::string& name, std::span<const char> bytes, bool skipInvalid) {
+inline void readPoints(const std::string& name, std::span<const char> bytes, bool skipInvalid,
+                       const std::optional<BBoxd>& box = std::nullopt) {
     try {
         ReadOptions options;
         options.skipInvalid = skipInvalid;
+        options.box = box;
         auto reader = openPointReader(std::make_unique<InputFile>(name, bytes), options);
         PointBatch batch;
         constexpr std::size_t kBatch = 1000;

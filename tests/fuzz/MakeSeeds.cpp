@@ -94,6 +94,12 @@ void writeSeeds(const fs::path& root) {
     for (const char* f : {"autzen-3.laz", "lone-star-6.laz"}) {
         writeBytes(laz / f, shrinkLaz(readBytes(fs::path(VDBRECON_TEST_DATA) / "pdal" / f), 60));
     }
+    // And as COPC, whose hierarchy the target walks for inputs of odd size (with a box).
+    const std::string shrunk = readBytes(laz / "lone-star-6.laz");
+    writeBytes(laz / "lone-star-6.copc.laz",
+               layeredLazAsCopc(shrunk, kLoneStarRoot, {{2, 0, 2, 0}}));
+    writeBytes(laz / "lone-star-6-odd.copc.laz",
+               layeredLazAsCopc(shrunk, kLoneStarRoot, {{2, 0, 2, 0}}) + std::string(1, '\0'));
     for (const char* data : {"ascii", "binary", "binary_compressed"}) {
         for (int variant = 0; variant < 2; ++variant) {
             PcdOptions o;

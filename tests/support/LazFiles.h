@@ -7,8 +7,10 @@
 // decoder under test; a round trip through the decoder checks both.
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -35,6 +37,59 @@ inline std::size_t laszipVlrPayload(const std::string& b) {
         at += 54 + loadAt<std::uint16_t>(b, at + 20);
     }
     return 0;
+}
+
+/// The root cube of PDAL's lone-star.copc.laz: centre x, y, z and half its side.
+constexpr double kLoneStarRoot[4] = {515388.9821250001, 4918360.743875001, 2343.2761250001004,
+                                     20.379875000100583};
+
+/// @brief A layered LAZ file (point format 6 without extra items) as a COPC file: a "copc"
+/// info VLR first, with the octree's root cube @p root, and at the end a hierarchy whose root
+/// page points to one page listing the file's chunks, in order, under @p keys (level, x, y, z
+/// each). @p edit may change that page's entries (32 bytes each) before it is written.
+inline std::string layeredLazAsCopc(const std::string& laz, const double root[4],
+                                    const std::vector<std::array<std::int32_t, 4>>& keys,
+                                    const std::function<void(std::string&)>& edit = {}) {
+    const std::size_t header = loadAt<std::uint16_t>(laz, 94);
+    const auto pointOffset = loadAt<std::uint32_t>(laz, 96);
+    std::string vlr(54 + 160, '\0');
+    vlr.replace(2, 4, "copc");
+    storeAt<std::uint16_t>(vlr, 18, 1);
+    storeAt<std::uint16_t>(vlr, 20, 160);
+    for (int i = 0; i < 4; ++i) storeAt<double>(vlr, 54 + 8 * i, root[i]);
+    const std::uint32_t shift = static_cast<std::uint32_t>(vlr.size());
+    std::string b = laz.substr(0, header) + vlr + laz.substr(header);
+    storeAt<std::uint32_t>(b, 96, pointOffset + shift);
+    storeAt<std::uint32_t>(b, 100, loadAt<std::uint32_t>(laz, 100) + 1);
+    storeAt<std::uint64_t>(b, pointOffset + shift, loadAt<std::uint64_t>(laz, pointOffset) + shift);
+    auto entry = [](const std::array<std::int32_t, 4>& key, std::uint64_t offset,
+                    std::int32_t bytes, std::int32_t points) {
+        std::string e(32, '\0');
+        for (int i = 0; i < 4; ++i) storeAt<std::int32_t>(e, 4 * i, key[i]);
+        storeAt<std::uint64_t>(e, 16, offset);
+        storeAt<std::int32_t>(e, 24, bytes);
+        storeAt<std::int32_t>(e, 28, points);
+        return e;
+    };
+    // The chunks, one after the other: the first record (30 bytes), the count, nine layer
+    // sizes and the layers.
+    std::string page;
+    std::uint64_t at = pointOffset + 8;
+    for (const auto& key : keys) {
+        std::uint64_t bytes = 30 + 4 + 36;
+        for (int l = 0; l < 9; ++l) bytes += loadAt<std::uint32_t>(laz, at + 34 + 4 * l);
+        page += entry(key, at + shift, static_cast<std::int32_t>(bytes),
+                      loadAt<std::int32_t>(laz, at + 30));
+        at += bytes;
+    }
+    if (edit) edit(page);
+    const std::uint64_t pageAt = b.size();
+    b += page;
+    const std::uint64_t rootAt = b.size();
+    b += entry({0, 0, 0, 0}, pageAt, static_cast<std::int32_t>(page.size()), -1);
+    storeAt<std::uint64_t>(b, header + 54 + 40, rootAt);
+    storeAt<std::uint64_t>(b, header + 54 + 48, 32);
+    return b;
 }
 
 /// @brief The bytes of a chunk table: version 0, the count, then each chunk's point count

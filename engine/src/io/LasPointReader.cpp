@@ -13,6 +13,7 @@
 #include <cstring>
 #include <map>
 #include <optional>
+#include <set>
 #include <string_view>
 
 #include "io/FormatReaders.h"
@@ -95,15 +96,19 @@ public:
         std::vector<char> picked(mChunks.size(), 0);
         std::vector<std::pair<std::uint64_t, std::uint64_t>> pages{
             {copc.rootOffset, copc.rootBytes}};
-        std::size_t visited = 0;
+        std::set<std::uint64_t> seen;
+        std::uint64_t pageBytes = 0;
         std::vector<unsigned char> page;
         while (!pages.empty()) {
             const auto [at, bytes] = pages.back();
             pages.pop_back();
             const std::string where = "COPC hierarchy page at byte offset " + std::to_string(at);
-            // Each page holds at least one node with points, so there are no more pages than
-            // chunks (a cycle of pages would never end).
-            if (++visited > mChunks.size()) fail(where + ": more pages than the file has chunks");
+            // Pages of a valid hierarchy neither repeat nor overlap: a page listed twice
+            // (a cycle would never end), or pages of more bytes than the file, are corrupt.
+            if (!seen.insert(at).second) fail(where + ": the page is listed twice");
+            if ((pageBytes += bytes) > mFile.size()) {
+                fail(where + ": the pages hold more bytes than the file");
+            }
             if (bytes % kCopcEntryBytes != 0 || at > mFile.size() || bytes > mFile.size() - at) {
                 fail(where + ": " + std::to_string(bytes) +
                      " bytes, not whole 32-byte entries inside the file");

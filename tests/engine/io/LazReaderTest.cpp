@@ -160,46 +160,8 @@ namespace {
 // chunks' nodes, the keys they have in PDAL's lone-star.copc.laz. @p edit may change the
 // child page's entries (32 bytes each) before it is written.
 std::string copcFile(const std::function<void(std::string&)>& edit = {}) {
-    const Laz f = lazFile("lone-star-6.laz");
-    const std::size_t header = test::loadAt<std::uint16_t>(f.b, 94);
-    std::string vlr(54 + 160, '\0');
-    vlr.replace(2, 4, "copc");
-    test::storeAt<std::uint16_t>(vlr, 18, 1);
-    test::storeAt<std::uint16_t>(vlr, 20, 160);
-    const double root[4] = {515388.9821250001, 4918360.743875001, 2343.2761250001004,
-                            20.379875000100583};
-    for (int i = 0; i < 4; ++i) test::storeAt<double>(vlr, 54 + 8 * i, root[i]);
-    std::string b = f.b.substr(0, header) + vlr + f.b.substr(header);
-    const std::uint64_t shift = vlr.size();
-    test::storeAt<std::uint32_t>(b, 96, f.pointOffset() + static_cast<std::uint32_t>(shift));
-    test::storeAt<std::uint32_t>(b, 100, test::loadAt<std::uint32_t>(f.b, 100) + 1);
-    test::storeAt<std::uint64_t>(b, f.pointOffset() + shift, f.table() + shift);
-    auto entry = [](std::int32_t level, std::int32_t x, std::int32_t y, std::int32_t z,
-                    std::uint64_t offset, std::int32_t bytes, std::int32_t points) {
-        std::string e(32, '\0');
-        const std::int32_t key[4] = {level, x, y, z};
-        for (int i = 0; i < 4; ++i) test::storeAt<std::int32_t>(e, 4 * i, key[i]);
-        test::storeAt<std::uint64_t>(e, 16, offset);
-        test::storeAt<std::int32_t>(e, 24, bytes);
-        test::storeAt<std::int32_t>(e, 28, points);
-        return e;
-    };
-    const auto chunks = f.chunks();
-    const std::int32_t keys[3][3] = {{0, 2, 0}, {1, 2, 0}, {3, 3, 1}};
-    std::string child;
-    for (int i = 0; i < 3; ++i) {
-        child += entry(2, keys[i][0], keys[i][1], keys[i][2], chunks[i].offset + shift,
-                       static_cast<std::int32_t>(chunks[i].bytes),
-                       static_cast<std::int32_t>(chunks[i].points));
-    }
-    if (edit) edit(child);
-    const std::uint64_t childAt = b.size();
-    b += child;
-    const std::uint64_t rootAt = b.size();
-    b += entry(0, 0, 0, 0, childAt, static_cast<std::int32_t>(child.size()), -1);
-    test::storeAt<std::uint64_t>(b, header + 54 + 40, rootAt);
-    test::storeAt<std::uint64_t>(b, header + 54 + 48, 32);
-    return b;
+    return test::layeredLazAsCopc(test::readBytes(kPdal / "lone-star-6.laz"), test::kLoneStarRoot,
+                                  {{2, 0, 2, 0}, {2, 1, 2, 0}, {2, 3, 3, 1}}, edit);
 }
 
 test::ReadResult readBox(const std::filesystem::path& path, const BBoxd& box) {
@@ -285,7 +247,7 @@ TEST(LazMalformed, CorruptCopcHierarchiesAreNamed) {
     const std::size_t root = cyclic.size() - 32;
     test::storeAt<std::uint64_t>(cyclic, root + 16, root);
     test::storeAt<std::int32_t>(cyclic, root + 24, 32);
-    refused("cycle.laz", cyclic, "more pages than the file has chunks");
+    refused("cycle.laz", cyclic, "the page is listed twice");
 }
 
 TEST(LazMalformed, TruncatedFilesAndTablesAreNamed) {
