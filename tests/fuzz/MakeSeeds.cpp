@@ -90,7 +90,8 @@ void writeSeeds(const fs::path& root) {
         }
     }
     // LAZ has no writer here: LASzip's own files, both compressors, shrunk to the first 60
-    // points of their first chunk so that each run decodes in a millisecond, not 70.
+    // points of their first chunk: the fuzzer's instrumentation makes every decoded point
+    // costly, and few points still reach every coder.
     for (const char* f : {"autzen-3.laz", "lone-star-6.laz"}) {
         writeBytes(laz / f, shrinkLaz(readBytes(fs::path(VDBRECON_TEST_DATA) / "pdal" / f), 60));
     }

@@ -166,7 +166,6 @@ public:
     LazPoints& operator=(const LazPoints&) = delete;
 
     std::size_t chunkCount() const { return mChunks.size(); }
-    const laz::Layout& layout() const { return mLayout; }
 
     // Up to @p n records, pointing into a buffer valid until the next call; 0 at the end.
     std::size_t next(std::size_t n, const unsigned char*& records) {

@@ -30,19 +30,6 @@ inline std::uint32_t returnLevel(std::uint32_t n, std::uint32_t r) {
     return n > r ? n - r : r - n;
 }
 
-// Lazily created models indexed by the previous byte value (most files use a handful).
-class ModelsByByte {
-public:
-    SymbolModel& operator[](std::uint8_t previous) {
-        auto& m = mModels[previous];
-        if (!m) m = std::make_unique<SymbolModel>(256);
-        return *m;
-    }
-
-private:
-    std::array<std::unique_ptr<SymbolModel>, 256> mModels;
-};
-
 // POINT10 version 2: the 20 bytes of formats 0-5. Which fields changed is one symbol; each
 // changed field is coded against the last value in the context of the return; x and y as
 // differences predicted by the median of the last five in that context; z against the last
@@ -93,7 +80,7 @@ public:
 private:
     unsigned char mLast[20] = {};
     SymbolModel mChanged{64};
-    ModelsByByte mBitByte, mClassification, mUserData;
+    LazyModels<256, 256> mBitByte, mClassification, mUserData;  // by the last value
     SymbolModel mScanAngle[2] = {SymbolModel(256), SymbolModel(256)};
     IntegerDecoder mIntensityCoder{16, 4};
     IntegerDecoder mSourceCoder{16};

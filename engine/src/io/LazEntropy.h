@@ -9,8 +9,10 @@
 // rounding decodes garbage. Arithmetic on coordinates wraps modulo 2^32 as the format does.
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <vector>
 
 namespace vdbrecon::detail::laz {
@@ -112,6 +114,21 @@ private:
     std::uint32_t mTotalCount = 0, mCycle = 0, mUntilUpdate = 0;
 };
 
+// Models created on first use, @p Symbols symbols each, indexed by a context (a previous
+// value, say); most chunks use a handful of the N.
+template <std::size_t N, std::uint32_t Symbols>
+class LazyModels {
+public:
+    SymbolModel& operator[](std::size_t i) {
+        auto& m = mModels[i];
+        if (!m) m = std::make_unique<SymbolModel>(Symbols);
+        return *m;
+    }
+
+private:
+    std::array<std::unique_ptr<SymbolModel>, N> mModels;
+};
+
 /// Decodes from a byte range; reading past its end yields zeros and sets overrun(), so that
 /// corrupt data can never read outside the buffer and is reported by the caller.
 class ArithmeticDecoder {
@@ -132,8 +149,6 @@ public:
     }
 
     bool overrun() const { return mOverrun; }
-    /// Bytes consumed so far.
-    const unsigned char* position() const { return mNext; }
 
     std::uint32_t decodeBit(BitModel& m) {
         const std::uint32_t x = m.mZeroProb * (mLength >> BitModel::kLengthShift);

@@ -88,20 +88,6 @@ struct Point14 {
     }
 };
 
-// Models created on first use, @p Symbols symbols each.
-template <std::size_t N, std::uint32_t Symbols>
-class LazyModels {
-public:
-    SymbolModel& operator[](std::size_t i) {
-        auto& m = mModels[i];
-        if (!m) m = std::make_unique<SymbolModel>(Symbols);
-        return *m;
-    }
-
-private:
-    std::array<std::unique_ptr<SymbolModel>, N> mModels;
-};
-
 // The layers of POINT14, in the order of the chunk.
 enum Layer { kXY, kZ, kClass, kFlags, kIntensity, kAngle, kUser, kSource, kTime, kLayers };
 const char* const kLayerNames[kLayers] = {

@@ -56,15 +56,11 @@ public:
     void init(const unsigned char* first) {
         for (int c = 0; c < 3; ++c) mLast[c] = load16(first + 2 * c);
     }
-    void initFrom(const std::uint32_t last[3]) {
-        for (int c = 0; c < 3; ++c) mLast[c] = last[c];
-    }
     /// Decodes the next colour into @p out (6 bytes) and makes it the last one.
     void decode(ArithmeticDecoder& dec, unsigned char* out) { decode(dec, out, mLast); }
     /// Decodes against, and updates, @p last: the layered coder of version 3 keeps using the
     /// previous channel's colour after a switch to a channel it has seen before.
     void decode(ArithmeticDecoder& dec, unsigned char* out, std::uint32_t last[3]);
-    std::uint32_t* last() { return mLast; }
 
 private:
     SymbolModel mUsed{128};
