@@ -43,7 +43,8 @@ vdbrecon_add_suite(vdbrecon_engine_tests
             engine/pipeline/GeoreferenceTest.cpp engine/pipeline/ReconstructTest.cpp
             engine/render/RenderTest.cpp engine/segment/SegmentTest.cpp
             engine/tiles/TilesTest.cpp
-    LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json PNG::PNG OpenEXR::OpenEXR)
+    LIBS vdbrecon::engine TBB::tbb nlohmann_json::nlohmann_json PNG::PNG OpenEXR::OpenEXR
+         Eigen3::Eigen)
 target_include_directories(vdbrecon_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 
 vdbrecon_add_suite(vdbrecon_cli_tests

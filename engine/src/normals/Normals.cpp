@@ -4,13 +4,13 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <nanoflann.hpp>
 #include <vector>
 
+#include "pipeline/Settings.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
 
@@ -43,25 +43,28 @@ inline float distance2(const Vec3f& p, const Vec3f& q) {
     return d;
 }
 
-// Every point's list by the k-d tree: the point itself, then the others by distance and
-// index. nanoflann orders equal distances as its tree meets them, so a coincident point could
-// come before the point itself, or push it off the list: its k + 1 nearest are taken and put
-// in that order.
-void treeNeighbours(const PointCloud& cloud, NeighbourGraph& g, bool threaded) {
+// The lists of the points `queries` (all of them when empty) by the k-d tree: the point
+// itself, then the others by distance and index. nanoflann orders equal distances as its
+// tree meets them, so a coincident point could come before the point itself, or push it off
+// the list: its k + 1 nearest are taken and put in that order.
+void treeNeighbours(const PointCloud& cloud, const std::vector<std::uint32_t>& queries,
+                    NeighbourGraph& g, bool threaded) {
     const std::size_t n = cloud.size(), k = g.k;
     const CloudAdaptor adaptor{cloud};
     // Leaves of 16 points suit k = 16 queries better than nanoflann's default of 10.
     const KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
     // k + 1 found, so that k - 1 others remain even where equal points hide the point itself.
     const std::size_t want = std::min(n, k + 1);
-    // Queries go in the tree's leaf order (its index permutation), so that consecutive queries
-    // walk the same nodes and points from cache, whatever the file's order.
-    detail::forRange(threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
+    // All queries go in the tree's leaf order (its index permutation), so that consecutive
+    // queries walk the same nodes and points from cache, whatever the file's order; a subset
+    // comes in its own order (the grid's, spatial too).
+    const std::size_t count = queries.empty() ? n : queries.size();
+    detail::forRange(threaded, count, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
         std::vector<std::uint32_t> found(want);
         std::vector<float> dist(want);
         std::vector<std::pair<float, std::uint32_t>> others;
         for (std::size_t t = r.begin(); t != r.end(); ++t) {
-            const std::size_t i = tree.vAcc[t];
+            const std::size_t i = queries.empty() ? tree.vAcc[t] : queries[t];
             const std::size_t got =
                 tree.knnSearch(cloud.positions[i].data(), want, found.data(), dist.data());
             others.clear();
@@ -80,6 +83,331 @@ void treeNeighbours(const PointCloud& cloud, NeighbourGraph& g, bool threaded) {
     });
 }
 
+// The grid search: the points in cubic cells of side s, sorted by cell (x, then y, then z),
+// so that the 3 x 3 x 3 cells around a point's own are nine runs of the sorted points. A
+// point's list from those candidates is exact when its last entry lies nearer than the
+// nearest face of the block: every point outside lies farther. s is a multiple of the mean
+// spacing h chosen so that on a surface the k - 1 nearest lie within about s, so most lists
+// are exact. The points left (the edges of the data, sparser parts) get a second and a third
+// pass with blocks of 5 and 9 cells a side; what is left after them (outliers far from all
+// others, or the points of crowded blocks: more than kMostCandidates candidates, a spacing
+// far below the mean) goes to the tree, or when only a few are left, against every point.
+// Every path gives the lists findNeighbours() states, exactly (the (distance, index) order),
+// so the graph does not depend on which one answered, nor on the thread count.
+constexpr std::size_t kMostCandidates = 1024;
+
+// The squared distances in float, as distance2() makes them, and the index, packed so that
+// integer order is (distance, index) order (non-negative floats order as their bits).
+inline std::uint64_t rankKey(float d2, std::uint32_t index) {
+    return (static_cast<std::uint64_t>(std::bit_cast<std::uint32_t>(d2)) << 32) | index;
+}
+
+// The `want` least of the `count` distinct keys, in order, into `out` (`keys` may be
+// reordered). For a few dozen keys, each key's rank among them, without branches, which
+// costs less than a sort whose comparisons the CPU cannot predict; built for AVX2 too, where
+// the comparisons go four at a time.
+constexpr std::size_t kRankedKeys = 48;
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
+void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::uint64_t* out) {
+    if (count > kRankedKeys) {  // the ranks would cost count^2
+        std::nth_element(keys, keys + (want - 1), keys + count);
+        std::sort(keys, keys + want);
+        std::copy(keys, keys + want, out);
+        return;
+    }
+    for (std::size_t j = 0; j < count; ++j) {
+        const std::uint64_t key = keys[j];
+        std::size_t rank = 0;
+        for (std::size_t l = 0; l < count; ++l) rank += keys[l] < key;
+        if (rank < want) out[rank] = key;
+    }
+}
+
+// Fills the lists that the grid decides; returns the points it leaves, in the grid's order.
+// `spacing`: the cloud's mean spacing (estimateSpacing()).
+std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, double spacing,
+                                          NeighbourGraph& g, bool threaded) {
+    const std::size_t n = cloud.size(), k = g.k;
+    std::vector<std::uint32_t> rest;
+    // On a surface sampled h apart the k - 1 nearest lie within about h sqrt((k - 1) / pi).
+    const double s = 1.3 * spacing * std::sqrt(static_cast<double>(k) / 3.14159265358979);
+    Vec3f lo = cloud.positions[0], hi = lo;
+    for (const Vec3f& p : cloud.positions) {
+        for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
+    }
+    bool fits = s > 0 && std::isfinite(s);
+    for (int a = 0; a < 3 && fits; ++a) fits = (double(hi[a]) - lo[a]) / s < double(1 << 20);
+    if (!fits) {
+        rest.resize(n);
+        for (std::size_t i = 0; i < n; ++i) rest[i] = static_cast<std::uint32_t>(i);
+        return rest;
+    }
+    auto cellOf = [&](const Vec3f& p, int a) {
+        return static_cast<std::int64_t>(std::floor((double(p[a]) - lo[a]) / s));
+    };
+    auto keyOf = [](std::int64_t x, std::int64_t y, std::int64_t z) {
+        return static_cast<std::uint64_t>((x << 42) | (y << 21) | z);
+    };
+    // Points by (cell, index): the same order for any thread count.
+    struct Entry {
+        std::uint64_t key;
+        std::uint32_t index;
+        bool operator<(const Entry& o) const {
+            return key != o.key ? key < o.key : index < o.index;
+        }
+    };
+    std::vector<Entry> entries(n);
+    detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            const Vec3f& p = cloud.positions[i];
+            entries[i] = {keyOf(cellOf(p, 0), cellOf(p, 1), cellOf(p, 2)),
+                          static_cast<std::uint32_t>(i)};
+        }
+    });
+    if (threaded) {
+        tbb::parallel_sort(entries.begin(), entries.end());
+    } else {
+        std::sort(entries.begin(), entries.end());
+    }
+    // The sorted points' coordinates and indices, and the cells: key and first point.
+    std::vector<float> xs(n), ys(n), zs(n);
+    std::vector<std::uint32_t> order(n);
+    detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t t = r.begin(); t != r.end(); ++t) {
+            order[t] = entries[t].index;
+            const Vec3f& p = cloud.positions[order[t]];
+            xs[t] = p[0], ys[t] = p[1], zs[t] = p[2];
+        }
+    });
+    std::vector<std::uint64_t> keys;
+    std::vector<std::uint32_t> starts;
+    for (std::size_t t = 0; t < n; ++t) {
+        if (t == 0 || entries[t].key != keys.back()) {
+            keys.push_back(entries[t].key);
+            starts.push_back(static_cast<std::uint32_t>(t));
+        }
+    }
+    starts.push_back(static_cast<std::uint32_t>(n));
+    std::vector<Entry>().swap(entries);
+    std::vector<std::uint8_t> decided(n, 0);
+    // One pass over `todo` (cells), for their undecided points, with the candidates of the
+    // cells within `reach` cells of theirs (a block of 2 reach + 1 cells a side): the lists
+    // whose last entry lies nearer than the block's nearest face.
+    auto pass = [&](const std::vector<std::uint32_t>& todo, std::int64_t reach, std::size_t most) {
+        detail::forRange(threaded, todo.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+            std::vector<float> cx, cy, cz;
+            std::vector<std::uint32_t> ci;
+            std::vector<std::uint64_t> best(k), picked;
+            for (std::size_t w = r.begin(); w != r.end(); ++w) {
+                const std::size_t c = todo[w];
+                const auto x = static_cast<std::int64_t>(keys[c] >> 42),
+                           y = static_cast<std::int64_t>((keys[c] >> 21) & 0x1fffff),
+                           z = static_cast<std::int64_t>(keys[c] & 0x1fffff);
+                // The candidates: runs of cells (x + dx, y + dy, z - reach .. z + reach).
+                cx.clear(), cy.clear(), cz.clear(), ci.clear();
+                for (std::int64_t dx = -reach; dx <= reach && ci.size() <= most; ++dx) {
+                    for (std::int64_t dy = -reach; dy <= reach; ++dy) {
+                        if (x + dx < 0 || y + dy < 0) continue;
+                        const std::uint64_t first =
+                            keyOf(x + dx, y + dy, std::max<std::int64_t>(z - reach, 0));
+                        const std::uint64_t last = keyOf(x + dx, y + dy, z + reach);
+                        const auto from = std::lower_bound(keys.begin(), keys.end(), first);
+                        const auto to = std::upper_bound(from, keys.end(), last);
+                        for (std::size_t t = starts[static_cast<std::size_t>(from - keys.begin())];
+                             t < starts[static_cast<std::size_t>(to - keys.begin())]; ++t) {
+                            cx.push_back(xs[t]), cy.push_back(ys[t]), cz.push_back(zs[t]);
+                            ci.push_back(order[t]);
+                        }
+                    }
+                }
+                const std::size_t m = ci.size();
+                if (m > most || m < k) continue;  // crowded, or too few: for the tree
+                double cellLo[3], cellHi[3];
+                const std::int64_t at[3] = {x, y, z};
+                for (int a = 0; a < 3; ++a) {
+                    cellLo[a] = lo[a] + s * static_cast<double>(at[a]);
+                    cellHi[a] = cellLo[a] + s;
+                }
+                const double margin = s * static_cast<double>(reach);
+                picked.resize(m);
+                // The previous query and its list, whose points bound this one's list: the
+                // same candidates, so k - 1 of them (the point itself aside) lie within the
+                // farthest of them from this one.
+                bool previous = false;
+                std::uint32_t prev = 0;
+                for (std::uint32_t t = starts[c]; t < starts[c + 1]; ++t) {
+                    const std::uint32_t i = order[t];
+                    if (decided[i]) continue;
+                    const float qx = xs[t], qy = ys[t], qz = zs[t];
+                    // A list is exact when its last entry lies nearer than the block's nearest
+                    // face (`reach` cells beyond the point's own cell's nearest face): every
+                    // point outside lies farther. Less a margin for the rounding of float
+                    // distances.
+                    const float q[3] = {qx, qy, qz};
+                    double face = INFINITY;
+                    for (int a = 0; a < 3; ++a) {
+                        face = std::min(
+                            {face, margin + (q[a] - cellLo[a]), margin + (cellHi[a] - q[a])});
+                    }
+                    const double certain = face * face * (1.0 - 1e-5);
+                    auto limit = static_cast<float>(certain);
+                    if (previous) {
+                        float farthest = distance2(cloud.positions[i], cloud.positions[prev]);
+                        for (std::size_t j = 0; j + 1 < k; ++j) {
+                            const auto other = static_cast<std::uint32_t>(best[j]);
+                            if (other != i) {
+                                farthest = std::max(farthest, distance2(cloud.positions[i],
+                                                                        cloud.positions[other]));
+                            }
+                        }
+                        limit = std::min(limit, farthest);
+                    }
+                    // The candidates within the bound (the point itself aside), keyed by
+                    // (distance, index), and the k - 1 least of them.
+                    std::size_t count = 0;
+                    for (std::size_t j = 0; j < m; ++j) {
+                        float d = 0.0f;
+                        const float ex = qx - cx[j], ey = qy - cy[j], ez = qz - cz[j];
+                        d += ex * ex;
+                        d += ey * ey;
+                        d += ez * ez;
+                        picked[count] = rankKey(d, ci[j]);
+                        count += (d <= limit) & (ci[j] != i);
+                    }
+                    if (count < k - 1) {
+                        previous = false;  // for a wider pass; the next query has no bound
+                        continue;
+                    }
+                    leastKeys(picked.data(), count, k - 1, best.data());
+                    previous = true, prev = i;
+                    const double last =
+                        std::bit_cast<float>(static_cast<std::uint32_t>(best[k - 2] >> 32));
+                    if (!(last < certain)) continue;
+                    std::uint32_t* row = &g.index[std::size_t(i) * k];
+                    row[0] = i;
+                    for (std::size_t j = 1; j < k; ++j)
+                        row[j] = static_cast<std::uint32_t>(best[j - 1]);
+                    decided[i] = 1;
+                }
+            }
+        });
+    };
+    std::vector<std::uint32_t> todo(keys.size());
+    for (std::size_t c = 0; c < todo.size(); ++c) todo[c] = static_cast<std::uint32_t>(c);
+    pass(todo, 1, kMostCandidates);
+    // The undecided points' cells again with wider blocks (the edges of the data and its
+    // sparser parts), which costs less than the tree's construction would.
+    for (const std::int64_t reach : {2, 4}) {
+        todo.clear();
+        for (std::size_t c = 0; c < keys.size(); ++c) {
+            for (std::uint32_t t = starts[c]; t < starts[c + 1]; ++t) {
+                if (!decided[order[t]]) {
+                    todo.push_back(static_cast<std::uint32_t>(c));
+                    break;
+                }
+            }
+        }
+        pass(todo, reach, static_cast<std::size_t>(reach * reach) * kMostCandidates);
+    }
+    for (std::size_t t = 0; t < n; ++t) {
+        if (!decided[order[t]]) rest.push_back(order[t]);
+    }
+    return rest;
+}
+
+// A symmetric 3 x 3 matrix by its upper triangle.
+struct Symmetric3 {
+    double xx, xy, xz, yy, yz, zz;
+};
+
+// The eigenvalues of m, ascending, and a unit eigenvector of the least (a zero vector when
+// m is zero), in closed form: the roots of the characteristic cubic by the trigonometric
+// formula (Smith 1961) on m shifted by its mean eigenvalue and scaled to unit size, and the
+// eigenvector as the longest cross product of two rows of m less that root, the direction
+// both rows are normal to. A neighbourhood's normal needs only this vector, which is why it
+// is not a general solver; in double it resolves the least eigenvalue to about 1e-15 of the
+// largest.
+void smallestEigenvector(const Symmetric3& m, double values[3], double vector[3]) {
+    const double shift = (m.xx + m.yy + m.zz) / 3.0;
+    const double a = m.xx - shift, b = m.yy - shift, c = m.zz - shift;
+    const double scale = std::max(
+        {std::abs(a), std::abs(b), std::abs(c), std::abs(m.xy), std::abs(m.xz), std::abs(m.yz)});
+    vector[0] = vector[1] = vector[2] = 0.0;
+    if (!(scale > 0)) {  // a multiple of the identity (or NaN): no least direction
+        values[0] = values[1] = values[2] = shift;
+        return;
+    }
+    const double xx = a / scale, yy = b / scale, zz = c / scale, xy = m.xy / scale,
+                 xz = m.xz / scale, yz = m.yz / scale;
+    // The shifted matrix B has trace 0: its roots are 2 sqrt(p) cos(phi + 2 pi j / 3) with
+    // p = tr(B^2) / 6 and cos(3 phi) = det(B) / (2 p^(3/2)).
+    const double p = (xx * xx + yy * yy + zz * zz + 2.0 * (xy * xy + xz * xz + yz * yz)) / 6.0;
+    const double det =
+        xx * (yy * zz - yz * yz) - xy * (xy * zz - yz * xz) + xz * (xy * yz - yy * xz);
+    const double sp = std::sqrt(p);
+    const double r = std::clamp(det / (2.0 * p * sp), -1.0, 1.0);
+    const double phi = std::acos(r) / 3.0;
+    constexpr double kThird = 2.0943951023931954923;  // 2 pi / 3
+    const double large = 2.0 * sp * std::cos(phi);
+    const double least = 2.0 * sp * std::cos(phi + kThird);
+    const double middle = -large - least;
+    values[0] = least * scale + shift;
+    values[1] = middle * scale + shift;
+    values[2] = large * scale + shift;
+    // Rows of B - least I; the eigenvector is normal to all three.
+    const double r0[3] = {xx - least, xy, xz}, r1[3] = {xy, yy - least, yz},
+                 r2[3] = {xz, yz, zz - least};
+    auto cross = [](const double* u, const double* v, double* w) {
+        w[0] = u[1] * v[2] - u[2] * v[1];
+        w[1] = u[2] * v[0] - u[0] * v[2];
+        w[2] = u[0] * v[1] - u[1] * v[0];
+        return w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    };
+    double c01[3], c02[3], c12[3];
+    const double n01 = cross(r0, r1, c01), n02 = cross(r0, r2, c02), n12 = cross(r1, r2, c12);
+    const double* best = c01;
+    double n = n01;
+    if (n02 > n) best = c02, n = n02;
+    if (n12 > n) best = c12, n = n12;
+    if (!(n > 0)) return;
+    const double inv = 1.0 / std::sqrt(n);
+    for (int k = 0; k < 3; ++k) vector[k] = best[k] * inv;
+}
+
+// The lists of the points `queries` against every point, for the few that the grid leaves.
+void bruteNeighbours(const PointCloud& cloud, const std::vector<std::uint32_t>& queries,
+                     NeighbourGraph& g, bool threaded) {
+    const std::size_t n = cloud.size(), k = g.k;
+    detail::forRange(threaded, queries.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+        std::vector<std::uint64_t> best(k);
+        for (std::size_t t = r.begin(); t != r.end(); ++t) {
+            const std::uint32_t i = queries[t];
+            std::size_t filled = 0;
+            for (std::size_t j = 0; j < n; ++j) {
+                if (j == i) continue;
+                const std::uint64_t key = rankKey(distance2(cloud.positions[i], cloud.positions[j]),
+                                                  static_cast<std::uint32_t>(j));
+                if (filled == k - 1 && key >= best[k - 2]) continue;
+                std::size_t slot = filled < k - 1 ? filled++ : k - 2;
+                for (; slot > 0 && best[slot - 1] > key; --slot) best[slot] = best[slot - 1];
+                best[slot] = key;
+            }
+            std::uint32_t* row = &g.index[std::size_t(i) * k];
+            row[0] = i;
+            std::size_t j = 1;
+            for (; j < k && j - 1 < filled; ++j) row[j] = static_cast<std::uint32_t>(best[j - 1]);
+            for (; j < k; ++j) row[j] = i;
+        }
+    });
+}
+
+// Clouds smaller than this go to the tree alone.
+constexpr std::size_t kGridPoints = 4096;
+// At most this many query-point pairs go to bruteNeighbours() rather than the tree.
+constexpr std::size_t kBruteForcePairs = std::size_t(1) << 23;
+
 }  // namespace
 
 NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded) {
@@ -91,7 +419,22 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
     if (n * g.k > 0xffffffffu)
         throw InputError("more than 2^32 neighbour entries (points x k); tile the input");
     g.index.resize(n * g.k);
-    treeNeighbours(cloud, g, threaded);
+    // The grid answers most points of a scan at a fraction of the tree's cost; the tree takes
+    // what it leaves (all of a cloud too small for the grid to pay).
+    std::vector<std::uint32_t> rest;
+    if (n >= kGridPoints) {
+        rest = gridNeighbours(
+            cloud, detail::estimateSpacing(cloud, std::max<std::size_t>(1, n / 1'000'000)), g,
+            threaded);
+        if (rest.empty()) return g;
+        // A few points left (outliers far from all others): each against every point costs
+        // less than the tree's construction.
+        if (rest.size() * n <= kBruteForcePairs) {
+            bruteNeighbours(cloud, rest, g, threaded);
+            return g;
+        }
+    }
+    treeNeighbours(cloud, rest, g, threaded);
     return g;
 }
 
@@ -122,32 +465,29 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
             }
             // Covariance about the neighbourhood's mean, relative to the query point for
             // precision.
-            Eigen::Vector3d mean = Eigen::Vector3d::Zero();
             const Vec3f& q = cloud.positions[i];
+            double mean[3] = {0.0, 0.0, 0.0};
             for (std::size_t j = 0; j < found; ++j) {
                 const Vec3f& p = cloud.positions[row[j]];
-                mean += Eigen::Vector3d(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                for (int a = 0; a < 3; ++a) mean[a] += double(p[a] - q[a]);
             }
-            mean /= static_cast<double>(found);
-            Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+            for (double& m : mean) m /= static_cast<double>(found);
+            Symmetric3 cov{};
             for (std::size_t j = 0; j < found; ++j) {
                 const Vec3f& p = cloud.positions[row[j]];
-                const Eigen::Vector3d d =
-                    Eigen::Vector3d(p[0] - q[0], p[1] - q[1], p[2] - q[2]) - mean;
-                cov += d * d.transpose();
+                const double d[3] = {double(p[0] - q[0]) - mean[0], double(p[1] - q[1]) - mean[1],
+                                     double(p[2] - q[2]) - mean[2]};
+                cov.xx += d[0] * d[0], cov.xy += d[0] * d[1], cov.xz += d[0] * d[2];
+                cov.yy += d[1] * d[1], cov.yz += d[1] * d[2], cov.zz += d[2] * d[2];
             }
-            // The closed-form 3x3 solver: several times faster than the iterative one, and
-            // accurate in double for the smallest eigenvector that a normal needs.
-            Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-            eig.computeDirect(cov);
-            const Eigen::Vector3d values = eig.eigenvalues();  // ascending
+            double values[3], normal[3];
+            smallestEigenvector(cov, values, normal);
             if (!(values[2] > 0) || values[1] < 1e-6 * values[2]) {
                 degenerate[i] = 1;
                 continue;
             }
-            const Eigen::Vector3d normal = eig.eigenvectors().col(0).normalized();
-            cloud.normals[i] = {static_cast<float>(normal.x()), static_cast<float>(normal.y()),
-                                static_cast<float>(normal.z())};
+            cloud.normals[i] = {static_cast<float>(normal[0]), static_cast<float>(normal[1]),
+                                static_cast<float>(normal[2])};
         }
     });
     return static_cast<std::size_t>(std::count(degenerate.begin(), degenerate.end(), 1));

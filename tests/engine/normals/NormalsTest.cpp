@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -37,6 +39,55 @@ TEST(Normals, PcaNormalsOnASphereAreWithinTwoDegrees) {
         sum += std::acos(std::min(1.0, d)) * 180.0 / std::numbers::pi;
     }
     EXPECT_LE(sum / static_cast<double>(c.size()), 2.0);
+}
+
+TEST(Normals, EachNormalIsItsNeighbourhoodsLeastPrincipalAxis) {
+    // Against an independent solver (Eigen's iterative QR on the covariance, where the
+    // estimator has its own closed form): neighbourhoods flat (normal to each axis), curved,
+    // noisy, anisotropic and far from the origin.
+    std::mt19937 rng(11);
+    std::normal_distribution<float> g(0.0f, 1.0f);
+    PointCloud c;
+    for (int i = 0; i < 3000; ++i) c.positions.push_back({g(rng), g(rng), 0.0f});  // planes
+    for (int i = 0; i < 3000; ++i) c.positions.push_back({-40.0f, g(rng), g(rng)});
+    for (int i = 0; i < 3000; ++i) c.positions.push_back({g(rng), -40.0f, g(rng)});
+    for (int i = 0; i < 3000; ++i)  // noisy, tilted
+        c.positions.push_back({10 + g(rng), g(rng), 0.3f * g(rng) + 0.01f * g(rng)});
+    for (int i = 0; i < 3000; ++i)  // blobs, axes 1 : 0.6 : 0.5
+        c.positions.push_back({20 + g(rng), 0.6f * g(rng), 0.5f * g(rng)});
+    for (int i = 0; i < 3000; ++i)  // a thin slab far out
+        c.positions.push_back({1e4f + g(rng), 1e4f + g(rng), 1e4f + 1e-3f * g(rng)});
+    const PointCloud sphere = spherePoints(3000, 1.0, 0.0, 4);
+    for (const Vec3f& p : sphere.positions) c.positions.push_back({p[0] - 20, p[1], p[2]});
+    const NeighbourGraph graph = findNeighbours(c, 16);
+    estimateNormals(c, graph);
+    std::size_t checked = 0, wrong = 0;
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        const std::uint32_t* row = &graph.index[i * graph.k];
+        auto offset = [&](std::uint32_t j) {
+            const Vec3f &p = c.positions[j], &q = c.positions[i];
+            return Eigen::Vector3d(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+        };
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        for (std::size_t j = 0; j < graph.k; ++j) mean += offset(row[j]);
+        mean /= double(graph.k);
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+        for (std::size_t j = 0; j < graph.k; ++j) {
+            const Eigen::Vector3d d = offset(row[j]) - mean;
+            cov += d * d.transpose();
+        }
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+        const Eigen::Vector3d values = eig.eigenvalues();
+        // Only where the least axis is defined: a gap to the next eigenvalue.
+        if (!(values[1] > 1.01 * values[0] + 1e-12 * values[2])) continue;
+        ++checked;
+        const Eigen::Vector3d n = eig.eigenvectors().col(0);
+        const Vec3f& m = c.normals[i];
+        const double dot = std::abs(n[0] * m[0] + n[1] * m[1] + n[2] * m[2]);
+        wrong += !(dot > 1.0 - 1e-6);
+    }
+    EXPECT_GT(checked, c.size() * 9 / 10);
+    EXPECT_EQ(wrong, 0u);
 }
 
 TEST(Normals, CollinearNeighbourhoodsAreFlaggedNotGuessed) {
@@ -144,13 +195,21 @@ void expectExactLists(const PointCloud& c, int k) {
         return d;
     };
     std::vector<std::pair<float, std::uint32_t>> all;
+    std::vector<float> d(n), sorted(n);
     std::size_t wrong = 0;
     for (std::size_t i = 0; i < n; ++i) {
+        // The (kk - 1)-th least distance of the others, then those within it, in order.
+        for (std::size_t j = 0; j < n; ++j) d[j] = j == i ? INFINITY : d2(i, j);
         all.clear();
-        for (std::size_t j = 0; j < n; ++j) {
-            if (j != i) all.emplace_back(d2(i, j), static_cast<std::uint32_t>(j));
+        if (kk > 1) {
+            sorted = d;
+            std::nth_element(sorted.begin(), sorted.begin() + (kk - 2), sorted.end());
+            const float last = sorted[kk - 2];
+            for (std::size_t j = 0; j < n; ++j) {
+                if (d[j] <= last) all.emplace_back(d[j], static_cast<std::uint32_t>(j));
+            }
+            std::sort(all.begin(), all.end());
         }
-        std::partial_sort(all.begin(), all.begin() + (kk - 1), all.end());
         const std::uint32_t* row = &g.index[i * kk];
         bool ok = row[0] == i;
         for (std::size_t s = 1; s < kk && ok; ++s) {
@@ -168,34 +227,47 @@ void expectExactLists(const PointCloud& c, int k) {
 TEST(Normals, NeighbourListsAreTheExactNearestOnesForAnyCloud) {
     std::mt19937 rng(7);
     std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-    // A surface sample (the grid's case), a volume, and a cloud of dense clusters with
-    // coincident points, sparse points between them and one far outlier (the tree's cases).
-    PointCloud sphere = test::spherePoints(4000, 1.0, 0.0, 3);
-    expectExactLists(sphere, 16);
-    PointCloud volume;
-    for (int i = 0; i < 3000; ++i) volume.positions.push_back({u(rng), u(rng), u(rng)});
-    expectExactLists(volume, 16);
-    PointCloud mixed;
-    for (int c = 0; c < 6; ++c) {
-        const Vec3f centre{u(rng), u(rng), u(rng)};
-        for (int i = 0; i < 400; ++i) {
-            const Vec3f p{centre[0] + 0.002f * u(rng), centre[1] + 0.002f * u(rng),
-                          centre[2] + 0.002f * u(rng)};
-            mixed.positions.push_back(p);
-            if (i % 10 == 0) mixed.positions.push_back(p);  // coincident
+    // Clouds of 4096 points and more go to the grid search first, which leaves to the tree
+    // the points it cannot decide; smaller ones to the tree alone. A surface sample (the
+    // grid's case), a volume, and a cloud of dense clusters with coincident points, sparse
+    // points between them and one far outlier (the tree's cases), each on both sides of that
+    // size.
+    for (const int size : {3000, 9000}) {
+        SCOPED_TRACE(size);
+        PointCloud sphere = test::spherePoints(static_cast<std::size_t>(size), 1.0, 0.0, 3);
+        expectExactLists(sphere, 16);
+        PointCloud volume;
+        for (int i = 0; i < size; ++i) volume.positions.push_back({u(rng), u(rng), u(rng)});
+        expectExactLists(volume, 16);
+        PointCloud mixed;
+        for (int c = 0; c < size / 500; ++c) {
+            const Vec3f centre{u(rng), u(rng), u(rng)};
+            for (int i = 0; i < 400; ++i) {
+                const Vec3f p{centre[0] + 0.002f * u(rng), centre[1] + 0.002f * u(rng),
+                              centre[2] + 0.002f * u(rng)};
+                mixed.positions.push_back(p);
+                if (i % 10 == 0) mixed.positions.push_back(p);  // coincident
+            }
         }
+        for (int i = 0; i < size / 10; ++i) mixed.positions.push_back({u(rng), u(rng), u(rng)});
+        mixed.positions.push_back({500.0f, 0.0f, 0.0f});
+        expectExactLists(mixed, 16);
+        expectExactLists(mixed, 2);
+        // A lattice: every distance a tie, and every point on a cell face of the grid.
+        PointCloud lattice;
+        const int side = size < 4096 ? 12 : 70;
+        for (int x = 0; x < side; ++x) {
+            for (int y = 0; y < side; ++y) lattice.positions.push_back({float(x), float(y), 0.0f});
+        }
+        std::shuffle(lattice.positions.begin(), lattice.positions.end(), rng);  // index != place
+        expectExactLists(lattice, 9);
     }
-    for (int i = 0; i < 300; ++i) mixed.positions.push_back({u(rng), u(rng), u(rng)});
-    mixed.positions.push_back({500.0f, 0.0f, 0.0f});
-    expectExactLists(mixed, 16);
-    expectExactLists(mixed, 2);
-    // A lattice: every distance a tie.
-    PointCloud lattice;
-    for (int x = 0; x < 12; ++x) {
-        for (int y = 0; y < 12; ++y) lattice.positions.push_back({float(x), float(y), 0.0f});
-    }
-    std::shuffle(lattice.positions.begin(), lattice.positions.end(), rng);  // index != place
-    expectExactLists(lattice, 9);
+    // A dense sphere in a sparse volume: the grid leaves thousands of points, which go to
+    // the tree.
+    PointCloud dense = test::spherePoints(6000, 0.1, 0.0, 9);
+    for (int i = 0; i < 6000; ++i)
+        dense.positions.push_back({10 * u(rng), 10 * u(rng), 10 * u(rng)});
+    expectExactLists(dense, 16);
     PointCloud few;
     few.positions = {{0, 0, 0}, {1, 0, 0}, {0, 2, 0}};
     expectExactLists(few, 16);

@@ -26,8 +26,10 @@ struct NeighbourGraph {
     std::vector<std::uint32_t> index;
 };
 
-/// @brief k-nearest-neighbour lists over a k-d tree (nanoflann), queries in parallel.
-/// Memory: 4 k bytes per point, plus the tree while it runs.
+/// @brief k-nearest-neighbour lists, queries in parallel: a uniform grid of cells about the
+/// k-th neighbour's distance apart answers most points, each list checked exact against the
+/// grid's geometry; a k-d tree (nanoflann) the points it leaves, and clouds under 4096 points.
+/// Memory: 4 k bytes per point, plus about 33 bytes per point while it runs.
 /// @throw InputError when @p neighbours < 2 or points x k reaches 2^32.
 NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded = true);
 
