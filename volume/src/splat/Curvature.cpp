@@ -171,7 +171,7 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
     float u[3], v[3];
     tangentBasis(p.n, u, v);
     Row p11 = zero, p12 = zero, p22 = zero, q11 = zero, q12 = zero, q22 = zero, mm = zero;
-    Row nearW = zero, nearHeight = zero, nearR2 = zero, height2 = zero, heightR2 = zero, r4 = zero;
+    Row nearW = zero, height2 = zero, heightR2 = zero, r4 = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
         std::memcpy(&x, &nb.x[j], sizeof x);
@@ -212,8 +212,6 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         c = c > zero ? c : zero;
         const Row wc = cosine >= kSameSide ? c * c : zero;
         nearW += wc;
-        nearHeight += wc * a;
-        nearR2 += wc * r2;
         height2 += wc * (a * a);
         heightR2 += wc * (a * r2);
         r4 += wc * (r2 * r2);
@@ -233,7 +231,7 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         shape.mm += mm[l];
     }
     float n = 0, d = 0, s = 0, above = 0, against = 0;
-    float sc = 0, aboveC = 0, dc = 0, above2 = 0, aboveR2 = 0, d2 = 0;
+    float sc = 0, above2 = 0, aboveR2 = 0, d2 = 0;
     for (int l = 0; l < 8; ++l) {
         against += opposed[l];
         n += num[l];
@@ -241,8 +239,6 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
         s += sw[l];
         above += height[l];
         sc += nearW[l];
-        aboveC += nearHeight[l];
-        dc += nearR2[l];
         above2 += height2[l];
         aboveR2 += heightR2[l];
         d2 += r4[l];
