@@ -13,7 +13,7 @@ packages=(
     libopenmpi-dev openmpi-bin
     libmimalloc-dev
     clang clang-format libclang-rt-14-dev
-    time python3
+    time python3 curl xz-utils
 )
 
 missing=()

@@ -9,9 +9,12 @@
 #
 # --thread: ThreadSanitizer, in build-tsan/ ($VDBRECON_TSAN_DIR), on the tests of the parallel
 # passes (splat, marching cubes, normals, orientation, segmentation, tiles, the pipeline).
-# It needs a oneTBB built with ThreadSanitizer first on LD_LIBRARY_PATH: Debian's libtbb.so
-# is not instrumented, so the sanitizer cannot see how TBB hands tasks between threads and
-# reports TBB's own task code (docs/robustness.md).
+# The tests run on oneTBB and OpenVDB built with ThreadSanitizer (scripts/tsan-deps.sh builds
+# the installed versions' sources into build-tsan/deps-tsan/, once): Debian's libtbb.so and
+# libopenvdb.so are not instrumented, so the sanitizer could not see how TBB hands tasks
+# between threads nor what OpenVDB's precompiled tools do in them, and would report their
+# hand-offs as races (docs/robustness.md). scripts/tsan.supp names the one race in OpenVDB's
+# own code that the tests meet, by its top frame.
 #
 # Both builds: -O1 -g1 (line tables are all a report needs, and full debug information would
 # double the build), NDEBUG as in the release build, mimalloc and the benchmarks left out
@@ -48,7 +51,19 @@ if [ "$mode" = address ]; then
 else
     cmake --build "$build" --target vdbrecon_volume_tests vdbrecon_mesh_tests \
         vdbrecon_engine_tests
-    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1"
+    deps="$build/deps-tsan/lib"
+    "$root/scripts/tsan-deps.sh" "$build/deps-tsan"
+    export LD_LIBRARY_PATH="$deps${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+    # The tests must load the instrumented libraries, not Debian's.
+    for exe in "$build"/tests/vdbrecon_{volume,mesh,engine}_tests; do
+        for lib in libtbb.so.12 libopenvdb.so.10.0; do
+            if ! ldd "$exe" | grep -q "$lib => $deps/"; then
+                echo "sanitize: $exe does not load $deps/$lib" >&2
+                exit 1
+            fi
+        done
+    done
+    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$root/scripts/tsan.supp"
     ctest --test-dir "$build" -j "$(nproc)" --output-on-failure \
         -R "Splat|MarchingCubes|Normals|Orient|Segment|Tiles|Reconstruct|Thread" \
         -E "NOT_BUILT|^Cli" "$@"
