@@ -13,8 +13,8 @@
 # packages' own versions (libtbb-dev, libopenvdb-dev), fetched from the Debian mirror
 # ($VDBRECON_DEBIAN_MIRROR, default http://deb.debian.org/debian) and checked against the
 # SHA-256 sums of the suite's source index; OpenVDB is configured as Debian's is, and its
-# generated version.h must equal the installed one (the same ABI). About two minutes for
-# libtbb and half an hour for libopenvdb on two cores.
+# generated version.h must equal the installed one (the same ABI). The OpenVDB build is long
+# (docs/benchmarks.md has its time).
 set -euo pipefail
 prefix=$1
 mirror=${VDBRECON_DEBIAN_MIRROR:-http://deb.debian.org/debian}

@@ -133,10 +133,7 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, double spacin
     std::vector<std::uint32_t> rest;
     // On a surface sampled h apart the k - 1 nearest lie within about h sqrt((k - 1) / pi).
     const double s = 1.3 * spacing * std::sqrt(static_cast<double>(k) / 3.14159265358979);
-    Vec3f lo = cloud.positions[0], hi = lo;
-    for (const Vec3f& p : cloud.positions) {
-        for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], p[a]), hi[a] = std::max(hi[a], p[a]);
-    }
+    const auto [lo, hi] = detail::localBounds(cloud);
     bool fits = s > 0 && std::isfinite(s);
     for (int a = 0; a < 3 && fits; ++a) fits = (double(hi[a]) - lo[a]) / s < double(1 << 20);
     if (!fits) {
