@@ -40,6 +40,7 @@ find_package(TBB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nanoflann REQUIRED)
 find_package(Qhull 8 REQUIRED)
+find_package(meshoptimizer 0.18 REQUIRED)
 find_package(PNG REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
 # Debian ships OpenVDB's find module (not a config package) in its own folder.

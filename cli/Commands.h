@@ -25,6 +25,8 @@ CLI::Validator positiveFinite();
 CLI::Validator threadCount();
 /// --vertices fitted|linear into @p placement, whose value is the default.
 CLI::Option* addVerticesOption(CLI::App* sub, VertexPlacement& placement);
+/// --simplify ERROR[v] and --target-ratio R into @p request.
+void addSimplifyOptions(CLI::App* sub, SimplifyRequest& request);
 
 struct Command {
     CLI::App* app;             ///< the subcommand's option table

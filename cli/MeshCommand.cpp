@@ -32,6 +32,7 @@ Command addMeshCommand(CLI::App& app) {
     sub->add_option("--isovalue", o->settings.isovalue, "Surface value (0 for level sets)")
         ->capture_default_str();
     addVerticesOption(sub, o->settings.vertices);
+    addSimplifyOptions(sub, o->settings.simplify);
     sub->add_option("--threads", o->settings.threads, "Worker threads (0: all cores)")
         ->check(threadCount())
         ->capture_default_str();
@@ -43,10 +44,10 @@ Command addMeshCommand(CLI::App& app) {
         sub, [o] {
             refuseOverwritingInput(o->input, o->output);
             refuseOverwritingInput(o->input, o->report);
-            // A PLY mesh of one grid goes to its file while marching cubes makes it:
-            // the mesh is never held, and its records are encoded by the workers.
-            const bool stream =
-                meshFormatFromPath(o->output) == MeshFormat::Ply && !o->settings.allGrids;
+            // A PLY mesh of one grid, not simplified, goes to its file while marching cubes makes
+            // it: the mesh is never held, and its records are encoded by the workers.
+            const bool stream = meshFormatFromPath(o->output) == MeshFormat::Ply &&
+                                !o->settings.allGrids && !o->settings.simplify.active();
             std::optional<PlyMeshFile> streamed;
             if (stream) streamed.emplace(o->output);
             Report report;

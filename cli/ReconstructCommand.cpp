@@ -214,6 +214,7 @@ Command addReconstructCommand(CLI::App& app) {
     sub->add_flag("--keep-gaps", o->keepGaps,
                   "Keep the mesh as marching cubes makes it: no removal of pieces of 16 triangles "
                   "or fewer, no filling of holes up to 2 pi R around (R: the support radius)");
+    addSimplifyOptions(sub, o->settings.simplify);
     CLI::App* tiling = sub->add_option_group("Tiles", "Inputs larger than memory; see the README");
     tiling
         ->add_option("--tile-size", o->tiles.tileSize,

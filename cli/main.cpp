@@ -119,6 +119,39 @@ CLI::Option* vdbrecon::cli::addVerticesOption(CLI::App* sub, VertexPlacement& pl
         ->default_str(placementName(placement));
 }
 
+void vdbrecon::cli::addSimplifyOptions(CLI::App* sub, SimplifyRequest& request) {
+    sub->add_option_function<std::string>(
+           "--simplify",
+           [&request](const std::string& text) {
+               const bool voxels = !text.empty() && (text.back() == 'v' || text.back() == 'V');
+               const std::string number = voxels ? text.substr(0, text.size() - 1) : text;
+               std::size_t used = 0;
+               double error = 0.0;
+               try {
+                   error = std::stod(number, &used);
+               } catch (const std::exception&) {
+                   used = 0;
+               }
+               if (used != number.size() || number.empty() || !std::isfinite(error) ||
+                   !(error > 0.0)) {
+                   throw CLI::ValidationError("--simplify",
+                                              "'" + text +
+                                                  "' is not an error > 0 in world units or, "
+                                                  "with a v, in voxels (e.g. 0.05 or 0.5v)");
+               }
+               request.error = error;
+               request.inVoxels = voxels;
+           },
+           "Simplify the mesh (meshoptimizer's edge collapses, each result checked): every "
+           "vertex of the mesh stays within ERROR of the result; open borders, segment borders "
+           "and topology are kept. ERROR in world units, or in voxels with a v (0.5v)")
+        ->type_name("ERROR");
+    sub->add_option("--target-ratio", request.targetRatio,
+                    "With --simplify: stop at this fraction of the triangles when the error "
+                    "allows fewer (default: as few as the error allows)")
+        ->check(CLI::Range(0.0, 1.0).description("in [0, 1]"));
+}
+
 std::string vdbrecon::cli::heapPages() {
 #if VDBRECON_MIMALLOC
     // Whether malloc really is mimalloc's: a library loaded ahead of it (a preload, a

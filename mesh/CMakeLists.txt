@@ -1,5 +1,5 @@
 # vdbrecon::mesh — triangle meshes and their files (PLY, OBJ, STL), the marching-cubes table
-# and extractor, mesh checks, convex hulls and planar polygons.
+# and extractor, mesh checks, gap closing, simplification, convex hulls and planar polygons.
 vdbrecon_add_module(mesh SOURCES
     src/GapClosing.cpp
     src/Hull.cpp
@@ -10,7 +10,8 @@ vdbrecon_add_module(mesh SOURCES
     src/MeshReaders.cpp
     src/MeshStreams.cpp
     src/PlanarPolygon.cpp
+    src/Simplify.cpp
     src/Triangulate.cpp)
 target_link_libraries(vdbrecon_mesh
     PUBLIC vdbrecon::volume
-    PRIVATE TBB::tbb Qhull::qhull_r $<BUILD_INTERFACE:vdbrecon_warnings>)
+    PRIVATE TBB::tbb Qhull::qhull_r meshoptimizer::meshoptimizer $<BUILD_INTERFACE:vdbrecon_warnings>)

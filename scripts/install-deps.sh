@@ -10,6 +10,7 @@ packages=(
     libopenexr-dev libimath-dev libpng-dev zlib1g-dev
     libgtest-dev libgmock-dev libbenchmark-dev
     libcli11-dev nlohmann-json3-dev libeigen3-dev libnanoflann-dev libqhull-dev
+    libmeshoptimizer-dev
     libopenmpi-dev openmpi-bin
     libmimalloc-dev
     clang clang-format libclang-rt-14-dev

@@ -32,6 +32,7 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/GapClosingTest.cpp mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp
             mesh/MeshCheckTest.cpp
             mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp
+            mesh/SimplifyTest.cpp
     LIBS vdbrecon::mesh TBB::tbb)
 
 # Mirrors engine/src: one folder per stage.

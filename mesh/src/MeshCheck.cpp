@@ -8,12 +8,16 @@
 #include <numeric>
 #include <vector>
 
+#include "TriangleGrid.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Memory.h"
 
 namespace vdbrecon {
 
 namespace {
+
+using detail::D3;
+using detail::TriangleGrid;
 
 // Union-find with path halving; deterministic given the order of unions.
 class DisjointSets {
@@ -33,155 +37,6 @@ public:
 
 private:
     std::vector<std::size_t> mParent;
-};
-
-struct D3 {
-    double x, y, z;
-};
-D3 operator-(const D3& a, const D3& b) {
-    return {a.x - b.x, a.y - b.y, a.z - b.z};
-}
-D3 operator+(const D3& a, const D3& b) {
-    return {a.x + b.x, a.y + b.y, a.z + b.z};
-}
-D3 operator*(const D3& a, double s) {
-    return {a.x * s, a.y * s, a.z * s};
-}
-double dot(const D3& a, const D3& b) {
-    return a.x * b.x + a.y * b.y + a.z * b.z;
-}
-D3 cross(const D3& a, const D3& b) {
-    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
-}
-double length(const D3& a) {
-    return std::sqrt(dot(a, a));
-}
-
-// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-D3 closestOnTriangle(const D3& p, const D3& a, const D3& b, const D3& c) {
-    const D3 ab = b - a, ac = c - a, ap = p - a;
-    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-    if (d1 <= 0 && d2 <= 0) return a;
-    const D3 bp = p - b;
-    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-    if (d3 >= 0 && d4 <= d3) return b;
-    const double vc = d1 * d4 - d3 * d2;
-    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
-    const D3 cp = p - c;
-    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-    if (d6 >= 0 && d5 <= d6) return c;
-    const double vb = d5 * d2 - d1 * d6;
-    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
-    const double va = d3 * d6 - d5 * d4;
-    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-    }
-    const double denom = 1.0 / (va + vb + vc);
-    return a + ab * (vb * denom) + ac * (vc * denom);
-}
-
-// Triangles bucketed into a uniform grid of cells, for nearest-triangle queries.
-class TriangleGrid {
-public:
-    TriangleGrid(const std::vector<D3>& points, const Buffer<std::array<std::uint32_t, 3>>& tris)
-        : mPoints(points), mTris(tris) {
-        for (const D3& p : points) {
-            mMin = {std::min(mMin.x, p.x), std::min(mMin.y, p.y), std::min(mMin.z, p.z)};
-            mMax = {std::max(mMax.x, p.x), std::max(mMax.y, p.y), std::max(mMax.z, p.z)};
-        }
-        const D3 ext = mMax - mMin;
-        const double volume =
-            std::max(ext.x, 1e-12) * std::max(ext.y, 1e-12) * std::max(ext.z, 1e-12);
-        // About two triangles per cell for a surface: cells ~ T, side from the box's volume,
-        // but never thinner than the box's largest side over 1024.
-        const double cells = std::max<double>(1.0, static_cast<double>(tris.size()));
-        mCell = std::max(std::cbrt(volume / cells), std::max({ext.x, ext.y, ext.z}) / 1024.0);
-        if (mCell <= 0) mCell = 1.0;
-        mDims = {dim(ext.x), dim(ext.y), dim(ext.z)};
-        std::vector<std::uint32_t> count(cellCount() + 1, 0);
-        forEachCell([&](std::size_t, std::size_t cell) { ++count[cell + 1]; });
-        std::partial_sum(count.begin(), count.end(), count.begin());
-        mStart = count;
-        mItems.resize(count.back());
-        forEachCell([&](std::size_t t, std::size_t cell) {
-            mItems[count[cell]++] = static_cast<std::uint32_t>(t);
-        });
-    }
-
-    /// Distance from p to the nearest triangle (infinity without triangles).
-    double distance(const D3& p) const {
-        if (mTris.empty()) return std::numeric_limits<double>::infinity();
-        const std::array<long, 3> c = {clampCell(p.x, mMin.x, 0), clampCell(p.y, mMin.y, 1),
-                                       clampCell(p.z, mMin.z, 2)};
-        // Distance from p to the grid box, which bounds what cells far away can offer.
-        const D3 outside = {std::max({mMin.x - p.x, 0.0, p.x - mMax.x}),
-                            std::max({mMin.y - p.y, 0.0, p.y - mMax.y}),
-                            std::max({mMin.z - p.z, 0.0, p.z - mMax.z})};
-        const double toBox = length(outside);
-        double best = std::numeric_limits<double>::infinity();
-        const long maxRing = std::max({mDims[0], mDims[1], mDims[2]});
-        for (long r = 0; r <= maxRing; ++r) {
-            for (long x = c[0] - r; x <= c[0] + r; ++x) {
-                for (long y = c[1] - r; y <= c[1] + r; ++y) {
-                    for (long z = c[2] - r; z <= c[2] + r; ++z) {
-                        if (std::max({std::labs(x - c[0]), std::labs(y - c[1]),
-                                      std::labs(z - c[2])}) != r)
-                            continue;
-                        if (x < 0 || y < 0 || z < 0 || x >= mDims[0] || y >= mDims[1] ||
-                            z >= mDims[2])
-                            continue;
-                        const std::size_t cell = index(x, y, z);
-                        for (std::uint32_t k = mStart[cell]; k < mStart[cell + 1]; ++k) {
-                            const auto& t = mTris[mItems[k]];
-                            const D3 q =
-                                closestOnTriangle(p, mPoints[t[0]], mPoints[t[1]], mPoints[t[2]]);
-                            best = std::min(best, length(p - q));
-                        }
-                    }
-                }
-            }
-            // Cells beyond ring r are at least r cells from p's (clamped) cell.
-            if (best <= toBox + static_cast<double>(r) * mCell) break;
-        }
-        return best;
-    }
-
-private:
-    long dim(double extent) const {
-        return std::max<long>(1, static_cast<long>(std::ceil(extent / mCell)) + 1);
-    }
-    std::size_t cellCount() const {
-        return static_cast<std::size_t>(mDims[0] * mDims[1] * mDims[2]);
-    }
-    std::size_t index(long x, long y, long z) const {
-        return static_cast<std::size_t>((x * mDims[1] + y) * mDims[2] + z);
-    }
-    long clampCell(double v, double lo, int axis) const {
-        return std::clamp(static_cast<long>(std::floor((v - lo) / mCell)), 0L, mDims[axis] - 1);
-    }
-    template <typename F>
-    void forEachCell(F f) const {
-        for (std::size_t t = 0; t < mTris.size(); ++t) {
-            const D3 &a = mPoints[mTris[t][0]], &b = mPoints[mTris[t][1]],
-                     &c = mPoints[mTris[t][2]];
-            const long x0 = clampCell(std::min({a.x, b.x, c.x}), mMin.x, 0),
-                       x1 = clampCell(std::max({a.x, b.x, c.x}), mMin.x, 0);
-            const long y0 = clampCell(std::min({a.y, b.y, c.y}), mMin.y, 1),
-                       y1 = clampCell(std::max({a.y, b.y, c.y}), mMin.y, 1);
-            const long z0 = clampCell(std::min({a.z, b.z, c.z}), mMin.z, 2),
-                       z1 = clampCell(std::max({a.z, b.z, c.z}), mMin.z, 2);
-            for (long x = x0; x <= x1; ++x)
-                for (long y = y0; y <= y1; ++y)
-                    for (long z = z0; z <= z1; ++z) f(t, index(x, y, z));
-        }
-    }
-
-    const std::vector<D3>& mPoints;
-    const Buffer<std::array<std::uint32_t, 3>>& mTris;
-    D3 mMin{1e300, 1e300, 1e300}, mMax{-1e300, -1e300, -1e300};
-    double mCell = 1.0;
-    std::array<long, 3> mDims{1, 1, 1};
-    std::vector<std::uint32_t> mStart, mItems;
 };
 
 std::vector<D3> localPoints(const TriangleMesh& m, const Vec3d& origin) {
@@ -348,7 +203,8 @@ MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& referen
         threshold = box.empty() ? 0.0 : 0.01 * length(ext);
     }
     r.threshold = threshold;
-    const TriangleGrid gridA(a, mesh.triangles), gridB(b, reference.triangles);
+    const TriangleGrid gridA(a, {mesh.triangles.data(), mesh.triangles.size()}),
+        gridB(b, {reference.triangles.data(), reference.triangles.size()});
     const std::vector<double> ab = directed(samples(a, mesh, samplesPerMesh), gridB);
     const std::vector<double> ba = directed(samples(b, reference, samplesPerMesh), gridA);
     auto summarize = [&](const std::vector<double>& d, double& mean, double& within,

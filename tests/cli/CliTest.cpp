@@ -318,6 +318,42 @@ TEST(CliMesh, AStreamedPlyHoldsTheBytesOfTheMeshWrittenWhole) {
     }
 }
 
+TEST(CliMesh, SimplifyGivesAClosedMeshWithinTheErrorAndRefusesNonsense) {
+    test::TempDir dir;
+    const auto vdb = writeSphereVdb(dir, "s.vdb");
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " -o " + quote(dir / "full.ply")).code, 0);
+    // A quarter of a voxel (0.5): 0.125 world units.
+    const CliRun r = runCli("mesh " + quote(vdb) + " --simplify 0.25v -o " + quote(dir / "s.ply") +
+                            " --report " + quote(dir / "r.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const std::string report = test::readBytes(dir / "r.json");
+    EXPECT_NE(report.find("\"simplify\""), std::string::npos) << report;
+    EXPECT_NE(report.find("\"triangles_before_simplify\""), std::string::npos) << report;
+    const TriangleMesh full = readMesh(dir / "full.ply"), simple = readMesh(dir / "s.ply");
+    EXPECT_LT(simple.triangleCount() * 4, full.triangleCount());
+    const MeshCheck c = checkMesh(simple);
+    EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
+    EXPECT_EQ(c.eulerCharacteristic, 2);
+    // The bound holds at the input's vertices (Simplify.h); `check` also samples inside the
+    // triangles, a sampled surface between vertices the bound holds at.
+    const MeshDistance d = compareMeshes(simple, full);
+    EXPECT_LE(d.referenceToMesh, 0.125 * 1.05);
+    // The same in world units; then values that are no error.
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " --simplify 0.125 -o " + quote(dir / "w.ply")).code,
+              0);
+    EXPECT_EQ(test::readBytes(dir / "w.ply"), test::readBytes(dir / "s.ply"));
+    for (const char* bad : {"0", "-1", "x", "1vv", "nan", "v"}) {
+        const CliRun b =
+            runCli("mesh " + quote(vdb) + " --simplify " + bad + " -o " + quote(dir / "b.ply"));
+        EXPECT_EQ(b.code, 1) << bad << ": " << b.output;
+    }
+    EXPECT_EQ(
+        runCli("mesh " + quote(vdb) + " --simplify 1 --target-ratio 2 -o " + quote(dir / "b.ply"))
+            .code,
+        1);
+    EXPECT_FALSE(std::filesystem::exists(dir / "b.ply"));
+}
+
 TEST(CliMesh, OneAndTwoThreadsWriteIdenticalFiles) {
     test::TempDir dir;
     const auto vdb = writeSphereVdb(dir, "s.vdb");

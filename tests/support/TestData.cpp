@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
 #include <random>
 #include <stdexcept>
 
@@ -75,6 +76,50 @@ std::vector<TestPoint> randomPoints(std::size_t n, std::uint64_t seed, const Vec
         p.label = static_cast<std::int32_t>(rng() % 100) - 1;
     }
     return pts;
+}
+
+TriangleMesh icosphere(int levels) {
+    const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+    std::vector<Vec3d> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0},
+                            {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
+                            {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+    std::vector<std::array<std::uint32_t, 3>> f = {
+        {0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+        {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+        {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+    auto unit = [](Vec3d p) {
+        const double l = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+        return Vec3d{p[0] / l, p[1] / l, p[2] / l};
+    };
+    for (auto& p : v) p = unit(p);
+    for (int l = 0; l < levels; ++l) {
+        std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mid;
+        auto middle = [&](std::uint32_t a, std::uint32_t b) {
+            const auto key = std::minmax(a, b);
+            auto it = mid.find(key);
+            if (it != mid.end()) return it->second;
+            v.push_back(unit({v[a][0] + v[b][0], v[a][1] + v[b][1], v[a][2] + v[b][2]}));
+            const auto i = static_cast<std::uint32_t>(v.size() - 1);
+            mid.emplace(key, i);
+            return i;
+        };
+        std::vector<std::array<std::uint32_t, 3>> next;
+        for (const auto& [a, b, c] : f) {
+            const std::uint32_t ab = middle(a, b), bc = middle(b, c), ca = middle(c, a);
+            next.push_back({a, ab, ca});
+            next.push_back({b, bc, ab});
+            next.push_back({c, ca, bc});
+            next.push_back({ab, bc, ca});
+        }
+        f = std::move(next);
+    }
+    TriangleMesh m;
+    for (const auto& p : v) {
+        m.positions.push_back({float(p[0]), float(p[1]), float(p[2])});
+        m.normals.push_back({float(p[0]), float(p[1]), float(p[2])});
+    }
+    for (const auto& t3 : f) m.triangles.push_back(t3);
+    return m;
 }
 
 TriangleMesh randomMesh(std::size_t vertices, std::size_t triangles, std::uint64_t seed,

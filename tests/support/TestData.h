@@ -46,6 +46,10 @@ std::vector<TestPoint> randomPoints(std::size_t n, std::uint64_t seed,
 TriangleMesh randomMesh(std::size_t vertices, std::size_t triangles, std::uint64_t seed,
                         bool normals, bool segments);
 
+/// The unit sphere as an icosahedron subdivided @p levels times (20 * 4^levels triangles),
+/// welded, counter-clockwise seen from outside, with exact normals; closed, genus 0.
+TriangleMesh icosphere(int levels);
+
 // ---- PLY -------------------------------------------------------------------------------
 struct PlyOptions {
     std::string encoding = "binary_little_endian";  // or "ascii", "binary_big_endian"

@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Morton.h"
 #include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon {
@@ -67,17 +68,6 @@ std::size_t PointCloud::bytesPerPoint() const {
 }
 
 namespace {
-
-// The 21 low bits of v spread to every third bit.
-std::uint64_t spreadBits(std::uint64_t v) {
-    v &= 0x1fffff;
-    v = (v | v << 32) & 0x1f00000000ffffull;
-    v = (v | v << 16) & 0x1f0000ff0000ffull;
-    v = (v | v << 8) & 0x100f00f00f00f00full;
-    v = (v | v << 4) & 0x10c30c30c30c30c3ull;
-    v = (v | v << 2) & 0x1249249249249249ull;
-    return v;
-}
 
 template <typename T>
 void permute(std::vector<T>& values, const std::vector<std::uint32_t>& order) {

@@ -22,6 +22,7 @@
 #include "vdbrecon/engine/Tiles.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/mesh/Simplify.h"
 #include "vdbrecon/volume/LevelSetOps.h"
 #include "vdbrecon/volume/Splat.h"
 #include "vdbrecon/volume/VdbIo.h"
@@ -29,6 +30,20 @@
 namespace vdbrecon {
 
 namespace {
+
+// Simplifies @p mesh as @p s asks (voxel units in @p voxel), adding to @p total.
+void simplifyInPlace(TriangleMesh& mesh, const ReconstructSettings& s, double voxel,
+                     SimplifyStats& total) {
+    const SimplifyStats one = simplifyMesh(mesh, s.simplify.forVoxel(voxel));
+    total.trianglesBefore += one.trianglesBefore;
+    total.trianglesAfter += one.trianglesAfter;
+    total.error = std::max(total.error, one.error);
+}
+
+void reportSimplify(const SimplifyStats& s, Report& report) {
+    report.setCount("triangles_before_simplify", static_cast<std::int64_t>(s.trianglesBefore));
+    report.setValue("simplify_error", s.error);
+}
 
 ReconstructRun reconstructUntiled(const std::filesystem::path& input, const ReconstructSettings& s,
                                   const ReconstructOutputs& outputs, Report& report,
@@ -193,6 +208,7 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
     // Each cluster's mesh closes its own gaps: the clusters' meshes are separate pieces.
     const GapSettings gaps = detail::gapSettingsOf(s, voxelSize);
     GapStats closed;
+    SimplifyStats simplified;
     auto addPart = [&](std::int32_t id, const PlaneCluster* plane,
                        const std::vector<std::uint32_t>& points) {
         const PointCloud part = pointsOf(cloud, points);
@@ -216,6 +232,7 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         mc.vertices = s.vertices;
         TriangleMesh mesh = extractSurface(*grid, mc);
         if (s.closeGaps) closed += closeGaps(mesh, gaps);
+        if (s.simplify.active()) simplifyInPlace(mesh, s, voxelSize, simplified);
         r.mesh.append(mesh, id);
         r.grids.push_back(grid);
     };
@@ -223,6 +240,7 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         addPart(seg.clusters[k].id, &seg.clusters[k], members[k]);
     addPart(-1, nullptr, members.back());
     if (s.closeGaps) detail::reportGaps(closed, report);
+    if (s.simplify.active()) reportSimplify(simplified, report);
 }
 
 // The whole cloud at once: reconstructCloud(); with @p file (not with s.segment), the mesh
@@ -269,6 +287,12 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         if (s.closeGaps && !file) {
             ScopedStage stage(report, "close_gaps");
             detail::reportGaps(closeGaps(r.mesh, detail::gapSettingsOf(s, r.voxelSize)), report);
+        }
+        if (s.simplify.active() && !file) {
+            ScopedStage stage(report, "simplify");
+            SimplifyStats simplified;
+            simplifyInPlace(r.mesh, s, r.voxelSize, simplified);
+            reportSimplify(simplified, report);
         }
     });
     std::int64_t active = 0, leaves = 0;
@@ -329,13 +353,13 @@ ReconstructRun reconstructUntiled(const std::filesystem::path& input, const Reco
                                   const ReconstructOutputs& outputs, Report& report,
                                   std::uint64_t memoryLimit) {
     checkOutputs(outputs);
-    // Without gap closing, which needs the whole mesh, a PLY mesh of one grid goes to its file
-    // while marching cubes makes it: the mesh is never held (about 48 bytes per vertex), and
-    // its records are encoded by the extraction's workers.
+    // Without gap closing and simplification, which need the whole mesh, a PLY mesh of one grid
+    // goes to its file while marching cubes makes it: the mesh is never held (about 48 bytes per
+    // vertex), and its records are encoded by the extraction's workers.
     std::optional<PlyMeshFile> streamed;
     const bool plyOfOneGrid =
         !outputs.mesh.empty() && meshFormatFromPath(outputs.mesh) == MeshFormat::Ply && !s.segment;
-    if (plyOfOneGrid && !s.closeGaps) streamed.emplace(outputs.mesh);
+    if (plyOfOneGrid && !s.closeGaps && !s.simplify.active()) streamed.emplace(outputs.mesh);
     PointCloud cloud = readPointCloud(input, s.read, report);
     if (cloud.empty()) throw InputError(input, "no points to reconstruct");
     checkGridMemory(input, cloud, s, memoryLimit);

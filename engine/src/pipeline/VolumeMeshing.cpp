@@ -4,6 +4,7 @@
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/mesh/MarchingCubes.h"
+#include "vdbrecon/mesh/Simplify.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon {
@@ -41,6 +42,8 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     if (file && settings.allGrids) {
         throw InputError("meshing every grid gives segment ids, which a streamed PLY has not");
     }
+    if (file && settings.simplify.active())
+        throw InputError("simplification needs the whole mesh, which a streamed PLY never holds");
     openvdb::GridPtrVec scalar;
     for (const auto& g : grids) {
         if (isScalar(*g)) scalar.push_back(g);
@@ -114,6 +117,26 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
         if (seconds > 0)
             report.setValue("active_voxels_per_second",
                             static_cast<double>(activeVoxels) / seconds);
+    }
+    if (settings.simplify.active()) {
+        // An error in voxels needs one voxel size; segments are simplified each on its own.
+        const double voxel = chosen.front().first->voxelSize()[0];
+        for (const auto& [grid, segment] : chosen) {
+            if (settings.simplify.inVoxels && grid->voxelSize()[0] != voxel) {
+                throw InputError(path,
+                                 "the grids to mesh have different voxel sizes, so an "
+                                 "error in voxels for --simplify means nothing; give it "
+                                 "in world units");
+            }
+        }
+        ScopedStage stage(report, "simplify");
+        SimplifyStats stats;
+        detail::runWithThreads(settings.threads, [&] {
+            stats = simplifyMesh(mesh, settings.simplify.forVoxel(voxel));
+        });
+        report.setCount("triangles_before_simplify",
+                        static_cast<std::int64_t>(stats.trianglesBefore));
+        report.setValue("simplify_error", stats.error);
     }
     report.setText("input", path.string());
     report.setText("grids", names);

@@ -16,6 +16,7 @@
 #include "vdbrecon/base/AtomicFile.h"
 #include "vdbrecon/mesh/GapClosing.h"
 #include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/mesh/Simplify.h"
 #include "vdbrecon/volume/VdbIo.h"
 
 namespace vdbrecon::detail {
@@ -182,6 +183,7 @@ void TileRun::merge() {
     std::vector<std::uint64_t> index;
     nlohmann::json tiles = nlohmann::json::array();
     std::uint64_t vertices = 0, triangles = 0, active = 0, leaves = 0;
+    SimplifyStats simplified;
     for (std::size_t t = 0; t < mPlan.tiles.size(); ++t) {
         const TileIndex& ti = mPlan.tiles[t].index;
         const TileResult r = readResult(resultFile(ti));
@@ -190,13 +192,23 @@ void TileRun::merge() {
         for (const std::string& w : r.warnings) mReport.warn("tile " + tileName(ti) + ": " + w);
         nlohmann::json entry = tileEntry(mPlan, ti, r, mSettings.bandVoxels);
         if (split) {
+            TriangleMesh mesh = r.mesh;
+            if (mSettings.simplify.active()) {
+                // The tile's cut is its open border, which simplification keeps vertex for
+                // vertex: the tiles still meet edge to edge.
+                const SimplifyStats one =
+                    simplifyMesh(mesh, mSettings.simplify.forVoxel(mPlan.voxelSize));
+                simplified.trianglesBefore += one.trianglesBefore;
+                simplified.error = std::max(simplified.error, one.error);
+                entry["triangles_before_simplify"] = one.trianglesBefore;
+            }
             if (!mOutputs.mesh.empty()) {
                 const std::string name = "tile_" + tileName(ti) + ext;
-                writeMesh(r.mesh, splitDir / name);
+                writeMesh(mesh, splitDir / name);
                 entry["mesh"] = name;
             }
-            vertices += r.mesh.vertexCount();
-            triangles += r.mesh.triangleCount();
+            vertices += mesh.vertexCount();
+            triangles += mesh.triangleCount();
         } else if (writer && closer) {
             TriangleMesh edited;
             if (closer->edit(t, r.mesh, joiner.number(r), edited, index)) {
@@ -251,6 +263,11 @@ void TileRun::merge() {
         file.stream() << manifest.dump(1) << "\n";
         file.commit();
         mReport.setText("tiles_folder", splitDir.string());
+    }
+    if (split && mSettings.simplify.active()) {
+        mReport.setCount("triangles_before_simplify",
+                         static_cast<std::int64_t>(simplified.trianglesBefore));
+        mReport.setValue("simplify_error", simplified.error);
     }
     mReport.setSection("tiles", tiles.dump());
     reportMerged(active, leaves, vertices, triangles);

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -342,6 +343,77 @@ TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
     }
     EXPECT_EQ(triangles, static_cast<std::uint64_t>(rm.count("triangles")));
     EXPECT_EQ(active, static_cast<std::uint64_t>(rm.count("active_voxels")));
+}
+
+// The open edges of @p m, each as its two end positions in world coordinates.
+std::set<std::array<double, 6>> openEdges(const TriangleMesh& m) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+    for (const auto& t : m.triangles) {
+        for (int e = 0; e < 3; ++e) ++uses[std::minmax(t[e], t[(e + 1) % 3])];
+    }
+    std::set<std::array<double, 6>> out;
+    for (const auto& [edge, count] : uses) {
+        if (count != 1) continue;
+        const Vec3d a = m.world(edge.first), b = m.world(edge.second);
+        out.insert({a[0], a[1], a[2], b[0], b[1], b[2]});
+    }
+    return out;
+}
+
+// Whether each edge of @p a has one in @p b with every coordinate within @p tolerance, and
+// the two have as many.
+bool sameEdges(const std::set<std::array<double, 6>>& a, const std::set<std::array<double, 6>>& b,
+               double tolerance) {
+    if (a.size() != b.size()) return false;
+    for (const auto& e : a) {
+        auto it = b.lower_bound({e[0] - tolerance, -1e300, -1e300, -1e300, -1e300, -1e300});
+        bool found = false;
+        for (; it != b.end() && (*it)[0] <= e[0] + tolerance && !found; ++it) {
+            found = true;
+            for (int c = 0; c < 6; ++c) found = found && std::abs((*it)[c] - e[c]) <= tolerance;
+        }
+        if (!found) return false;
+    }
+    return true;
+}
+
+TEST(Tiles, SimplifiedSplitTilesKeepTheBordersThatJoinThem) {
+    test::TempDir dir;
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    s.closeGaps = false;
+    ReconstructOutputs plain, simplified;
+    plain.mesh = dir / "plain.ply";
+    simplified.mesh = dir / "simple.ply";
+    TileSettings t = tilesOf(20.0);
+    t.splitTiles = true;
+    Report rp, rs;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, plain, rp));
+    s.simplify.error = 0.5;
+    s.simplify.inVoxels = true;
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), t, simplified, rs));
+    EXPECT_LT(rs.count("triangles") * 5, rp.count("triangles"));
+    EXPECT_EQ(rs.count("triangles_before_simplify"), rp.count("triangles"));
+    std::ifstream in(dir / "simple_tiles" / "manifest.json");
+    const nlohmann::json manifest = nlohmann::json::parse(in);
+    std::size_t tiles = 0;
+    for (const auto& tile : manifest.at("tiles")) {
+        if (!tile.contains("mesh")) continue;
+        const std::string name = tile.at("mesh").get<std::string>();
+        const TriangleMesh a = readMesh(dir / "plain_tiles" / name),
+                           b = readMesh(dir / "simple_tiles" / name);
+        // Every open edge, the tile's cut included, is kept vertex for vertex: the tiles
+        // meet where they met before. (The files' float frames differ: to 0.49 mm.)
+        EXPECT_TRUE(sameEdges(openEdges(a), openEdges(b), 1e-3)) << name;
+        EXPECT_LE(b.triangleCount(), a.triangleCount()) << name;
+        EXPECT_TRUE(checkMesh(b).manifold() || !checkMesh(a).manifold()) << name;
+        ++tiles;
+    }
+    EXPECT_GT(tiles, 1u);
+    // Merged tiles never hold the whole mesh to simplify.
+    t.splitTiles = false;
+    Report rm;
+    EXPECT_THROW(reconstructTiles(cityFile(), s, gridOf(20.0), t, simplified, rm), InputError);
 }
 
 TEST(Tiles, SettingsThatNeedTheWholeCloudAndTooSmallTilesAreRefused) {

@@ -14,6 +14,7 @@
 #include "vdbrecon/engine/PointReader.h"
 #include "vdbrecon/engine/Report.h"
 #include "vdbrecon/engine/Segment.h"
+#include "vdbrecon/mesh/Simplify.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 #include "vdbrecon/mesh/VertexPlacement.h"
 #include "vdbrecon/volume/VdbOptions.h"
@@ -59,6 +60,10 @@ struct ReconstructSettings {
     /// fewer go, and holes whose rim is at most 2 pi R long (R: the splat's support radius)
     /// are filled. False: the mesh is marching cubes' as it is.
     bool closeGaps = true;
+    /// Simplify the mesh after gap closing (Simplify.h), each segment's on its own; none by
+    /// default. A tiled run takes it only with TileSettings::splitTiles (each tile's mesh on its
+    /// own, its cut kept); a merged one refuses it (InputError).
+    SimplifyRequest simplify;
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
     int threads = 0;              ///< 0: every core; results are identical for any count

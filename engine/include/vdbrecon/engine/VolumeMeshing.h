@@ -7,6 +7,7 @@
 
 #include "vdbrecon/engine/Report.h"
 #include "vdbrecon/mesh/MeshIo.h"
+#include "vdbrecon/mesh/Simplify.h"
 #include "vdbrecon/mesh/TriangleMesh.h"
 #include "vdbrecon/mesh/VertexPlacement.h"
 
@@ -26,6 +27,9 @@ struct VolumeMeshSettings {
     VertexPlacement vertices = VertexPlacement::Linear;
     /// Worker threads; 0 uses every core. The mesh is identical for any count.
     int threads = 0;
+    /// Simplify the mesh (Simplify.h), each grid's part on its own; an error in voxels needs
+    /// the grids to share one voxel size.
+    SimplifyRequest simplify;
 };
 
 /// @brief Reads @p path and extracts the chosen grids' isosurfaces.
@@ -33,9 +37,10 @@ struct VolumeMeshSettings {
 /// With @p file (one grid: not allGrids), the mesh goes to the file while marching cubes
 /// makes it, and the returned mesh is empty: the mesh is never held, and the file's bytes are
 /// those writeMesh() gives. The caller commits the file.
-/// Adds stages "read_vdb" and "extract", counts "grids", "active_voxels", "leaf_nodes",
-/// "vertices", "triangles", the value "active_voxels_per_second" and the text "grids"
-/// (names, comma separated) to @p report.
+/// Adds stages "read_vdb", "extract" and (with settings.simplify) "simplify", counts "grids",
+/// "active_voxels", "leaf_nodes", "vertices", "triangles", the value "active_voxels_per_second" and
+/// the text "grids" (names, comma separated) to @p report; with settings.simplify, the count
+/// "triangles_before_simplify" and the value "simplify_error" (world units) too.
 /// @throw IoError when the file cannot be opened; InputError when it is not a VDB file, the
 /// named grid is missing (the message lists the grids there are), or no scalar grid exists.
 TriangleMesh meshVolumeFile(const std::filesystem::path& path, const VolumeMeshSettings& settings,

@@ -1,0 +1,518 @@
+#include "vdbrecon/mesh/Simplify.h"
+
+#include <meshoptimizer.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "TriangleGrid.h"
+#include "vdbrecon/base/Error.h"
+#include "vdbrecon/base/Morton.h"
+
+namespace vdbrecon {
+
+namespace {
+
+using Triangle = std::array<std::uint32_t, 3>;
+
+constexpr std::uint32_t kNone = 0xffffffffu;
+// Rounds of simplifyParts() before the parts still broken are given up.
+constexpr int kRounds = 64;
+// The share of the error bound that meshoptimizer's own estimate (a mean of squared
+// distances to the planes of the triangles merged, which the true distance exceeds several
+// times over) may reach. checkError() enforces the bound; a smaller share spends less time
+// on vertices frozen for it, a larger one leaves fewer triangles.
+constexpr double kEstimateShare = 0.5;
+
+// What the triangles around a vertex form.
+enum LinkKind : std::uint8_t { kUnused, kHalfDisc, kDisc, kBroken };
+
+// Each vertex's LinkKind in @p triangles (ids of @p positions). Its link (the edges opposite
+// it, each directed as its triangle runs) is one directed path (a half-disc: the vertex is on
+// an open border), one directed cycle (a disc), or anything else (broken): a non-manifold
+// edge, a duplicate or flipped triangle, a pinched vertex or a zero-area triangle shows at one
+// of its corners.
+std::vector<std::uint8_t> linkKinds(const std::vector<Triangle>& triangles,
+                                    std::span<const Vec3f> positions) {
+    const std::size_t n = positions.size();
+    std::vector<std::uint32_t> offset(n + 1, 0);
+    for (const Triangle& t : triangles) {
+        for (const std::uint32_t v : t) ++offset[v + 1];
+    }
+    std::partial_sum(offset.begin(), offset.end(), offset.begin());
+    // Each corner's link edge: (next, previous) around its triangle.
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> link(offset[n]);
+    std::vector<std::uint32_t> at(offset.begin(), offset.end() - 1);
+    std::vector<std::uint8_t> kind(n, kUnused);
+    for (const Triangle& t : triangles) {
+        const Vec3f &a = positions[t[0]], &b = positions[t[1]], &c = positions[t[2]];
+        const double ux = double(b[0]) - a[0], uy = double(b[1]) - a[1], uz = double(b[2]) - a[2];
+        const double vx = double(c[0]) - a[0], vy = double(c[1]) - a[1], vz = double(c[2]) - a[2];
+        const double cx = uy * vz - uz * vy, cy = uz * vx - ux * vz, cz = ux * vy - uy * vx;
+        const bool flat = cx == 0.0 && cy == 0.0 && cz == 0.0;
+        for (int corner = 0; corner < 3; ++corner) {
+            const std::uint32_t v = t[corner];
+            link[at[v]++] = {t[(corner + 1) % 3], t[(corner + 2) % 3]};
+            if (flat || t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) kind[v] = kBroken;
+        }
+    }
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> edges;
+    std::vector<std::uint32_t> ends;
+    for (std::uint32_t v = 0; v < n; ++v) {
+        if (kind[v] == kBroken || offset[v] == offset[v + 1]) continue;
+        edges.assign(link.begin() + offset[v], link.begin() + offset[v + 1]);
+        std::sort(edges.begin(), edges.end());
+        ends.clear();
+        for (const auto& e : edges) ends.push_back(e.second);
+        std::sort(ends.begin(), ends.end());
+        // At most one edge leaves and one enters each ring vertex, and at most one path starts.
+        bool ok = std::adjacent_find(ends.begin(), ends.end()) == ends.end();
+        std::size_t starts = 0, start = 0;
+        for (std::size_t e = 0; e < edges.size() && ok; ++e) {
+            if (e > 0 && edges[e].first == edges[e - 1].first) ok = false;
+            if (!std::binary_search(ends.begin(), ends.end(), edges[e].first)) {
+                ++starts;
+                start = e;
+            }
+        }
+        if (ok && starts > 1) ok = false;
+        if (ok) {
+            // One walk from the path's start (or anywhere on a cycle) must cover every edge.
+            std::size_t e = start, steps = 0;
+            const std::uint32_t first = edges[e].first;
+            while (steps < edges.size()) {
+                ++steps;
+                const std::uint32_t next = edges[e].second;
+                if (next == first) break;
+                const auto it = std::lower_bound(edges.begin(), edges.end(),
+                                                 std::make_pair(next, std::uint32_t{0}));
+                if (it == edges.end() || it->first != next) break;
+                e = static_cast<std::size_t>(it - edges.begin());
+            }
+            ok = steps == edges.size();
+        }
+        // A cycle of two edges is a pillow: two triangles on the same three corners.
+        if (ok && starts == 0 && edges.size() < 3) ok = false;
+        kind[v] = !ok ? kBroken : starts == 1 ? kHalfDisc : kDisc;
+    }
+    return kind;
+}
+
+// One piece of the mesh simplified on its own: its open borders, against the rest of the mesh
+// or the mesh's own, are locked, and so are the rings of its frozen vertices, whose triangles
+// it keeps as they came.
+struct Part {
+    std::vector<Triangle> input;        // mesh vertex ids
+    std::vector<Triangle> reference;    // the surface to stay within the error of; empty: input
+    std::size_t target = 0;             // triangles; 0: as few as the error allows
+    std::vector<std::uint32_t> frozen;  // mesh vertex ids, ascending
+    bool freezeBorder = false;          // freeze the vertices on the part's open borders too
+    std::size_t segment = 0;            // which of the mesh's segments it is of
+    std::vector<Triangle> output;
+    std::vector<std::uint32_t> tooFar;  // vertices to freeze for the error bound
+};
+
+// A mesh-sized map from mesh vertex ids to a part's local ones, per thread: filled for one
+// part and cleared after it, so that a part costs its own size, not the mesh's.
+using LocalIds = tbb::enumerable_thread_specific<std::vector<std::uint32_t>>;
+
+// Where the part's output leaves the error bound, as input vertices to freeze into
+// part.tooFar: each reference vertex must lie within the error of the output, and seven
+// points of each output triangle (its centre, its edges' midpoints, and halfway from the
+// centre to each corner) within the error of the reference. For a reference vertex too far,
+// the input triangle nearest to it is frozen (in the first pass the reference is the input,
+// so that is one of its own); for an output triangle, its corners.
+void checkError(std::span<const Vec3f> positions, const std::vector<Triangle>& input,
+                const std::vector<Triangle>& reference, const std::vector<Triangle>& output,
+                const std::vector<std::uint32_t>& global, double error,
+                std::vector<std::uint32_t>& tooFar) {
+    using detail::D3;
+    std::vector<D3> points(positions.size());
+    for (std::size_t i = 0; i < points.size(); ++i)
+        points[i] = {positions[i][0], positions[i][1], positions[i][2]};
+    const detail::TriangleGrid out(points, output), ref(points, reference);
+    std::vector<std::uint8_t> onOutput(points.size(), 0);
+    for (const Triangle& t : output) onOutput[t[0]] = onOutput[t[1]] = onOutput[t[2]] = 1;
+    std::vector<std::uint8_t> checked(points.size(), 0);
+    std::optional<detail::TriangleGrid> in;
+    std::array<std::size_t, 4> hits;
+    hits.fill(output.size());
+    std::size_t next = 0;
+    for (const Triangle& t : reference) {
+        for (const std::uint32_t v : t) {
+            if (onOutput[v] || checked[v]) continue;
+            checked[v] = 1;
+            // Neighbouring vertices come one after the other, and so mostly near the same
+            // output triangles: the last few found are tried first.
+            bool near = false;
+            for (const std::size_t h : hits) {
+                if (h < output.size() && out.near(points[v], error, h)) {
+                    near = true;
+                    break;
+                }
+            }
+            std::size_t found = 0;
+            if (!near && out.within(points[v], error, &found)) {
+                near = true;
+                hits[next++ % hits.size()] = found;
+            }
+            if (near) continue;
+            if (&input == &reference) {
+                tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
+                continue;
+            }
+            if (!in) in.emplace(points, input);
+            std::size_t nearest = 0;
+            in->distance(points[v], &nearest);
+            for (const std::uint32_t w : input[nearest]) tooFar.push_back(global[w]);
+        }
+    }
+    for (const Triangle& t : output) {
+        const D3 &a = points[t[0]], &b = points[t[1]], &c = points[t[2]];
+        const D3 centre = (a + b + c) * (1.0 / 3.0);
+        const std::array<D3, 7> probes = {centre,
+                                          (a + b) * 0.5,
+                                          (b + c) * 0.5,
+                                          (c + a) * 0.5,
+                                          (centre + a) * 0.5,
+                                          (centre + b) * 0.5,
+                                          (centre + c) * 0.5};
+        for (const D3& q : probes) {
+            if (ref.within(q, error)) continue;
+            tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
+            break;
+        }
+    }
+}
+
+void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::uint8_t>& brokenIn,
+                  LocalIds& ids, Part& part, const SimplifySettings& s) {
+    std::vector<std::uint32_t>& localOf = ids.local();
+    if (localOf.size() != meshPositions.size()) localOf.assign(meshPositions.size(), kNone);
+    // Local vertex ids: the part's vertices in the order the triangles reach them.
+    std::vector<std::uint32_t> global;
+    global.reserve(part.input.size());
+    auto reach = [&](const std::vector<Triangle>& triangles) {
+        std::vector<Triangle> out(triangles.size());
+        for (std::size_t i = 0; i < triangles.size(); ++i) {
+            for (int c = 0; c < 3; ++c) {
+                const std::uint32_t v = triangles[i][c];
+                if (localOf[v] == kNone) {
+                    localOf[v] = static_cast<std::uint32_t>(global.size());
+                    global.push_back(v);
+                }
+                out[i][c] = localOf[v];
+            }
+        }
+        return out;
+    };
+    const std::vector<Triangle> input = reach(part.input);
+    const std::vector<Triangle> localReference =
+        part.reference.empty() ? std::vector<Triangle>{} : reach(part.reference);
+    std::vector<Vec3f> positions(global.size());
+    std::vector<std::uint8_t> frozen(global.size(), 0);
+    for (std::size_t i = 0; i < global.size(); ++i) {
+        positions[i] = meshPositions[global[i]];
+        frozen[i] = brokenIn[global[i]];
+    }
+    for (const std::uint32_t v : part.frozen) {
+        if (localOf[v] != kNone) frozen[localOf[v]] = 1;
+    }
+    for (const std::uint32_t v : global) localOf[v] = kNone;
+    if (part.freezeBorder) {
+        // An edge that one triangle of the part has: its ends are on the part's border.
+        std::vector<std::uint64_t> edges;
+        edges.reserve(3 * input.size());
+        for (const Triangle& t : input) {
+            for (int e = 0; e < 3; ++e) {
+                const std::uint64_t a = t[e], b = t[(e + 1) % 3];
+                edges.push_back(std::min(a, b) << 32 | std::max(a, b));
+            }
+        }
+        std::sort(edges.begin(), edges.end());
+        for (std::size_t e = 0; e < edges.size();) {
+            std::size_t end = e + 1;
+            while (end < edges.size() && edges[end] == edges[e]) ++end;
+            if (end - e == 1) frozen[edges[e] >> 32] = frozen[edges[e] & 0xffffffffu] = 1;
+            e = end;
+        }
+    }
+    std::vector<Triangle> output;
+    std::vector<unsigned int> indices;
+    indices.reserve(3 * input.size());
+    for (const Triangle& t : input) {
+        if (frozen[t[0]] || frozen[t[1]] || frozen[t[2]]) {
+            output.push_back(t);
+        } else {
+            indices.insert(indices.end(), t.begin(), t.end());
+        }
+    }
+    // The simplifier's errors are relative to the part's extent.
+    const float scale =
+        meshopt_simplifyScale(positions.data()->data(), positions.size(), sizeof(Vec3f));
+    part.tooFar.clear();
+    if (scale > 0.0f && !indices.empty()) {
+        // The frozen triangles count toward the target.
+        const std::size_t goal =
+            std::min(indices.size(), part.target > output.size() ? 3 * (part.target - output.size())
+                                                                 : std::size_t{0});
+        std::vector<unsigned int> kept(indices.size());
+        const std::size_t count = meshopt_simplify(
+            kept.data(), indices.data(), indices.size(), positions.data()->data(), positions.size(),
+            sizeof(Vec3f), goal, static_cast<float>(s.maxError * kEstimateShare / scale),
+            meshopt_SimplifyLockBorder, nullptr);
+        for (std::size_t i = 0; i + 2 < count; i += 3)
+            output.push_back({kept[i], kept[i + 1], kept[i + 2]});
+        checkError(positions, input, part.reference.empty() ? input : localReference, output,
+                   global, s.maxError, part.tooFar);
+    } else {
+        output = input;
+    }
+    part.output.resize(output.size());
+    for (std::size_t i = 0; i < output.size(); ++i)
+        part.output[i] = {global[output[i][0]], global[output[i][1]], global[output[i][2]]};
+}
+
+// Each vertex's edge-connected component in @p parts' input, as a representative vertex
+// (kNone for a vertex no triangle uses).
+std::vector<std::uint32_t> componentsOf(std::size_t vertices, const std::vector<Part>& parts) {
+    std::vector<std::uint32_t> parent(vertices, kNone);
+    auto find = [&](std::uint32_t v) {
+        while (parent[v] != v) v = parent[v] = parent[parent[v]];
+        return v;
+    };
+    for (const Part& p : parts) {
+        for (const Triangle& t : p.input) {
+            for (const std::uint32_t v : t) {
+                if (parent[v] == kNone) parent[v] = v;
+            }
+            for (int e = 1; e < 3; ++e) {
+                const std::uint32_t a = find(t[0]), b = find(t[e]);
+                if (a != b) parent[std::max(a, b)] = std::min(a, b);
+            }
+        }
+    }
+    for (std::uint32_t v = 0; v < vertices; ++v) {
+        if (parent[v] != kNone) parent[v] = find(v);
+    }
+    return parent;
+}
+
+// Simplifies @p parts (in parallel; the parts, not the threads, fix the result) until their
+// union keeps the input's topology: no vertex's disc broken that the input had whole
+// (@p brokenIn), and no component gone (a closed piece too small for the error collapses to
+// nothing). Each round freezes, in the parts concerned, the newly broken vertices and every
+// vertex of a vanished component, and simplifies those parts again. A vertex frozen in every
+// part that has it keeps its input triangles, so the rounds end.
+void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint8_t>& kindIn,
+                   const std::vector<std::uint8_t>& brokenIn, std::vector<Part>& parts,
+                   const SimplifySettings& s) {
+    const std::vector<std::uint32_t> component = componentsOf(positions.size(), parts);
+    std::vector<std::uint8_t> dirty(parts.size(), 1);
+    LocalIds ids;
+    for (int round = 0;; ++round) {
+        if (round == kRounds) {
+            // Never met in our measurements; the parts still broken are kept as they came.
+            for (std::size_t p = 0; p < parts.size(); ++p) {
+                if (dirty[p]) parts[p].output = parts[p].input;
+            }
+            return;
+        }
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, parts.size(), 1),
+                          [&](const auto& range) {
+                              for (std::size_t p = range.begin(); p != range.end(); ++p) {
+                                  if (dirty[p]) simplifyPart(positions, brokenIn, ids, parts[p], s);
+                              }
+                          });
+        std::vector<Triangle> all;
+        for (const Part& p : parts) all.insert(all.end(), p.output.begin(), p.output.end());
+        std::vector<std::uint8_t> fresh(positions.size(), 0);
+        bool any = false;
+        // A vertex whose triangles changed from a disc to a half-disc or back opened or
+        // closed a hole; one whose triangles broke, broke the manifold.
+        const std::vector<std::uint8_t> kind = linkKinds(all, positions);
+        for (std::size_t v = 0; v < kind.size(); ++v) {
+            if (kind[v] != kUnused && kind[v] != kindIn[v] && kindIn[v] != kBroken)
+                fresh[v] = any = 1;
+        }
+        // Components the output still has (by representative).
+        std::vector<std::uint8_t> kept(positions.size(), 0);
+        for (const Triangle& t : all) kept[component[t[0]]] = 1;
+        for (std::uint32_t v = 0; v < positions.size(); ++v) {
+            if (component[v] == v && !kept[v]) any = true;
+        }
+        for (const Part& p : parts) any = any || !p.tooFar.empty();
+
+        if (!any) return;
+        for (std::size_t p = 0; p < parts.size(); ++p) {
+            std::vector<std::uint32_t> add = std::move(parts[p].tooFar);
+            parts[p].tooFar.clear();
+            for (const Triangle& t : parts[p].output) {
+                for (const std::uint32_t v : t) {
+                    if (fresh[v]) add.push_back(v);
+                }
+            }
+            for (const Triangle& t : parts[p].input) {
+                if (!kept[component[t[0]]]) add.insert(add.end(), t.begin(), t.end());
+            }
+            dirty[p] = !add.empty();
+            if (add.empty()) continue;
+            std::vector<std::uint32_t>& f = parts[p].frozen;
+            f.insert(f.end(), add.begin(), add.end());
+            std::sort(f.begin(), f.end());
+            f.erase(std::unique(f.begin(), f.end()), f.end());
+        }
+    }
+}
+
+}  // namespace
+
+SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& s) {
+    if (!std::isfinite(s.maxError) || !(s.targetRatio >= 0.0 && s.targetRatio <= 1.0)) {
+        throw InputError::ofSetting("simplify",
+                                    "the error must be finite and the ratio within [0, 1]");
+    }
+    SimplifyStats stats;
+    stats.trianglesBefore = stats.trianglesAfter = mesh.triangleCount();
+    if (!(s.maxError > 0.0) || mesh.triangleCount() == 0) return stats;
+    if (!mesh.consistent()) throw InputError("simplify: the mesh's indices are out of range");
+    const std::size_t n = mesh.triangleCount();
+    const bool segmented = !mesh.segments.empty();
+    const std::span<const Vec3f> positions(mesh.positions.data(), mesh.positions.size());
+    auto targetOf = [&](std::size_t triangles) {
+        return s.targetRatio > 0.0
+                   ? static_cast<std::size_t>(std::llround(s.targetRatio * double(triangles)))
+                   : std::size_t{0};
+    };
+    // Where the input is no disc already (non-manifold, a zero-area triangle), it stays as it is.
+    std::vector<std::uint8_t> brokenIn(mesh.vertexCount(), 0);
+    const std::vector<std::uint8_t> kindIn =
+        linkKinds({mesh.triangles.begin(), mesh.triangles.end()}, positions);
+    for (std::size_t v = 0; v < kindIn.size(); ++v) brokenIn[v] = kindIn[v] == kBroken;
+
+    // Triangles by (segment, Morton code of their centroid in the mesh's bounds), so that a
+    // run of them is a compact piece of one segment's surface.
+    Vec3f lo = mesh.positions[0], hi = lo;
+    for (const Vec3f& p : mesh.positions) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    }
+    std::vector<std::uint64_t> code(n);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1 << 14), [&](const auto& range) {
+        for (std::size_t t = range.begin(); t != range.end(); ++t) {
+            std::uint64_t key = 0;
+            for (int a = 0; a < 3; ++a) {
+                const double c = (double(mesh.positions[mesh.triangles[t][0]][a]) +
+                                  mesh.positions[mesh.triangles[t][1]][a] +
+                                  mesh.positions[mesh.triangles[t][2]][a]) /
+                                 3.0;
+                const double span = double(hi[a]) - lo[a];
+                const double unit = span > 0.0 ? (c - lo[a]) / span : 0.0;
+                const auto q =
+                    static_cast<std::uint64_t>(std::clamp(unit * 2097151.0, 0.0, 2097151.0));
+                key |= spreadBits(q) << a;
+            }
+            code[t] = key;
+        }
+    });
+    std::vector<std::uint32_t> order(n);
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+        if (segmented && mesh.segments[a] != mesh.segments[b])
+            return mesh.segments[a] < mesh.segments[b];
+        return code[a] != code[b] ? code[a] < code[b] : a < b;
+    });
+    code = {};
+
+    // Segments: [begin, end) runs of order.
+    std::vector<std::pair<std::size_t, std::size_t>> segmentRuns;
+    for (std::size_t begin = 0; begin < n;) {
+        std::size_t end = begin + 1;
+        while (end < n && (!segmented || mesh.segments[order[end]] == mesh.segments[order[begin]]))
+            ++end;
+        segmentRuns.push_back({begin, end});
+        begin = end;
+    }
+    // First pass: runs of chunkTriangles of each segment.
+    std::vector<Part> parts;
+    for (std::size_t g = 0; g < segmentRuns.size(); ++g) {
+        const auto [begin, end] = segmentRuns[g];
+        const std::size_t chunk = std::max<std::size_t>(s.chunkTriangles, 1);
+        const std::size_t count = (end - begin + chunk - 1) / chunk;
+        for (std::size_t c = 0; c < count; ++c) {
+            Part part;
+            for (std::size_t i = begin + (end - begin) * c / count;
+                 i != begin + (end - begin) * (c + 1) / count; ++i) {
+                part.input.push_back(mesh.triangles[order[i]]);
+            }
+            part.target = targetOf(part.input.size());
+            // Nothing new touches a vertex that other chunks share: their simplifications
+            // cannot meet in a non-manifold edge.
+            part.freezeBorder = count > 1;
+            part.segment = g;
+            parts.push_back(std::move(part));
+        }
+    }
+    simplifyParts(positions, kindIn, brokenIn, parts, s);
+    // Second pass: each segment whole, for the borders its chunks kept.
+    std::vector<Part> whole(segmentRuns.size());
+    for (std::size_t p = 0; p < parts.size(); ++p) {
+        Part& w = whole[parts[p].segment];
+        w.input.insert(w.input.end(), parts[p].output.begin(), parts[p].output.end());
+    }
+    parts = {};
+    for (std::size_t g = 0; g < segmentRuns.size(); ++g) {
+        whole[g].target = targetOf(segmentRuns[g].second - segmentRuns[g].first);
+        whole[g].segment = g;
+        // Within the error of the mesh as it came, not only of the first pass's result.
+        for (std::size_t i = segmentRuns[g].first; i != segmentRuns[g].second; ++i)
+            whole[g].reference.push_back(mesh.triangles[order[i]]);
+    }
+    simplifyParts(positions, kindIn, brokenIn, whole, s);
+    std::vector<Triangle> triangles;
+    std::vector<std::int32_t> segments;
+    // The parts are in segment order still: a split puts its halves where the part was.
+    for (const Part& w : whole) {
+        triangles.insert(triangles.end(), w.output.begin(), w.output.end());
+        if (segmented)
+            segments.resize(triangles.size(), mesh.segments[order[segmentRuns[w.segment].first]]);
+    }
+    whole = {};
+    stats.error = s.maxError;
+    // The vertices still used, in their order.
+    std::vector<std::uint32_t> to(mesh.vertexCount(), 0);
+    for (const Triangle& t : triangles) {
+        for (const std::uint32_t v : t) to[v] = 1;
+    }
+    std::uint32_t kept = 0;
+    const bool normals = !mesh.normals.empty();
+    for (std::size_t v = 0; v < to.size(); ++v) {
+        if (!to[v]) continue;
+        mesh.positions[kept] = mesh.positions[v];
+        if (normals) mesh.normals[kept] = mesh.normals[v];
+        to[v] = kept++;
+    }
+    mesh.positions.resize(kept);
+    if (normals) mesh.normals.resize(kept);
+    mesh.triangles.resize(triangles.size());
+    for (std::size_t t = 0; t < triangles.size(); ++t) {
+        mesh.triangles[t] = {to[triangles[t][0]], to[triangles[t][1]], to[triangles[t][2]]};
+    }
+    if (segmented) {
+        mesh.segments.resize(segments.size());
+        std::copy(segments.begin(), segments.end(), mesh.segments.begin());
+    }
+    stats.trianglesAfter = mesh.triangleCount();
+    return stats;
+}
+
+}  // namespace vdbrecon

@@ -1,0 +1,214 @@
+#pragma once
+// Exact point-to-triangle distances over a uniform grid of triangles: `vdbrecon check`'s
+// distances (MeshCheck.cpp) and simplification's error bound (Simplify.cpp).
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <span>
+#include <vector>
+
+namespace vdbrecon::detail {
+
+struct D3 {
+    double x, y, z;
+};
+inline D3 operator-(const D3& a, const D3& b) {
+    return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+inline D3 operator+(const D3& a, const D3& b) {
+    return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+inline D3 operator*(const D3& a, double s) {
+    return {a.x * s, a.y * s, a.z * s};
+}
+inline double dot(const D3& a, const D3& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+inline D3 cross(const D3& a, const D3& b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline double length(const D3& a) {
+    return std::sqrt(dot(a, a));
+}
+
+// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
+inline D3 closestOnTriangle(const D3& p, const D3& a, const D3& b, const D3& c) {
+    const D3 ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0) return a;
+    const D3 bp = p - b;
+    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3) return b;
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+    const D3 cp = p - c;
+    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6) return c;
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    const double denom = 1.0 / (va + vb + vc);
+    return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+/// Triangles bucketed into a uniform grid of cells, for nearest-triangle queries. Holds
+/// views of the points and triangles, which must outlive it.
+class TriangleGrid {
+public:
+    TriangleGrid(std::span<const D3> points, std::span<const std::array<std::uint32_t, 3>> tris)
+        : mPoints(points), mTris(tris) {
+        for (const D3& p : points) {
+            mMin = {std::min(mMin.x, p.x), std::min(mMin.y, p.y), std::min(mMin.z, p.z)};
+            mMax = {std::max(mMax.x, p.x), std::max(mMax.y, p.y), std::max(mMax.z, p.z)};
+        }
+        const D3 ext = mMax - mMin;
+        const double volume =
+            std::max(ext.x, 1e-12) * std::max(ext.y, 1e-12) * std::max(ext.z, 1e-12);
+        // About two triangles per cell for a surface: cells ~ T, side from the box's volume,
+        // but never thinner than the box's largest side over 1024.
+        const double cells = std::max<double>(1.0, static_cast<double>(tris.size()));
+        mCell = std::max(std::cbrt(volume / cells), std::max({ext.x, ext.y, ext.z}) / 1024.0);
+        if (mCell <= 0) mCell = 1.0;
+        mDims = {dim(ext.x), dim(ext.y), dim(ext.z)};
+        std::vector<std::uint32_t> count(cellCount() + 1, 0);
+        forEachCell([&](std::size_t, std::size_t cell) { ++count[cell + 1]; });
+        std::partial_sum(count.begin(), count.end(), count.begin());
+        mStart = count;
+        mItems.resize(count.back());
+        mPlanes.resize(tris.size());
+        for (std::size_t t = 0; t < tris.size(); ++t) {
+            const D3& a = points[tris[t][0]];
+            const D3 n = cross(points[tris[t][1]] - a, points[tris[t][2]] - a);
+            const double l = length(n);
+            mPlanes[t] = l > 0.0 ? Plane{n * (1.0 / l), dot(n, a) / l} : Plane{{0, 0, 0}, 0.0};
+        }
+        forEachCell([&](std::size_t t, std::size_t cell) {
+            mItems[count[cell]++] = static_cast<std::uint32_t>(t);
+        });
+    }
+
+    /// Distance from p to the nearest triangle (infinity without triangles); that triangle's
+    /// index into @p nearest when given (the first of equals in cell order).
+    double distance(const D3& p, std::size_t* nearest = nullptr) const {
+        if (mTris.empty()) return std::numeric_limits<double>::infinity();
+        const std::array<long, 3> c = {clampCell(p.x, mMin.x, 0), clampCell(p.y, mMin.y, 1),
+                                       clampCell(p.z, mMin.z, 2)};
+        // Distance from p to the grid box, which bounds what cells far away can offer.
+        const D3 outside = {std::max({mMin.x - p.x, 0.0, p.x - mMax.x}),
+                            std::max({mMin.y - p.y, 0.0, p.y - mMax.y}),
+                            std::max({mMin.z - p.z, 0.0, p.z - mMax.z})};
+        const double toBox = length(outside);
+        double best = std::numeric_limits<double>::infinity();
+        const long maxRing = std::max({mDims[0], mDims[1], mDims[2]});
+        for (long r = 0; r <= maxRing; ++r) {
+            for (long x = c[0] - r; x <= c[0] + r; ++x) {
+                for (long y = c[1] - r; y <= c[1] + r; ++y) {
+                    for (long z = c[2] - r; z <= c[2] + r; ++z) {
+                        if (std::max({std::labs(x - c[0]), std::labs(y - c[1]),
+                                      std::labs(z - c[2])}) != r)
+                            continue;
+                        if (x < 0 || y < 0 || z < 0 || x >= mDims[0] || y >= mDims[1] ||
+                            z >= mDims[2])
+                            continue;
+                        const std::size_t cell = index(x, y, z);
+                        for (std::uint32_t k = mStart[cell]; k < mStart[cell + 1]; ++k) {
+                            const auto& t = mTris[mItems[k]];
+                            const D3 q =
+                                closestOnTriangle(p, mPoints[t[0]], mPoints[t[1]], mPoints[t[2]]);
+                            const double d = length(p - q);
+                            if (d < best) {
+                                best = d;
+                                if (nearest) *nearest = mItems[k];
+                            }
+                        }
+                    }
+                }
+            }
+            // Cells beyond ring r are at least r cells from p's (clamped) cell.
+            if (best <= toBox + static_cast<double>(r) * mCell) break;
+        }
+        return best;
+    }
+
+    /// Whether triangle @p t lies within @p radius of p.
+    bool near(const D3& p, double radius, std::size_t t) const {
+        const Plane& plane = mPlanes[t];
+        if (std::abs(dot(plane.normal, p) - plane.offset) > radius) return false;
+        const auto& c = mTris[t];
+        return length(p - closestOnTriangle(p, mPoints[c[0]], mPoints[c[1]], mPoints[c[2]])) <=
+               radius;
+    }
+
+    /// Whether some triangle lies within @p radius of p; with @p found, the index of one that
+    /// does goes there.
+    bool within(const D3& p, double radius, std::size_t* found = nullptr) const {
+        const long x0 = clampCell(p.x - radius, mMin.x, 0), x1 = clampCell(p.x + radius, mMin.x, 0);
+        const long y0 = clampCell(p.y - radius, mMin.y, 1), y1 = clampCell(p.y + radius, mMin.y, 1);
+        const long z0 = clampCell(p.z - radius, mMin.z, 2), z1 = clampCell(p.z + radius, mMin.z, 2);
+        for (long x = x0; x <= x1; ++x) {
+            for (long y = y0; y <= y1; ++y) {
+                for (long z = z0; z <= z1; ++z) {
+                    const std::size_t cell = index(x, y, z);
+                    for (std::uint32_t k = mStart[cell]; k < mStart[cell + 1]; ++k) {
+                        if (!near(p, radius, mItems[k])) continue;
+                        if (found) *found = mItems[k];
+                        return true;
+                    }
+                }
+            }
+        }
+        return false;
+    }
+
+private:
+    struct Plane {
+        D3 normal;  // unit, or zero for a degenerate triangle
+        double offset;
+    };
+
+    long dim(double extent) const {
+        return std::max<long>(1, static_cast<long>(std::ceil(extent / mCell)) + 1);
+    }
+    std::size_t cellCount() const {
+        return static_cast<std::size_t>(mDims[0] * mDims[1] * mDims[2]);
+    }
+    std::size_t index(long x, long y, long z) const {
+        return static_cast<std::size_t>((x * mDims[1] + y) * mDims[2] + z);
+    }
+    long clampCell(double v, double lo, int axis) const {
+        return std::clamp(static_cast<long>(std::floor((v - lo) / mCell)), 0L, mDims[axis] - 1);
+    }
+    template <typename F>
+    void forEachCell(F f) const {
+        for (std::size_t t = 0; t < mTris.size(); ++t) {
+            const D3 &a = mPoints[mTris[t][0]], &b = mPoints[mTris[t][1]],
+                     &c = mPoints[mTris[t][2]];
+            const long x0 = clampCell(std::min({a.x, b.x, c.x}), mMin.x, 0),
+                       x1 = clampCell(std::max({a.x, b.x, c.x}), mMin.x, 0);
+            const long y0 = clampCell(std::min({a.y, b.y, c.y}), mMin.y, 1),
+                       y1 = clampCell(std::max({a.y, b.y, c.y}), mMin.y, 1);
+            const long z0 = clampCell(std::min({a.z, b.z, c.z}), mMin.z, 2),
+                       z1 = clampCell(std::max({a.z, b.z, c.z}), mMin.z, 2);
+            for (long x = x0; x <= x1; ++x)
+                for (long y = y0; y <= y1; ++y)
+                    for (long z = z0; z <= z1; ++z) f(t, index(x, y, z));
+        }
+    }
+
+    std::span<const D3> mPoints;
+    std::span<const std::array<std::uint32_t, 3>> mTris;
+    D3 mMin{1e300, 1e300, 1e300}, mMax{-1e300, -1e300, -1e300};
+    double mCell = 1.0;
+    std::array<long, 3> mDims{1, 1, 1};
+    std::vector<std::uint32_t> mStart, mItems;
+    std::vector<Plane> mPlanes;  // a triangle's plane is no farther than the triangle
+};
+
+}  // namespace vdbrecon::detail
