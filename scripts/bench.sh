@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Benchmarks (not tests). Usage:
 #   scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]
-#                    | quality [REPEATS] | heap [POINTS] | laz [REPEATS]
+#                    | quality [REPEATS] | heap [POINTS] | laz [REPEATS] | simplify [POINTS]
 #   laz:  LAZ decoding against the independent laz-perf decoder (npm), record for record and
 #         in points per second on 1 and 2 threads: scripts/check-laz.sh (its header says more).
 #   quality: accuracy against Open3D's Screened Poisson (depths 9 and 10; Debian
@@ -42,6 +42,15 @@
 #         peak RSS, and the medians of the read, splat and marching-cubes stages. glibc's heap
 #         and TBB's scalable allocator (whose preloaded proxy crashes beside a linked mimalloc)
 #         need a build with -DVDBRECON_MIMALLOC=OFF (docs/benchmarks.md, "The heap").
+#   simplify: `--simplify` against OpenVDB's adaptive meshing (`vdb_tool -ls2mesh adapt=A`,
+#         volumeToMesh) on the same grids: the generated city of POINTS points (default 10 M,
+#         normals in the file, 10 cm voxels) and Lone Star from ../shared/data when present
+#         (default voxel). Each grid is written once by `reconstruct --vdb`, then meshed by
+#         `vdbrecon mesh`. vdbrecon at errors of 0.25, 0.5 and 1 voxel: triangles, the simplify
+#         stage's time, and the distances (`check --ref`: Chamfer as the mean, Hausdorff as the
+#         max) to its unsimplified mesh; vdb_tool at adaptivity 0.1, 0.3 and 0.5: triangles,
+#         time and the distances to its own mesh at adaptivity 0; then vdbrecon at each of
+#         those triangle counts (--target-ratio, the error left free).
 #   read: reading speed of a generated binary PLY (double xyz, normals, labels) and a LAS 1.2
 #         file of POINTS points (default 10,000,000), through `vdbrecon info`, which streams
 #         every point and computes the bounds. Three runs each; the median is reported.
@@ -255,8 +264,56 @@ for line in open(sys.argv[1]):
     print(f"    stages: {stages}")
 PY
         ;;
+    simplify)
+        points=${2:-10000000}
+        city="$work/city_$points.ply"
+        [ -f "$city" ] || "$exe" demo --city "$points" --no-preview -o "$city" > /dev/null 2>&1
+        inputs=("city:$city:--voxel 0.1")
+        lone="$root/../shared/data/ply/lone_star.ply"
+        [ -f "$lone" ] && inputs+=("lone_star:$lone:")
+        distances() {  # mesh reference -> "chamfer hausdorff" (world units)
+            # check exits 6 for an open mesh, which these are.
+            { "$exe" check "$1" --ref "$2" --json 2> /dev/null || true; } | python3 -c \
+                'import json,sys; d=json.load(sys.stdin); print("%.5f %.5f" % (d["chamfer"], d["hausdorff"]))'
+        }
+        triangles() {
+            { "$exe" check "$1" --json 2> /dev/null || true; } | python3 -c 'import json,sys; print(json.load(sys.stdin)["triangles"])'
+        }
+        for entry in "${inputs[@]}"; do
+            IFS=: read -r name input options <<< "$entry"
+            grid="$work/simplify_$name.vdb"
+            # shellcheck disable=SC2086  # options is a list of words
+            "$exe" reconstruct "$input" $options --no-preview -o "$work/simplify_${name}_r.ply" --vdb "$grid" > /dev/null 2>&1
+            full="$work/simplify_${name}_full.ply"
+            "$exe" mesh "$grid" -o "$full" > /dev/null 2>&1
+            total=$(triangles "$full")
+            voxel=$("$exe" info "$grid" | awk '/voxel size:/ {print $3; exit}')
+            echo "== $name: voxel $voxel, marching cubes $total triangles"
+            for error in 0.25v 0.5v 1v; do
+                out="$work/simplify_${name}_$error.ply"
+                "$exe" mesh "$grid" -o "$out" --simplify "$error" --report "$work/simplify.json" > /dev/null 2>&1
+                seconds=$(python3 -c 'import json,sys; print(next(round(s["seconds"],2) for s in json.load(open(sys.argv[1]))["stages"] if s["name"]=="simplify"))' "$work/simplify.json")
+                n=$(triangles "$out")
+                echo "vdbrecon --simplify $error: $n triangles ($(python3 -c "print(f'{$total/$n:.0f}')")x fewer), ${seconds} s; chamfer, hausdorff to its mesh: $(distances "$out" "$full")"
+            done
+            own="$work/simplify_${name}_a0.ply"
+            vdb_tool -read "$grid" -ls2mesh adapt=0 -write "$own" > /dev/null 2>&1
+            for adapt in 0.1 0.3 0.5; do
+                out="$work/simplify_${name}_a$adapt.ply"
+                start=$(date +%s.%N)
+                vdb_tool -read "$grid" -ls2mesh adapt=$adapt -write "$out" > /dev/null 2>&1
+                seconds=$(python3 -c "print(f'{$(date +%s.%N) - $start:.2f}')")
+                n=$(triangles "$out")
+                echo "vdb_tool adapt=$adapt: $n triangles, ${seconds} s (read, mesh, write); chamfer, hausdorff to its adapt=0 mesh: $(distances "$out" "$own")"
+                ratio=$(python3 -c "print($n / $total)")
+                ours="$work/simplify_${name}_t$adapt.ply"
+                "$exe" mesh "$grid" -o "$ours" --simplify 1000v --target-ratio "$ratio" > /dev/null 2>&1
+                echo "    vdbrecon at that count: $(triangles "$ours") triangles; chamfer, hausdorff to its mesh: $(distances "$ours" "$full")"
+            done
+        done
+        ;;
     *)
-        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...]" >&2
+        echo "usage: scripts/bench.sh read [POINTS] | mc [REPEATS] | splat [--repeat N] [POINTS...] | e2e [POINTS] | city [POINTS...] | simplify [POINTS]" >&2
         exit 1
         ;;
 esac

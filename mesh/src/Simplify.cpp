@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <numeric>
 #include <optional>
 #include <span>
@@ -30,6 +31,8 @@ constexpr int kRounds = 64;
 // times over) may reach. checkError() enforces the bound; a smaller share spends less time
 // on vertices frozen for it, a larger one leaves fewer triangles.
 constexpr double kEstimateShare = 0.5;
+// Steps a side of the lattice of points at which each result triangle is checked.
+constexpr int kMinSteps = 3, kMaxSteps = 8;
 
 // What the triangles around a vertex form.
 enum LinkKind : std::uint8_t { kUnused, kHalfDisc, kDisc, kBroken };
@@ -117,6 +120,21 @@ struct Part {
     std::size_t segment = 0;            // which of the mesh's segments it is of
     std::vector<Triangle> output;
     std::vector<std::uint32_t> tooFar;  // vertices to freeze for the error bound
+    // What the rounds of simplifyParts() share: the part's local numbering and what follows
+    // from its input and reference alone, which the rounds do not change.
+    struct Local {
+        std::vector<std::uint32_t> global;       // mesh vertex ids, by local id
+        std::vector<Triangle> input, reference;  // local ids; reference empty: input
+        std::vector<Vec3f> positions;
+        std::vector<std::uint8_t> border;  // on the part's open border
+        std::vector<detail::D3> points;
+        std::optional<detail::SparseTriangleGrid> referenceGrid;
+        // The result triangles found within the error of the reference in an earlier round,
+        // ascending: the reference does not change, so neither does their answer.
+        std::vector<Triangle> verified;
+        std::optional<detail::TriangleGrid> inputGrid;
+    };
+    std::shared_ptr<Local> local;
 };
 
 // A mesh-sized map from mesh vertex ids to a part's local ones, per thread: filled for one
@@ -124,24 +142,24 @@ struct Part {
 using LocalIds = tbb::enumerable_thread_specific<std::vector<std::uint32_t>>;
 
 // Where the part's output leaves the error bound, as input vertices to freeze into
-// part.tooFar: each reference vertex must lie within the error of the output, and seven
-// points of each output triangle (its centre, its edges' midpoints, and halfway from the
-// centre to each corner) within the error of the reference. For a reference vertex too far,
+// part.tooFar: each reference vertex must lie within the error of the output, and each
+// point of a lattice on each output triangle (Simplify.h) within the error of the reference.
+// For a reference vertex too far,
 // the input triangle nearest to it is frozen (in the first pass the reference is the input,
 // so that is one of its own); for an output triangle, its corners.
-void checkError(std::span<const Vec3f> positions, const std::vector<Triangle>& input,
-                const std::vector<Triangle>& reference, const std::vector<Triangle>& output,
-                const std::vector<std::uint32_t>& global, double error,
+void checkError(Part::Local& l, const std::vector<Triangle>& output, double error,
                 std::vector<std::uint32_t>& tooFar) {
     using detail::D3;
-    std::vector<D3> points(positions.size());
-    for (std::size_t i = 0; i < points.size(); ++i)
-        points[i] = {positions[i][0], positions[i][1], positions[i][2]};
-    const detail::TriangleGrid out(points, output), ref(points, reference);
+    const std::vector<D3>& points = l.points;
+    const std::vector<Triangle>& input = l.input;
+    const std::vector<Triangle>& reference = l.reference.empty() ? l.input : l.reference;
+    const std::vector<std::uint32_t>& global = l.global;
+    const detail::SparseTriangleGrid out(points, output);
+    if (!l.referenceGrid) l.referenceGrid.emplace(points, reference);
+    const detail::SparseTriangleGrid& ref = *l.referenceGrid;
     std::vector<std::uint8_t> onOutput(points.size(), 0);
     for (const Triangle& t : output) onOutput[t[0]] = onOutput[t[1]] = onOutput[t[2]] = 1;
     std::vector<std::uint8_t> checked(points.size(), 0);
-    std::optional<detail::TriangleGrid> in;
     std::array<std::size_t, 4> hits;
     hits.fill(output.size());
     std::size_t next = 0;
@@ -164,73 +182,88 @@ void checkError(std::span<const Vec3f> positions, const std::vector<Triangle>& i
                 hits[next++ % hits.size()] = found;
             }
             if (near) continue;
-            if (&input == &reference) {
+            if (l.reference.empty()) {
                 tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
                 continue;
             }
-            if (!in) in.emplace(points, input);
+            if (!l.inputGrid) l.inputGrid.emplace(points, input);
             std::size_t nearest = 0;
-            in->distance(points[v], &nearest);
+            l.inputGrid->distance(points[v], &nearest);
             for (const std::uint32_t w : input[nearest]) tooFar.push_back(global[w]);
         }
     }
+    std::size_t hit = reference.size();
+    std::vector<Triangle> verified;
     for (const Triangle& t : output) {
+        if (std::binary_search(l.verified.begin(), l.verified.end(), t)) {
+            verified.push_back(t);
+            continue;
+        }
         const D3 &a = points[t[0]], &b = points[t[1]], &c = points[t[2]];
-        const D3 centre = (a + b + c) * (1.0 / 3.0);
-        const std::array<D3, 7> probes = {centre,
-                                          (a + b) * 0.5,
-                                          (b + c) * 0.5,
-                                          (c + a) * 0.5,
-                                          (centre + a) * 0.5,
-                                          (centre + b) * 0.5,
-                                          (centre + c) * 0.5};
-        for (const D3& q : probes) {
-            if (ref.within(q, error)) continue;
+        // A lattice of n steps a side: at most the error apart up to kMaxSteps, its corners
+        // (the triangle's own, input vertices) left out.
+        const double longest = std::max({length(b - a), length(c - b), length(a - c)});
+        const int n = static_cast<int>(
+            std::clamp(std::ceil(longest / error), double(kMinSteps), double(kMaxSteps)));
+        bool far = false;
+        for (int i = 0; i <= n && !far; ++i) {
+            for (int j = 0; i + j <= n && !far; ++j) {
+                if ((i == 0 || i == n) && (j == 0 || j == n)) continue;
+                const double u = double(i) / n, v = double(j) / n;
+                const D3 q = a + (b - a) * u + (c - a) * v;
+                // Neighbouring points are mostly near the same input triangle.
+                if (hit < reference.size() && ref.near(q, error, hit)) continue;
+                far = !ref.within(q, error, &hit);
+            }
+        }
+        if (far) {
             tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
-            break;
+        } else {
+            verified.push_back(t);
         }
     }
+    std::sort(verified.begin(), verified.end());
+    l.verified = std::move(verified);
 }
 
-void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::uint8_t>& brokenIn,
-                  LocalIds& ids, Part& part, const SimplifySettings& s) {
-    std::vector<std::uint32_t>& localOf = ids.local();
-    if (localOf.size() != meshPositions.size()) localOf.assign(meshPositions.size(), kNone);
-    // Local vertex ids: the part's vertices in the order the triangles reach them.
-    std::vector<std::uint32_t> global;
-    global.reserve(part.input.size());
+// The part's local numbering (its vertices in the order its triangles reach them) and what
+// follows from it alone.
+std::shared_ptr<Part::Local> localOf(std::span<const Vec3f> meshPositions, LocalIds& ids,
+                                     const Part& part) {
+    auto l = std::make_shared<Part::Local>();
+    std::vector<std::uint32_t>& localId = ids.local();
+    if (localId.size() != meshPositions.size()) localId.assign(meshPositions.size(), kNone);
     auto reach = [&](const std::vector<Triangle>& triangles) {
         std::vector<Triangle> out(triangles.size());
         for (std::size_t i = 0; i < triangles.size(); ++i) {
             for (int c = 0; c < 3; ++c) {
                 const std::uint32_t v = triangles[i][c];
-                if (localOf[v] == kNone) {
-                    localOf[v] = static_cast<std::uint32_t>(global.size());
-                    global.push_back(v);
+                if (localId[v] == kNone) {
+                    localId[v] = static_cast<std::uint32_t>(l->global.size());
+                    l->global.push_back(v);
                 }
-                out[i][c] = localOf[v];
+                out[i][c] = localId[v];
             }
         }
         return out;
     };
-    const std::vector<Triangle> input = reach(part.input);
-    const std::vector<Triangle> localReference =
-        part.reference.empty() ? std::vector<Triangle>{} : reach(part.reference);
-    std::vector<Vec3f> positions(global.size());
-    std::vector<std::uint8_t> frozen(global.size(), 0);
-    for (std::size_t i = 0; i < global.size(); ++i) {
-        positions[i] = meshPositions[global[i]];
-        frozen[i] = brokenIn[global[i]];
+    l->input = reach(part.input);
+    if (!part.reference.empty()) l->reference = reach(part.reference);
+    for (const std::uint32_t v : l->global) localId[v] = kNone;
+    const std::size_t n = l->global.size();
+    l->positions.resize(n);
+    l->points.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const Vec3f& p = meshPositions[l->global[i]];
+        l->positions[i] = p;
+        l->points[i] = {p[0], p[1], p[2]};
     }
-    for (const std::uint32_t v : part.frozen) {
-        if (localOf[v] != kNone) frozen[localOf[v]] = 1;
-    }
-    for (const std::uint32_t v : global) localOf[v] = kNone;
+    l->border.assign(n, 0);
     if (part.freezeBorder) {
         // An edge that one triangle of the part has: its ends are on the part's border.
         std::vector<std::uint64_t> edges;
-        edges.reserve(3 * input.size());
-        for (const Triangle& t : input) {
+        edges.reserve(3 * l->input.size());
+        for (const Triangle& t : l->input) {
             for (int e = 0; e < 3; ++e) {
                 const std::uint64_t a = t[e], b = t[(e + 1) % 3];
                 edges.push_back(std::min(a, b) << 32 | std::max(a, b));
@@ -240,9 +273,30 @@ void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::u
         for (std::size_t e = 0; e < edges.size();) {
             std::size_t end = e + 1;
             while (end < edges.size() && edges[end] == edges[e]) ++end;
-            if (end - e == 1) frozen[edges[e] >> 32] = frozen[edges[e] & 0xffffffffu] = 1;
+            if (end - e == 1) l->border[edges[e] >> 32] = l->border[edges[e] & 0xffffffffu] = 1;
             e = end;
         }
+    }
+    return l;
+}
+
+void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::uint8_t>& brokenIn,
+                  LocalIds& ids, Part& part, const SimplifySettings& s) {
+    if (!part.local) part.local = localOf(meshPositions, ids, part);
+    Part::Local& l = *part.local;
+    const std::vector<Triangle>& input = l.input;
+    const std::vector<std::uint32_t>& global = l.global;
+    std::vector<std::uint8_t> frozen(global.size(), 0);
+    for (std::size_t i = 0; i < global.size(); ++i) frozen[i] = brokenIn[global[i]] || l.border[i];
+    if (!part.frozen.empty()) {
+        std::vector<std::uint32_t>& localId = ids.local();
+        if (localId.size() != meshPositions.size()) localId.assign(meshPositions.size(), kNone);
+        for (std::size_t i = 0; i < global.size(); ++i)
+            localId[global[i]] = static_cast<std::uint32_t>(i);
+        for (const std::uint32_t v : part.frozen) {
+            if (localId[v] != kNone) frozen[localId[v]] = 1;
+        }
+        for (const std::uint32_t v : global) localId[v] = kNone;
     }
     std::vector<Triangle> output;
     std::vector<unsigned int> indices;
@@ -255,6 +309,7 @@ void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::u
         }
     }
     // The simplifier's errors are relative to the part's extent.
+    const std::vector<Vec3f>& positions = l.positions;
     const float scale =
         meshopt_simplifyScale(positions.data()->data(), positions.size(), sizeof(Vec3f));
     part.tooFar.clear();
@@ -270,8 +325,7 @@ void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::u
             meshopt_SimplifyLockBorder, nullptr);
         for (std::size_t i = 0; i + 2 < count; i += 3)
             output.push_back({kept[i], kept[i + 1], kept[i + 2]});
-        checkError(positions, input, part.reference.empty() ? input : localReference, output,
-                   global, s.maxError, part.tooFar);
+        checkError(l, output, s.maxError, part.tooFar);
     } else {
         output = input;
     }
@@ -306,11 +360,12 @@ std::vector<std::uint32_t> componentsOf(std::size_t vertices, const std::vector<
 }
 
 // Simplifies @p parts (in parallel; the parts, not the threads, fix the result) until their
-// union keeps the input's topology: no vertex's disc broken that the input had whole
-// (@p brokenIn), and no component gone (a closed piece too small for the error collapses to
-// nothing). Each round freezes, in the parts concerned, the newly broken vertices and every
-// vertex of a vanished component, and simplifies those parts again. A vertex frozen in every
-// part that has it keeps its input triangles, so the rounds end.
+// union keeps the error bound (checkError()) and the input's topology: no vertex's disc or
+// half-disc changed or broken that the input had whole (@p kindIn, @p brokenIn), and no
+// component gone (a closed piece too small for the error collapses to nothing). Each round
+// freezes, in the parts concerned, the vertices too far, the newly broken ones and every vertex
+// of a vanished component, and simplifies those parts again. A vertex frozen in every part
+// that has it keeps its input triangles, so the rounds end.
 void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint8_t>& kindIn,
                    const std::vector<std::uint8_t>& brokenIn, std::vector<Part>& parts,
                    const SimplifySettings& s) {

@@ -4,11 +4,13 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <numeric>
 #include <span>
+#include <utility>
 #include <vector>
 
 namespace vdbrecon::detail {
@@ -82,13 +84,6 @@ public:
         std::partial_sum(count.begin(), count.end(), count.begin());
         mStart = count;
         mItems.resize(count.back());
-        mPlanes.resize(tris.size());
-        for (std::size_t t = 0; t < tris.size(); ++t) {
-            const D3& a = points[tris[t][0]];
-            const D3 n = cross(points[tris[t][1]] - a, points[tris[t][2]] - a);
-            const double l = length(n);
-            mPlanes[t] = l > 0.0 ? Plane{n * (1.0 / l), dot(n, a) / l} : Plane{{0, 0, 0}, 0.0};
-        }
         forEachCell([&](std::size_t t, std::size_t cell) {
             mItems[count[cell]++] = static_cast<std::uint32_t>(t);
         });
@@ -137,42 +132,7 @@ public:
         return best;
     }
 
-    /// Whether triangle @p t lies within @p radius of p.
-    bool near(const D3& p, double radius, std::size_t t) const {
-        const Plane& plane = mPlanes[t];
-        if (std::abs(dot(plane.normal, p) - plane.offset) > radius) return false;
-        const auto& c = mTris[t];
-        return length(p - closestOnTriangle(p, mPoints[c[0]], mPoints[c[1]], mPoints[c[2]])) <=
-               radius;
-    }
-
-    /// Whether some triangle lies within @p radius of p; with @p found, the index of one that
-    /// does goes there.
-    bool within(const D3& p, double radius, std::size_t* found = nullptr) const {
-        const long x0 = clampCell(p.x - radius, mMin.x, 0), x1 = clampCell(p.x + radius, mMin.x, 0);
-        const long y0 = clampCell(p.y - radius, mMin.y, 1), y1 = clampCell(p.y + radius, mMin.y, 1);
-        const long z0 = clampCell(p.z - radius, mMin.z, 2), z1 = clampCell(p.z + radius, mMin.z, 2);
-        for (long x = x0; x <= x1; ++x) {
-            for (long y = y0; y <= y1; ++y) {
-                for (long z = z0; z <= z1; ++z) {
-                    const std::size_t cell = index(x, y, z);
-                    for (std::uint32_t k = mStart[cell]; k < mStart[cell + 1]; ++k) {
-                        if (!near(p, radius, mItems[k])) continue;
-                        if (found) *found = mItems[k];
-                        return true;
-                    }
-                }
-            }
-        }
-        return false;
-    }
-
 private:
-    struct Plane {
-        D3 normal;  // unit, or zero for a degenerate triangle
-        double offset;
-    };
-
     long dim(double extent) const {
         return std::max<long>(1, static_cast<long>(std::ceil(extent / mCell)) + 1);
     }
@@ -208,7 +168,132 @@ private:
     double mCell = 1.0;
     std::array<long, 3> mDims{1, 1, 1};
     std::vector<std::uint32_t> mStart, mItems;
-    std::vector<Plane> mPlanes;  // a triangle's plane is no farther than the triangle
+};
+
+/// Triangles bucketed into the occupied cells of an unbounded uniform grid whose cells are
+/// about twice the triangles' mean edge, for "is any triangle within r" queries with r of
+/// about that size or less: a surface mesh in a large box has few triangles per cell, where a
+/// dense grid of as many cells as triangles would hold hundreds. Holds views of the points and
+/// triangles, which must outlive it.
+class SparseTriangleGrid {
+public:
+    SparseTriangleGrid(std::span<const D3> points,
+                       std::span<const std::array<std::uint32_t, 3>> tris)
+        : mPoints(points), mTris(tris), mPlanes(tris.size()), mBoxes(tris.size()) {
+        double edges = 0.0;
+        for (std::size_t t = 0; t < tris.size(); ++t) {
+            const D3 &a = points[tris[t][0]], &b = points[tris[t][1]], &c = points[tris[t][2]];
+            const D3 n = cross(b - a, c - a);
+            const double l = length(n);
+            mPlanes[t] = l > 0.0 ? Plane{n * (1.0 / l), dot(n, a) / l} : Plane{{0, 0, 0}, 0.0};
+            mBoxes[t] = {
+                D3{std::min({a.x, b.x, c.x}), std::min({a.y, b.y, c.y}), std::min({a.z, b.z, c.z})},
+                D3{std::max({a.x, b.x, c.x}), std::max({a.y, b.y, c.y}),
+                   std::max({a.z, b.z, c.z})}};
+            edges += length(b - a) + length(c - b) + length(a - c);
+        }
+        mCell = tris.empty() ? 1.0 : 2.0 * edges / (3.0 * static_cast<double>(tris.size()));
+        if (!(mCell > 0.0)) mCell = 1.0;
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> pairs;
+        pairs.reserve(4 * tris.size());
+        for (std::size_t t = 0; t < tris.size(); ++t) {
+            const auto& [lo, hi] = mBoxes[t];
+            const long x0 = cellOf(lo.x), x1 = cellOf(hi.x), y0 = cellOf(lo.y), y1 = cellOf(hi.y),
+                       z0 = cellOf(lo.z), z1 = cellOf(hi.z);
+            for (long x = x0; x <= x1; ++x)
+                for (long y = y0; y <= y1; ++y)
+                    for (long z = z0; z <= z1; ++z)
+                        pairs.push_back({key(x, y, z), static_cast<std::uint32_t>(t)});
+        }
+        std::sort(pairs.begin(), pairs.end());
+        mItems.resize(pairs.size());
+        std::size_t cells = 0;
+        for (std::size_t i = 0; i < pairs.size(); ++i) {
+            cells += i == 0 || pairs[i].first != pairs[i - 1].first;
+            mItems[i] = pairs[i].second;
+        }
+        // Open addressing, at most half full: a cell's items in one probe or two.
+        mMask = std::bit_ceil(2 * cells + 1) - 1;
+        mSlots.assign(mMask + 1, Slot{kEmpty, 0, 0});
+        for (std::size_t i = 0; i < pairs.size();) {
+            std::size_t end = i + 1;
+            while (end < pairs.size() && pairs[end].first == pairs[i].first) ++end;
+            std::size_t h = hash(pairs[i].first) & mMask;
+            while (mSlots[h].key != kEmpty) h = (h + 1) & mMask;
+            mSlots[h] = {pairs[i].first, static_cast<std::uint32_t>(i),
+                         static_cast<std::uint32_t>(end)};
+            i = end;
+        }
+    }
+
+    /// Whether triangle @p t lies within @p radius of p.
+    bool near(const D3& p, double radius, std::size_t t) const {
+        // The triangle's box and its plane are no farther than the triangle.
+        const auto& [lo, hi] = mBoxes[t];
+        if (p.x < lo.x - radius || p.x > hi.x + radius || p.y < lo.y - radius ||
+            p.y > hi.y + radius || p.z < lo.z - radius || p.z > hi.z + radius)
+            return false;
+        const Plane& plane = mPlanes[t];
+        if (std::abs(dot(plane.normal, p) - plane.offset) > radius) return false;
+        const auto& c = mTris[t];
+        return length(p - closestOnTriangle(p, mPoints[c[0]], mPoints[c[1]], mPoints[c[2]])) <=
+               radius;
+    }
+
+    /// Whether some triangle lies within @p radius of p; with @p found, the index of one that
+    /// does goes there.
+    bool within(const D3& p, double radius, std::size_t* found = nullptr) const {
+        const long x0 = cellOf(p.x - radius), x1 = cellOf(p.x + radius);
+        const long y0 = cellOf(p.y - radius), y1 = cellOf(p.y + radius);
+        const long z0 = cellOf(p.z - radius), z1 = cellOf(p.z + radius);
+        for (long x = x0; x <= x1; ++x) {
+            for (long y = y0; y <= y1; ++y) {
+                for (long z = z0; z <= z1; ++z) {
+                    const std::uint64_t k = key(x, y, z);
+                    std::size_t h = hash(k) & mMask;
+                    while (mSlots[h].key != kEmpty && mSlots[h].key != k) h = (h + 1) & mMask;
+                    if (mSlots[h].key != k) continue;
+                    for (std::uint32_t i = mSlots[h].begin; i < mSlots[h].end; ++i) {
+                        if (!near(p, radius, mItems[i])) continue;
+                        if (found) *found = mItems[i];
+                        return true;
+                    }
+                }
+            }
+        }
+        return false;
+    }
+
+private:
+    struct Plane {
+        D3 normal;  // unit, or zero for a degenerate triangle
+        double offset;
+    };
+    long cellOf(double v) const { return static_cast<long>(std::floor(v / mCell)); }
+    // 21 bits a coordinate, offset to be positive: 2 million cells a side.
+    static std::uint64_t key(long x, long y, long z) {
+        auto bits = [](long v) { return static_cast<std::uint64_t>(v + (1L << 20)) & 0x1fffff; };
+        return bits(x) << 42 | bits(y) << 21 | bits(z);
+    }
+
+    std::span<const D3> mPoints;
+    std::span<const std::array<std::uint32_t, 3>> mTris;
+    std::vector<Plane> mPlanes;
+    std::vector<std::pair<D3, D3>> mBoxes;  // each triangle's bounds
+    double mCell = 1.0;
+    struct Slot {
+        std::uint64_t key;
+        std::uint32_t begin, end;  // the cell's range of mItems
+    };
+    static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // no key is all ones
+    static std::uint64_t hash(std::uint64_t k) {
+        k ^= k >> 33;
+        k *= 0xff51afd7ed558ccdULL;
+        return k ^ (k >> 33);
+    }
+    std::vector<Slot> mSlots;
+    std::size_t mMask = 0;
+    std::vector<std::uint32_t> mItems;  // triangles, by cell
 };
 
 }  // namespace vdbrecon::detail
