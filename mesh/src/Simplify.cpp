@@ -24,8 +24,11 @@ namespace {
 using Triangle = std::array<std::uint32_t, 3>;
 
 constexpr std::uint32_t kNone = 0xffffffffu;
-// Rounds of simplifyParts() before the parts still broken are given up.
-constexpr int kRounds = 64;
+// Rounds of simplifyParts() before the parts still failing are kept as they came (valid, not
+// simplified). The parts of the first pass converge in two to four; the second pass's single
+// part of a whole segment does too up to a few million triangles, but on larger meshes each
+// round's new collapses fail elsewhere, and the seams of the first pass stay.
+constexpr int kRounds = 12;
 // The share of the error bound that meshoptimizer's own estimate (a mean of squared
 // distances to the planes of the triangles merged, which the true distance exceeds several
 // times over) may reach. checkError() enforces the bound; a smaller share spends less time
