@@ -408,7 +408,10 @@ void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint
         }
         for (const Part& p : parts) any = any || !p.tooFar.empty();
 
-        if (!any) return;
+        if (!any) {
+            for (Part& p : parts) p.local.reset();
+            return;
+        }
         for (std::size_t p = 0; p < parts.size(); ++p) {
             std::vector<std::uint32_t> add = std::move(parts[p].tooFar);
             parts[p].tooFar.clear();
@@ -421,7 +424,12 @@ void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint
                 if (!kept[component[t[0]]]) add.insert(add.end(), t.begin(), t.end());
             }
             dirty[p] = !add.empty();
-            if (add.empty()) continue;
+            if (add.empty()) {
+                // Done unless a neighbour's repair reaches it: its grids go (they are most of
+                // the memory) and are made again if needed.
+                parts[p].local.reset();
+                continue;
+            }
             std::vector<std::uint32_t>& f = parts[p].frozen;
             f.insert(f.end(), add.begin(), add.end());
             std::sort(f.begin(), f.end());
