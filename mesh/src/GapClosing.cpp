@@ -9,38 +9,14 @@
 #include <numeric>
 #include <unordered_map>
 
+#include "DisjointSets.h"
 #include "vdbrecon/base/Error.h"
 
 namespace vdbrecon {
 
 namespace {
 
-// Union-find with path halving; the smaller index becomes the root, so roots do not depend
-// on the order of the unions.
-struct DisjointSets {
-    std::vector<std::uint32_t> parent;
-
-    void grow(std::size_t n) {
-        const std::size_t old = parent.size();
-        parent.resize(old + n);
-        std::iota(parent.begin() + static_cast<std::ptrdiff_t>(old), parent.end(),
-                  static_cast<std::uint32_t>(old));
-    }
-    std::uint32_t find(std::uint32_t x) {
-        while (parent[x] != x) {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        return x;
-    }
-    void unite(std::uint32_t a, std::uint32_t b) {
-        a = find(a);
-        b = find(b);
-        if (a == b) return;
-        if (a < b) std::swap(a, b);
-        parent[a] = b;
-    }
-};
+using DisjointSets = detail::DisjointSets<std::uint32_t>;
 
 // A 64-bit mix (the finalizer of splitmix64): the per-vertex sums below cancel exactly for
 // every edge that has its reverse, and a boundary edge leaves a term that is zero only by a

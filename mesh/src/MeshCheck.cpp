@@ -8,6 +8,7 @@
 #include <numeric>
 #include <vector>
 
+#include "DisjointSets.h"
 #include "TriangleGrid.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Memory.h"
@@ -19,25 +20,7 @@ namespace {
 using detail::D3;
 using detail::TriangleGrid;
 
-// Union-find with path halving; deterministic given the order of unions.
-class DisjointSets {
-public:
-    explicit DisjointSets(std::size_t n) : mParent(n) {
-        std::iota(mParent.begin(), mParent.end(), 0);
-    }
-    std::size_t find(std::size_t x) {
-        while (mParent[x] != x) x = mParent[x] = mParent[mParent[x]];
-        return x;
-    }
-    void unite(std::size_t a, std::size_t b) {
-        a = find(a);
-        b = find(b);
-        if (a != b) mParent[std::max(a, b)] = std::min(a, b);
-    }
-
-private:
-    std::vector<std::size_t> mParent;
-};
+using DisjointSets = detail::DisjointSets<std::size_t>;
 
 std::vector<D3> localPoints(const TriangleMesh& m, const Vec3d& origin) {
     std::vector<D3> out(m.vertexCount());

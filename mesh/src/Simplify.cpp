@@ -13,6 +13,7 @@
 #include <span>
 #include <vector>
 
+#include "DisjointSets.h"
 #include "TriangleGrid.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Morton.h"
@@ -147,9 +148,9 @@ using LocalIds = tbb::enumerable_thread_specific<std::vector<std::uint32_t>>;
 // Where the part's output leaves the error bound, as input vertices to freeze into
 // part.tooFar: each reference vertex must lie within the error of the output, and each
 // point of a lattice on each output triangle (Simplify.h) within the error of the reference.
-// For a reference vertex too far,
-// the input triangle nearest to it is frozen (in the first pass the reference is the input,
-// so that is one of its own); for an output triangle, its corners.
+// For a reference vertex too far, the input triangle nearest to it is frozen (in the first
+// pass the reference is the input, so that is one of its own); for an output triangle, its
+// corners.
 void checkError(Part::Local& l, const std::vector<Triangle>& output, double error,
                 std::vector<std::uint32_t>& tooFar) {
     using detail::D3;
@@ -283,14 +284,15 @@ std::shared_ptr<Part::Local> localOf(std::span<const Vec3f> meshPositions, Local
     return l;
 }
 
-void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::uint8_t>& brokenIn,
+void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::uint8_t>& kindIn,
                   LocalIds& ids, Part& part, const SimplifySettings& s) {
     if (!part.local) part.local = localOf(meshPositions, ids, part);
     Part::Local& l = *part.local;
     const std::vector<Triangle>& input = l.input;
     const std::vector<std::uint32_t>& global = l.global;
     std::vector<std::uint8_t> frozen(global.size(), 0);
-    for (std::size_t i = 0; i < global.size(); ++i) frozen[i] = brokenIn[global[i]] || l.border[i];
+    for (std::size_t i = 0; i < global.size(); ++i)
+        frozen[i] = kindIn[global[i]] == kBroken || l.border[i];
     if (!part.frozen.empty()) {
         std::vector<std::uint32_t>& localId = ids.local();
         if (localId.size() != meshPositions.size()) localId.assign(meshPositions.size(), kNone);
@@ -340,44 +342,36 @@ void simplifyPart(std::span<const Vec3f> meshPositions, const std::vector<std::u
 // Each vertex's edge-connected component in @p parts' input, as a representative vertex
 // (kNone for a vertex no triangle uses).
 std::vector<std::uint32_t> componentsOf(std::size_t vertices, const std::vector<Part>& parts) {
-    std::vector<std::uint32_t> parent(vertices, kNone);
-    auto find = [&](std::uint32_t v) {
-        while (parent[v] != v) v = parent[v] = parent[parent[v]];
-        return v;
-    };
+    detail::DisjointSets<std::uint32_t> sets(vertices);
+    std::vector<std::uint32_t> component(vertices, kNone);
     for (const Part& p : parts) {
         for (const Triangle& t : p.input) {
-            for (const std::uint32_t v : t) {
-                if (parent[v] == kNone) parent[v] = v;
-            }
-            for (int e = 1; e < 3; ++e) {
-                const std::uint32_t a = find(t[0]), b = find(t[e]);
-                if (a != b) parent[std::max(a, b)] = std::min(a, b);
-            }
+            sets.unite(t[0], t[1]);
+            sets.unite(t[0], t[2]);
+            component[t[0]] = component[t[1]] = component[t[2]] = 0;
         }
     }
     for (std::uint32_t v = 0; v < vertices; ++v) {
-        if (parent[v] != kNone) parent[v] = find(v);
+        if (component[v] != kNone) component[v] = sets.find(v);
     }
-    return parent;
+    return component;
 }
 
 // Simplifies @p parts (in parallel; the parts, not the threads, fix the result) until their
 // union keeps the error bound (checkError()) and the input's topology: no vertex's disc or
-// half-disc changed or broken that the input had whole (@p kindIn, @p brokenIn), and no
+// half-disc changed or broken that the input had whole (@p kindIn), and no
 // component gone (a closed piece too small for the error collapses to nothing). Each round
 // freezes, in the parts concerned, the vertices too far, the newly broken ones and every vertex
 // of a vanished component, and simplifies those parts again. A vertex frozen in every part
 // that has it keeps its input triangles, so the rounds end.
 void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint8_t>& kindIn,
-                   const std::vector<std::uint8_t>& brokenIn, std::vector<Part>& parts,
-                   const SimplifySettings& s) {
+                   std::vector<Part>& parts, const SimplifySettings& s) {
     const std::vector<std::uint32_t> component = componentsOf(positions.size(), parts);
     std::vector<std::uint8_t> dirty(parts.size(), 1);
     LocalIds ids;
     for (int round = 0;; ++round) {
         if (round == kRounds) {
-            // Never met in our measurements; the parts still broken are kept as they came.
+            // The parts still failing are kept as they came (kRounds).
             for (std::size_t p = 0; p < parts.size(); ++p) {
                 if (dirty[p]) parts[p].output = parts[p].input;
             }
@@ -386,7 +380,7 @@ void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, parts.size(), 1),
                           [&](const auto& range) {
                               for (std::size_t p = range.begin(); p != range.end(); ++p) {
-                                  if (dirty[p]) simplifyPart(positions, brokenIn, ids, parts[p], s);
+                                  if (dirty[p]) simplifyPart(positions, kindIn, ids, parts[p], s);
                               }
                           });
         std::vector<Triangle> all;
@@ -457,11 +451,10 @@ SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& s) {
                    ? static_cast<std::size_t>(std::llround(s.targetRatio * double(triangles)))
                    : std::size_t{0};
     };
-    // Where the input is no disc already (non-manifold, a zero-area triangle), it stays as it is.
-    std::vector<std::uint8_t> brokenIn(mesh.vertexCount(), 0);
+    // Where the input is no disc already (non-manifold, a zero-area triangle), it stays as it
+    // is: those vertices (kBroken) are frozen from the start.
     const std::vector<std::uint8_t> kindIn =
         linkKinds({mesh.triangles.begin(), mesh.triangles.end()}, positions);
-    for (std::size_t v = 0; v < kindIn.size(); ++v) brokenIn[v] = kindIn[v] == kBroken;
 
     // Triangles by (segment, Morton code of their centroid in the mesh's bounds), so that a
     // run of them is a compact piece of one segment's surface.
@@ -528,7 +521,7 @@ SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& s) {
             parts.push_back(std::move(part));
         }
     }
-    simplifyParts(positions, kindIn, brokenIn, parts, s);
+    simplifyParts(positions, kindIn, parts, s);
     // Second pass: each segment whole, for the borders its chunks kept.
     std::vector<Part> whole(segmentRuns.size());
     for (std::size_t p = 0; p < parts.size(); ++p) {
@@ -543,10 +536,10 @@ SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& s) {
         for (std::size_t i = segmentRuns[g].first; i != segmentRuns[g].second; ++i)
             whole[g].reference.push_back(mesh.triangles[order[i]]);
     }
-    simplifyParts(positions, kindIn, brokenIn, whole, s);
+    simplifyParts(positions, kindIn, whole, s);
     std::vector<Triangle> triangles;
     std::vector<std::int32_t> segments;
-    // The parts are in segment order still: a split puts its halves where the part was.
+    // One part a segment, in segment order.
     for (const Part& w : whole) {
         triangles.insert(triangles.end(), w.output.begin(), w.output.end());
         if (segmented)

@@ -31,20 +31,6 @@ namespace vdbrecon {
 
 namespace {
 
-// Simplifies @p mesh as @p s asks (voxel units in @p voxel), adding to @p total.
-void simplifyInPlace(TriangleMesh& mesh, const ReconstructSettings& s, double voxel,
-                     SimplifyStats& total) {
-    const SimplifyStats one = simplifyMesh(mesh, s.simplify.forVoxel(voxel));
-    total.trianglesBefore += one.trianglesBefore;
-    total.trianglesAfter += one.trianglesAfter;
-    total.error = std::max(total.error, one.error);
-}
-
-void reportSimplify(const SimplifyStats& s, Report& report) {
-    report.setCount("triangles_before_simplify", static_cast<std::int64_t>(s.trianglesBefore));
-    report.setValue("simplify_error", s.error);
-}
-
 ReconstructRun reconstructUntiled(const std::filesystem::path& input, const ReconstructSettings& s,
                                   const ReconstructOutputs& outputs, Report& report,
                                   std::uint64_t memoryLimit);
@@ -208,7 +194,6 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
     // Each cluster's mesh closes its own gaps: the clusters' meshes are separate pieces.
     const GapSettings gaps = detail::gapSettingsOf(s, voxelSize);
     GapStats closed;
-    SimplifyStats simplified;
     auto addPart = [&](std::int32_t id, const PlaneCluster* plane,
                        const std::vector<std::uint32_t>& points) {
         const PointCloud part = pointsOf(cloud, points);
@@ -232,7 +217,6 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         mc.vertices = s.vertices;
         TriangleMesh mesh = extractSurface(*grid, mc);
         if (s.closeGaps) closed += closeGaps(mesh, gaps);
-        if (s.simplify.active()) simplifyInPlace(mesh, s, voxelSize, simplified);
         r.mesh.append(mesh, id);
         r.grids.push_back(grid);
     };
@@ -240,7 +224,6 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         addPart(seg.clusters[k].id, &seg.clusters[k], members[k]);
     addPart(-1, nullptr, members.back());
     if (s.closeGaps) detail::reportGaps(closed, report);
-    if (s.simplify.active()) reportSimplify(simplified, report);
 }
 
 // The whole cloud at once: reconstructCloud(); with @p file (not with s.segment), the mesh
@@ -275,24 +258,24 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         report.setCount("points", static_cast<std::int64_t>(cloud.size()));
         if (s.segment) {
             reconstructSegments(std::move(cloud), s, r.voxelSize, r, report);
-            return;
+        } else {
+            detail::SurfaceTarget target;
+            target.sink = file;
+            detail::Surface surface =
+                detail::reconstructSurface(std::move(cloud), s, r.voxelSize, target, report);
+            r.grid = std::move(surface.grid);
+            r.mesh = std::move(surface.mesh);
+            r.grids = {r.grid};
+            if (s.closeGaps && !file) {
+                ScopedStage stage(report, "close_gaps");
+                detail::reportGaps(closeGaps(r.mesh, detail::gapSettingsOf(s, r.voxelSize)),
+                                   report);
+            }
         }
-        detail::SurfaceTarget target;
-        target.sink = file;
-        detail::Surface surface =
-            detail::reconstructSurface(std::move(cloud), s, r.voxelSize, target, report);
-        r.grid = std::move(surface.grid);
-        r.mesh = std::move(surface.mesh);
-        r.grids = {r.grid};
-        if (s.closeGaps && !file) {
-            ScopedStage stage(report, "close_gaps");
-            detail::reportGaps(closeGaps(r.mesh, detail::gapSettingsOf(s, r.voxelSize)), report);
-        }
+        // Each segment's part on its own: simplifyMesh() keeps segments apart.
         if (s.simplify.active() && !file) {
             ScopedStage stage(report, "simplify");
-            SimplifyStats simplified;
-            simplifyInPlace(r.mesh, s, r.voxelSize, simplified);
-            reportSimplify(simplified, report);
+            detail::reportSimplify(simplifyMesh(r.mesh, s.simplify.forVoxel(r.voxelSize)), report);
         }
     });
     std::int64_t active = 0, leaves = 0;

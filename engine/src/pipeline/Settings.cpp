@@ -83,6 +83,11 @@ void reportGaps(const GapStats& g, Report& report) {
     report.setCount("boundary_loops_left", static_cast<std::int64_t>(g.loopsLeft));
 }
 
+void reportSimplify(const SimplifyStats& stats, Report& report) {
+    report.setCount("triangles_before_simplify", static_cast<std::int64_t>(stats.trianglesBefore));
+    report.setValue("simplify_error", stats.error);
+}
+
 std::optional<NamedSetting> wholeCloudSetting(const ReconstructSettings& s) {
     if (s.segment) return NamedSetting{"segment", "segmentation"};
     if (s.smoothSteps > 0) return NamedSetting{"smoothSteps", "smoothing"};

@@ -10,6 +10,7 @@
 #include "vdbrecon/engine/Reconstruct.h"
 #include "vdbrecon/engine/Report.h"
 #include "vdbrecon/mesh/GapClosing.h"
+#include "vdbrecon/mesh/Simplify.h"
 #include "vdbrecon/volume/SplatSettings.h"
 
 namespace vdbrecon::detail {
@@ -43,6 +44,10 @@ GapSettings gapSettingsOf(const ReconstructSettings& settings, double voxelSize)
 /// @brief Adds what closing the gaps did to @p report: counts "fragments_removed",
 /// "fragment_triangles_removed", "holes_filled", "fill_triangles", "boundary_loops_left".
 void reportGaps(const GapStats& stats, Report& report);
+
+/// @brief Adds what simplification did to @p report: the count "triangles_before_simplify" and
+/// the value "simplify_error" (the bound that held, world units).
+void reportSimplify(const SimplifyStats& stats, Report& report);
 
 /// A setting by its field name and in words.
 struct NamedSetting {

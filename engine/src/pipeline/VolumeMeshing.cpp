@@ -1,5 +1,6 @@
 #include "vdbrecon/engine/VolumeMeshing.h"
 
+#include "pipeline/Settings.h"
 #include "pipeline/VolumeGrids.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Parallel.h"
@@ -134,9 +135,7 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
         detail::runWithThreads(settings.threads, [&] {
             stats = simplifyMesh(mesh, settings.simplify.forVoxel(voxel));
         });
-        report.setCount("triangles_before_simplify",
-                        static_cast<std::int64_t>(stats.trianglesBefore));
-        report.setValue("simplify_error", stats.error);
+        detail::reportSimplify(stats, report);
     }
     report.setText("input", path.string());
     report.setText("grids", names);

@@ -264,11 +264,7 @@ void TileRun::merge() {
         file.commit();
         mReport.setText("tiles_folder", splitDir.string());
     }
-    if (split && mSettings.simplify.active()) {
-        mReport.setCount("triangles_before_simplify",
-                         static_cast<std::int64_t>(simplified.trianglesBefore));
-        mReport.setValue("simplify_error", simplified.error);
-    }
+    if (split && mSettings.simplify.active()) reportSimplify(simplified, mReport);
     mReport.setSection("tiles", tiles.dump());
     reportMerged(active, leaves, vertices, triangles);
     clearWorkFolder(mWork, true);
