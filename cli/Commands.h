@@ -25,6 +25,7 @@ CLI::Validator positiveFinite();
 CLI::Validator threadCount();
 /// --vertices fitted|linear into @p placement, whose value is the default.
 CLI::Option* addVerticesOption(CLI::App* sub, VertexPlacement& placement);
+CLI::Option* addTopologyOption(CLI::App* sub, MeshTopology& topology);
 /// --simplify ERROR[v] and --target-ratio R into @p request.
 void addSimplifyOptions(CLI::App* sub, SimplifyRequest& request);
 

@@ -32,6 +32,7 @@ Command addMeshCommand(CLI::App& app) {
     sub->add_option("--isovalue", o->settings.isovalue, "Surface value (0 for level sets)")
         ->capture_default_str();
     addVerticesOption(sub, o->settings.vertices);
+    addTopologyOption(sub, o->settings.topology);
     addSimplifyOptions(sub, o->settings.simplify);
     sub->add_option("--threads", o->settings.threads, "Worker threads (0: all cores)")
         ->check(threadCount())

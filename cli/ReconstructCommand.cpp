@@ -211,6 +211,7 @@ Command addReconstructCommand(CLI::App& app) {
     sub->add_option("--vdb", o->vdb, "Also write the level set to this .vdb file");
     sub->add_flag("--no-preview", o->noPreview, "Do not write preview.png next to the mesh");
     addVerticesOption(sub, o->settings.vertices);
+    addTopologyOption(sub, o->settings.topology);
     sub->add_flag("--keep-gaps", o->keepGaps,
                   "Keep the mesh as marching cubes makes it: no removal of pieces of 16 triangles "
                   "or fewer, no filling of holes up to 2 pi R around (R: the support radius)");

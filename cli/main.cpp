@@ -119,6 +119,20 @@ CLI::Option* vdbrecon::cli::addVerticesOption(CLI::App* sub, VertexPlacement& pl
         ->default_str(placementName(placement));
 }
 
+CLI::Option* vdbrecon::cli::addTopologyOption(CLI::App* sub, MeshTopology& topology) {
+    return sub
+        ->add_option_function<std::string>(
+            "--topology",
+            [&topology](const std::string& name) {
+                topology = name == "fast" ? MeshTopology::Fast : MeshTopology::Exact;
+            },
+            "Marching cubes' ambiguous cubes: exact (as the trilinear interpolant of the samples "
+            "is: asymptotic decider on faces, exact interior test) or fast (one rule on the "
+            "signs alone; closed, but may join or split what the samples do not)")
+        ->check(CLI::IsMember({"exact", "fast"}))
+        ->default_str(topologyName(topology));
+}
+
 void vdbrecon::cli::addSimplifyOptions(CLI::App* sub, SimplifyRequest& request) {
     sub->add_option_function<std::string>(
            "--simplify",

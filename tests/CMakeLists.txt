@@ -29,7 +29,7 @@ vdbrecon_add_suite(vdbrecon_volume_tests
     LIBS vdbrecon::volume vdbrecon::engine TBB::tbb Eigen3::Eigen)
 
 vdbrecon_add_suite(vdbrecon_mesh_tests
-    SOURCES mesh/GapClosingTest.cpp mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp
+    SOURCES mesh/GapClosingTest.cpp mesh/MarchingCubesExactTest.cpp mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp
             mesh/MeshCheckTest.cpp
             mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp
             mesh/SimplifyTest.cpp

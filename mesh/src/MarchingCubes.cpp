@@ -58,6 +58,7 @@ public:
         : mGrid(grid),
           mIso(static_cast<ValueT>(settings.isovalue)),
           mThreaded(settings.threaded),
+          mExact(settings.topology == MeshTopology::Exact),
           mOriginChoice(settings.origin),
           mBox(box) {
         // Fitted placement reads the values as distances in a lattice of cubes.
@@ -319,7 +320,7 @@ private:
     void count(std::size_t i, Scratch& s) {
         LeafEdges& out = mEdges[i];
         out.used.fill(0);
-        out.vertexCount = out.triangleCount = 0;
+        out.vertexCount = out.triangleCount = out.centreCount = 0;
         out.before.fill(0);
         const openvdb::Coord o = mLeaves[i]->origin();
         // With a box, the cubes here (local -1 .. 7) belong to this leaf or to its -x, -y, -z
@@ -372,14 +373,23 @@ private:
                 out.used[2 * kLeafDim + x] |= std::uint64_t{(zUsed >> 1) & 0xFFu} << shift;
             }
         }
-        std::uint32_t triangles = 0;
+        std::uint32_t triangles = 0, centres = 0;
         if (meshesLeaf(o)) {
             const auto& table = mc::cubeCases();
+            const LeafBits& b = mBits[i];
+            auto value = [&](int vx, int vy, int vz) { return leafValue(b, vx, vy, vz); };
             for (int x = 0; x < kLeafDim; ++x) {
                 for (int y = 0; y < kLeafDim; ++y) {
                     for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
-                        triangles +=
-                            table[c.cubeCase(x, y, std::countr_zero(cut) - 1)].triangleCount;
+                        const int z = std::countr_zero(cut) - 1;
+                        const int cubeCase = c.cubeCase(x, y, z);
+                        if (mExact && mExactCases[cubeCase].decides) {
+                            const mc::ExactVariant& ev = exactVariant(cubeCase, x, y, z, value);
+                            triangles += ev.triangleCount;
+                            centres += ev.centreCount;
+                        } else {
+                            triangles += table[cubeCase].triangleCount;
+                        }
                     }
                 }
             }
@@ -389,7 +399,8 @@ private:
             out.before[w] = running;
             running += static_cast<std::uint32_t>(std::popcount(out.used[w]));
         }
-        out.vertexCount = running;
+        out.vertexCount = running + centres;
+        out.centreCount = centres;
         out.triangleCount = triangles;
     }
 
@@ -483,7 +494,7 @@ private:
     // whose edges may belong to the +x, +y, +z neighbours (owner: the 2 x 2 x 2 block of
     // leaves starting here).
     void vertexIds(int x, int y, int z, unsigned edgeMask, const std::array<std::int32_t, 8>& owner,
-                   std::array<std::uint32_t, 12>& vertex) const {
+                   std::array<std::uint32_t, mc::kEdges + mc::kMaxCentres>& vertex) const {
         for (unsigned m = edgeMask; m; m &= m - 1) {
             const int e = std::countr_zero(m);
             const int c0 = mc::kEdgeCorners[e][0];
@@ -494,6 +505,140 @@ private:
             const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
             vertex[e] = static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
         }
+    }
+
+    // Vertex v at index-space point p with index-space gradient g, in world space.
+    void writeVertex(const Target& out, std::uint64_t v, const openvdb::Vec3d& p,
+                     const openvdb::Vec3d& g) const {
+        openvdb::Vec3d world, n;
+        if (mLinear) {
+            world = (mW0 - mOrigin) + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
+            n = mIJT[0] * g.x() + mIJT[1] * g.y() + mIJT[2] * g.z();
+        } else {
+            world = mGrid.transform().indexToWorld(p) - mOrigin;
+            n = mGrid.transform().baseMap()->applyIJT(g, p);
+        }
+        const double len = n.length();
+        if (len > 0.0) n /= len;
+        out.positions[v - out.firstVertex] = {static_cast<float>(world.x()),
+                                              static_cast<float>(world.y()),
+                                              static_cast<float>(world.z())};
+        out.normals[v - out.firstVertex] = {static_cast<float>(n.x()), static_cast<float>(n.y()),
+                                            static_cast<float>(n.z())};
+    }
+
+    // The variant of the exact table for the cube with minimum corner (x, y, z) of case
+    // @p caseIndex, from its values relative to the isovalue (both passes read the same floats,
+    // so they choose alike).
+    template <typename ValueAt>
+    const mc::ExactVariant& exactVariant(int caseIndex, int x, int y, int z,
+                                         const ValueAt& valueAt) const {
+        std::array<double, mc::kCorners> d;
+        for (int k = 0; k < mc::kCorners; ++k) {
+            d[k] = double(valueAt(x + cornerOffset(k, 0), y + cornerOffset(k, 1),
+                                  z + cornerOffset(k, 2))) -
+                   double(mIso);
+        }
+        return mc::exactVariant(caseIndex, d);
+    }
+
+    // Value at local (x, y, z), each in 0 .. 8, read from the leaf or its +x, +y, +z
+    // neighbours (which exist where a complete cube needs them).
+    ValueT leafValue(const LeafBits& b, int x, int y, int z) const {
+        const std::int32_t n =
+            b.neighbour[(1 + (x >> 3)) * 9 + (1 + (y >> 3)) * 3 + (1 + (z >> 3))];
+        return mLeaves[n]->buffer().data()[((x & 7) << 6) | ((y & 7) << 3) | (z & 7)];
+    }
+
+    // Vertex kCentreVertex + k of exact variant @p ev in the cube with minimum corner (x, y, z):
+    // the mean of the linear crossings of its edges, moved onto the cube's trilinear
+    // interpolant's isosurface by Newton steps along its gradient, which is its normal. On
+    // symmetric values (ties) that point can lie on the segment between two neighbours of the
+    // vertex in its fan, a zero-area triangle. The neighbours lie on the cube's faces, so a
+    // point inside is collinear with two of them only on the segment between them: the vertex
+    // keeps at least kClearance from every such segment between the neighbours' linear
+    // crossings, which are within 0.03 voxel of the vertices (kCornerGap, fitted placement),
+    // trying a fixed list of nearby points in turn.
+    void writeCentre(const Scratch& s, const Target& out, std::uint64_t v, const openvdb::Coord& o,
+                     int x, int y, int z, const mc::ExactVariant& ev, int k) const {
+        std::array<double, mc::kCorners> d;
+        for (int c = 0; c < mc::kCorners; ++c) {
+            d[c] = double(s.value[valueIndex(x + cornerOffset(c, 0), y + cornerOffset(c, 1),
+                                             z + cornerOffset(c, 2))]) -
+                   double(mIso);
+        }
+        auto crossing = [&](int e) {
+            const int c0 = mc::kEdgeCorners[e][0], c1 = mc::kEdgeCorners[e][1];
+            const double t = d[c0] / (d[c0] - d[c1]);
+            openvdb::Vec3d q(cornerOffset(c0, 0), cornerOffset(c0, 1), cornerOffset(c0, 2));
+            q[e / 4] += t;
+            return q;
+        };
+        openvdb::Vec3d p(0.0);
+        int n = 0;
+        for (unsigned m = ev.centreEdges[k]; m; m &= m - 1) {
+            p += crossing(std::countr_zero(m));
+            ++n;
+        }
+        p /= double(n);
+        auto evaluate = [&](const openvdb::Vec3d& q, openvdb::Vec3d& g) {
+            double f = 0.0;
+            g = openvdb::Vec3d(0.0);
+            for (int c = 0; c < mc::kCorners; ++c) {
+                double w = 1.0;
+                for (int a = 0; a < 3; ++a) w *= cornerOffset(c, a) ? q[a] : 1.0 - q[a];
+                f += d[c] * w;
+                for (int a = 0; a < 3; ++a) {
+                    double wa = cornerOffset(c, a) ? 1.0 : -1.0;
+                    for (int b = 0; b < 3; ++b) {
+                        if (b != a) wa *= cornerOffset(c, b) ? q[b] : 1.0 - q[b];
+                    }
+                    g[a] += d[c] * wa;
+                }
+            }
+            return f;
+        };
+        openvdb::Vec3d g;
+        for (int step = 0; step < 4; ++step) {
+            const double f = evaluate(p, g);
+            const double gg = g.lengthSqr();
+            if (!(gg > 0.0)) break;
+            for (int a = 0; a < 3; ++a) p[a] = std::clamp(p[a] - f * g[a] / gg, 0.05, 0.95);
+        }
+        // The segments between the vertex's fan neighbours.
+        const int self = mc::kCentreVertex + k;
+        auto clearance = [&](const openvdb::Vec3d& q) {
+            double least = std::numeric_limits<double>::infinity();
+            for (int t = 0; t < ev.triangleCount; ++t) {
+                const std::uint8_t* tri = &ev.triangles[3 * t];
+                const int at = tri[0] == self ? 0 : tri[1] == self ? 1 : tri[2] == self ? 2 : -1;
+                if (at < 0) continue;
+                const int ea = tri[(at + 1) % 3], eb = tri[(at + 2) % 3];
+                if (ea >= mc::kEdges || eb >= mc::kEdges) continue;
+                const openvdb::Vec3d a = crossing(ea), ab = crossing(eb) - a;
+                const double u = std::clamp((q - a).dot(ab) / ab.lengthSqr(), 0.0, 1.0);
+                least = std::min(least, (q - (a + ab * u)).length());
+            }
+            return least;
+        };
+        constexpr double kClearance = 0.05, kStep = 0.15;
+        if (clearance(p) < kClearance) {
+            const openvdb::Vec3d start = p;
+            double best = clearance(p);
+            for (int dir = 0; dir < 27 && best < kClearance; ++dir) {
+                if (dir == 13) continue;  // (0, 0, 0)
+                const openvdb::Vec3d step(dir % 3 - 1, dir / 3 % 3 - 1, dir / 9 - 1);
+                openvdb::Vec3d q = start + step * (kStep / step.length());
+                for (int a = 0; a < 3; ++a) q[a] = std::clamp(q[a], 0.05, 0.95);
+                const double c = clearance(q);
+                if (c > best) {
+                    best = c;
+                    p = q;
+                }
+            }
+        }
+        evaluate(p, g);
+        writeVertex(out, v, openvdb::Vec3d(o.x() + x, o.y() + y, o.z() + z) + p, g);
     }
 
     void fill(std::size_t i, Scratch& s, const Target& out) const {
@@ -528,23 +673,7 @@ private:
                 const openvdb::Vec3d g =
                     gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
                 if (mFitted) p += facetOffset(s, x, y, z, x1, y1, z1, t, g);
-                openvdb::Vec3d world, n;
-                if (mLinear) {
-                    world = (mW0 - mOrigin) + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
-                    n = mIJT[0] * g.x() + mIJT[1] * g.y() + mIJT[2] * g.z();
-                } else {
-                    world = mGrid.transform().indexToWorld(p) - mOrigin;
-                    n = mGrid.transform().baseMap()->applyIJT(g, p);
-                }
-                const double len = n.length();
-                if (len > 0.0) n /= len;
-                out.positions[v - out.firstVertex] = {static_cast<float>(world.x()),
-                                                      static_cast<float>(world.y()),
-                                                      static_cast<float>(world.z())};
-                out.normals[v - out.firstVertex] = {static_cast<float>(n.x()),
-                                                    static_cast<float>(n.y()),
-                                                    static_cast<float>(n.z())};
-                ++v;
+                writeVertex(out, v++, p, g);
             }
         }
 
@@ -557,16 +686,19 @@ private:
         }
         const Columns& c = s.columns;
         std::uint64_t t = mTriangleStart[i];
+        // Vertices inside cubes (exact topology) follow the leaf's edge vertices, in cube order.
+        std::uint64_t centre = mVertexStart[i] + own.vertexCount - own.centreCount;
         if (own.triangleCount == 0) return;
         for (int x = 0; x < kLeafDim; ++x) {
             for (int y = 0; y < kLeafDim; ++y) {
                 // Owned cubes only: z >= 0, i.e. bits 1 .. 8.
                 for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
                     const int z = std::countr_zero(cut) - 1;
-                    const mc::CubeCase& cc = table[c.cubeCase(x, y, z)];
+                    const int cubeCase = c.cubeCase(x, y, z);
+                    const mc::CubeCase& cc = table[cubeCase];
                     // The vertex of each edge the case uses, once per cube (a vertex serves
                     // about two of its triangles).
-                    std::array<std::uint32_t, 12> vertex;
+                    std::array<std::uint32_t, mc::kEdges + mc::kMaxCentres> vertex;
                     if (x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1) {
                         // Inside the leaf (two cubes in three): every edge is its own.
                         const int base = edgeBit(0, x, y, z);
@@ -579,10 +711,24 @@ private:
                     } else {
                         vertexIds(x, y, z, cc.edgeMask, owner, vertex);
                     }
-                    for (int tri = 0; tri < cc.triangleCount; ++tri) {
-                        std::array<std::uint32_t, 3> idx = {vertex[cc.triangles[3 * tri]],
-                                                            vertex[cc.triangles[3 * tri + 1]],
-                                                            vertex[cc.triangles[3 * tri + 2]]};
+                    const std::uint8_t* corners = cc.triangles.data();
+                    int count = cc.triangleCount;
+                    if (mExact && mExactCases[cubeCase].decides) {
+                        const mc::ExactVariant& ev =
+                            exactVariant(cubeCase, x, y, z, [&](int vx, int vy, int vz) {
+                                return s.value[valueIndex(vx, vy, vz)];
+                            });
+                        corners = ev.triangles.data();
+                        count = ev.triangleCount;
+                        for (int k = 0; k < ev.centreCount; ++k) {
+                            vertex[mc::kCentreVertex + k] = static_cast<std::uint32_t>(centre);
+                            writeCentre(s, out, centre++, o, x, y, z, ev, k);
+                        }
+                    }
+                    for (int tri = 0; tri < count; ++tri) {
+                        std::array<std::uint32_t, 3> idx = {vertex[corners[3 * tri]],
+                                                            vertex[corners[3 * tri + 1]],
+                                                            vertex[corners[3 * tri + 2]]};
                         if (mFlip) std::swap(idx[1], idx[2]);
                         out.triangles[t++ - out.firstTriangle] = idx;
                     }
@@ -595,6 +741,8 @@ private:
     ValueT mIso;
     bool mThreaded;
     bool mFitted = false;
+    bool mExact = false;
+    const std::array<mc::ExactCase, 256>& mExactCases = mc::exactTable().cases;
     std::optional<Vec3d> mOriginChoice;
     std::optional<openvdb::CoordBBox> mBox;
     std::vector<const LeafT*> mLeaves;

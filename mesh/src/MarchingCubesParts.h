@@ -44,7 +44,8 @@ struct LeafBits {
 struct LeafEdges {
     std::array<std::uint64_t, kEdgeWords> used;    ///< owned edges that carry a vertex
     std::array<std::uint32_t, kEdgeWords> before;  ///< used bits in earlier words
-    std::uint32_t vertexCount;
+    std::uint32_t vertexCount;                     ///< edge vertices, then centreCount inside cubes
+    std::uint32_t centreCount;
     std::uint32_t triangleCount;
 
     std::uint32_t rank(int bit) const {

@@ -1,7 +1,8 @@
 // Marching cubes benchmark (not a test): vdbrecon's extractor against OpenVDB's
 // tools::volumeToMesh (adaptivity 0), side by side in one process on the same grids, at 1 and
-// 2 threads, ours with linear and with fitted vertices (reconstruct's default). Prints active
-// voxels per second for each, the ratios, and peak memory growth.
+// 2 threads, ours with linear and with fitted vertices (reconstruct's default), and with the
+// labels-only rule for ambiguous cubes (MeshTopology::Fast) against the default exact one. Prints
+// active voxels per second for each, the ratios, and peak memory growth.
 //
 // Usage: vdbrecon_mc_bench [WORK_DIR] [REPEATS]
 //   Grids: a level-set sphere of radius 400 voxels, and a city scene (the demo scene's
@@ -68,14 +69,27 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
                 "+peak MiB", "output");
     double ours1 = 0, ours2 = 0;
     for (int threads : {1, 2}) {
-        std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak, fitTimes, fitPeak;
-        std::size_t ourTris = 0, vdbQuads = 0, vdbTris = 0;
+        std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak, fitTimes, fitPeak, fastTimes;
+        std::size_t ourTris = 0, fastTris = 0, vdbQuads = 0, vdbTris = 0;
         for (int r = 0; r < repeats; ++r) {
             // Alternate the two so that machine noise hits both alike.
             vdbrecon::TriangleMesh mesh;
+            // The labels-only rule for ambiguous cubes (MeshTopology::Fast), linear vertices,
+            // before or after the default exact one by turns.
+            vdbrecon::MarchingCubesSettings fast;
+            fast.topology = vdbrecon::MeshTopology::Fast;
+            auto runFast = [&] {
+                const Sample q =
+                    timeOnce(threads, [&] { mesh = vdbrecon::extractSurface(grid, fast); });
+                fastTris = mesh.triangleCount();
+                mesh = {};
+                fastTimes.push_back(q.seconds);
+            };
+            if (r % 2) runFast();
             const Sample a = timeOnce(threads, [&] { mesh = vdbrecon::extractSurface(grid); });
             ourTris = mesh.triangleCount();
             mesh = {};
+            if (r % 2 == 0) runFast();
             // reconstruct's default placement (VertexPlacement::Fitted), the same triangles.
             vdbrecon::MarchingCubesSettings fitted;
             fitted.vertices = vdbrecon::VertexPlacement::Fitted;
@@ -84,6 +98,7 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
             mesh = {};
             fitTimes.push_back(f.seconds);
             fitPeak.push_back(f.peakGrowthMiB);
+
             std::vector<openvdb::Vec3s> points;
             std::vector<openvdb::Vec3I> tris;
             std::vector<openvdb::Vec4I> quads;
@@ -103,12 +118,16 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
         const double fit = vdbrecon::bench::median(fitTimes);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu tris+normals\n", threads,
                     "vdbrecon fitted", fit, voxels / fit / 1e6, largest(fitPeak), ourTris);
+        const double fast = vdbrecon::bench::median(fastTimes);
+        std::printf("%-8d %-22s %10.3f %14.1f %12s %10zu tris+normals\n", threads,
+                    "vdbrecon fast topology", fast, voxels / fast / 1e6, "", fastTris);
         std::printf("%-8d %-22s %10.3f %14.1f %12.0f %10zu quads, %zu tris\n", threads,
                     "openvdb volumeToMesh", v, voxels / v / 1e6, largest(vdbPeak), vdbQuads,
                     vdbTris);
         std::printf(
             "%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx (fitted %.2fx)\n",
             threads, v / o, v / fit);
+        std::printf("%-8d exact topology / fast topology (time): %.3f\n", threads, o / fast);
         (threads == 1 ? ours1 : ours2) = o;
     }
     std::printf("vdbrecon speed-up from 1 to 2 threads: %.2fx\n", ours1 / ours2);

@@ -264,6 +264,12 @@ TEST(CliMesh, MeshesALevelSetIntoAClosedMeshThatCheckAccepts) {
     EXPECT_EQ(runCli("mesh " + quote(vdb) + " --vertices cubic -o " + quote(dir / "c.ply")).code,
               1);
     EXPECT_FALSE(std::filesystem::exists(dir / "c.ply"));
+    // The signs-only topology: a sphere has no ambiguous cube, so the same mesh; an unknown
+    // name is a usage error.
+    ASSERT_EQ(runCli("mesh " + quote(vdb) + " --topology fast -o " + quote(dir / "t.ply")).code, 0);
+    EXPECT_EQ(readMesh(dir / "t.ply").triangles, linear.triangles);
+    EXPECT_EQ(runCli("mesh " + quote(vdb) + " --topology mc33 -o " + quote(dir / "u.ply")).code, 1);
+    EXPECT_FALSE(std::filesystem::exists(dir / "u.ply"));
 }
 
 TEST(CliMesh, GridSelectionAndErrors) {

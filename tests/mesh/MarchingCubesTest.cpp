@@ -298,26 +298,112 @@ TEST(MarchingCubes, SphereMinusSphereIsOneClosedSurface) {
 
 TEST(MarchingCubes, ThousandRandomFieldsGiveClosedManifoldOrientedMeshes) {
     // Random values make every ambiguous configuration appear many times; an inconsistent
-    // face resolution shows up as holes here.
-    std::mt19937 rng(12345);
-    std::uniform_real_distribution<float> value(-1.0f, 1.0f);
-    auto grid = blockGrid(0, 11, 1.0f);
-    std::uint64_t triangles = 0;
-    for (int run = 0; run < 1000; ++run) {
-        for (int x = 1; x < 11; ++x)
-            for (int y = 1; y < 11; ++y)
-                for (int z = 1; z < 11; ++z)
-                    grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
-        const TriangleMesh m = extractSurface(*grid);
-        const MeshCheck c = checkMesh(m);
-        triangles += c.triangles;
-        ASSERT_EQ(c.boundaryEdges, 0u) << "run " << run;
-        ASSERT_EQ(c.nonManifoldEdges, 0u) << "run " << run;
-        ASSERT_EQ(c.nonManifoldVertices, 0u) << "run " << run;
-        ASSERT_EQ(c.misorientedEdges, 0u) << "run " << run;
-        ASSERT_EQ(c.degenerateTriangles, 0u) << "run " << run;
+    // face resolution shows up as holes here, an edge drawn by two cubes as a non-manifold one.
+    for (const MeshTopology topology : {MeshTopology::Exact, MeshTopology::Fast}) {
+        MarchingCubesSettings settings;
+        settings.topology = topology;
+        const std::string what = topologyName(topology);
+        std::mt19937 rng(12345);
+        std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+        auto grid = blockGrid(0, 11, 1.0f);
+        std::uint64_t triangles = 0;
+        for (int run = 0; run < 1000; ++run) {
+            for (int x = 1; x < 11; ++x)
+                for (int y = 1; y < 11; ++y)
+                    for (int z = 1; z < 11; ++z)
+                        grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
+            const TriangleMesh m = extractSurface(*grid, settings);
+            const MeshCheck c = checkMesh(m);
+            triangles += c.triangles;
+            ASSERT_EQ(c.boundaryEdges, 0u) << what << " run " << run;
+            ASSERT_EQ(c.nonManifoldEdges, 0u) << what << " run " << run;
+            ASSERT_EQ(c.nonManifoldVertices, 0u) << what << " run " << run;
+            ASSERT_EQ(c.misorientedEdges, 0u) << what << " run " << run;
+            ASSERT_EQ(c.degenerateTriangles, 0u) << what << " run " << run;
+            ASSERT_EQ(c.duplicateTriangles, 0u) << what << " run " << run;
+        }
+        EXPECT_GT(triangles, 1000u * 500u);  // the fields are busy
     }
-    EXPECT_GT(triangles, 1000u * 500u);  // the fields are busy
+}
+
+namespace {
+
+// A level set of the cubes with minimum corners 0 .. n-1 along x (one along y and z), with
+// the given values at (x, y, z), x in 0 .. n, y, z in 0 .. 1 (index x + 2 y + 4 z ... as corners).
+openvdb::FloatGrid::Ptr cubesAlongX(const std::vector<std::array<float, 4>>& planes) {
+    auto grid = blockGrid(0, 0, 1.0f);
+    for (std::size_t x = 0; x < planes.size(); ++x) {
+        for (int k = 0; k < 4; ++k) {
+            grid->tree().setValueOn(openvdb::Coord(static_cast<int>(x), k & 1, k >> 1),
+                                    planes[x][k]);
+        }
+    }
+    return grid;
+}
+
+MeshCheck checkWith(const openvdb::FloatGrid& grid, MeshTopology topology) {
+    MarchingCubesSettings settings;
+    settings.topology = topology;
+    return checkMesh(extractSurface(grid, settings));
+}
+
+}  // namespace
+
+TEST(MarchingCubes, ExactTopologyFollowsTheSamplesWhereTheSignsAloneDoNot) {
+    // A tube (MC33 case 4.1.2): corners (0,0,0) and (1,1,1) at 1, the rest at -0.1. Slices across
+    // z half way up hold both at 0.45 and the other two at -0.1: their saddle joins them, so
+    // the interpolant's surface in the cube is one tube (Euler characteristic 0), where the
+    // signs alone give two corner triangles.
+    const auto tube = cubesAlongX({{1.0f, -0.1f, -0.1f, -0.1f}, {-0.1f, -0.1f, -0.1f, 1.0f}});
+    const MeshCheck exact = checkWith(*tube, MeshTopology::Exact);
+    EXPECT_EQ(exact.components, 1u);
+    EXPECT_EQ(exact.eulerCharacteristic, 0);
+    const MeshCheck fast = checkWith(*tube, MeshTopology::Fast);
+    EXPECT_EQ(fast.components, 2u);
+    EXPECT_EQ(fast.eulerCharacteristic, 2);
+    // With the two corners at 0.3 the slices' saddle stays below the isovalue: two discs.
+    const auto apart = cubesAlongX({{0.3f, -1.0f, -1.0f, -1.0f}, {-1.0f, -1.0f, -1.0f, 0.3f}});
+    EXPECT_EQ(checkWith(*apart, MeshTopology::Exact).components, 2u);
+
+    // A face whose corners (y, z) = (0, 0) and (1, 1) are at 1 and the other two at -0.2,
+    // between two cubes whose other corners are at -1: the face's saddle (0.96 / 2.4) is above
+    // the isovalue, so the interpolant joins the two corners across it. Exact: one piece, a
+    // sleeve around the face's diagonal, open at its two ends (each cube's disc, the two glued
+    // along both of the face's curves: Euler characteristic 0); by the signs alone, two caps.
+    // Both cubes decide the face alike: no edge is open on it.
+    const auto face = cubesAlongX(
+        {{-1.0f, -1.0f, -1.0f, -1.0f}, {1.0f, -0.2f, -0.2f, 1.0f}, {-1.0f, -1.0f, -1.0f, -1.0f}});
+    const MeshCheck joined = checkWith(*face, MeshTopology::Exact);
+    EXPECT_EQ(joined.components, 1u);
+    EXPECT_EQ(joined.nonManifoldEdges, 0u);
+    EXPECT_EQ(joined.eulerCharacteristic, 0);
+    EXPECT_EQ(checkWith(*face, MeshTopology::Fast).components, 2u);
+}
+
+TEST(MarchingCubes, ExactTopologyIsByteIdenticalForOneAndTwoThreadsWithVerticesInsideCubes) {
+    // Random values over 64 leaves: ambiguous cubes everywhere, some with vertices inside.
+    std::mt19937 rng(4242);
+    std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+    auto grid = blockGrid(0, 31, 1.0f);
+    for (int x = 1; x < 31; ++x)
+        for (int y = 1; y < 31; ++y)
+            for (int z = 1; z < 31; ++z)
+                grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
+    tbb::task_arena one(1), two(2);
+    TriangleMesh a, b;
+    one.execute([&] { a = extractSurface(*grid); });
+    two.execute([&] { b = extractSurface(*grid); });
+    EXPECT_EQ(a.positions, b.positions);
+    EXPECT_EQ(a.normals, b.normals);
+    EXPECT_EQ(a.triangles, b.triangles);
+    MarchingCubesSettings fast;
+    fast.topology = MeshTopology::Fast;
+    const TriangleMesh f = extractSurface(*grid, fast);
+    // Vertices inside cubes come on top of the edge vertices, which both share.
+    EXPECT_GT(a.vertexCount(), f.vertexCount());
+    const MeshCheck c = checkMesh(a);
+    EXPECT_TRUE(c.closed() && c.manifold() && c.oriented());
+    EXPECT_EQ(c.degenerateTriangles, 0u);
 }
 
 // Samples equal to the isovalue put the crossings of every edge at that corner on the corner

@@ -98,6 +98,7 @@ Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, dou
     MarchingCubesSettings mc;
     mc.origin = cloud.origin;
     mc.vertices = s.vertices;
+    mc.topology = s.topology;
     cloud = PointCloud{};  // its memory goes before the mesh's arrives
     if (s.smoothSteps > 0) {
         ScopedStage stage(report, "smooth");
@@ -215,6 +216,7 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
         }
         MarchingCubesSettings mc;
         mc.vertices = s.vertices;
+        mc.topology = s.topology;
         TriangleMesh mesh = extractSurface(*grid, mc);
         if (s.closeGaps) closed += closeGaps(mesh, gaps);
         r.mesh.append(mesh, id);
@@ -254,6 +256,7 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         report.setValue("band_voxels", s.bandVoxels);
         report.setValue("core_voxels", s.coreVoxels);
         report.setText("vertices", placementName(s.vertices));
+        report.setText("topology", topologyName(s.topology));
         if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);
         report.setCount("points", static_cast<std::int64_t>(cloud.size()));
         if (s.segment) {

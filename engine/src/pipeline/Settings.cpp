@@ -118,7 +118,7 @@ std::string describeSettings(const ReconstructSettings& s) {
         for (int a = 0; a < 3; ++a)
             f += "|" + exact(s.read.box->min[a]) + "|" + exact(s.read.box->max[a]);
     }
-    f += std::string("|") + placementName(s.vertices);
+    f += std::string("|") + placementName(s.vertices) + "|" + topologyName(s.topology);
     return f;
 }
 

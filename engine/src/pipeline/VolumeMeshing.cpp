@@ -84,6 +84,7 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
     MarchingCubesSettings mc;
     mc.isovalue = settings.isovalue;
     mc.vertices = settings.vertices;
+    mc.topology = settings.topology;
     {
         ScopedStage stage(report, "extract");
         const auto start = std::chrono::steady_clock::now();

@@ -282,6 +282,7 @@ void TileRun::reportMerged(std::uint64_t active, std::uint64_t leaves, std::uint
     mReport.setValue("band_voxels", mSettings.bandVoxels);
     mReport.setValue("core_voxels", mSettings.coreVoxels);
     mReport.setText("vertices", placementName(mSettings.vertices));
+    mReport.setText("topology", topologyName(mSettings.topology));
     mReport.setValue("tile_size", mPlan.tileSize);
     mReport.setCount("tiles", static_cast<std::int64_t>(mPlan.tiles.size()));
     mReport.setCount("active_voxels", static_cast<std::int64_t>(active));

@@ -56,6 +56,8 @@ struct ReconstructSettings {
     /// Marching cubes' vertices: Fitted centres the facets on the curved surface the points
     /// sample (VertexPlacement); Linear is the classic interpolation.
     VertexPlacement vertices = VertexPlacement::Fitted;
+    /// How marching cubes meshes ambiguous cubes (MeshTopology).
+    MeshTopology topology = MeshTopology::Exact;
     /// Close the mesh's small gaps (closeGaps(), GapClosing.h): components of 16 triangles or
     /// fewer go, and holes whose rim is at most 2 pi R long (R: the splat's support radius)
     /// are filled. False: the mesh is marching cubes' as it is.

@@ -25,6 +25,9 @@ struct VolumeMeshSettings {
     /// Linear, as marching cubes is usually run; Fitted (level sets only) follows a curved
     /// distance more closely, see VertexPlacement.
     VertexPlacement vertices = VertexPlacement::Linear;
+    /// How ambiguous cubes are meshed: as the samples' trilinear interpolant (Exact) or by
+    /// the labels alone (Fast), see MeshTopology.
+    MeshTopology topology = MeshTopology::Exact;
     /// Worker threads; 0 uses every core. The mesh is identical for any count.
     int threads = 0;
     /// Simplify the mesh (Simplify.h), each grid's part on its own; an error in voxels needs

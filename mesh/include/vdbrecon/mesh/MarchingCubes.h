@@ -6,7 +6,11 @@
 /// Method. Each active leaf (8^3 voxels) is a unit of work. A cube belongs to the leaf that
 /// holds its minimum corner; a cube with an inactive corner (outside the narrow band) produces
 /// nothing. A vertex lies on a cube edge and belongs to the leaf holding the edge's lower end,
-/// which creates it exactly once; cubes in other leaves refer to it by index. Two passes over
+/// which creates it exactly once; cubes in other leaves refer to it by index. By default a
+/// cube whose corner signs leave its surface ambiguous is meshed as the trilinear interpolant
+/// of its values is (MeshTopology::Exact, MarchingCubesTable.h), with up to three vertices
+/// inside it where that surface needs them; these belong to the cube's leaf and follow its
+/// edge vertices. Two passes over
 /// the leaves, count then fill, with an exclusive scan in between, write every vertex and
 /// triangle to a position fixed in advance: no locks, no shared appends, and the output is
 /// byte-identical for any number of threads.
@@ -51,6 +55,7 @@ struct MarchingCubesSettings {
     /// them all the same origin, so equal vertices have equal floats.
     std::optional<Vec3d> origin;
     VertexPlacement vertices = VertexPlacement::Linear;
+    MeshTopology topology = MeshTopology::Exact;
 };
 
 /// @brief Extracts the isosurface of @p grid at settings.isovalue. Works on level sets and

@@ -1,7 +1,8 @@
 #pragma once
 /// @file VertexPlacement.h
-/// @brief How marching cubes places its vertices (MarchingCubesSettings), apart from the
-/// extractor so that settings can name it without OpenVDB's headers.
+/// @brief How marching cubes places its vertices and meshes ambiguous cubes
+/// (MarchingCubesSettings), apart from the extractor so that settings can name them without
+/// OpenVDB's headers.
 
 namespace vdbrecon {
 
@@ -20,6 +21,22 @@ enum class VertexPlacement {
 /// "linear" or "fitted": the name options, reports and fingerprints use.
 inline const char* placementName(VertexPlacement p) {
     return p == VertexPlacement::Fitted ? "fitted" : "linear";
+}
+
+/// How a cube whose surface the labels of its corners leave ambiguous is meshed.
+enum class MeshTopology {
+    /// As the trilinear interpolant of the cube's values is (the default): faces by the
+    /// asymptotic decider, the interior by an exact test, with up to three vertices inside a
+    /// cube where its surface needs them (MarchingCubesTable.h).
+    Exact,
+    /// By one rule on the labels alone (each ambiguous face separates its corners at or above
+    /// the isovalue): closed meshes, but the topology may differ from the samples'.
+    Fast,
+};
+
+/// "exact" or "fast": the name options, reports and fingerprints use.
+inline const char* topologyName(MeshTopology t) {
+    return t == MeshTopology::Fast ? "fast" : "exact";
 }
 
 }  // namespace vdbrecon
