@@ -5,7 +5,9 @@
 #include "vdbrecon/mesh/GapClosing.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <unordered_map>
 
@@ -47,6 +49,17 @@ struct SmallComponent {
     std::vector<std::uint32_t> triangles, vertices;  // local
     std::vector<std::uint64_t> ids;                  // the vertices' numbers
 };
+
+// The length of a box's diagonal; 0 for an empty one.
+double diagonal(const std::array<Vec3d, 2>& box) {
+    double d2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+        const double d = box[1][a] - box[0][a];
+        if (!(d >= 0.0)) return 0.0;
+        d2 += d * d;
+    }
+    return std::sqrt(d2);
+}
 
 struct Fill {
     std::vector<std::uint64_t> loop;  // the loop's vertices in order; edge i runs i -> i + 1
@@ -97,6 +110,7 @@ struct GapCloser::Impl {
     GapSettings settings;
     DisjointSets nodes;
     std::vector<std::uint64_t> nodeTriangles;
+    std::vector<std::array<Vec3d, 2>> nodeBox;  ///< per node, the bounds of its vertices
     std::unordered_map<std::uint64_t, std::uint32_t> sharedNode;
     std::vector<BoundaryEdge> edges;
     std::vector<VertexRecord> records;
@@ -205,6 +219,16 @@ void GapCloser::scan(const TriangleMesh& part, std::span<const std::uint64_t> in
     std::vector<std::uint32_t> count(comps, 0);
     for (const auto& t : tris) ++count[comp[t[0]]];
     for (std::uint32_t c = 0; c < comps; ++c) m.nodeTriangles[base + c] = count[c];
+    const double inf = std::numeric_limits<double>::infinity();
+    m.nodeBox.resize(m.nodeBox.size() + comps, {Vec3d{inf, inf, inf}, Vec3d{-inf, -inf, -inf}});
+    for (std::size_t v = 0; v < V; ++v) {
+        auto& box = m.nodeBox[base + comp[v]];
+        const Vec3d w = part.world(static_cast<std::uint32_t>(v));
+        for (int a = 0; a < 3; ++a) {
+            box[0][a] = std::min(box[0][a], w[a]);
+            box[1][a] = std::max(box[1][a], w[a]);
+        }
+    }
     for (const std::uint32_t s : shared) {
         const auto [it, fresh] = m.sharedNode.try_emplace(id(s), base + comp[s]);
         if (!fresh) m.nodes.unite(it->second, base + comp[s]);
@@ -213,7 +237,9 @@ void GapCloser::scan(const TriangleMesh& part, std::span<const std::uint64_t> in
     std::vector<std::int32_t> smallOf(comps, -1);
     const std::size_t firstSmall = m.small.size();
     for (std::uint32_t c = 0; c < comps; ++c) {
-        if (count[c] > m.settings.fragmentTriangles) continue;
+        if (count[c] > m.settings.fragmentTriangles &&
+            diagonal(m.nodeBox[base + c]) > m.settings.fragmentSize)
+            continue;
         smallOf[c] = static_cast<std::int32_t>(m.small.size());
         m.small.push_back({static_cast<std::uint32_t>(m.parts), base + c, {}, {}, {}});
     }
@@ -254,9 +280,20 @@ void GapCloser::decide() {
     m.decided = true;
     const GapSettings& s = m.settings;
     std::vector<std::uint64_t> total(m.nodes.parent.size(), 0);
-    for (std::uint32_t n = 0; n < total.size(); ++n) total[m.nodes.find(n)] += m.nodeTriangles[n];
+    const double inf = std::numeric_limits<double>::infinity();
+    std::vector<std::array<Vec3d, 2>> box(total.size(),
+                                          {Vec3d{inf, inf, inf}, Vec3d{-inf, -inf, -inf}});
+    for (std::uint32_t n = 0; n < total.size(); ++n) {
+        const std::uint32_t r = m.nodes.find(n);
+        total[r] += m.nodeTriangles[n];
+        for (int a = 0; a < 3; ++a) {
+            box[r][0][a] = std::min(box[r][0][a], m.nodeBox[n][0][a]);
+            box[r][1][a] = std::max(box[r][1][a], m.nodeBox[n][1][a]);
+        }
+    }
     auto isFragment = [&](std::uint32_t node) {
-        return total[m.nodes.find(node)] <= s.fragmentTriangles;
+        const std::uint32_t r = m.nodes.find(node);
+        return total[r] <= s.fragmentTriangles || diagonal(box[r]) <= s.fragmentSize;
     };
     // Fragments.
     m.dropTriangles.assign(m.parts, {});

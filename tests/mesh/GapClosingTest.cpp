@@ -307,25 +307,48 @@ TEST(GapClosing, APartedMeshGetsTheWholeMeshesResult) {
     // An island of 12 triangles across the cut, 6 on either side: one component, too large
     // for a fragment, whose halves would be fragments if the parts were not joined.
     addIsland(m, 2, 3, 0.1, 3.0, -0.09);
-    const GapSettings s = limits(1.5);  // the jagged rims of the small holes are under 1.5
-    GapStats parted;
-    const TriangleMesh joined = closeInParts(m, s, parted);
-    TriangleMesh whole = m;
-    const GapStats g = closeGaps(whole, s);
-    EXPECT_EQ(g.holesFilled, 2u);
-    EXPECT_EQ(g.fragments, 1u);
-    EXPECT_EQ(g.loopsLeft, 2u);
-    EXPECT_EQ(parted.holesFilled, g.holesFilled);
-    EXPECT_EQ(parted.fragments, g.fragments);
-    EXPECT_EQ(parted.fragmentTriangles, g.fragmentTriangles);
-    EXPECT_EQ(parted.loopsLeft, g.loopsLeft);
-    EXPECT_EQ(parted.boundaryEdgesLeft, g.boundaryEdgesLeft);
-    EXPECT_EQ(joined.vertexCount(), whole.vertexCount());
-    EXPECT_EQ(cornerTriangles(joined), cornerTriangles(whole));
-    const MeshCheck c = checkMesh(joined);
-    EXPECT_EQ(c.boundaryEdges, g.boundaryEdgesLeft);
-    EXPECT_TRUE(c.oriented());
-    EXPECT_EQ(c.unreferencedVertices, 0u);
+    // By triangles, and by size: the island (0.2 x 0.3, a diagonal of 0.36) is wider than
+    // 0.34, its halves (0.32) are not.
+    GapSettings bySize = limits(1.5);
+    bySize.fragmentTriangles = 1;
+    bySize.fragmentSize = 0.34;
+    for (const GapSettings& s : {limits(1.5), bySize}) {  // the small holes' rims are under 1.5
+        GapStats parted;
+        const TriangleMesh joined = closeInParts(m, s, parted);
+        TriangleMesh whole = m;
+        const GapStats g = closeGaps(whole, s);
+        EXPECT_EQ(g.holesFilled, 2u);
+        EXPECT_EQ(g.fragments, 1u);
+        EXPECT_EQ(g.loopsLeft, 2u);
+        EXPECT_EQ(parted.holesFilled, g.holesFilled);
+        EXPECT_EQ(parted.fragments, g.fragments);
+        EXPECT_EQ(parted.fragmentTriangles, g.fragmentTriangles);
+        EXPECT_EQ(parted.loopsLeft, g.loopsLeft);
+        EXPECT_EQ(parted.boundaryEdgesLeft, g.boundaryEdgesLeft);
+        EXPECT_EQ(joined.vertexCount(), whole.vertexCount());
+        EXPECT_EQ(cornerTriangles(joined), cornerTriangles(whole));
+        const MeshCheck c = checkMesh(joined);
+        EXPECT_EQ(c.boundaryEdges, g.boundaryEdgesLeft);
+        EXPECT_TRUE(c.oriented());
+        EXPECT_EQ(c.unreferencedVertices, 0u);
+    }
+}
+
+TEST(GapClosing, APieceNoWiderThanTheFragmentSizeGoesHoweverManyTrianglesItHas) {
+    // The island of 4 x 4 squares of KeepsAnOpenIslandOpen...: 32 triangles, 0.2 x 0.2 (a
+    // diagonal of 0.28). Kept below that size, removed from it up.
+    for (const double size : {0.0, 0.25, 0.3}) {
+        TriangleMesh m = icosphere(3);
+        const std::size_t sphere = m.triangleCount();
+        addIsland(m, 4, 4, 0.05, 0.0);
+        GapSettings s = limits(1.0);
+        s.fragmentSize = size;
+        const GapStats g = closeGaps(m, s);
+        const bool gone = size >= 0.3;
+        EXPECT_EQ(g.fragments, gone ? 1u : 0u) << size;
+        EXPECT_EQ(g.fragmentTriangles, gone ? 32u : 0u) << size;
+        EXPECT_EQ(m.triangleCount(), sphere + (gone ? 0 : 32)) << size;
+    }
 }
 
 }  // namespace

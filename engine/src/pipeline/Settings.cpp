@@ -72,6 +72,7 @@ GapSettings gapSettingsOf(const ReconstructSettings& s, double voxelSize) {
                          ? supportRadius(splatSettingsOf(s, voxelSize))
                          : sphereRadiusVoxels(s);
     g.holePerimeter = 2.0 * 3.14159265358979323846 * R * voxelSize;
+    g.fragmentSize = R * voxelSize;
     return g;
 }
 

@@ -6,7 +6,8 @@
 ///
 /// The rules, in order:
 /// 1. A connected component (triangles joined through shared vertices) of at most
-///    GapSettings::fragmentTriangles triangles is removed with its vertices, closed or open.
+///    GapSettings::fragmentTriangles triangles, or whose bounding box's diagonal is at most
+///    GapSettings::fragmentSize long, is removed with its vertices, closed or open.
 /// 2. Each boundary loop (directed boundary edges joined end to start) of what is left is
 ///    filled when it is simple (no vertex of it starts or ends a second boundary edge), at most
 ///    GapSettings::holePerimeter long, and its component has at least
@@ -30,6 +31,11 @@ namespace vdbrecon {
 struct GapSettings {
     /// Components of this many triangles or fewer go: 16 is a patch of about 3 x 3 cubes.
     std::uint32_t fragmentTriangles = 16;
+    /// Components whose bounding box's diagonal is at most this long (world units) go too,
+    /// however many triangles they have: reconstruct sets it to the splat's support radius,
+    /// below which a piece is no surface the samples can tell (where a cube's surface needs
+    /// vertices inside it, a piece of a few cubes has many triangles). 0: none.
+    double fragmentSize = 0.0;
     double holePerimeter = 0.0;  ///< world units; loops up to this long are filled
     std::uint32_t trianglesPerHoleEdge = 8;
 };
