@@ -11,9 +11,13 @@
 #include <random>
 #include <set>
 
+#include "vdbrecon/mesh/MarchingCubes.h"
 #include "vdbrecon/mesh/MarchingCubesTable.h"
 
 using namespace vdbrecon::mc;
+using vdbrecon::extractSurface;
+using vdbrecon::MarchingCubesSettings;
+using vdbrecon::TriangleMesh;
 
 namespace {
 
@@ -275,11 +279,13 @@ TEST(MarchingCubesExact, EveryVariantIsAnOrientedManifoldPatchOnItsFaceCurves) {
                     EXPECT_EQ(change, vertices.count(e) == 1) << "case " << c << " edge " << e;
                 }
                 // Vertices inside the cube: each used, each the mean of crossings.
-                for (int k = 0; k < var.centreCount; ++k) {
-                    EXPECT_EQ(vertices.count(kCentreVertex + k), 1u) << "case " << c;
-                    EXPECT_NE(var.centreEdges[k], 0) << "case " << c;
+                for (int inside = 0; inside < var.centreCount; ++inside) {
+                    EXPECT_EQ(vertices.count(kCentreVertex + inside), 1u) << "case " << c;
+                    EXPECT_NE(var.centreEdges[inside], 0) << "case " << c;
                     for (int e = 0; e < kEdges; ++e) {
-                        if ((var.centreEdges[k] >> e) & 1) EXPECT_EQ(vertices.count(e), 1u);
+                        if ((var.centreEdges[inside] >> e) & 1) {
+                            EXPECT_EQ(vertices.count(e), 1u);
+                        }
                     }
                 }
                 EXPECT_EQ(vertices.size(), static_cast<std::size_t>(signChanges + var.centreCount));
@@ -354,4 +360,110 @@ TEST(MarchingCubesExact, TopologyOfEachCubeIsThatOfTheTrilinearInterpolant) {
               << " of the " << reached.size() << " configurations reached compared, of "
               << table.variants.size() << " in the table\n";
     EXPECT_GE(comparedOf.size() * 100, reached.size() * 97);
+}
+
+TEST(MarchingCubesExact, EachCubeOfARandomFieldsMeshHasTheInterpolantsTopology) {
+    // Through the extractor: a random field (a level set of 13^3 samples, so 12^3 cubes over
+    // eight leaves), its mesh split back into cubes by where each triangle lies (its
+    // centroid: no triangle lies in a cube face), and each cube's part compared with the
+    // resampled interpolant of that cube's eight values, as above. A vertex belongs to a cube
+    // edge when two of its coordinates are on the cube's lattice lines, else it is inside.
+    openvdb::initialize();
+    std::mt19937 rng(99);
+    std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+    constexpr int kSamples = 13;
+    int compared = 0, unresolved = 0, decided = 0;
+    {
+        const int run = 0;
+        auto grid = openvdb::FloatGrid::create(1.0f);
+        grid->setGridClass(openvdb::GRID_LEVEL_SET);
+        for (int x = 0; x < kSamples; ++x)
+            for (int y = 0; y < kSamples; ++y)
+                for (int z = 0; z < kSamples; ++z)
+                    grid->tree().setValueOn(openvdb::Coord(x, y, z), value(rng));
+        MarchingCubesSettings settings;
+        settings.origin = vdbrecon::Vec3d{0.0, 0.0, 0.0};
+        const TriangleMesh m = extractSurface(*grid, settings);
+        std::map<std::array<int, 3>, std::vector<std::array<std::uint32_t, 3>>> byCube;
+        for (const auto& t : m.triangles) {
+            std::array<int, 3> cube;
+            for (int a = 0; a < 3; ++a) {
+                const double c =
+                    (double(m.positions[t[0]][a]) + m.positions[t[1]][a] + m.positions[t[2]][a]) /
+                    3.0;
+                cube[a] = static_cast<int>(std::floor(c));
+            }
+            byCube[cube].push_back(t);
+        }
+        const auto acc = grid->getConstAccessor();
+        for (const auto& [cube, tris] : byCube) {
+            std::array<double, kCorners> d;
+            int caseIndex = 0;
+            for (int q = 0; q < kCorners; ++q) {
+                d[q] = acc.getValue(openvdb::Coord(cube[0] + coord(q, 0), cube[1] + coord(q, 1),
+                                                   cube[2] + coord(q, 2)));
+                caseIndex |= (d[q] >= 0.0) << q;
+            }
+            // Local vertex numbers: a cube edge's own index, inside vertices from 12 on.
+            std::map<std::uint32_t, int> local;
+            std::array<int, kEdges> marked;
+            marked.fill(-1);
+            int inside = kEdges;
+            std::vector<std::array<int, 3>> triangles;
+            for (const auto& t : tris) {
+                std::array<int, 3> lt;
+                for (int k = 0; k < 3; ++k) {
+                    auto it = local.find(t[k]);
+                    if (it == local.end()) {
+                        int id = -1;
+                        std::array<int, 3> lattice{};
+                        int onLines = 0, along = -1;
+                        for (int a = 0; a < 3; ++a) {
+                            const double u = m.positions[t[k]][a] - cube[a];
+                            if (std::abs(u) < 1e-5 || std::abs(u - 1.0) < 1e-5) {
+                                lattice[a] = std::abs(u) < 1e-5 ? 0 : 1;
+                                ++onLines;
+                            } else {
+                                along = a;
+                            }
+                        }
+                        if (onLines == 2) {
+                            int lower = 0;
+                            for (int a = 0; a < 3; ++a) {
+                                if (a != along) lower |= lattice[a] << a;
+                            }
+                            for (int e = 0; e < kEdges; ++e) {
+                                if (e / 4 == along && kEdgeCorners[e][0] == lower) id = e;
+                            }
+                            marked[id] = id;
+                        } else {
+                            id = inside++;
+                        }
+                        it = local.emplace(t[k], id).first;
+                    }
+                    lt[k] = it->second;
+                }
+                triangles.push_back(lt);
+            }
+            decided += exactTable().cases[caseIndex].decides;
+            std::array<double, kCorners> below = d, above = d;
+            for (int q = 0; q < kCorners; ++q) {
+                below[q] += 2e-3;
+                above[q] -= 2e-3;
+            }
+            const Topology fine = resampled(d, 41);
+            if (!(resampled(below, 24) == fine) || !(resampled(above, 24) == fine)) {
+                ++unresolved;
+                continue;
+            }
+            ++compared;
+            const Topology ours = topologyOf(inside, triangles, marked);
+            EXPECT_TRUE(ours == fine)
+                << "run " << run << " cube " << cube[0] << " " << cube[1] << " " << cube[2]
+                << "\n ours: " << describe(ours) << "\n interpolant: " << describe(fine);
+        }
+    }
+    std::cout << compared << " cubes compared (" << decided << " whose case decides), "
+              << unresolved << " left out\n";
+    EXPECT_GT(decided, 600);
 }

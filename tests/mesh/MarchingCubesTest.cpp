@@ -409,7 +409,9 @@ TEST(MarchingCubes, ExactTopologyIsByteIdenticalForOneAndTwoThreadsWithVerticesI
 // Samples equal to the isovalue put the crossings of every edge at that corner on the corner
 // itself: several vertices at one place and zero-area triangles between them. The rule keeps
 // each crossing kCornerGap along its edge from either end (MarchingCubes.h), so no mesh has
-// either, whatever ties its values hold, with either vertex placement.
+// either, whatever ties its values hold, with either vertex placement. Five levels also make
+// face and interior saddles exactly at the isovalue (equal products), which the exact
+// topology's tie rule decides alike in both cubes of a face: no holes, no duplicate triangles.
 TEST(MarchingCubes, TiesWithTheIsovalueGiveNoZeroAreaTrianglesOrCoincidentVertices) {
     for (const VertexPlacement placement : {VertexPlacement::Linear, VertexPlacement::Fitted}) {
         MarchingCubesSettings settings;
@@ -437,6 +439,8 @@ TEST(MarchingCubes, TiesWithTheIsovalueGiveNoZeroAreaTrianglesOrCoincidentVertic
             const TriangleMesh f = extractSurface(*grid, settings);
             const MeshCheck fc = checkMesh(f);
             ASSERT_TRUE(fc.closed()) << what << ", run " << run;
+            ASSERT_TRUE(fc.manifold() && fc.oriented()) << what << ", run " << run;
+            ASSERT_EQ(fc.duplicateTriangles, 0u) << what << ", run " << run;
             ASSERT_EQ(fc.degenerateTriangles, 0u) << what << ", run " << run;
             ASSERT_EQ(fc.coincidentVertices, 0u) << what << ", run " << run;
         }
