@@ -648,8 +648,10 @@ private:
         if (own.vertexCount == 0 && own.triangleCount == 0) return;
         const auto& table = mc::cubeCases();
         buildColumns(i, s.columns);
+        // Values for the vertices and, with exact topology, for the cubes that decide, which a
+        // leaf can have without owning a vertex (their crossing edges all start next door).
+        loadValues(i, s);
         if (own.vertexCount > 0) {
-            loadValues(i, s);
             std::fill(s.haveGradient.begin(), s.haveGradient.end(), std::uint8_t{0});
         }
 

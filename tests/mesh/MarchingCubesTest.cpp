@@ -380,6 +380,32 @@ TEST(MarchingCubes, ExactTopologyFollowsTheSamplesWhereTheSignsAloneDoNot) {
     EXPECT_EQ(checkWith(*face, MeshTopology::Fast).components, 2u);
 }
 
+TEST(MarchingCubes, ExactTopologyDecidesACubeWhoseLeafOwnsNoneOfItsVertices) {
+    // One complete cube, its corners the only active voxels. At minimum corner (7, 7, 7) it
+    // belongs to the leaf at the origin, while every edge that its surface crosses starts in
+    // a neighbouring leaf: its leaf makes triangles but no vertices. Its +x face is ambiguous
+    // (corners (8,7,7) and (8,8,8) at 0.1, (8,8,7) and (8,7,8) at -1: the label-0 corners
+    // join across it). The same values at (3, 3, 3), inside one leaf, give the same surface.
+    auto at = [](int o) {
+        openvdb::initialize();
+        auto grid = openvdb::FloatGrid::create(1.0f);
+        grid->setGridClass(openvdb::GRID_LEVEL_SET);
+        const float corner[8] = {1.0f, 0.1f, 1.0f, -1.0f, 1.0f, -1.0f, 1.0f, 0.1f};
+        for (int c = 0; c < 8; ++c) {
+            grid->tree().setValueOn(openvdb::Coord(o + (c & 1), o + ((c >> 1) & 1), o + (c >> 2)),
+                                    corner[c]);
+        }
+        return grid;
+    };
+    const TriangleMesh border = extractSurface(*at(7)), inside = extractSurface(*at(3));
+    EXPECT_EQ(border.triangleCount(), inside.triangleCount());
+    const MeshCheck b = checkMesh(border), i = checkMesh(inside);
+    EXPECT_EQ(b.components, i.components);
+    EXPECT_EQ(b.eulerCharacteristic, i.eulerCharacteristic);
+    EXPECT_EQ(b.boundaryEdges, i.boundaryEdges);
+    EXPECT_NEAR(b.area, i.area, 1e-4);
+}
+
 TEST(MarchingCubes, ExactTopologyIsByteIdenticalForOneAndTwoThreadsWithVerticesInsideCubes) {
     // Random values over 64 leaves: ambiguous cubes everywhere, some with vertices inside.
     std::mt19937 rng(4242);
