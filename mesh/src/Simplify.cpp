@@ -11,6 +11,7 @@
 #include <numeric>
 #include <optional>
 #include <span>
+#include <tuple>
 #include <vector>
 
 #include "DisjointSets.h"
@@ -434,6 +435,58 @@ void simplifyParts(std::span<const Vec3f> positions, const std::vector<std::uint
 
 }  // namespace
 
+namespace {
+
+// Renumbers @p mesh's vertices in the order of their positions (then normals) and sorts its
+// triangles by segment and corners, each turned to start at its least corner (the same
+// orientation): the simplification then depends on the surface, not on how it is numbered.
+// A tiled run's merged mesh holds an untiled run's vertices and triangles in another order,
+// and gives the same result.
+void canonicalOrder(TriangleMesh& mesh) {
+    const std::size_t V = mesh.vertexCount(), T = mesh.triangleCount();
+    const bool normals = !mesh.normals.empty(), segmented = !mesh.segments.empty();
+    std::vector<std::uint32_t> order(V);
+    std::iota(order.begin(), order.end(), 0u);
+    std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+        const Vec3f &pa = mesh.positions[a], &pb = mesh.positions[b];
+        if (pa != pb) return std::tie(pa[0], pa[1], pa[2]) < std::tie(pb[0], pb[1], pb[2]);
+        if (!normals) return false;
+        const Vec3f &na = mesh.normals[a], &nb = mesh.normals[b];
+        return std::tie(na[0], na[1], na[2]) < std::tie(nb[0], nb[1], nb[2]);
+    });
+    std::vector<std::uint32_t> to(V);
+    for (std::size_t i = 0; i < V; ++i) to[order[i]] = static_cast<std::uint32_t>(i);
+    {
+        std::vector<Vec3f> p(V);
+        for (std::size_t i = 0; i < V; ++i) p[i] = mesh.positions[order[i]];
+        mesh.positions.assign(p.begin(), p.end());
+        if (normals) {
+            for (std::size_t i = 0; i < V; ++i) p[i] = mesh.normals[order[i]];
+            mesh.normals.assign(p.begin(), p.end());
+        }
+    }
+    struct Keyed {
+        std::int32_t segment;
+        std::array<std::uint32_t, 3> t;
+    };
+    std::vector<Keyed> tris(T);
+    for (std::size_t i = 0; i < T; ++i) {
+        std::array<std::uint32_t, 3> t = {to[mesh.triangles[i][0]], to[mesh.triangles[i][1]],
+                                          to[mesh.triangles[i][2]]};
+        std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
+        tris[i] = {segmented ? mesh.segments[i] : 0, t};
+    }
+    std::stable_sort(tris.begin(), tris.end(), [](const Keyed& a, const Keyed& b) {
+        return std::tie(a.segment, a.t) < std::tie(b.segment, b.t);
+    });
+    for (std::size_t i = 0; i < T; ++i) {
+        mesh.triangles[i] = tris[i].t;
+        if (segmented) mesh.segments[i] = tris[i].segment;
+    }
+}
+
+}  // namespace
+
 SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& s) {
     if (!std::isfinite(s.maxError) || !(s.targetRatio >= 0.0 && s.targetRatio <= 1.0)) {
         throw InputError::ofSetting("simplify",
@@ -443,6 +496,7 @@ SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& s) {
     stats.trianglesBefore = stats.trianglesAfter = mesh.triangleCount();
     if (!(s.maxError > 0.0) || mesh.triangleCount() == 0) return stats;
     if (!mesh.consistent()) throw InputError("simplify: the mesh's indices are out of range");
+    canonicalOrder(mesh);
     const std::size_t n = mesh.triangleCount();
     const bool segmented = !mesh.segments.empty();
     const std::span<const Vec3f> positions(mesh.positions.data(), mesh.positions.size());

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <functional>
 #include <optional>
+#include <span>
+#include <stdexcept>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -121,6 +123,31 @@ void addLeaves(openvdb::FloatGrid::Ptr& merged, openvdb::FloatGrid::Ptr grid) {
     for (auto* leaf : moved) merged->tree().addLeaf(leaf);
 }
 
+// A merged mesh's part: to the writer, or into @p held by the writer's numbering (a vertex
+// numbered as many as held has is new, a smaller number one that an earlier part gave).
+void append(std::optional<MeshStreamWriter>& writer, std::optional<TriangleMesh>& held,
+            const TriangleMesh& part, std::span<const std::uint64_t> index) {
+    if (writer) {
+        writer->append(part, index);
+        return;
+    }
+    TriangleMesh& m = *held;
+    if (part.vertexCount() > 0 && part.origin != m.origin)
+        throw std::logic_error("merged mesh: every part must be in the plan's frame");
+    for (std::size_t v = 0; v < index.size(); ++v) {
+        if (index[v] > m.positions.size())
+            throw std::logic_error("merged mesh: vertices must be numbered in order");
+        if (index[v] < m.positions.size()) continue;
+        m.positions.push_back(part.positions[v]);
+        m.normals.push_back(part.normals[v]);
+    }
+    for (const auto& t : part.triangles) {
+        m.triangles.push_back({static_cast<std::uint32_t>(index[t[0]]),
+                               static_cast<std::uint32_t>(index[t[1]]),
+                               static_cast<std::uint32_t>(index[t[2]])});
+    }
+}
+
 }  // namespace
 
 std::uint64_t TileRun::mergedVertexCount() const {
@@ -159,6 +186,11 @@ void TileRun::merge() {
         }
     }
     std::optional<MeshStreamWriter> writer;
+    // Simplification needs the whole mesh: with it, the merged mesh is held (the same vertices
+    // and triangles the writer would write, in its numbering) and simplified as an untiled run
+    // simplifies its own, then written.
+    const bool simplifyMerged = !split && mSettings.simplify.active() && !mOutputs.mesh.empty();
+    std::optional<TriangleMesh> held;
     std::optional<GapCloser> closer;
     std::filesystem::path splitDir;
     const std::string ext = mOutputs.mesh.extension().string();
@@ -174,9 +206,14 @@ void TileRun::merge() {
             scanGaps(
                 mPlan, [&](const TileIndex& i) { return readResult(resultFile(i)); }, *closer);
         }
-        // Knowing the vertex count up front, the PLY writer puts every face in place.
-        writer.emplace(mOutputs.mesh, mPlan.origin, true,
-                       closer ? closer->editedVertexCount(mergedVertices) : mergedVertices);
+        if (simplifyMerged) {
+            held.emplace();
+            held->origin = mPlan.origin;
+        } else {
+            // Knowing the vertex count up front, the PLY writer puts every face in place.
+            writer.emplace(mOutputs.mesh, mPlan.origin, true,
+                           closer ? closer->editedVertexCount(mergedVertices) : mergedVertices);
+        }
     }
     openvdb::FloatGrid::Ptr merged;
     VertexJoiner joiner;
@@ -209,15 +246,12 @@ void TileRun::merge() {
             }
             vertices += mesh.vertexCount();
             triangles += mesh.triangleCount();
-        } else if (writer && closer) {
+        } else if ((writer || held) && closer) {
             TriangleMesh edited;
-            if (closer->edit(t, r.mesh, joiner.number(r), edited, index)) {
-                writer->append(edited, index);
-            } else {
-                writer->append(r.mesh, index);
-            }
-        } else if (writer) {
-            writer->append(r.mesh, joiner.number(r));
+            const bool changed = closer->edit(t, r.mesh, joiner.number(r), edited, index);
+            append(writer, held, changed ? edited : r.mesh, index);
+        } else if (writer || held) {
+            append(writer, held, r.mesh, joiner.number(r));
         }
         if (!mOutputs.vdb.empty()) {
             const openvdb::GridPtrVec g = readVdbFile(gridFile(ti));
@@ -235,16 +269,28 @@ void TileRun::merge() {
         tiles.push_back(entry);
         progress("merge", t + 1, mPlan.tiles.size(), 0);
     }
-    if (writer) {
+    if (writer || held) {
         if (closer) {
-            TriangleMesh fills = closer->fills(mPlan.origin, writer->vertexCount(), index);
+            const std::uint64_t before = writer ? writer->vertexCount() : held->vertexCount();
+            TriangleMesh fills = closer->fills(mPlan.origin, before, index);
             fills.segments.clear();  // a tiled run has no segments
-            writer->append(fills, index);
+            append(writer, held, fills, index);
             reportGaps(closer->stats(), mReport);
         }
-        writer->commit();
-        vertices = writer->vertexCount();
-        triangles = writer->triangleCount();
+        if (writer) {
+            writer->commit();
+            vertices = writer->vertexCount();
+            triangles = writer->triangleCount();
+        } else {
+            {
+                ScopedStage simplifyStage(mReport, "simplify");
+                reportSimplify(simplifyMesh(*held, mSettings.simplify.forVoxel(mPlan.voxelSize)),
+                               mReport);
+            }
+            writeMesh(*held, mOutputs.mesh);
+            vertices = held->vertexCount();
+            triangles = held->triangleCount();
+        }
     }
     if (merged) {
         openvdb::tools::signedFloodFill(merged->tree());

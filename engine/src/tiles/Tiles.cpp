@@ -83,13 +83,6 @@ bool reconstructTiles(const std::filesystem::path& input, const ReconstructSetti
                                         " needs the whole cloud at once and does not run in "
                                         "tiles; drop it or the tiling");
     }
-    if (settings.simplify.active() && !tiles.splitTiles && !outputs.mesh.empty()) {
-        throw InputError::ofSetting(
-            "simplify", input,
-            "simplification needs the whole mesh, which a tiled run never holds; run untiled "
-            "(no --tile-size, and a --memory-limit that fits the cloud), or add --split-tiles "
-            "to simplify each tile's mesh on its own, its borders kept for the next tile");
-    }
     if (!outputs.mesh.empty()) meshFormatFromPath(outputs.mesh);
     detail::TileRun run(input, settings, grid, tiles, outputs, report);
     if (mpiEnabled()) return detail::runTilesMpi(run);

@@ -345,7 +345,8 @@ TEST(Tiles, SplitTilesWriteOneMeshPerTileAndAManifest) {
     EXPECT_EQ(active, static_cast<std::uint64_t>(rm.count("active_voxels")));
 }
 
-// The open edges of @p m, each as its two end positions in world coordinates.
+// The open edges of @p m, each as its two end positions in world coordinates, the lesser
+// (lexicographically) first.
 std::set<std::array<double, 6>> openEdges(const TriangleMesh& m) {
     std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
     for (const auto& t : m.triangles) {
@@ -354,7 +355,9 @@ std::set<std::array<double, 6>> openEdges(const TriangleMesh& m) {
     std::set<std::array<double, 6>> out;
     for (const auto& [edge, count] : uses) {
         if (count != 1) continue;
-        const Vec3d a = m.world(edge.first), b = m.world(edge.second);
+        // By position, whatever the numbering: the lesser end first.
+        Vec3d a = m.world(edge.first), b = m.world(edge.second);
+        if (b < a) std::swap(a, b);
         out.insert({a[0], a[1], a[2], b[0], b[1], b[2]});
     }
     return out;
@@ -365,14 +368,18 @@ std::set<std::array<double, 6>> openEdges(const TriangleMesh& m) {
 bool sameEdges(const std::set<std::array<double, 6>>& a, const std::set<std::array<double, 6>>& b,
                double tolerance) {
     if (a.size() != b.size()) return false;
-    for (const auto& e : a) {
+    auto near = [&](const std::array<double, 6>& e) {
         auto it = b.lower_bound({e[0] - tolerance, -1e300, -1e300, -1e300, -1e300, -1e300});
-        bool found = false;
-        for (; it != b.end() && (*it)[0] <= e[0] + tolerance && !found; ++it) {
-            found = true;
+        for (; it != b.end() && (*it)[0] <= e[0] + tolerance; ++it) {
+            bool found = true;
             for (int c = 0; c < 6; ++c) found = found && std::abs((*it)[c] - e[c]) <= tolerance;
+            if (found) return true;
         }
-        if (!found) return false;
+        return false;
+    };
+    // Ends within the tolerance of each other may have come in either order.
+    for (const auto& e : a) {
+        if (!near(e) && !near({e[3], e[4], e[5], e[0], e[1], e[2]})) return false;
     }
     return true;
 }
@@ -410,10 +417,28 @@ TEST(Tiles, SimplifiedSplitTilesKeepTheBordersThatJoinThem) {
         ++tiles;
     }
     EXPECT_GT(tiles, 1u);
-    // Merged tiles never hold the whole mesh to simplify.
-    t.splitTiles = false;
-    Report rm;
-    EXPECT_THROW(reconstructTiles(cityFile(), s, gridOf(20.0), t, simplified, rm), InputError);
+}
+
+TEST(Tiles, MergedTilesSimplifyToTheUntiledRunsSimplifiedMesh) {
+    // A merged run holds the untiled run's mesh in another numbering; simplified, the two are
+    // the same surface, vertex for vertex and triangle for triangle.
+    test::TempDir dir;
+    ReconstructSettings s;
+    s.simplify.error = 0.1;
+    s.simplify.inVoxels = true;
+    ReconstructOutputs whole, tiled;
+    whole.mesh = dir / "whole.ply";
+    tiled.mesh = dir / "tiled.ply";
+    Report rw, rt;
+    reconstructToFiles(cityFile(), s, whole, rw);
+    ASSERT_TRUE(reconstructTiles(cityFile(), s, gridOf(20.0), tilesOf(20.0), tiled, rt));
+    EXPECT_GE(rt.count("tiles"), 9);
+    ASSERT_GT(rw.count("triangles_before_simplify"), 2 * rw.count("triangles"))
+        << "the simplification did little: the test would not see a difference";
+    EXPECT_EQ(rt.count("triangles_before_simplify"), rw.count("triangles_before_simplify"));
+    expectSameSurface(tiled.mesh, whole.mesh, rw.value("voxel_size"));
+    const MeshCheck c = checkMesh(readMesh(tiled.mesh));
+    EXPECT_EQ(c.degenerateTriangles, 0u);
 }
 
 TEST(Tiles, SettingsThatNeedTheWholeCloudAndTooSmallTilesAreRefused) {

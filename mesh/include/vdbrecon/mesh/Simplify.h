@@ -67,8 +67,12 @@ struct SimplifyStats {
     double error = 0.0;  ///< the bound that held, world units (0: nothing simplified)
 };
 
-/// @brief Simplifies @p mesh in place (SimplifySettings); unreferenced vertices go, the rest
-/// keep their order. Runs in the calling task arena's threads; deterministic.
+/// @brief Simplifies @p mesh in place (SimplifySettings); unreferenced vertices go. The result
+/// depends on the surface alone, not on how its vertices and triangles are numbered: they
+/// come out in the order of their positions (vertices) and of their corners within each
+/// segment (triangles), so that a tiled run's merged mesh, which holds an untiled run's
+/// triangles in another order, simplifies to the same mesh. Runs in the calling task arena's
+/// threads; deterministic.
 /// @throw InputError for settings out of range (a ratio outside [0, 1], a non-finite error)
 /// or an inconsistent mesh.
 SimplifyStats simplifyMesh(TriangleMesh& mesh, const SimplifySettings& settings);
