@@ -1,13 +1,17 @@
 #include "vdbrecon/engine/Normals.h"
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <nanoflann.hpp>
+#include <numeric>
+#include <span>
 #include <vector>
 
 #include "pipeline/Settings.h"
@@ -507,31 +511,32 @@ std::uint32_t costBucket(const Vec3f& a, const Vec3f& b) {
                                    static_cast<std::uint32_t>(std::sqrt(c) * kCostBuckets));
 }
 
-// Union-find over points with, per point, the parity of its sign relative to its parent.
+// Union-find over points with, per point, the parity of its sign relative to its parent, in
+// the parent's top bit: one read a step (the tree's loop is bound by cache misses, one or
+// more per find). Points number fewer than 2^31 (findNeighbours: points x k < 2^32, k >= 2).
 class SignForest {
 public:
-    explicit SignForest(std::size_t n) : mParent(n), mRank(n, 0), mParity(n, 0) {
-        for (std::size_t i = 0; i < n; ++i) mParent[i] = static_cast<std::uint32_t>(i);
+    explicit SignForest(std::size_t n) : mNode(n), mRank(n, 0) {
+        for (std::size_t i = 0; i < n; ++i) mNode[i] = static_cast<std::uint32_t>(i);
     }
     // The root of x and x's parity relative to it; compresses the path.
     std::pair<std::uint32_t, std::uint8_t> find(std::uint32_t x) {
         std::uint32_t root = x;
-        std::uint8_t parity = 0;
-        while (mParent[root] != root) {
-            parity ^= mParity[root];
-            root = mParent[root];
+        std::uint32_t parity = 0;
+        for (std::uint32_t node = mNode[root]; (node & kParent) != root; node = mNode[root]) {
+            parity ^= node >> 31;
+            root = node & kParent;
         }
         // Second walk: point every node on the path at the root with its full parity.
-        std::uint8_t rest = parity;
-        while (mParent[x] != root && x != root) {
-            const std::uint32_t next = mParent[x];
-            const std::uint8_t own = mParity[x];
-            mParent[x] = root;
-            mParity[x] = rest;
-            rest ^= own;
-            x = next;
+        std::uint32_t rest = parity;
+        while (x != root) {
+            const std::uint32_t node = mNode[x];
+            if ((node & kParent) == root) break;
+            mNode[x] = root | (rest << 31);
+            rest ^= node >> 31;
+            x = node & kParent;
         }
-        return {root, parity};
+        return {root, static_cast<std::uint8_t>(parity)};
     }
     // Joins the parts of i and j so that their parities differ by `odd`; false if joined.
     bool join(std::uint32_t i, std::uint32_t j, std::uint8_t odd) {
@@ -539,15 +544,15 @@ public:
         auto [rj, pj] = find(j);
         if (ri == rj) return false;
         if (mRank[ri] < mRank[rj]) std::swap(ri, rj);
-        mParent[rj] = ri;
-        mParity[rj] = pi ^ pj ^ odd;
+        mNode[rj] = ri | (std::uint32_t{static_cast<std::uint8_t>(pi ^ pj ^ odd)} << 31);
         if (mRank[ri] == mRank[rj]) ++mRank[ri];
         return true;
     }
 
 private:
-    std::vector<std::uint32_t> mParent;
-    std::vector<std::uint8_t> mRank, mParity;
+    static constexpr std::uint32_t kParent = 0x7fffffffu;
+    std::vector<std::uint32_t> mNode;
+    std::vector<std::uint8_t> mRank;
 };
 
 }  // namespace
@@ -566,17 +571,136 @@ bool opposed(const PointCloud& cloud, std::size_t i, std::size_t j) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0;
 }
 
-// Whether the sorted edges carry their parity in their top bit: when the entry numbers leave
-// it free. The tree's loop then reads neither normal, two cache misses per edge, since the
-// edges of one cost bucket lie all over the cloud.
-bool withSigns(std::size_t n, std::size_t k) {
-    return n * k <= 0x7fffffffu;
+// An edge of the spanning tree's search as one sortable key: from the top, its cost bucket
+// (16 bits), its entry number (i * k + slot, unique; 32 bits), its parity (opposed()) and
+// the other end's place in its run (15 bits, for an edge within a run). Keys order as
+// (bucket, entry): a strict total order on the edges, so the minimum spanning forest is
+// unique and any algorithm that finds it under this order finds the same forest.
+using EdgeKey = std::uint64_t;
+constexpr int kBucketShift = 48;
+constexpr int kRunBits = 15;
+constexpr std::size_t kRunPoints = std::size_t{1} << kRunBits;
+EdgeKey edgeKey(std::uint32_t bucket, std::uint32_t entry, bool odd, std::uint32_t place) {
+    return (EdgeKey{bucket} << kBucketShift) | (EdgeKey{entry} << 16) | (EdgeKey{odd} << 15) |
+           (EdgeKey{place} & (kRunPoints - 1));
+}
+std::uint32_t entryOf(EdgeKey key) {
+    return static_cast<std::uint32_t>(key >> 16);
+}
+bool oddOf(EdgeKey key) {
+    return (key >> 15) & 1u;
+}
+std::uint32_t placeOf(EdgeKey key) {
+    return static_cast<std::uint32_t>(key & (kRunPoints - 1));
 }
 
-// The graph's undirected edges between points with normals, as entry numbers (i * k + slot),
-// sorted by cost bucket; with withSigns(), each with its parity (opposed()) in bit 31.
-std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourGraph& graph,
-                                       const NormalSettings& settings) {
+// The point of entry numbers i * k + slot; k is usually a power of two (16 by default), and
+// then a shift does instead of a division per edge.
+struct EntryPoint {
+    explicit EntryPoint(std::size_t neighbours)
+        : k(static_cast<std::uint32_t>(neighbours)),
+          shift(std::has_single_bit(k) ? std::countr_zero(k) : -1) {}
+    std::uint32_t operator()(std::uint32_t entry) const {
+        return shift >= 0 ? entry >> shift : entry / k;
+    }
+    std::uint32_t k;
+    int shift;
+};
+
+// One stable counting pass by the byte at @p shift of each key: @p parts, taken in order as
+// one list, into @p out. The parts are counted and scattered in parallel, each by one task,
+// so the result does not depend on the threads.
+void bucketBytePass(const std::vector<std::span<const EdgeKey>>& parts, int shift, EdgeKey* out,
+                    bool threaded) {
+    std::vector<std::array<std::size_t, 256>> at(parts.size());
+    auto eachPart = [&](const auto& body) {
+        detail::forRange(threaded, parts.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t p = r.begin(); p != r.end(); ++p) body(p);
+        });
+    };
+    eachPart([&](std::size_t p) {
+        at[p].fill(0);
+        for (const EdgeKey key : parts[p]) ++at[p][(key >> shift) & 0xffu];
+    });
+    std::size_t next = 0;
+    for (int b = 0; b < 256; ++b) {
+        for (auto& counts : at) {
+            const std::size_t c = counts[b];
+            counts[b] = next;
+            next += c;
+        }
+    }
+    eachPart([&](std::size_t p) {
+        for (const EdgeKey key : parts[p]) out[at[p][(key >> shift) & 0xffu]++] = key;
+    });
+}
+
+// Stable sort of @p keys by their cost bucket (two byte passes, the low byte first): keys that
+// come in entry order leave in (bucket, entry) order. @p scratch is reused.
+void sortByBucket(std::vector<EdgeKey>& keys, std::vector<EdgeKey>& scratch) {
+    static_assert(kCostBuckets == 1 << 16, "two byte passes");
+    scratch.resize(keys.size());
+    for (int pass = 0; pass < 2; ++pass) {
+        bucketBytePass({std::span<const EdgeKey>(keys)}, kBucketShift + 8 * pass, scratch.data(),
+                       false);
+        keys.swap(scratch);
+    }
+}
+
+// Union-find over the points of one run, for the run's own spanning forest, with each part's
+// least edge to another run (its order: the key without its two lowest fields).
+class RunForest {
+public:
+    static constexpr std::uint64_t kNone = ~std::uint64_t{0};
+    void reset(std::size_t n) {
+        mParent.resize(n);
+        std::iota(mParent.begin(), mParent.end(), 0u);
+        mRank.assign(n, 0);
+        mLeast.assign(n, kNone);
+    }
+    std::uint64_t& leastAcross(std::uint32_t point) { return mLeast[point]; }
+    std::uint32_t find(std::uint32_t x) {
+        while (mParent[x] != x) {
+            mParent[x] = mParent[mParent[x]];  // path halving
+            x = mParent[x];
+        }
+        return x;
+    }
+    // Joins the parts of a and b unless they are one; then @p leastA and @p leastB are the
+    // two parts' least edges to other runs.
+    bool join(std::uint32_t a, std::uint32_t b, std::uint64_t& leastA, std::uint64_t& leastB) {
+        a = find(a);
+        b = find(b);
+        if (a == b) return false;
+        leastA = mLeast[a];
+        leastB = mLeast[b];
+        if (mRank[a] < mRank[b]) std::swap(a, b);
+        mParent[b] = a;
+        mRank[a] += mRank[a] == mRank[b];
+        mLeast[a] = std::min(leastA, leastB);
+        return true;
+    }
+
+private:
+    std::vector<std::uint32_t> mParent;
+    std::vector<std::uint8_t> mRank;
+    std::vector<std::uint64_t> mLeast;
+};
+
+// Joins into @p forest the minimum spanning forest of the graph's undirected edges between
+// points with normals, under the edges' (bucket, entry) order. The points are cut into runs
+// of kRunPoints (by number: the cloud is sorted spatially, so a run is a compact piece of
+// it), and each run's own forest is found first, in parallel, in memory that stays in cache:
+// - an edge inside a run that the run's forest leaves out is the costliest edge of a cycle
+//   in the graph: it is in no minimum spanning forest (the cycle property);
+// - an edge the run's forest takes that is cheaper than every edge to another run from one
+//   of the two parts it joins is that part's cheapest edge in the graph: it is in the
+//   minimum spanning forest (the cut property), and is joined at once;
+// - the rest of the run's forest, and the edges between runs, go through Kruskal's algorithm
+//   on the whole graph, in (bucket, entry) order.
+// The runs are fixed by the point count, not the threads; the forest is the unique one.
+void spanningForest(const PointCloud& cloud, const NeighbourGraph& graph,
+                    const NormalSettings& settings, SignForest& forest) {
     const std::size_t n = cloud.size();
     const std::size_t k = graph.k;
     auto valid = [&](std::size_t i) { return hasNormal(cloud, i); };
@@ -587,60 +711,134 @@ std::vector<std::uint32_t> sortedEdges(const PointCloud& cloud, const NeighbourG
     auto distanceOf = [&](std::size_t a, std::size_t b) {
         return distance2(cloud.positions[a], cloud.positions[b]);
     };
-    std::vector<float> reach(n);
-    detail::forRange(settings.threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t j = r.begin(); j != r.end(); ++j) {
-            const std::uint32_t last = graph.index[j * k + k - 1];
-            // A padded list ends with the point itself: no radius to compare with.
-            reach[j] = last == j ? -1.0f : distanceOf(j, last);
-        }
-    });
     auto lists = [&](std::uint32_t j, std::size_t i) {
-        const float d = distanceOf(j, i);
-        if (reach[j] >= 0.0f && d != reach[j]) return d < reach[j];
         const std::uint32_t* back = &graph.index[static_cast<std::size_t>(j) * k];
+        const std::uint32_t last = back[k - 1];
+        // A padded list ends with the point itself: no radius to compare with.
+        if (last != j) {
+            const float d = distanceOf(j, i), reach = distanceOf(j, last);
+            if (d != reach) return d < reach;
+        }
         return std::find(back, back + k, static_cast<std::uint32_t>(i)) != back + k;
     };
-    // Each undirected edge once: entry (i, slot) stands for {i, j} unless j is i, a normal is
-    // missing, or j lists i too and j < i (then j's entry stands for it).
-    auto kept = [&](std::size_t i, std::size_t slot) {
-        const std::uint32_t j = graph.index[i * k + slot];
-        if (j == i || !valid(i) || !valid(j)) return false;
-        return j > i || !lists(j, i);
+    auto keyOf = [&](std::size_t i, std::size_t slot, std::size_t lo) {
+        const auto entry = static_cast<std::uint32_t>(i * k + slot);
+        const std::uint32_t j = graph.index[entry];
+        return edgeKey(costBucket(cloud.normals[i], cloud.normals[j]), entry, opposed(cloud, i, j),
+                       static_cast<std::uint32_t>(j - lo));
     };
-    // Kruskal's algorithm on the cost-sorted edges. The sort is a counting sort over fixed
-    // chunks of points (not threads), so the order, (cost bucket, entry), and with it the tree,
-    // does not depend on the thread count. Only entry numbers are stored: 4 bytes per edge.
-    constexpr std::size_t kChunks = 16;
-    const std::size_t chunk = (n + kChunks - 1) / kChunks;
-    std::vector<std::uint32_t> offsets(kChunks * kCostBuckets, 0);
-    auto perChunk = [&](const auto& body) {
-        detail::forRange(
-            settings.threaded, kChunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
-                for (std::size_t c = r.begin(); c != r.end(); ++c) {
-                    std::uint32_t* at = &offsets[c * kCostBuckets];
-                    for (std::size_t i = c * chunk; i < std::min(n, (c + 1) * chunk); ++i) {
-                        for (std::size_t slot = 0; slot < k; ++slot) {
-                            if (!kept(i, slot)) continue;
-                            body(at, i, slot,
-                                 costBucket(cloud.normals[i],
-                                            cloud.normals[graph.index[i * k + slot]]));
-                        }
-                    }
-                }
-            });
+    const EntryPoint pointOf(k);
+    const std::size_t runs = (n + kRunPoints - 1) / kRunPoints;
+    auto eachRun = [&](const auto& body) {
+        detail::forRange(settings.threaded, runs, 1, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t run = r.begin(); run != r.end(); ++run)
+                body(run, run * kRunPoints, std::min(n, (run + 1) * kRunPoints));
+        });
     };
-    perChunk([](std::uint32_t* at, std::size_t, std::size_t, std::uint32_t b) { ++at[b]; });
-    const std::uint32_t total = detail::chunkOffsets(offsets.data(), kChunks, kCostBuckets);
-    std::vector<std::uint32_t> edges(total);
-    const bool withSign = withSigns(n, k);
-    perChunk([&](std::uint32_t* at, std::size_t i, std::size_t slot, std::uint32_t b) {
-        std::uint32_t entry = static_cast<std::uint32_t>(i * k + slot);
-        if (withSign)
-            entry |= static_cast<std::uint32_t>(opposed(cloud, i, graph.index[entry])) << 31;
-        edges[at[b]++] = entry;
+    // The edges between runs, each once: entry (i, slot) stands for {i, j} unless j lists i
+    // too and j < i (then j's entry does). Each run's in key order.
+    std::vector<std::vector<EdgeKey>> across(runs);
+    eachRun([&](std::size_t run, std::size_t lo, std::size_t hi) {
+        std::vector<EdgeKey>& out = across[run];
+        for (std::size_t i = lo; i < hi; ++i) {
+            if (!valid(i)) continue;
+            for (std::size_t slot = 0; slot < k; ++slot) {
+                const std::uint32_t j = graph.index[i * k + slot];
+                if (j >= lo && j < hi) continue;
+                if (valid(j) && (j > i || !lists(j, i))) out.push_back(keyOf(i, slot, lo));
+            }
+        }
+        std::vector<EdgeKey> scratch;
+        sortByBucket(out, scratch);
     });
-    return edges;
+    // Each point's least edge to another run, as its order (the key without its two lowest
+    // fields), from both ends.
+    std::vector<std::uint64_t> least(n, RunForest::kNone);
+    for (const auto& list : across) {
+        for (const EdgeKey key : list) {
+            const std::uint32_t entry = entryOf(key);
+            const std::uint64_t order = key >> 16;
+            for (const std::uint32_t p : {pointOf(entry), graph.index[entry]})
+                least[p] = std::min(least[p], order);
+        }
+    }
+    // Each run's forest: the safe edges joined, the rest kept beside the run's edges to
+    // others, in key order.
+    std::vector<std::vector<EdgeKey>> candidates(runs);
+    struct RunBuffers {
+        std::vector<EdgeKey> inside, scratch, kept;
+        RunForest forest;
+    };
+    // Reused from run to run: a run's buffers are megabytes, and fresh ones cost their pages'
+    // first touch.
+    tbb::enumerable_thread_specific<RunBuffers> perThread;
+    eachRun([&](std::size_t run, std::size_t lo, std::size_t hi) {
+        RunBuffers& b = perThread.local();
+        // Both ends' entries of an edge that both list: the same bucket, and the lesser
+        // entry first, so the second always finds its ends joined. Without branches on what
+        // is kept: mispredicted ones took most of this loop's time.
+        b.inside.resize((hi - lo) * k);
+        std::size_t count = 0;
+        for (std::size_t i = lo; i < hi; ++i) {
+            if (!valid(i)) continue;
+            for (std::size_t slot = 0; slot < k; ++slot) {
+                const std::uint32_t j = graph.index[i * k + slot];
+                b.inside[count] = keyOf(i, slot, lo);
+                count += (j != i) & (j >= lo) & (j < hi) & valid(j);
+            }
+        }
+        b.inside.resize(count);
+        sortByBucket(b.inside, b.scratch);
+        b.forest.reset(hi - lo);
+        for (std::size_t p = lo; p < hi; ++p)
+            b.forest.leastAcross(static_cast<std::uint32_t>(p - lo)) = least[p];
+        b.kept.clear();
+        for (const EdgeKey key : b.inside) {
+            const auto i = static_cast<std::uint32_t>(pointOf(entryOf(key)) - lo);
+            std::uint64_t leastI, leastJ;
+            if (!b.forest.join(i, placeOf(key), leastI, leastJ)) continue;
+            const std::uint64_t order = key >> 16;
+            if (order < leastI || order < leastJ) {
+                // Only this run's points: the runs join theirs in parallel, apart.
+                forest.join(static_cast<std::uint32_t>(lo + i),
+                            static_cast<std::uint32_t>(lo + placeOf(key)),
+                            static_cast<std::uint8_t>(oddOf(key)));
+            } else {
+                b.kept.push_back(key);
+            }
+        }
+        std::vector<EdgeKey>& out = candidates[run];
+        out.resize(b.kept.size() + across[run].size());
+        std::merge(b.kept.begin(), b.kept.end(), across[run].begin(), across[run].end(),
+                   out.begin());
+        across[run] = {};
+    });
+    least = {};
+    // The runs' lists, each in key order, hold disjoint and increasing ranges of entries:
+    // concatenated and sorted stably by bucket, they are in key order. The sort's two byte
+    // passes read the runs' lists, then fixed slices, as their parts.
+    std::vector<std::span<const EdgeKey>> parts;
+    std::size_t total = 0;
+    for (const auto& v : candidates) {
+        parts.emplace_back(v.data(), v.size());
+        total += v.size();
+    }
+    std::vector<EdgeKey> byLow(total);
+    bucketBytePass(parts, kBucketShift, byLow.data(), settings.threaded);
+    candidates = {};
+    parts.clear();
+    constexpr std::size_t kSlices = 64;
+    for (std::size_t c = 0; c < kSlices; ++c) {
+        const std::size_t b = total * c / kSlices, e = total * (c + 1) / kSlices;
+        parts.emplace_back(byLow.data() + b, e - b);
+    }
+    std::vector<EdgeKey> edges(total);
+    bucketBytePass(parts, kBucketShift + 8, edges.data(), settings.threaded);
+    byLow = {};
+    for (const EdgeKey key : edges) {
+        const std::uint32_t entry = entryOf(key);
+        forest.join(pointOf(entry), graph.index[entry], static_cast<std::uint8_t>(oddOf(key)));
+    }
 }
 
 // Each part's sign, by its points' vote; flips the normals the forest's parities and
@@ -698,25 +896,8 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
     if (n == 0 || cloud.normals.size() != n) return 0;
     if (graph.index.size() != n * graph.k)
         throw InputError("orientation: the neighbour graph is not this cloud's");
-    const std::size_t k = graph.k;
-    std::vector<std::uint32_t> edges = sortedEdges(cloud, graph, settings);
     SignForest forest(n);
-    const auto k32 = static_cast<std::uint32_t>(k);
-    // k is usually a power of two (16 by default): a shift instead of a division per edge.
-    const int shift = std::has_single_bit(k32) ? std::countr_zero(k32) : -1;
-    auto pointOf = [&](std::uint32_t entry) { return shift >= 0 ? entry >> shift : entry / k32; };
-    if (withSigns(n, k)) {
-        for (const std::uint32_t e : edges) {
-            const std::uint32_t entry = e & 0x7fffffffu;
-            forest.join(pointOf(entry), graph.index[entry], static_cast<std::uint8_t>(e >> 31));
-        }
-    } else {
-        for (const std::uint32_t e : edges) {
-            const std::uint32_t i = pointOf(e), j = graph.index[e];
-            forest.join(i, j, opposed(cloud, i, j));
-        }
-    }
-    edges = {};
+    spanningForest(cloud, graph, settings, forest);
     return signParts(cloud, forest);
 }
 

@@ -52,14 +52,19 @@ std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
 /// that its normals' z, weighted by 1 + the point's relative height in the part, sums
 /// positive: scenes face up on balance (toward open air), and on a closed surface the sum is
 /// its volume, so closed objects point outward. Zero normals are skipped.
-/// The tree is Kruskal's, over the graph's edges (each pair once) in order of cost (2^16
-/// buckets of sqrt(cost)) then entry, with a union-find that carries each point's sign
-/// relative to its part.
+/// The tree is the minimum spanning forest of the graph's edges in order of cost (2^16
+/// buckets of sqrt(cost)) then entry number, a strict order, so the forest is unique: each
+/// run of 2^15 points finds its own forest in parallel, which decides most edges, and
+/// Kruskal's algorithm on the whole graph the rest (docs/normals.md). Any point order gives
+/// the same forest; a spatially sorted cloud (sortSpatially()) keeps most edges in runs. A
+/// union-find carries each point's sign relative to its part.
 /// Limits: surfaces that touch tangentially (a ball resting on the ground) or sheets closer
 /// than the neighbourhood's size (both sides of a thin wall) look like one surface to the
 /// graph, and one of them may come out inverted.
-/// Deterministic for any thread count. Memory beyond the cloud and the graph: 4 bytes per
-/// edge (about 10 per point for k = 16) plus 6 bytes per point; then 14 bytes per point.
+/// Deterministic for any thread count. Memory beyond the cloud and the graph: up to about
+/// 40 bytes per point (the edges left to the whole graph's pass, 8 bytes each, about 0.4 a
+/// point on a city scan, in up to three copies; each point's least edge to another run; the
+/// union-find) and 8 MiB per thread; then 14 bytes per point.
 /// @return the number of normals flipped.
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings = {});
 /// @brief The same over neighbour lists already found for this cloud. They must be exact
