@@ -538,6 +538,15 @@ public:
         }
         return {root, static_cast<std::uint8_t>(parity)};
     }
+    // The same without compressing the path: safe from many threads at once.
+    std::pair<std::uint32_t, std::uint8_t> root(std::uint32_t x) const {
+        std::uint32_t parity = 0;
+        for (std::uint32_t node = mNode[x]; (node & kParent) != x; node = mNode[x]) {
+            parity ^= node >> 31;
+            x = node & kParent;
+        }
+        return {x, static_cast<std::uint8_t>(parity)};
+    }
     // Joins the parts of i and j so that their parities differ by `odd`; false if joined.
     bool join(std::uint32_t i, std::uint32_t j, std::uint8_t odd) {
         auto [ri, pi] = find(i);
@@ -843,7 +852,7 @@ void spanningForest(const PointCloud& cloud, const NeighbourGraph& graph,
 
 // Each part's sign, by its points' vote; flips the normals the forest's parities and
 // the parts' signs say. Returns how many flipped.
-std::size_t signParts(PointCloud& cloud, SignForest& forest) {
+std::size_t signParts(PointCloud& cloud, const SignForest& forest, bool threaded) {
     const std::size_t n = cloud.size();
     auto valid = [&](std::size_t i) { return hasNormal(cloud, i); };
     // Its points vote with their normals' z, weighted by 1 + their height within the part (0
@@ -852,10 +861,14 @@ std::size_t signParts(PointCloud& cloud, SignForest& forest) {
     // is 0 and sum n_z z is its volume (divergence theorem), so outward normals win.
     std::vector<std::pair<std::uint32_t, std::uint8_t>> rootOf(n);
     std::vector<std::uint32_t> partOf(n, 0xffffffffu);
+    detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            if (valid(i)) rootOf[i] = forest.root(static_cast<std::uint32_t>(i));
+        }
+    });
     std::vector<float> zLo, zHi;
     for (std::uint32_t i = 0; i < n; ++i) {
         if (!valid(i)) continue;
-        rootOf[i] = forest.find(i);
         std::uint32_t& part = partOf[rootOf[i].first];
         const float z = cloud.positions[i][2];
         if (part == 0xffffffffu) {
@@ -898,7 +911,7 @@ std::size_t propagateOrientation(PointCloud& cloud, const NeighbourGraph& graph,
         throw InputError("orientation: the neighbour graph is not this cloud's");
     SignForest forest(n);
     spanningForest(cloud, graph, settings, forest);
-    return signParts(cloud, forest);
+    return signParts(cloud, forest, settings.threaded);
 }
 
 }  // namespace vdbrecon
