@@ -63,8 +63,9 @@ struct ReconstructSettings {
     /// are filled. False: the mesh is marching cubes' as it is.
     bool closeGaps = true;
     /// Simplify the mesh after gap closing (Simplify.h), each segment's on its own; none by
-    /// default. A tiled run takes it only with TileSettings::splitTiles (each tile's mesh on its
-    /// own, its cut kept); a merged one refuses it (InputError).
+    /// default. A merged tiled run holds the merged mesh to simplify it, to the untiled run's
+    /// result; with TileSettings::splitTiles each tile's mesh is simplified on its own, its
+    /// cut kept.
     SimplifyRequest simplify;
     Orientation orientation = Orientation::Auto;
     std::optional<Vec3d> sensor;  ///< world coordinates, for Orientation::Sensor
