@@ -477,7 +477,7 @@ TEST(Cli, AnOutputThatIsTheInputIsRefusedAndTheInputKept) {
 
 namespace {
 
-// Temporary files (AtomicFile's ".NAME.tmp-XXXXXX") in @p folder.
+// Temporary files (AtomicFile's ".NAME.tmp-PID-N") in @p folder.
 std::vector<std::string> temporaries(const std::filesystem::path& folder) {
     std::vector<std::string> found;
     for (const auto& e : std::filesystem::directory_iterator(folder)) {
@@ -522,7 +522,8 @@ TEST(Cli, SignalsEndARunWithoutTemporaryFilesAndWithTheSignalsStatus) {
         ASSERT_EQ(::waitpid(child, &status, 0), child);
         ASSERT_TRUE(WIFSIGNALED(status)) << "the run ended by itself, status " << status;
         EXPECT_EQ(WTERMSIG(status), sig);
-        EXPECT_TRUE(temporaries(dir / "out").empty()) << temporaries(dir / "out").front();
+        EXPECT_TRUE(temporaries(dir / "out").empty())
+            << temporaries(dir / "out").front() << " of " << temporaries(dir / "out").size();
         EXPECT_FALSE(std::filesystem::exists(mesh));
         EXPECT_FALSE(std::filesystem::exists(vdb));
     }

@@ -1,12 +1,15 @@
 #include "vdbrecon/base/AtomicFile.h"
 
+#include <fcntl.h>
 #include <signal.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <string>
 #include <system_error>
 
 #include "vdbrecon/base/Error.h"
@@ -84,17 +87,31 @@ AtomicFile::AtomicFile(std::filesystem::path target, Mode mode) : mTarget(std::m
     if (!std::filesystem::is_directory(folder, ec)) {
         throw IoError(mTarget, "cannot write: folder '" + folder.string() + "' does not exist");
     }
-    // mkstemp gives a name nobody else holds; the stream then reopens it by name. The leading
-    // dot keeps half-written files out of casual listings.
-    std::string pattern = (folder / ("." + mTarget.filename().string() + ".tmp-XXXXXX")).string();
-    int fd = ::mkstemp(pattern.data());
-    if (fd < 0) {
-        throw IoError(mTarget,
-                      std::string("cannot create a temporary file: ") + std::strerror(errno));
+    // The name is tracked for the signal handler before the file exists: tracked after, a
+    // signal between the two left the file behind. It is the process's own (its id and a
+    // count), so that what the handler may unlink before the exclusive create below is never
+    // another process's live file; a name that exists (a dead process's of the same id) is
+    // passed over. The leading dot keeps half-written files out of casual listings.
+    static std::atomic<std::uint64_t> count{0};
+    const std::string stem = (folder / ("." + mTarget.filename().string() + ".tmp-")).string();
+    for (int attempt = 0;; ++attempt) {
+        const std::string name = stem + std::to_string(::getpid()) + "-" +
+                                 std::to_string(count.fetch_add(1, std::memory_order_relaxed));
+        mSlot = trackTemporary(name);
+        const int fd = ::open(name.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+        if (fd >= 0) {
+            ::close(fd);
+            mTemp = name;
+            break;
+        }
+        const int error = errno;
+        untrackTemporary(mSlot);
+        mSlot = -1;
+        if (error != EEXIST || attempt == 1000) {
+            throw IoError(mTarget,
+                          std::string("cannot create a temporary file: ") + std::strerror(error));
+        }
     }
-    mSlot = trackTemporary(pattern);
-    ::close(fd);
-    mTemp = pattern;
     if (mode == Mode::ByName) return;
     mBuffer = std::make_unique<char[]>(kBufferBytes);
     mStream.rdbuf()->pubsetbuf(mBuffer.get(), kBufferBytes);
@@ -126,7 +143,7 @@ void AtomicFile::commit() {
             throw IoError(mTarget, "write failed (disk full or device error)");
         }
     }
-    // Files from mkstemp are private (0600); give the result the usual permissions.
+    // The temporary file is private (0600); give the result the usual permissions.
     std::error_code ec;
     std::filesystem::permissions(
         mTemp,
