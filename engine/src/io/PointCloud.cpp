@@ -1,7 +1,7 @@
 #include "vdbrecon/engine/PointCloud.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
@@ -91,12 +91,48 @@ struct ByRank {
     bool operator<(const ByRank& o) const { return key != o.key ? key < o.key : rank < o.rank; }
 };
 
+// The records in order: first into buckets by the top kTopBits of their 63-bit Morton key
+// (a counting pass over fixed parts of the points, in parallel), then each bucket sorted on
+// its own, in parallel. A comparison sort of the whole took twice as long: the buckets are
+// small (a few thousand points of a city), and the pass touches each record twice.
 template <typename Record, typename Make>
 void sortedOrder(std::size_t n, std::vector<std::uint32_t>& order, const Make& make) {
+    constexpr int kTopBits = 16, kShift = 63 - kTopBits;
+    constexpr std::size_t kBuckets = std::size_t{1} << kTopBits, kParts = 16;
     std::vector<Record> records(n);
     tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) { records[i] = make(i); });
-    tbb::parallel_sort(records.begin(), records.end());
-    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) { order[i] = records[i].index; });
+    auto bucketOf = [](const Record& r) { return static_cast<std::size_t>(r.key >> kShift); };
+    auto partRange = [&](std::size_t p) { return std::pair(n * p / kParts, n * (p + 1) / kParts); };
+    std::vector<std::uint32_t> at(kParts * kBuckets, 0);
+    tbb::parallel_for(std::size_t(0), kParts, [&](std::size_t p) {
+        const auto [b, e] = partRange(p);
+        for (std::size_t i = b; i < e; ++i) ++at[p * kBuckets + bucketOf(records[i])];
+    });
+    std::vector<std::size_t> start(kBuckets + 1, 0);
+    {
+        std::uint32_t next = 0;
+        for (std::size_t k = 0; k < kBuckets; ++k) {
+            start[k] = next;
+            for (std::size_t p = 0; p < kParts; ++p) {
+                const std::uint32_t c = at[p * kBuckets + k];
+                at[p * kBuckets + k] = next;
+                next += c;
+            }
+        }
+        start[kBuckets] = next;
+    }
+    std::vector<Record> sorted(n);
+    tbb::parallel_for(std::size_t(0), kParts, [&](std::size_t p) {
+        const auto [b, e] = partRange(p);
+        for (std::size_t i = b; i < e; ++i)
+            sorted[at[p * kBuckets + bucketOf(records[i])]++] = records[i];
+    });
+    records = {};
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, kBuckets, 64), [&](const auto& r) {
+        for (std::size_t k = r.begin(); k != r.end(); ++k)
+            std::sort(sorted.begin() + start[k], sorted.begin() + start[k + 1]);
+    });
+    tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) { order[i] = sorted[i].index; });
 }
 
 }  // namespace

@@ -55,6 +55,48 @@ TEST(SpatialOrder, IsAPermutationThatMovesEveryAttributeAndShortensSteps) {
     EXPECT_LT(meanStep(after), 5.0);
 }
 
+TEST(SpatialOrder, IsTheMortonCurvesOrderTiesInTheCurrentOrder) {
+    // Brute force: each point's cell (2^21 a side over the bounding cube) and its Morton
+    // index, bit by bit; the order must be by (index, old position). Clustered points with
+    // repeats, so that cells hold several points and ties occur.
+    std::mt19937_64 rng(11);
+    std::normal_distribution<float> g(0.0f, 1.0f);
+    PointCloud c;
+    for (int i = 0; i < 200'000; ++i) {
+        const float s = i % 3 == 0 ? 0.001f : 20.0f;
+        c.positions.push_back({s * g(rng), s * g(rng), 0.01f * s * g(rng)});
+        if (i % 7 == 0) c.positions.push_back(c.positions.back());
+    }
+    Vec3f lo = c.positions[0], hi = lo;
+    for (const Vec3f& p : c.positions) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    }
+    const double extent =
+        std::max({double(hi[0]) - lo[0], double(hi[1]) - lo[1], double(hi[2]) - lo[2]});
+    auto mortonOf = [&](const Vec3f& p) {
+        std::uint64_t key = 0;
+        for (int a = 0; a < 3; ++a) {
+            const auto cell = static_cast<std::uint64_t>((double(p[a]) - lo[a]) *
+                                                         (double((1u << 21) - 1) / extent));
+            for (int bit = 0; bit < 21; ++bit) key |= ((cell >> bit) & 1u) << (3 * bit + a);
+        }
+        return key;
+    };
+    const PointCloud before = c;
+    const std::vector<std::uint32_t> order = sortSpatially(c);
+    ASSERT_EQ(order.size(), before.size());
+    std::size_t wrong = 0;
+    for (std::size_t i = 1; i < order.size(); ++i) {
+        const std::uint64_t a = mortonOf(before.positions[order[i - 1]]),
+                            b = mortonOf(before.positions[order[i]]);
+        wrong += a > b || (a == b && order[i - 1] > order[i]);
+    }
+    EXPECT_EQ(wrong, 0u);
+}
+
 TEST(SpatialOrder, DoesNotDependOnThreads) {
     PointCloud one = randomCloud(50'000, 4), two = one;
     std::vector<std::uint32_t> a, b;
