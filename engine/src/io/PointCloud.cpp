@@ -9,6 +9,7 @@
 
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/base/Morton.h"
+#include "vdbrecon/base/Parallel.h"
 #include "vdbrecon/engine/PointReader.h"
 
 namespace vdbrecon {
@@ -93,8 +94,8 @@ struct ByRank {
 
 // The records in order: first into buckets by the top kTopBits of their 63-bit Morton key
 // (a counting pass over fixed parts of the points, in parallel), then each bucket sorted on
-// its own, in parallel. A comparison sort of the whole took twice as long: the buckets are
-// small (a few thousand points of a city), and the pass touches each record twice.
+// its own, in parallel: the buckets are small (a few thousand points of a city), so the
+// comparisons are few, and the pass moves each record once.
 template <typename Record, typename Make>
 void sortedOrder(std::size_t n, std::vector<std::uint32_t>& order, const Make& make) {
     constexpr int kTopBits = 16, kShift = 63 - kTopBits;
@@ -108,19 +109,10 @@ void sortedOrder(std::size_t n, std::vector<std::uint32_t>& order, const Make& m
         const auto [b, e] = partRange(p);
         for (std::size_t i = b; i < e; ++i) ++at[p * kBuckets + bucketOf(records[i])];
     });
-    std::vector<std::size_t> start(kBuckets + 1, 0);
-    {
-        std::uint32_t next = 0;
-        for (std::size_t k = 0; k < kBuckets; ++k) {
-            start[k] = next;
-            for (std::size_t p = 0; p < kParts; ++p) {
-                const std::uint32_t c = at[p * kBuckets + k];
-                at[p * kBuckets + k] = next;
-                next += c;
-            }
-        }
-        start[kBuckets] = next;
-    }
+    // A bucket starts at part 0's first slot in it.
+    const std::uint32_t total = detail::chunkOffsets(at.data(), kParts, kBuckets);
+    std::vector<std::size_t> start(at.begin(), at.begin() + kBuckets);
+    start.push_back(total);
     std::vector<Record> sorted(n);
     tbb::parallel_for(std::size_t(0), kParts, [&](std::size_t p) {
         const auto [b, e] = partRange(p);

@@ -621,26 +621,19 @@ struct EntryPoint {
 // so the result does not depend on the threads.
 void bucketBytePass(const std::vector<std::span<const EdgeKey>>& parts, int shift, EdgeKey* out,
                     bool threaded) {
-    std::vector<std::array<std::size_t, 256>> at(parts.size());
+    std::vector<std::uint32_t> at(parts.size() * 256, 0);
     auto eachPart = [&](const auto& body) {
         detail::forRange(threaded, parts.size(), 1, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t p = r.begin(); p != r.end(); ++p) body(p);
         });
     };
     eachPart([&](std::size_t p) {
-        at[p].fill(0);
-        for (const EdgeKey key : parts[p]) ++at[p][(key >> shift) & 0xffu];
+        for (const EdgeKey key : parts[p]) ++at[p * 256 + ((key >> shift) & 0xffu)];
     });
-    std::size_t next = 0;
-    for (int b = 0; b < 256; ++b) {
-        for (auto& counts : at) {
-            const std::size_t c = counts[b];
-            counts[b] = next;
-            next += c;
-        }
-    }
+    // The edges number fewer than 2^32 (findNeighbours: points x k < 2^32).
+    detail::chunkOffsets(at.data(), parts.size(), 256);
     eachPart([&](std::size_t p) {
-        for (const EdgeKey key : parts[p]) out[at[p][(key >> shift) & 0xffu]++] = key;
+        for (const EdgeKey key : parts[p]) out[at[p * 256 + ((key >> shift) & 0xffu)]++] = key;
     });
 }
 
@@ -785,7 +778,7 @@ void spanningForest(const PointCloud& cloud, const NeighbourGraph& graph,
         RunBuffers& b = perThread.local();
         // Both ends' entries of an edge that both list: the same bucket, and the lesser
         // entry first, so the second always finds its ends joined. Without branches on what
-        // is kept: mispredicted ones took most of this loop's time.
+        // is kept: which entries are dropped follows no pattern a branch predictor learns.
         b.inside.resize((hi - lo) * k);
         std::size_t count = 0;
         for (std::size_t i = lo; i < hi; ++i) {
