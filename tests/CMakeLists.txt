@@ -32,8 +32,10 @@ vdbrecon_add_suite(vdbrecon_mesh_tests
     SOURCES mesh/GapClosingTest.cpp mesh/MarchingCubesExactTest.cpp mesh/MarchingCubesTableTest.cpp mesh/MarchingCubesTest.cpp
             mesh/MeshCheckTest.cpp
             mesh/HullTest.cpp mesh/MeshIoTest.cpp mesh/PlanarPolygonTest.cpp
-            mesh/SimplifyTest.cpp
+            mesh/SimplifyTest.cpp mesh/TriangleGridTest.cpp
     LIBS vdbrecon::mesh TBB::tbb)
+# The distance queries' tests reach the header-only internals of mesh/src (TriangleGrid.h).
+target_include_directories(vdbrecon_mesh_tests PRIVATE ${PROJECT_SOURCE_DIR}/mesh/src)
 
 # Mirrors engine/src: one folder per stage.
 vdbrecon_add_suite(vdbrecon_engine_tests

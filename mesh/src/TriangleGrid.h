@@ -126,8 +126,11 @@ public:
                     }
                 }
             }
-            // Cells beyond ring r are at least r cells from p's (clamped) cell.
-            if (best <= toBox + static_cast<double>(r) * mCell) break;
+            // A cell beyond ring r is r cells or more from p's (clamped) cell along some axis,
+            // beyond the box's side where p is outside it along that axis, and no nearer than
+            // the box along the others: at least hypot(toBox, r cells) from p. (toBox + r
+            // cells is no bound: off the box's corner, those two gaps lie across each other.)
+            if (best <= std::hypot(toBox, static_cast<double>(r) * mCell)) break;
         }
         return best;
     }
@@ -241,22 +244,39 @@ public:
     }
 
     /// Whether some triangle lies within @p radius of p; with @p found, the index of one that
-    /// does goes there.
+    /// does goes there. The cells are visited in shells of growing distance from p's own, so
+    /// that a large radius costs little where a triangle is near: the box of cells a radius of
+    /// many cells covers is mostly empty.
     bool within(const D3& p, double radius, std::size_t* found = nullptr) const {
         const long x0 = cellOf(p.x - radius), x1 = cellOf(p.x + radius);
         const long y0 = cellOf(p.y - radius), y1 = cellOf(p.y + radius);
         const long z0 = cellOf(p.z - radius), z1 = cellOf(p.z + radius);
-        for (long x = x0; x <= x1; ++x) {
-            for (long y = y0; y <= y1; ++y) {
-                for (long z = z0; z <= z1; ++z) {
-                    const std::uint64_t k = key(x, y, z);
-                    std::size_t h = hash(k) & mMask;
-                    while (mSlots[h].key != kEmpty && mSlots[h].key != k) h = (h + 1) & mMask;
-                    if (mSlots[h].key != k) continue;
-                    for (std::uint32_t i = mSlots[h].begin; i < mSlots[h].end; ++i) {
-                        if (!near(p, radius, mItems[i])) continue;
-                        if (found) *found = mItems[i];
-                        return true;
+        const long cx = cellOf(p.x), cy = cellOf(p.y), cz = cellOf(p.z);
+        const long shells = std::max({cx - x0, x1 - cx, cy - y0, y1 - cy, cz - z0, z1 - cz});
+        auto cell = [&](long x, long y, long z) {
+            const std::uint64_t k = key(x, y, z);
+            std::size_t h = hash(k) & mMask;
+            while (mSlots[h].key != kEmpty && mSlots[h].key != k) h = (h + 1) & mMask;
+            if (mSlots[h].key != k) return false;
+            for (std::uint32_t i = mSlots[h].begin; i < mSlots[h].end; ++i) {
+                if (!near(p, radius, mItems[i])) continue;
+                if (found) *found = mItems[i];
+                return true;
+            }
+            return false;
+        };
+        for (long s = 0; s <= shells; ++s) {
+            // The cells at Chebyshev distance s from p's, within the radius' box.
+            for (long x = std::max(x0, cx - s); x <= std::min(x1, cx + s); ++x) {
+                for (long y = std::max(y0, cy - s); y <= std::min(y1, cy + s); ++y) {
+                    const bool side = x == cx - s || x == cx + s || y == cy - s || y == cy + s;
+                    if (side) {
+                        for (long z = std::max(z0, cz - s); z <= std::min(z1, cz + s); ++z) {
+                            if (cell(x, y, z)) return true;
+                        }
+                    } else {
+                        if (cz - s >= z0 && cell(x, y, cz - s)) return true;
+                        if (s > 0 && cz + s <= z1 && cell(x, y, cz + s)) return true;
                     }
                 }
             }
