@@ -31,8 +31,10 @@ std::vector<D3> localPoints(const TriangleMesh& m, const Vec3d& origin) {
     return out;
 }
 
-// Every vertex plus area-weighted points inside the triangles, from a fixed low-discrepancy
-// sequence (R2, Roberts 2018), so results do not depend on any random state.
+// Every vertex plus @p target area-weighted points inside the triangles, from a fixed
+// low-discrepancy sequence (R2, Roberts 2018), so results do not depend on any random state.
+// The inner points come on top of the vertices, not in their place: a simplified mesh's
+// vertices all lie on the mesh it came from, and only points between them show its error.
 std::vector<D3> samples(const std::vector<D3>& pts, const TriangleMesh& m, std::size_t target) {
     std::vector<D3> out;
     std::vector<char> used(pts.size(), 0);
@@ -44,8 +46,9 @@ std::vector<D3> samples(const std::vector<D3>& pts, const TriangleMesh& m, std::
     for (std::size_t i = 0; i < pts.size(); ++i) {
         if (used[i]) out.push_back(pts[i]);
     }
-    if (total <= 0 || target <= out.size()) return out;
-    const double perArea = static_cast<double>(target - out.size()) / total;
+    if (total <= 0 || target == 0) return out;
+    out.reserve(out.size() + target + 1);
+    const double perArea = static_cast<double>(target) / total;
     double carry = 0;
     std::uint64_t n = 0;
     const double g1 = 0.7548776662466927, g2 = 0.5698402909980532;

@@ -71,6 +71,25 @@ TEST(MeshCheck, DefectsAreCountedOneByOne) {
     EXPECT_EQ(checkMesh(twice).duplicateTriangles, 1u);
 }
 
+// A flat square whose corners lie on a pyramid over it: its vertices are all on the pyramid,
+// so only points inside its triangles show the distance (0.98 at the centre, the apex's foot,
+// to the pyramid's faces), as for a simplified mesh against the mesh it came from.
+TEST(MeshCheck, PointsInsideTheTrianglesAreMeasuredBesidesTheVertices) {
+    TriangleMesh flat, pyramid;
+    flat.positions = {{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}};
+    flat.triangles = {{0, 1, 2}, {0, 2, 3}};
+    pyramid.positions = {{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}, {5, 5, 1}};
+    pyramid.triangles = {{0, 1, 4}, {1, 2, 4}, {2, 3, 4}, {3, 0, 4}};
+    const double centre = 5.0 / std::sqrt(26.0);  // (5, 5, 0) to the plane of a face
+    for (const std::size_t n : {std::size_t{3}, std::size_t{20000}}) {
+        const MeshDistance d = compareMeshes(flat, pyramid, 0.1, n);
+        EXPECT_GT(d.meshToReference, 0.0) << n;  // vertices alone would give 0
+        EXPECT_LE(d.meshToReference, centre + 1e-9) << n;
+        EXPECT_NEAR(d.referenceToMesh, 1.0, 1e-6) << n;  // the apex, a vertex
+    }
+    EXPECT_GT(compareMeshes(flat, pyramid, 0.1, 20000).meshToReference, 0.97 * centre);
+}
+
 TEST(MeshCheck, DistancesBetweenParallelPlanesAreTheirGap) {
     TriangleMesh a, b;
     a.positions = {{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}};

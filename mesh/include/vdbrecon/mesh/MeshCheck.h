@@ -48,8 +48,9 @@ struct MeshDistance {
 };
 
 /// @brief Distances between the surfaces of @p mesh and @p reference, from samples on each
-/// (every vertex plus area-weighted points, about @p samplesPerMesh of them) to the other's
-/// nearest triangle (exact point-triangle distances over a uniform grid). Deterministic.
+/// (every vertex, plus about @p samplesPerMesh points inside the triangles, weighted by area)
+/// to the other's nearest triangle (exact point-triangle distances over a uniform grid).
+/// Deterministic.
 /// @param threshold F-score distance in world units; <= 0 picks 1 % of the reference's
 /// bounding-box diagonal.
 MeshDistance compareMeshes(const TriangleMesh& mesh, const TriangleMesh& reference,
