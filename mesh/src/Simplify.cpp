@@ -26,6 +26,7 @@ namespace {
 using Triangle = std::array<std::uint32_t, 3>;
 
 constexpr std::uint32_t kNone = 0xffffffffu;
+constexpr std::size_t kUnknown = ~std::size_t{0};
 // Rounds of simplifyParts() before the parts still failing are kept as they came (valid, not
 // simplified). The parts of the first pass converge in two to four; the second pass's single
 // part of a whole segment does too up to a few million triangles, but on larger meshes each
@@ -36,8 +37,6 @@ constexpr int kRounds = 12;
 // times over) may reach. checkError() enforces the bound; a smaller share spends less time
 // on vertices frozen for it, a larger one leaves fewer triangles.
 constexpr double kEstimateShare = 0.5;
-// Steps a side of the lattice of points at which each result triangle is checked.
-constexpr int kMinSteps = 3, kMaxSteps = 8;
 
 // What the triangles around a vertex form.
 enum LinkKind : std::uint8_t { kUnused, kHalfDisc, kDisc, kBroken };
@@ -146,12 +145,171 @@ struct Part {
 // part and cleared after it, so that a part costs its own size, not the mesh's.
 using LocalIds = tbb::enumerable_thread_specific<std::vector<std::uint32_t>>;
 
+// A triangle's corners and, for each, a triangle of a surface within the error of it.
+struct Probe {
+    detail::D3 corner[3];
+    std::size_t near[3];
+};
+
+// A point of withinError()'s lattice: where it is, a triangle of the surface near it, and its
+// distance to that triangle, an upper bound of its distance to the surface.
+struct LatticePoint {
+    detail::D3 at;
+    std::size_t triangle;
+    double bound;
+};
+
+// withinError()'s working memory: the pieces to decide and the lattice points met, by their
+// place in the triangle's lattice (i << 16 | j, of kSide steps a side).
+struct ProbeScratch {
+    struct Piece {
+        std::array<std::uint32_t, 3> at;
+        int level;
+    };
+    std::vector<Piece> stack;
+    std::vector<LatticePoint> points;
+    // Open addressing from a place to its point: place << 32 | (index + 1), 0 for none.
+    std::vector<std::uint64_t> table = std::vector<std::uint64_t>(64, 0);
+
+    static std::size_t slot(std::uint32_t place, std::size_t mask) {
+        return (place * 0x9e3779b1u >> 7) & mask;
+    }
+    std::size_t find(std::uint32_t place) const {
+        const std::size_t mask = table.size() - 1;
+        for (std::size_t h = slot(place, mask);; h = (h + 1) & mask) {
+            if (table[h] == 0) return kUnknown;
+            if (table[h] >> 32 == place) return (table[h] & 0xffffffffu) - 1;
+        }
+    }
+    std::size_t add(std::uint32_t place, const LatticePoint& p) {
+        if (2 * (points.size() + 1) > table.size()) {
+            std::vector<std::uint64_t> old(2 * table.size(), 0);
+            old.swap(table);
+            for (const std::uint64_t e : old) {
+                if (e != 0) insert(e);
+            }
+        }
+        points.push_back(p);
+        places.push_back(place);
+        insert(std::uint64_t{place} << 32 | points.size());
+        return points.size() - 1;
+    }
+    void insert(std::uint64_t entry) {
+        const std::size_t mask = table.size() - 1;
+        std::size_t h = slot(static_cast<std::uint32_t>(entry >> 32), mask);
+        while (table[h] != 0) h = (h + 1) & mask;
+        table[h] = entry;
+    }
+    // Empties the slots used, not the whole table, which one large triangle may have grown.
+    void clear() {
+        const std::size_t mask = table.size() - 1;
+        for (const std::uint32_t place : places) {
+            std::size_t h = slot(place, mask);
+            while (table[h] >> 32 != place) h = (h + 1) & mask;
+            table[h] = 0;
+        }
+        places.clear();
+        points.clear();
+    }
+    std::vector<std::uint32_t> places;
+};
+
+// Whether every point of the triangle lies within @p error of @p surface's triangles. Two
+// facts decide a piece of it without looking inside:
+// - the distance to one triangle is a convex function, so a triangle of the surface within
+//   the error of all three corners is within it of every point;
+// - the distance to a surface changes no faster than the point moves, and every point of a
+//   triangle lies within its longest edge over sqrt(3), s, of a corner: corners within
+//   error - s of the surface bound every point within the error.
+// Where neither holds, the piece is split in four at its edges' midpoints, whose slack s is
+// half as large. It fails at a point with no triangle within the error, or at a piece that
+// neither fact decides and that is too small to split (sides under the error over kFinest):
+// such a piece is not known to be within the error.
+constexpr double kFinest = 16.0;
+constexpr int kLevels = 12;
+constexpr std::uint32_t kSide = 1u << kLevels;
+
+bool withinError(const detail::SparseTriangleGrid& surface, const Probe& triangle, double error,
+                 ProbeScratch& scratch) {
+    using detail::D3;
+    constexpr double kSqrt3 = 1.7320508075688772;
+    const D3 &a = triangle.corner[0], &b = triangle.corner[1], &c = triangle.corner[2];
+    for (int k = 0; k < 3; ++k) {
+        const std::size_t n = triangle.near[k];
+        if (surface.near(triangle.corner[(k + 1) % 3], error, n) &&
+            surface.near(triangle.corner[(k + 2) % 3], error, n))
+            return true;
+    }
+    const double longest = std::max({length(b - a), length(c - b), length(a - c)});
+    auto& points = scratch.points;
+    scratch.clear();
+    const std::uint32_t corners[3] = {0u, kSide << 16, kSide};
+    for (int k = 0; k < 3; ++k) {
+        const std::size_t n = triangle.near[k];
+        scratch.add(corners[k], {triangle.corner[k], n, surface.distanceTo(triangle.corner[k], n)});
+    }
+    // Tightens the point's bound to `radius` where a triangle lies that near.
+    auto within = [&](LatticePoint& p, double radius) {
+        if (p.bound <= radius) return true;
+        std::size_t found = 0;
+        if (radius < 0.0 || !surface.within(p.at, radius, &found)) return false;
+        p.triangle = found;
+        p.bound = surface.distanceTo(p.at, found);
+        return true;
+    };
+    auto& stack = scratch.stack;
+    stack.clear();
+    stack.push_back({{corners[0], corners[1], corners[2]}, 0});
+    while (!stack.empty()) {
+        const ProbeScratch::Piece piece = stack.back();
+        stack.pop_back();
+        const double side = longest / double(1u << piece.level);
+        const double radius = error - side / kSqrt3;
+        const std::size_t q[3] = {scratch.find(piece.at[0]), scratch.find(piece.at[1]),
+                                  scratch.find(piece.at[2])};
+        LatticePoint* p[3] = {&points[q[0]], &points[q[1]], &points[q[2]]};
+        if (radius >= 0.0 && within(*p[0], radius) && within(*p[1], radius) &&
+            within(*p[2], radius))
+            continue;
+        bool shared = piece.level == 0;  // tried above
+        for (int k = 0; k < 3 && !shared; ++k) {
+            const std::size_t n = p[k]->triangle;
+            shared = surface.near(p[(k + 1) % 3]->at, error, n) &&
+                     surface.near(p[(k + 2) % 3]->at, error, n);
+        }
+        if (shared && piece.level > 0) continue;
+        if (side * kFinest < error || piece.level == kLevels) return false;
+        // The midpoints of bc, ca and ab, near the triangle of the nearer end, and the four
+        // pieces.
+        std::uint32_t mid[3];
+        for (int k = 0; k < 3; ++k) {
+            const int i = (k + 1) % 3, j = (k + 2) % 3;
+            const std::uint32_t u = ((piece.at[i] >> 16) + (piece.at[j] >> 16)) / 2,
+                                v = ((piece.at[i] & 0xffffu) + (piece.at[j] & 0xffffu)) / 2;
+            mid[k] = u << 16 | v;
+            if (scratch.find(mid[k]) != kUnknown) continue;
+            const LatticePoint &pi = points[q[i]], &pj = points[q[j]];
+            const std::size_t n = pi.bound <= pj.bound ? pi.triangle : pj.triangle;
+            const D3 at = a + (b - a) * (double(u) / kSide) + (c - a) * (double(v) / kSide);
+            LatticePoint m{at, n, surface.distanceTo(at, n)};
+            // No triangle within the error: the triangle is too far here.
+            if (!within(m, error)) return false;
+            scratch.add(mid[k], m);
+        }
+        const int level = piece.level + 1;
+        for (int k = 0; k < 3; ++k)  // corner k with the midpoints of its two edges
+            stack.push_back({{piece.at[k], mid[(k + 2) % 3], mid[(k + 1) % 3]}, level});
+        stack.push_back({{mid[0], mid[1], mid[2]}, level});
+    }
+    return true;
+}
+
 // Where the part's output leaves the error bound, as input vertices to freeze into
-// part.tooFar: each reference vertex must lie within the error of the output, and each
-// point of a lattice on each output triangle (Simplify.h) within the error of the reference.
-// For a reference vertex too far, the input triangle nearest to it is frozen (in the first
-// pass the reference is the input, so that is one of its own); for an output triangle, its
-// corners.
+// part.tooFar: every point of the reference must lie within the error of the output, and
+// every point of the output within it of the reference (withinError(), triangle by
+// triangle). For a reference triangle too far, the input triangle nearest to it is frozen (in
+// the first pass the reference is the input, so that is the triangle itself); for an output
+// triangle, its corners.
 void checkError(Part::Local& l, const std::vector<Triangle>& output, double error,
                 std::vector<std::uint32_t>& tooFar) {
     using detail::D3;
@@ -162,69 +320,67 @@ void checkError(Part::Local& l, const std::vector<Triangle>& output, double erro
     const detail::SparseTriangleGrid out(points, output);
     if (!l.referenceGrid) l.referenceGrid.emplace(points, reference);
     const detail::SparseTriangleGrid& ref = *l.referenceGrid;
-    std::vector<std::uint8_t> onOutput(points.size(), 0);
-    for (const Triangle& t : output) onOutput[t[0]] = onOutput[t[1]] = onOutput[t[2]] = 1;
-    std::vector<std::uint8_t> checked(points.size(), 0);
-    std::array<std::size_t, 4> hits;
-    hits.fill(output.size());
-    std::size_t next = 0;
-    for (const Triangle& t : reference) {
-        for (const std::uint32_t v : t) {
-            if (onOutput[v] || checked[v]) continue;
-            checked[v] = 1;
-            // Neighbouring vertices come one after the other, and so mostly near the same
-            // output triangles: the last few found are tried first.
-            bool near = false;
-            for (const std::size_t h : hits) {
-                if (h < output.size() && out.near(points[v], error, h)) {
-                    near = true;
-                    break;
-                }
-            }
-            std::size_t found = 0;
-            if (!near && out.within(points[v], error, &found)) {
-                near = true;
-                hits[next++ % hits.size()] = found;
-            }
-            if (near) continue;
-            if (l.reference.empty()) {
-                tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
-                continue;
-            }
-            if (!l.inputGrid) l.inputGrid.emplace(points, input);
-            std::size_t nearest = 0;
-            l.inputGrid->distance(points[v], &nearest);
-            for (const std::uint32_t w : input[nearest]) tooFar.push_back(global[w]);
-        }
+    ProbeScratch scratch;
+    // For each vertex, an output triangle within the error of it (one of its own for the
+    // output's vertices), or kNone where there is none.
+    std::vector<std::size_t> nearOutput(points.size(), kUnknown);
+    for (std::size_t t = 0; t < output.size(); ++t) {
+        for (const std::uint32_t v : output[t]) nearOutput[v] = t;
     }
-    std::size_t hit = reference.size();
+    std::size_t hint = output.size();
+    for (const Triangle& t : reference) {
+        Probe probe;
+        bool far = false;
+        for (int k = 0; k < 3; ++k) {
+            const std::uint32_t v = t[k];
+            if (nearOutput[v] == kUnknown) {
+                // Neighbouring vertices come one after the other, and so mostly near the same
+                // output triangle: the last one found is tried first.
+                std::size_t found = kNone;
+                if (hint < output.size() && out.near(points[v], error, hint)) {
+                    found = hint;
+                } else if (!out.within(points[v], error, &found)) {
+                    found = kNone;
+                }
+                nearOutput[v] = found;
+            }
+            if (nearOutput[v] == kNone) {
+                far = true;
+                break;
+            }
+            probe.corner[k] = points[v];
+            probe.near[k] = hint = nearOutput[v];
+        }
+        if (!far && withinError(out, probe, error, scratch)) continue;
+        if (l.reference.empty()) {
+            tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
+            continue;
+        }
+        if (!l.inputGrid) l.inputGrid.emplace(points, input);
+        std::size_t nearest = 0;
+        l.inputGrid->distance((points[t[0]] + points[t[1]] + points[t[2]]) * (1.0 / 3.0), &nearest);
+        for (const std::uint32_t w : input[nearest]) tooFar.push_back(global[w]);
+    }
+    // Each output vertex is a reference vertex, on triangles of its own.
+    std::vector<std::size_t> ownReference(points.size(), 0);
+    for (std::size_t t = 0; t < reference.size(); ++t) {
+        for (const std::uint32_t v : reference[t]) ownReference[v] = t;
+    }
     std::vector<Triangle> verified;
     for (const Triangle& t : output) {
         if (std::binary_search(l.verified.begin(), l.verified.end(), t)) {
             verified.push_back(t);
             continue;
         }
-        const D3 &a = points[t[0]], &b = points[t[1]], &c = points[t[2]];
-        // A lattice of n steps a side: at most the error apart up to kMaxSteps, its corners
-        // (the triangle's own, input vertices) left out.
-        const double longest = std::max({length(b - a), length(c - b), length(a - c)});
-        const int n = static_cast<int>(
-            std::clamp(std::ceil(longest / error), double(kMinSteps), double(kMaxSteps)));
-        bool far = false;
-        for (int i = 0; i <= n && !far; ++i) {
-            for (int j = 0; i + j <= n && !far; ++j) {
-                if ((i == 0 || i == n) && (j == 0 || j == n)) continue;
-                const double u = double(i) / n, v = double(j) / n;
-                const D3 q = a + (b - a) * u + (c - a) * v;
-                // Neighbouring points are mostly near the same input triangle.
-                if (hit < reference.size() && ref.near(q, error, hit)) continue;
-                far = !ref.within(q, error, &hit);
-            }
+        Probe probe;
+        for (int k = 0; k < 3; ++k) {
+            probe.corner[k] = points[t[k]];
+            probe.near[k] = ownReference[t[k]];
         }
-        if (far) {
-            tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
-        } else {
+        if (withinError(ref, probe, error, scratch)) {
             verified.push_back(t);
+        } else {
+            tooFar.insert(tooFar.end(), {global[t[0]], global[t[1]], global[t[2]]});
         }
     }
     std::sort(verified.begin(), verified.end());

@@ -243,6 +243,12 @@ public:
                radius;
     }
 
+    /// Distance from p to triangle @p t.
+    double distanceTo(const D3& p, std::size_t t) const {
+        const auto& c = mTris[t];
+        return length(p - closestOnTriangle(p, mPoints[c[0]], mPoints[c[1]], mPoints[c[2]]));
+    }
+
     /// Whether some triangle lies within @p radius of p; with @p found, the index of one that
     /// does goes there. The cells are visited in shells of growing distance from p's own, so
     /// that a large radius costs little where a triangle is near: the box of cells a radius of

@@ -203,10 +203,17 @@ TEST(Simplify, RoughSphereStaysClosedAndManifold) {
         const float r = 1.0f + 0.002f * (static_cast<float>(state >> 40) / 16777216.0f - 0.5f);
         p = {p[0] * r, p[1] * r, p[2] * r};
     }
+    const TriangleMesh input = m;
     simplifyMesh(m, settings(0.01));
+    EXPECT_LT(m.triangleCount(), input.triangleCount() / 4);
     const MeshCheck c = checkMesh(m);
     expectClosedManifoldOriented(c, 2);
     EXPECT_EQ(c.components, 1u);
+    // The bound holds everywhere, not only at the points the simplifier measured: `check`'s
+    // own samples inside the triangles of both meshes (about 50 a result triangle).
+    const MeshDistance d = compareMeshes(m, input, 0.0, 50 * m.triangleCount());
+    EXPECT_LE(d.meshToReference, 0.01 * (1 + 1e-9));
+    EXPECT_LE(d.referenceToMesh, 0.01 * (1 + 1e-9));
 }
 
 TEST(Simplify, TorusKeepsItsHandle) {

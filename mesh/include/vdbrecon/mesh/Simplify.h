@@ -9,10 +9,13 @@
 /// the surface into non-manifold edges. simplifyMesh() therefore checks each result and, where
 /// it fails, freezes the vertices concerned (their triangles are kept as they came, which
 /// locks their neighbours) and simplifies that piece again, until:
-/// - every vertex of the input lies within SimplifySettings::maxError of the result, and every
-///   point of a lattice on each result triangle lies within it of the input (n steps a side,
-///   n = the longest edge over the error, from 3 to 8: at most the error apart on triangles up
-///   to 8 errors long); the distances are exact point-to-triangle ones;
+/// - every point of the input lies within SimplifySettings::maxError of the result, and every
+///   point of the result within it of the input (a Hausdorff distance within the error, up to
+///   rounding): each triangle is shown to be within the error whole, from exact
+///   point-to-triangle distances at its corners and at points inside it, where needed, by the
+///   convexity of the distance to one triangle and the slope of the distance to a surface
+///   (docs/simplification.md). A piece of a triangle that these do not decide at a sixteenth
+///   of the error counts as too far;
 /// - every vertex's triangles still form a disc, or a half-disc on an open border, as in the
 ///   input, consistently oriented, with no zero-area triangle: the result is closed, manifold
 ///   and oriented wherever the input was, and its open borders are the input's, vertex for
