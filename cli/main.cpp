@@ -4,6 +4,9 @@
 // 4 resource limit (memory), 5 internal error, 6 `check` found the mesh open or non-manifold,
 // 7 a tiled run stopped at --max-tiles (finish it with --resume), 8 the result is empty (no
 // surface; nothing written unless --allow-empty).
+#include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
@@ -37,16 +40,33 @@ constexpr int kExitEmpty = 8;
 // its own start-up, before main() and before this executable's constructors, so the option is set
 // from .preinit_array, which the loader runs first of all. VDBRECON_HUGE_PAGES=0, or a
 // MIMALLOC_LARGE_OS_PAGES of the user's, leaves mimalloc at its own settings.
+//
+// It also reserves an arena: mimalloc 2.0 gives the block of each large array (a point
+// attribute, the neighbour lists, a sort's scratch) back to the system when it is freed, so
+// the next one faults in and zeroes fresh pages again, several times the peak over a run;
+// blocks from an arena are reused. The reservation, a quarter of the machine's memory and at
+// most 16 GiB, is address space until used (docs/benchmarks.md, "The heap's arena", has what
+// it gains and what it costs). VDBRECON_HEAP_ARENA=0, or a MIMALLOC_RESERVE_OS_MEMORY of the
+// user's, leaves it out.
 #if VDBRECON_MIMALLOC
 void configureHeap(int, char**, char** envp) {
-    bool largePages = true;
+    bool largePages = true, arena = true;
     for (char** e = envp; e && *e; ++e) {
         const std::string_view entry(*e);
         if (entry == "VDBRECON_HUGE_PAGES=0" || entry.starts_with("MIMALLOC_LARGE_OS_PAGES=")) {
             largePages = false;
         }
+        if (entry == "VDBRECON_HEAP_ARENA=0" || entry.starts_with("MIMALLOC_RESERVE_OS_MEMORY=")) {
+            arena = false;
+        }
     }
     if (largePages) mi_option_set(mi_option_large_os_pages, 1);
+    const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
+    if (arena && pages > 0 && pageSize > 0) {
+        constexpr long kMostKiB = 16L << 20;  // 16 GiB
+        const long kib = std::min(kMostKiB, pages / 4 * (pageSize / 1024));
+        if (kib > 0) mi_option_set(mi_option_reserve_os_memory, kib);
+    }
 }
 [[gnu::section(".preinit_array"), gnu::used]] void (*const kConfigureHeap)(int, char**,
                                                                            char**) = configureHeap;
@@ -171,9 +191,12 @@ std::string vdbrecon::cli::heapPages() {
     // Whether malloc really is mimalloc's: a library loaded ahead of it (a preload, a
     // sanitizer) would take the calls.
     const auto probe = std::make_unique<char[]>(64);
-    if (mi_is_in_heap_region(probe.get())) {
-        return mi_option_is_enabled(mi_option_large_os_pages) ? "mimalloc, large pages"
-                                                              : "mimalloc";
+    // (mi_is_in_heap_region does not see blocks of a reserved arena.)
+    if (mi_check_owned(probe.get())) {
+        std::string name = "mimalloc";
+        if (mi_option_is_enabled(mi_option_large_os_pages)) name += ", large pages";
+        if (mi_option_get(mi_option_reserve_os_memory) > 0) name += ", arena";
+        return name;
     }
 #endif
     return "system";

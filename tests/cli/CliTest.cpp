@@ -422,7 +422,7 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
     EXPECT_EQ(kept.vertexCount(), again.vertexCount());
 }
 
-TEST(Cli, TheHeapIsMimallocOnLargePagesUnlessToldNotTo) {
+TEST(Cli, TheHeapIsMimallocOnLargePagesWithAnArenaUnlessToldNotTo) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(2000, 3));
     const CliRun plain = runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "a.ply"));
@@ -439,13 +439,16 @@ TEST(Cli, TheHeapIsMimallocOnLargePagesUnlessToldNotTo) {
         return report.substr(from, report.find('"', from) - from);
     };
 #if VDBRECON_MIMALLOC
-    EXPECT_EQ(heap(""), "mimalloc, large pages");
+    EXPECT_EQ(heap(""), "mimalloc, large pages, arena");
     const std::string mesh = test::readBytes(dir / "m.ply");
-    EXPECT_EQ(heap("VDBRECON_HUGE_PAGES=0"), "mimalloc");
+    EXPECT_EQ(heap("VDBRECON_HUGE_PAGES=0"), "mimalloc, arena");
     EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);  // the heap changes no result
+    EXPECT_EQ(heap("VDBRECON_HEAP_ARENA=0"), "mimalloc, large pages");
+    EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);
     // A setting of the user's is kept as it is.
-    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=0"), "mimalloc");
-    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=1"), "mimalloc, large pages");
+    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=0"), "mimalloc, arena");
+    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=1"), "mimalloc, large pages, arena");
+    EXPECT_EQ(heap("MIMALLOC_RESERVE_OS_MEMORY=0"), "mimalloc, large pages");
 #else
     EXPECT_EQ(heap(""), "system");
 #endif
