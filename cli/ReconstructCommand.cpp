@@ -47,6 +47,12 @@ void addCommonOptions(CLI::App* sub, Options& o) {
                     "method)")
         ->check(CLI::Range(0.0, 64.0))
         ->capture_default_str();
+    sub->add_option("--stretch", o.settings.stretch,
+                    "Where the samples are sparse or noisy, the splat's support and band grow up "
+                    "to this multiple, so that the surface does not break into islands there (1: "
+                    "off; oriented method)")
+        ->check(CLI::Range(1.0, 8.0))
+        ->capture_default_str();
     addOrientOptions(sub, o.orient, o.settings);
     sub->add_option("--outliers", o.settings.outlierStd,
                     "Remove statistical outliers: mean distance to the -k nearest over the cloud's "

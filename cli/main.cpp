@@ -85,6 +85,7 @@ std::string vdbrecon::cli::optionForSetting(const std::string& field) {
         {"bandVoxels", "--band"},
         {"radiusVoxels", "--radius"},
         {"fillHolesVoxels", "--fill-holes"},
+        {"stretch", "--stretch"},
         {"orientation", "--orient"},
         {"neighbours", "-k"},
         {"outlierStd", "--outliers"},

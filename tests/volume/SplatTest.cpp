@@ -36,23 +36,29 @@ public:
     // @p shift: how far the points' origin lies from the lattice's anchor, in voxels
     // ((origin - latticeAnchor(origin, h)) / h).
     // @p C: the core radius (world units; 0 for none).
-    SplatOracle(const PointCloud& c, double h, double R, double W, const Vec3d& shift = {},
-                double C = 0)
+    // @p S: the largest stretch (SplatSettings::sparseStretch).
+    SplatOracle(const PointCloud& c, double h, double radius, double W, const Vec3d& shift = {},
+                double C = 0, double S = 1)
         : mCloud(c),
           mH(h),
-          mR(R),
+          mR(radius),
           mW(W),
-          mC(C < R ? C : 0),
+          mC(C < radius ? C : 0),
           mShift(shift),
           mHalfCurvature(c.size()),
           mShape(c.size(), Eigen::Matrix3d::Zero()),
           mKept(c.size()),
-          mNoisy(c.size(), 1.0) {
+          mNoisy(c.size(), 1.0),
+          mStretch(c.size(), 1.0),
+          mByNoise(c.size(), false) {
         std::vector<double> spread(c.size(), 0.25);  // voxels
+        if (S > 1) sparseStretches(S);
         // Each point's mean curvature from every other point (Splat.h): the weighted
-        // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within R whose
-        // normals lie within 60 degrees, given a neighbour's worth of weight.
+        // least-squares fit of (n_j - n_i) = k (p_j - p_i) over the neighbours within its
+        // radius R_i (R times its stretch) whose normals lie within 60 degrees, given a
+        // neighbour's worth of weight.
         for (std::size_t i = 0; i < c.size(); ++i) {
+            const double R = mR * mStretch[i];
             double num = 0, den = 0, sw = 0, height = 0, against = 0;
             // The shape operator's fit in a tangent basis (u, v) of this oracle's own making
             // (the splat's differs; the fit does not depend on it).
@@ -153,12 +159,6 @@ public:
         // Each cell's (4^3 voxels) noise share: its kept points' mean spread from 0.2 voxel
         // (0) to 0.25 (1).
         std::map<std::array<int, 3>, std::pair<double, int>> cells;
-        auto cellOf = [&](std::size_t i) {
-            std::array<int, 3> cell;
-            for (int a = 0; a < 3; ++a)
-                cell[a] = int(std::floor((c.positions[i][a] / h + mShift[a]) / 4));
-            return cell;
-        };
         for (std::size_t i = 0; i < c.size(); ++i) {
             if (!mKept[i]) continue;
             auto& [sum, count] = cells[cellOf(i)];
@@ -172,6 +172,25 @@ public:
                 mNoisy[i] = std::clamp((mean - 0.2) / 0.05, 0.0, 1.0);
                 mMixedPoints += mNoisy[i] > 0 && mNoisy[i] < 1;
             }
+        }
+        if (mC == 0 || S <= 1) return;
+        // The noisy stretch: the mean spread of the kept points of the cells around a point's
+        // cell (3 x 3 x 3), from 0.2 voxel (1) to 0.4 (S) in whole steps of 0.25, where it
+        // exceeds the point's own; its curvature then within the stretched radius's limits.
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            const double mean = regionMean(cells, cellOf(i));
+            if (!(mean > 0.2)) continue;
+            const double share = std::min(1.0, (mean - 0.2) / 0.2);
+            const double stretch = std::min(S, 1 + 0.25 * std::floor(share * (S - 1) / 0.25));
+            if (stretch <= mStretch[i]) continue;
+            mStretch[i] = stretch;
+            mByNoise[i] = true;
+            const double most = 1 / (mR * stretch);
+            mHalfCurvature[i] = std::clamp(mHalfCurvature[i], -most, most);
+            // The anisotropy's form has the norm sqrt(2) |(a, b)|.
+            const double size = mShape[i].norm() / std::sqrt(2.0);
+            const double room = std::max(0.0, 2 * most - 2 * std::abs(mHalfCurvature[i]));
+            if (size > room) mShape[i] *= room / size;
         }
     }
 
@@ -188,15 +207,22 @@ public:
                              (ijk.z() - mShift[2]) * mH};
         std::vector<double> sw(g.count, 0.0), swd(g.count, 0.0), sc(g.count, 0.0),
             scd(g.count, 0.0), snw(g.count, 0.0);
-        double nearest = 1e300;
+        Value v;
+        bool inside = false;
+        double rim = 1e300;
         for (std::size_t i = 0; i < mCloud.size(); ++i) {
             if (!mKept[i]) continue;
             const Vec3f& p = mCloud.positions[i];
             const double d[3] = {x[0] - p[0], x[1] - p[1], x[2] - p[2]};
             const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            nearest = std::min(nearest, r2);
-            if (r2 >= mR * mR) continue;
-            const double w = std::pow(1 - r2 / (mR * mR), 4);
+            const double s = mStretch[i], R = mR * s;
+            // Within the point's own band: r <= s min(R, W) (activity); how near it is to the
+            // rim, for `sure`.
+            const double limit = s * std::min(mR, mW);
+            inside |= r2 <= limit * limit;
+            rim = std::min(rim, std::abs(std::sqrt(r2) - limit));
+            if (r2 >= R * R) continue;
+            const double w = std::pow(1 - r2 / (R * R), 4);
             const int k = g.ofPoint.at(i);
             const Eigen::Vector3d dv(d[0], d[1], d[2]);
             const double f = mCloud.normals[i][0] * d[0] + mCloud.normals[i][1] * d[1] +
@@ -210,10 +236,8 @@ public:
             scd[k] += wc * f;
             snw[k] += w * mNoisy[i];
         }
-        const double limit = std::min(mR, mW);
-        Value v;
-        v.active = nearest <= limit * limit;
-        v.sure = std::abs(std::sqrt(nearest) - limit) > 1e-6;
+        v.active = inside;
+        v.sure = rim > 1e-6;
         if (!v.active) return v;
         const double wmax = *std::max_element(sw.begin(), sw.end());
         std::vector<double> D(g.count), S(g.count), M(g.count);
@@ -254,6 +278,16 @@ public:
     // How many points are isolated.
     std::size_t dropped() const { return std::count(mKept.begin(), mKept.end(), false); }
 
+    // How many kept points are stretched, and how many of those by the noisy rule.
+    std::size_t stretched() const {
+        std::size_t n = 0;
+        for (std::size_t i = 0; i < mStretch.size(); ++i) n += mKept[i] && mStretch[i] > 1;
+        return n;
+    }
+    std::size_t noisyStretched() const {
+        return static_cast<std::size_t>(std::count(mByNoise.begin(), mByNoise.end(), true));
+    }
+
     // How many active voxels had more than one group present.
     std::size_t creaseVoxels() const { return mCreaseVoxels; }
 
@@ -284,10 +318,89 @@ private:
         return g;
     }
 
+    // Each point's own stretch (Splat.h): 1 where more than 6 same-side neighbours (normals
+    // within 60 degrees, the point itself included) lie within 0.6 R and cover the disc around
+    // it (their tangent second moments about it: the smaller eigenvalue at least 0.2 of the
+    // larger); else the least of 1.25, 1.5, ..., S at which they do, or 1 where none does.
+    // Then every point takes the mean over the points of the cells around its own (3 x 3 x
+    // 3), snapped to 1 below 1.125.
+    void sparseStretches(double S) {
+        const PointCloud& c = mCloud;
+        const double probe = 0.6 * mR;
+        std::vector<double> steps;
+        for (int j = 0; 1 + 0.25 * j < S; ++j) steps.push_back(1 + 0.25 * j);
+        steps.push_back(S);
+        std::vector<double> own(c.size(), 1.0);
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            const Eigen::Vector3d n(c.normals[i][0], c.normals[i][1], c.normals[i][2]);
+            std::vector<std::pair<double, Eigen::Vector3d>> near;
+            for (std::size_t j = 0; j < c.size(); ++j) {
+                const Eigen::Vector3d d(double(c.positions[j][0]) - c.positions[i][0],
+                                        double(c.positions[j][1]) - c.positions[i][1],
+                                        double(c.positions[j][2]) - c.positions[i][2]);
+                const double cosine = double(c.normals[j][0]) * c.normals[i][0] +
+                                      double(c.normals[j][1]) * c.normals[i][1] +
+                                      double(c.normals[j][2]) * c.normals[i][2];
+                if (cosine >= 0.5) near.emplace_back(d.norm(), d - n * n.dot(d));
+            }
+            for (double step : steps) {
+                Eigen::Matrix3d m = Eigen::Matrix3d::Zero();
+                int count = 0;
+                for (const auto& [r, t] : near) {
+                    if (r >= probe * step) continue;
+                    m += t * t.transpose();
+                    ++count;
+                }
+                // The tangent moments' two eigenvalues: the largest two of m (its third,
+                // along n, is 0).
+                const Eigen::Vector3d e =
+                    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(m).eigenvalues();
+                if (count > 6 && e[1] >= 0.2 * e[2]) {
+                    own[i] = step;
+                    break;
+                }
+            }
+        }
+        std::map<std::array<int, 3>, std::pair<double, int>> cells;
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            auto& [sum, count] = cells[cellOf(i)];
+            sum += own[i];
+            ++count;
+        }
+        for (std::size_t i = 0; i < c.size(); ++i) {
+            const double mean = regionMean(cells, cellOf(i));
+            mStretch[i] = mean >= 1.125 ? mean : 1.0;
+        }
+    }
+
+    // The mean over the cells around `cell` (3 x 3 x 3) of their sums of a value and counts:
+    // sum over sum; NaN where they hold none.
+    static double regionMean(const std::map<std::array<int, 3>, std::pair<double, int>>& cells,
+                             const std::array<int, 3>& cell) {
+        double sum = 0, count = 0;
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dz = -1; dz <= 1; ++dz) {
+                    auto it = cells.find({cell[0] + dx, cell[1] + dy, cell[2] + dz});
+                    if (it == cells.end()) continue;
+                    sum += it->second.first;
+                    count += it->second.second;
+                }
+        return count > 0 ? sum / count : NAN;
+    }
+
+    // A point's cell of 4^3 voxels.
+    std::array<int, 3> cellOf(std::size_t i) const {
+        std::array<int, 3> cell;
+        for (int a = 0; a < 3; ++a)
+            cell[a] = int(std::floor((mCloud.positions[i][a] / mH + mShift[a]) / 4));
+        return cell;
+    }
+
     Groups groupsOf(const openvdb::Coord& leaf) const {
-        const double reach = std::max(mR, mW) / mH;
         std::map<int, std::vector<std::size_t>> bins;
         for (std::size_t i = 0; i < mCloud.size(); ++i) {
+            const double reach = mStretch[i] * std::max(mR, mW) / mH;
             bool in = true;
             for (int a = 0; a < 3; ++a) {
                 const double q = mCloud.positions[i][a] / mH + mShift[a] - 8 * leaf[a];
@@ -406,6 +519,8 @@ private:
     std::vector<Eigen::Matrix3d> mShape;  // per point: its anisotropy's form A (SplatOracle())
     std::vector<bool> mKept;              // per point: not isolated
     std::vector<double> mNoisy;           // per point: its cell's noise share (with a core)
+    std::vector<double> mStretch;         // per point: its stretch
+    std::vector<bool> mByNoise;           // per point: stretched by the noisy rule
     std::size_t mMixedPoints = 0;         // points of a noise share strictly between 0 and 1
     std::size_t mAnisotropic = 0;
     std::map<openvdb::Coord, Groups> mGroups;
@@ -448,6 +563,14 @@ PointCloud oracleScene() {
     cube.normals.push_back({0, 0, -1});
     cube.positions.push_back({0.09f, -0.07f, -0.12f});
     cube.normals.push_back({1, 0, 0});
+    // A sparse patch, a jittered grid three voxels apart: its points are stretched.
+    for (int i = 0; i < 6; ++i) {
+        for (int j = 0; j < 6; ++j) {
+            cube.positions.push_back({float(-0.22 + 0.025 * i + 0.008 * (u(rng) - 0.5)),
+                                      float(0.02 + 0.025 * j + 0.008 * (u(rng) - 0.5)), 0.13f});
+            cube.normals.push_back({0, 0, 1});
+        }
+    }
     // And six flipped ones together in the patch: not alone, but outweighed by the patch's
     // samples facing the other way at the same place.
     for (int i = 0; i < 6; ++i) {
@@ -508,7 +631,7 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         const Vec3d shift{(origin[0] - anchor[0]) / h, (origin[1] - anchor[1]) / h,
                           (origin[2] - anchor[2]) / h};
         ASSERT_GT(std::abs(shift[0]), 100.0);
-        SplatOracle oracle(cube, h, R, W, shift, coreVoxels * h);
+        SplatOracle oracle(cube, h, R, W, shift, coreVoxels * h, s.sparseStretch);
         // Every voxel of the points' bounds widened by the reach: active exactly when a point
         // lies within min(R, W) (up to rounding at the rim), with the formula's value.
         const openvdb::Coord moved(int(std::lround(shift[0])), int(std::lround(shift[1])),
@@ -529,9 +652,12 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
         EXPECT_GE(oracle.dropped(), 11u);        // the eleven placed (and one of the others: 12)
         EXPECT_GT(oracle.creaseVoxels(), 100u);  // measured: 260 and 209
         EXPECT_GT(oracle.anisotropicPoints(), 400u);  // the cylinder's
-        // With the core, the noise shares between 0 and 1 are exercised too (measured: 76).
+        EXPECT_GE(oracle.stretched(), 36u);           // the sparse patch's, and more
+        // With the core, the noise shares between 0 and 1 are exercised too (measured: 76),
+        // and the noisy stretch (the small sphere's noise).
         if (coreVoxels > 0) {
             EXPECT_GT(oracle.mixedPoints(), 20u);
+            EXPECT_GT(oracle.noisyStretched(), 20u);
         }
         // And the world transform puts index (0, 0, 0) at the lattice's anchor.
         EXPECT_EQ(grid->indexToWorld(openvdb::Coord(0)),

@@ -31,9 +31,10 @@ static_assert(Leaf::SIZE == kLeafVoxels);
 // tail weight kCoreTail.
 KernelWeights kernelWeights(const SplatSettings& s, double R) {
     const float invR2 = static_cast<float>(1.0 / (R * R));
+    const auto W2 = static_cast<float>(s.bandVoxels * s.bandVoxels);
     const double core = coreRadius(s);
-    if (core == 0) return {invR2, invR2, 0.0f};
-    return {invR2, static_cast<float>(1.0 / (core * core)), kCoreTail};
+    if (core == 0) return {invR2, invR2, 0.0f, W2};
+    return {invR2, static_cast<float>(1.0 / (core * core)), kCoreTail, W2};
 }
 
 // What the kernel needs of the settings, in index units: voxel (i, j, k) sits at (i, j, k), a
@@ -103,8 +104,7 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
     alignas(64) float values[Leaf::SIZE];
     std::uint64_t words[Leaf::SIZE / 64];
     if (!finishLeaf(sums, groups, k.trackNearest, weights.tail > 0, static_cast<float>(k.W),
-                    static_cast<float>(k.W * k.W), static_cast<float>(k.h), k.background, values,
-                    words)) {
+                    static_cast<float>(k.h), k.background, values, words)) {
         return nullptr;
     }
     // A partial leaf: its buffer is allocated by data(), not filled with the background.
@@ -137,21 +137,30 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     if (positions.empty()) return grid;
     // Step 1: the points into cells; step 2: the leaves they reach.
     BucketedPoints bucketed;
-    bucketPoints(s.threaded, positions, normals, lattice, k.reach, bucketed);
+    bucketPoints(s.threaded, positions, normals, lattice, k.reach,
+                 static_cast<float>(k.reach * stretchLimit(s)), bucketed);
     if (release) release();
-    // Step 1b: each point's curvature, over the support radius; 1c: isolated points go.
+    // Step 1a: where the samples are sparse, the points' stretch; 1b: each point's curvature,
+    // over its support radius, and where they are noisy, their stretch; 1c: isolated points
+    // go, and the buckets' leaf boxes follow the stretches.
+    const auto limit = static_cast<float>(stretchLimit(s));
+    estimateStretches(s.threaded, bucketed, static_cast<float>(k.R), limit);
     Buffer<std::uint8_t> keep;
-    if (estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R),
-                           static_cast<float>(coreRadius(s)), keep) > 0) {
-        dropPoints(s.threaded, keep, k.reach, bucketed);
+    const std::size_t isolated = estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R),
+                                                    static_cast<float>(coreRadius(s)), limit, keep);
+    if (isolated > 0 || limit > 1.0f) {
+        dropPoints(s.threaded, isolated > 0 ? keep : Buffer<std::uint8_t>(), k.reach, bucketed);
         if (bucketed.points.empty()) return grid;
     }
+    float stretch = 1.0f;
+    for (const Bucket& b : bucketed.buckets) stretch = std::max(stretch, b.stretch);
     const Buffer<std::uint64_t> leafKeys = reachedLeaves(s.threaded, bucketed);
     // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and
     // each cell in its bucket's order), so every sum is made in the same order for any number
     // of threads.
-    const int reachVoxels = static_cast<int>(std::ceil(k.reach));
-    const int cellsPerAxis = nearCellsPerAxis(reachVoxels);
+    const Buffer<float> leafStretch =
+        stretch > 1.0f ? leafStretches(s.threaded, bucketed, leafKeys) : Buffer<float>();
+    const int cellsPerAxis = nearCellsPerAxis(static_cast<int>(std::ceil(k.reach * stretch)));
     std::vector<std::unique_ptr<Leaf>> built(leafKeys.size());
     detail::forRange(s.threaded, leafKeys.size(), 8, [&](const tbb::blocked_range<std::size_t>& r) {
         alignas(64) LeafSums sums;
@@ -161,7 +170,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
         for (std::size_t g = r.begin(); g != r.end(); ++g) {
             const int leaf[3] = {keyAxis(leafKeys[g], 42), keyAxis(leafKeys[g], 21),
                                  keyAxis(leafKeys[g], 0)};
-            const int count = nearBuckets(leaf, bucketed.buckets, reachVoxels, near);
+            const float own = leafStretch.empty() ? 1.0f : leafStretch[g];
+            const int count = nearBuckets(leaf, bucketed.buckets,
+                                          static_cast<int>(std::ceil(k.reach * own)), near);
             built[g] = buildLeaf(leaf, near.data(), count, bucketed, k, sums, reaching);
         }
     });
@@ -189,6 +200,8 @@ void checkSplat(std::size_t positions, std::size_t normals, const SplatSettings&
     if (!(s.voxelSize > 0) || !(s.bandVoxels >= 1))
         throw InputError("splat: voxel size must be > 0 and band >= 1 voxel");
     if (!(s.fillHolesVoxels >= 0)) throw InputError("splat: the hole size must be >= 0 voxels");
+    if (!(s.sparseStretch >= 1 && s.sparseStretch <= 8))
+        throw InputError("splat: the stretch must be from 1 to 8");
     if (s.simdLanes != 0 && s.simdLanes != 8 && s.simdLanes != 16)
         throw InputError("splat: SIMD lanes must be 0, 8 or 16");
     if (positions > 0xffffffffu) throw InputError("splat: more than 2^32 points");

@@ -255,6 +255,7 @@ Reconstruction reconstructWhole(PointCloud cloud, const ReconstructSettings& s, 
         report.setValue("voxel_size", r.voxelSize);
         report.setValue("band_voxels", s.bandVoxels);
         report.setValue("core_voxels", s.coreVoxels);
+        report.setValue("stretch", s.stretch);
         report.setText("vertices", placementName(s.vertices));
         report.setText("topology", topologyName(s.topology));
         if (s.fillHolesVoxels > 0) report.setValue("fill_holes_voxels", s.fillHolesVoxels);

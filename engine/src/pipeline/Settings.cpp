@@ -58,6 +58,7 @@ SplatSettings splatSettingsOf(const ReconstructSettings& s, double voxelSize) {
     splat.bandVoxels = s.bandVoxels;
     splat.radiusVoxels = s.radiusVoxels;
     splat.coreVoxels = s.coreVoxels;
+    splat.sparseStretch = s.stretch;
     splat.fillHolesVoxels = s.fillHolesVoxels;
     return splat;
 }

@@ -327,6 +327,7 @@ void TileRun::reportMerged(std::uint64_t active, std::uint64_t leaves, std::uint
     mReport.setValue("voxel_size", mPlan.voxelSize);
     mReport.setValue("band_voxels", mSettings.bandVoxels);
     mReport.setValue("core_voxels", mSettings.coreVoxels);
+    mReport.setValue("stretch", mSettings.stretch);
     mReport.setText("vertices", placementName(mSettings.vertices));
     mReport.setText("topology", topologyName(mSettings.topology));
     mReport.setValue("tile_size", mPlan.tileSize);

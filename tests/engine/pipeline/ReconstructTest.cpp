@@ -341,6 +341,79 @@ TEST(Reconstruct, OpenSheetIsOneSheetEndingAtTheDataEdge) {
     EXPECT_LE(k.area, (1.0 + 2 * 0.03) * (1.0 + 2 * 0.03));
 }
 
+// A 1 x 1 plane at z = 0 sampled on a grid `step` apart, each sample moved by up to
+// `jitter` of the step in x and y and by Gaussian noise of `noise` in z (world units), with
+// the exact normals, drawn with `seed`.
+PointCloud planeSamples(double step, double jitter, double noise, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-jitter * step, jitter * step);
+    std::normal_distribution<double> z(0.0, noise);
+    PointCloud c;
+    const int n = static_cast<int>(std::floor(1.0 / step + 1e-9));
+    for (int i = 0; i <= n; ++i) {
+        for (int j = 0; j <= n; ++j) {
+            c.positions.push_back({float(i * step + u(rng)), float(j * step + u(rng)),
+                                   float(noise > 0 ? z(rng) : 0.0)});
+            c.normals.push_back({0, 0, 1});
+        }
+    }
+    return c;
+}
+
+TEST(Reconstruct, SparseSamplesStretchTheSupportIntoOneSheet) {
+    // Samples 3.5 voxels apart: too few within the support for a sheet of their own (without
+    // the stretch they make dozens of islands); stretched, one disc on the plane, whose edge
+    // runs on past the data by at most the stretched band (2.5 W).
+    const PointCloud c = planeSamples(0.035, 0.3, 0.0, 31);
+    Report report;
+    const TriangleMesh m = reconstructCloud(c, voxel(0.01), report).mesh;
+    const MeshCheck k = checkMesh(m);
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 1);
+    EXPECT_TRUE(k.manifold() && k.oriented());
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) ASSERT_NEAR(m.world(i)[2], 0.0, 1e-5);
+    const double reach = 1.0 + 2 * 2.5 * 0.03;
+    EXPECT_GE(k.area, 0.98);
+    EXPECT_LE(k.area, reach * reach);
+    ReconstructSettings plain = voxel(0.01);
+    plain.stretch = 1;
+    EXPECT_GT(checkMesh(reconstructCloud(c, plain, report).mesh).components, 10u);
+}
+
+TEST(Reconstruct, NoisySamplesStretchTheSupportOverTheirHoles) {
+    // Samples a voxel apart with 0.4 voxel of noise across the plane: the support's average
+    // over R leaves holes where the noise outweighs it; the noisy stretch averages over more.
+    const PointCloud c = planeSamples(0.01, 0.4, 0.004, 32);
+    Report report;
+    const TriangleMesh m = reconstructCloud(c, voxel(0.01), report).mesh;
+    const MeshCheck k = checkMesh(m);
+    EXPECT_EQ(k.components, 1u);
+    EXPECT_EQ(k.eulerCharacteristic, 1);
+    double sum = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) sum += std::abs(m.world(i)[2]);
+    EXPECT_LT(sum / m.vertexCount(), 0.001);  // a tenth of a voxel on average
+    ReconstructSettings plain = voxel(0.01);
+    plain.stretch = 1;
+    EXPECT_LT(checkMesh(reconstructCloud(c, plain, report).mesh).eulerCharacteristic, 1);
+    // Stretched, noisy and sparse points alike: the same grid for one thread and two.
+    PointCloud both = c;
+    const PointCloud sparse = planeSamples(0.035, 0.3, 0.0, 33);
+    for (std::size_t i = 0; i < sparse.size(); ++i) {
+        both.positions.push_back({sparse.positions[i][0] + 1.2f, sparse.positions[i][1], 0.0f});
+        both.normals.push_back(sparse.normals[i]);
+    }
+    Reconstruction a, b;
+    tbb::task_arena one(1), two(2);
+    one.execute([&] { a = reconstructCloud(both, voxel(0.01), report); });
+    two.execute([&] { b = reconstructCloud(both, voxel(0.01), report); });
+    ASSERT_EQ(a.grid->activeVoxelCount(), b.grid->activeVoxelCount());
+    auto acc = b.grid->getConstAccessor();
+    for (auto it = a.grid->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord()));
+        ASSERT_EQ(acc.getValue(it.getCoord()), *it);
+    }
+}
+
 TEST(Reconstruct, HalfSphereIsOneSheetEndingAtItsRim) {
     // The upper half of a unit sphere, exact outward normals: one open sheet (a disc, χ = 1),
     // no inner wall, and no face farther than the band from the data. The distance to the

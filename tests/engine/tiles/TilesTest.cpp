@@ -5,9 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <random>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -169,6 +171,56 @@ TEST(Tiles, TiledMeshAndGridAreTheUntiledOnes) {
     EXPECT_FALSE(std::filesystem::exists(dir / "tiled.ply.tiles"));
 }
 
+TEST(Tiles, StretchedSupportsGiveTheUntiledMeshAcrossSeams) {
+    // A gently rolling 40 m terrain, sampled densely in its south half, sparsely (a grid 0.9 m
+    // apart, 3.6 voxels) in its north-west quarter and with 0.1 m of noise in its north-east
+    // one: the sparse and noisy points are stretched, and their longer reach still gives
+    // tiles of 20 m the untiled run's mesh.
+    test::TempDir dir;
+    std::mt19937_64 rng(41);
+    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    std::normal_distribution<double> noise(0.0, 0.1);
+    PointCloud c;
+    auto add = [&](double x, double y, double dz) {
+        const double z = 0.8 * std::sin(x / 6.0) * std::cos(y / 7.0);
+        const double gx = 0.8 / 6.0 * std::cos(x / 6.0) * std::cos(y / 7.0);
+        const double gy = -0.8 / 7.0 * std::sin(x / 6.0) * std::sin(y / 7.0);
+        const double len = std::sqrt(1 + gx * gx + gy * gy);
+        c.positions.push_back({float(x), float(y), float(z + dz)});
+        c.normals.push_back({float(-gx / len), float(-gy / len), float(1 / len)});
+    };
+    for (double x = 0; x <= 40; x += 0.25)
+        for (double y = 0; y <= 40; y += 0.25) {
+            if (y < 20) {
+                add(x + 0.25 * u(rng), y + 0.25 * u(rng), 0);
+            } else if (x >= 20) {
+                add(x + 0.25 * u(rng), y + 0.25 * u(rng), noise(rng));
+            }
+        }
+    for (double x = 0; x < 20; x += 0.9)
+        for (double y = 20; y <= 40; y += 0.9) add(x + 0.9 * u(rng), y + 0.9 * u(rng), 0);
+    writePointCloudPly(c, dir / "terrain.ply");
+    ReconstructSettings s;
+    s.voxelSize = 0.25;
+    ReconstructOutputs whole, tiled;
+    whole.mesh = dir / "whole.ply";
+    tiled.mesh = dir / "tiled.ply";
+    Report rw, rt;
+    reconstructToFiles(dir / "terrain.ply", s, whole, rw);
+    ASSERT_TRUE(reconstructTiles(dir / "terrain.ply", s, gridOf(20.0), tilesOf(20.0), tiled, rt));
+    EXPECT_GE(rt.count("tiles"), 4);
+    expectSameSurface(tiled.mesh, whole.mesh, s.voxelSize);
+    // Without the stretch the sparse quarter tears, so the stretch was at work.
+    ReconstructSettings plain = s;
+    plain.stretch = 1;
+    ReconstructOutputs flat;
+    flat.mesh = dir / "plain.ply";
+    Report rp;
+    reconstructToFiles(dir / "terrain.ply", plain, flat, rp);
+    EXPECT_GT(checkMesh(readMesh(flat.mesh)).components,
+              checkMesh(readMesh(whole.mesh)).components + 10);
+}
+
 TEST(Tiles, EstimatedAndPropagatedNormalsAgreeAcrossSeams) {
     // Each tile estimates normals from its points and halo and orients its own parts; on this
     // scene every part's vote agrees with the untiled run's, so the mesh is the same.
@@ -265,15 +317,15 @@ TEST(Tiles, ColumnsWithoutPointsAreMeshedWhereTheBandReachesThem) {
                 }
     writePointCloudPly(box, dir / "box.ply");
     ReconstructSettings s;
-    s.voxelSize = 0.2;  // a tile of 8 holds the halo of the splat's reach
+    s.voxelSize = 0.2;  // a tile of 12 holds the halo of the splat's reach (11.4)
     ReconstructOutputs whole, tiled;
     whole.mesh = dir / "whole.ply";
     tiled.mesh = dir / "tiled.ply";
     Report rw, rt;
     reconstructToFiles(dir / "box.ply", s, whole, rw);
-    TileGrid grid = gridOf(8.0);
+    TileGrid grid = gridOf(12.0);
     grid.corner = std::array<double, 2>{0.0, 0.0};
-    ASSERT_TRUE(reconstructTiles(dir / "box.ply", s, grid, tilesOf(8.0), tiled, rt));
+    ASSERT_TRUE(reconstructTiles(dir / "box.ply", s, grid, tilesOf(12.0), tiled, rt));
     EXPECT_EQ(rt.count("tiles"), 4) << "the box's tile and the three its band reaches";
     const TriangleMesh a = readMesh(tiled.mesh), b = readMesh(whole.mesh);
     EXPECT_TRUE(checkMesh(b).closed());

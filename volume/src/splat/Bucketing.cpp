@@ -3,6 +3,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <climits>
 #include <cmath>
@@ -199,7 +200,8 @@ Buffer<Bucket>::const_iterator gallop(Buffer<Bucket>::const_iterator first,
                             [](const Bucket& b, std::uint64_t k) { return b.key < k; });
 }
 
-// Each bucket's bounds and direction bins, and (step 2) its box of the leaves within `reach`.
+// Each bucket's bounds, direction bins and stretch, and (step 2) its box of the leaves within
+// `reach` times its stretch.
 void finishBuckets(bool threaded, float reach, BucketedPoints& out) {
     out.bins = Buffer<std::uint8_t>(out.points.size());
     out.reachCount = Buffer<std::uint32_t>(out.buckets.size() + 1);
@@ -213,23 +215,26 @@ void finishBuckets(bool threaded, float reach, BucketedPoints& out) {
                 std::fill(std::begin(b.lo), std::end(b.lo), INFINITY);
                 std::fill(std::begin(b.hi), std::end(b.hi), -INFINITY);
                 bool mixed = false;
+                b.stretch = 1;
                 for (std::uint32_t e = b.begin; e < b.end; ++e) {
                     const LocalPoint& p = out.points[e];
                     for (int a = 0; a < 3; ++a) {
                         b.lo[a] = std::min(b.lo[a], p.q[a]);
                         b.hi[a] = std::max(b.hi[a], p.q[a]);
                     }
+                    b.stretch = std::max(b.stretch, p.stretch);
                     out.bins[e] = directionBin(Vec3f{p.n[0], p.n[1], p.n[2]});
                     mixed |= out.bins[e] != out.bins[b.begin];
                 }
                 b.bin = mixed ? kMixedBins : out.bins[b.begin];
                 // Step 2: the leaves this bucket's points reach.
                 std::uint32_t c = 1;
+                const float own = reach * b.stretch;
                 for (int a = 0; a < 3; ++a) {
                     out.reachBox[bi][2 * a] =
-                        (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - reach))) >> 3;
+                        (cell[a] * kCellDim + static_cast<int>(std::ceil(b.lo[a] - own))) >> 3;
                     out.reachBox[bi][2 * a + 1] =
-                        (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + reach))) >> 3;
+                        (cell[a] * kCellDim + static_cast<int>(std::floor(b.hi[a] + own))) >> 3;
                     c *= static_cast<std::uint32_t>(out.reachBox[bi][2 * a + 1] -
                                                     out.reachBox[bi][2 * a] + 1);
                 }
@@ -261,7 +266,7 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
         const std::uint64_t key = layout.key(entries[e]);
         if (e == 0 || key != layout.key(entries[e - 1])) {
             out.buckets.push_back(
-                {frame.gridKeyOf(key), static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins});
+                {frame.gridKeyOf(key), static_cast<std::uint32_t>(e), 0, {}, {}, kMixedBins, 1.0f});
         }
         out.buckets.back().end = static_cast<std::uint32_t>(e + 1);
     }
@@ -287,6 +292,7 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
             p.k = 0;  // step 1b's
             p.noisy = 1;
             p.aniso[0] = p.aniso[1] = 0;
+            p.stretch = 1;
             out.points[place[i]] = p;
         }
     });
@@ -316,8 +322,8 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
 }  // namespace
 
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                  const Lattice& lattice, float reach, BucketedPoints& out) {
-    const CellFrame frame = cellFrame(threaded, positions, lattice, reach);
+                  const Lattice& lattice, float reach, float farthest, BucketedPoints& out) {
+    const CellFrame frame = cellFrame(threaded, positions, lattice, farthest);
     const int pointBits = std::bit_width(positions.size() - 1);
     if (pointBits + frame.keyBits() <= 64) {
         bucketInLayout(PackedLayout{pointBits}, frame, positions, normals, lattice, reach, threaded,
@@ -328,6 +334,10 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
 }
 
 void dropPoints(bool threaded, const Buffer<std::uint8_t>& keep, float reach, BucketedPoints& out) {
+    if (keep.empty()) {
+        finishBuckets(threaded, reach, out);
+        return;
+    }
     std::size_t kept = 0, buckets = 0;
     for (const Bucket& b : out.buckets) {
         const auto begin = static_cast<std::uint32_t>(kept);
@@ -335,8 +345,8 @@ void dropPoints(bool threaded, const Buffer<std::uint8_t>& keep, float reach, Bu
             if (keep[i]) out.points[kept++] = out.points[i];
         }
         if (kept > begin) {
-            out.buckets[buckets++] = {b.key, begin, static_cast<std::uint32_t>(kept),
-                                      {},    {},    kMixedBins};
+            out.buckets[buckets++] = {b.key,      begin, static_cast<std::uint32_t>(kept), {}, {},
+                                      kMixedBins, 1.0f};
         }
     }
     out.points.resize(kept);
@@ -368,6 +378,39 @@ Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed) {
     sortKeys(threaded, leafKeys.begin(), leafKeys.end());
     leafKeys.erase(std::unique(leafKeys.begin(), leafKeys.end()), leafKeys.end());
     return leafKeys;
+}
+
+Buffer<float> leafStretches(bool threaded, const BucketedPoints& bucketed,
+                            const Buffer<std::uint64_t>& leafKeys) {
+    // Positive floats order as their bits do: the largest is an integer max, the same for
+    // any order of the updates.
+    std::vector<std::atomic<std::uint32_t>> most(leafKeys.size());
+    const std::uint32_t one = std::bit_cast<std::uint32_t>(1.0f);
+    for (auto& m : most) m.store(one, std::memory_order_relaxed);
+    const Buffer<Bucket>& buckets = bucketed.buckets;
+    detail::forRange(threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t b = r.begin(); b != r.end(); ++b) {
+            if (!(buckets[b].stretch > 1.0f)) continue;
+            const std::uint32_t bits = std::bit_cast<std::uint32_t>(buckets[b].stretch);
+            const auto& box = bucketed.reachBox[b];
+            for (int x = box[0]; x <= box[1]; ++x)
+                for (int y = box[2]; y <= box[3]; ++y) {
+                    // The leaves of one (x, y) column are contiguous in key order.
+                    auto it =
+                        std::lower_bound(leafKeys.begin(), leafKeys.end(), gridKey(x, y, box[4]));
+                    for (; it != leafKeys.end() && *it <= gridKey(x, y, box[5]); ++it) {
+                        std::atomic<std::uint32_t>& m = most[it - leafKeys.begin()];
+                        std::uint32_t seen = m.load(std::memory_order_relaxed);
+                        while (seen < bits && !m.compare_exchange_weak(seen, bits)) {
+                        }
+                    }
+                }
+        }
+    });
+    Buffer<float> out(leafKeys.size());
+    for (std::size_t g = 0; g < out.size(); ++g)
+        out[g] = std::bit_cast<float>(most[g].load(std::memory_order_relaxed));
+    return out;
 }
 
 // The cells whose voxels lie within `reach` of a leaf: cell coordinates from
@@ -410,6 +453,7 @@ enum class BucketReach { None, Some, All };
 // on both bounds, since rounding is monotonic.
 inline BucketReach bucketShift(const Bucket& b, const int leaf[3], float reach, float shift[3]) {
     bool misses = false, all = true;
+    reach *= b.stretch;
     for (int a = 0; a < 3; ++a) {
         shift[a] = static_cast<float>(keyAxis(b.key, 42 - 21 * a) * kCellDim - leaf[a] * kLeafDim);
         const float lo = b.lo[a] + shift[a], hi = b.hi[a] + shift[a];
@@ -460,8 +504,9 @@ void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
             p.noisy = points[i].noisy;
             p.aniso[0] = points[i].aniso[0];
             p.aniso[1] = points[i].aniso[1];
+            p.stretch = points[i].stretch;
             out.bins[k] = pointBins[i];
-            const bool reaches = all || reachesLeaf(p.q, reach);
+            const bool reaches = all || reachesLeaf(p.q, reach * p.stretch);
             if (reaches) out.quadrics[k] = pointQuadric(p);
             k += reaches;
         }

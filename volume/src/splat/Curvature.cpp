@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <utility>
+#include <vector>
 
 #include "splat/SplatParts.h"
 #include "vdbrecon/base/Parallel.h"
@@ -37,6 +39,20 @@ constexpr float kCoincident = 0.75f;
 constexpr float kOutweighed = 0.5f;
 // How far (voxels) a point may lie off the surface of its same-side neighbours.
 constexpr float kOffSurface = 1.0f;
+// Stretches (Splat.h). A point's own stretch comes from its same-side neighbours: 1 where more
+// than kSparseNeighbours of them lie within kProbeShare R and they cover the disc around it
+// (their tangent spread across their main direction at least kCoverShare of that along it);
+// else the least of 1 + j kStretchStep (j = 1, 2, ..., up to the limit) at which they do.
+constexpr int kSparseNeighbours = 6;
+constexpr float kProbeShare = 0.6f;
+constexpr float kCoverShare = 0.2f;
+constexpr float kStretchStep = 0.25f;
+// Stretches are evened out over regions: the cells within kRegionCells of a point's own cell
+// (3 x 3 x 3), weighed by their points; a mean below 1 + kStretchStep / 2 counts as 1.
+constexpr int kRegionCells = 1;
+// With a core, the noisy stretch goes from 1 to the limit, in steps of kStretchStep, as a
+// region's mean spread goes from kCleanSpread to kStretchedSpread (voxels).
+constexpr float kStretchedSpread = 0.4f;
 
 // The neighbours of bucket `b` (points of the cells whose bounds lie within `radius` of b's
 // bounds along every axis), in the buckets' key order and each bucket's order.
@@ -90,6 +106,17 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
         out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
     }
     out.size = k;
+}
+
+// Neighbours j to j + 7 (Neighbours) as rows: positions and normals.
+[[gnu::always_inline]] inline void loadEight(const Neighbours& nb, std::size_t j, Row& x, Row& y,
+                                             Row& z, Row& nx, Row& ny, Row& nz) {
+    std::memcpy(&x, &nb.x[j], sizeof x);
+    std::memcpy(&y, &nb.y[j], sizeof y);
+    std::memcpy(&z, &nb.z[j], sizeof z);
+    std::memcpy(&nx, &nb.nx[j], sizeof nx);
+    std::memcpy(&ny, &nb.ny[j], sizeof ny);
+    std::memcpy(&nz, &nb.nz[j], sizeof nz);
 }
 
 // A point's fit: half its mean curvature, the spread (voxels): the RMS distance of its
@@ -174,12 +201,7 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
     Row nearW = zero, height2 = zero, heightR2 = zero, r4 = zero;
     for (std::size_t j = 0; j < nb.size; j += 8) {
         Row x, y, z, nx, ny, nz;
-        std::memcpy(&x, &nb.x[j], sizeof x);
-        std::memcpy(&y, &nb.y[j], sizeof y);
-        std::memcpy(&z, &nb.z[j], sizeof z);
-        std::memcpy(&nx, &nb.nx[j], sizeof nx);
-        std::memcpy(&ny, &nb.ny[j], sizeof ny);
-        std::memcpy(&nz, &nb.nz[j], sizeof nz);
+        loadEight(nb, j, x, y, z, nx, ny, nz);
         const Row dx = x - p.q[0], dy = y - p.q[1], dz = z - p.q[2];
         const Row r2 = (dx * dx + dy * dy) + dz * dz;
         Row t = one - r2 * invR2;
@@ -263,27 +285,215 @@ PointFit fitPoint(const LocalPoint& p, const Neighbours& nb, float invR2, float 
     return {k, std::sqrt(std::max(0.0f, mean2)), {aniso[0], aniso[1]}};
 }
 
+// Whether neighbours whose tangent-plane second moments about a point are (p11, p12, p22)
+// cover the disc around it: their spread across their main direction is at least
+// kCoverShare of that along it, so they are no scan line or single row of a terrace.
+inline bool coversDisc(float p11, float p12, float p22) {
+    const float mean = 0.5f * (p11 + p22), half = 0.5f * (p11 - p22);
+    const float spread = std::sqrt(half * half + p12 * p12);
+    return mean - spread >= kCoverShare * (mean + spread);
+}
+
+// The stretches tried: 1 + j kStretchStep for j = 0, 1, ..., the last one the limit.
+int stretchSteps(float limit) {
+    int steps = 1;
+    while (1.0f + static_cast<float>(steps) * kStretchStep < limit) ++steps;
+    return steps;  // step j < steps is 1 + j kStretchStep; step `steps` is the limit
+}
+float stretchOfStep(int j, int steps, float limit) {
+    return j >= steps ? limit : 1.0f + static_cast<float>(j) * kStretchStep;
+}
+
+// Whether point p's same-side neighbours within `probe` (nb: gathered for its bucket, padded
+// to eight) number more than kSparseNeighbours and cover the disc around it: eight at a
+// time, in eight lanes summed in a fixed order, as fitPoint.
+VDBRECON_SPLAT_CLONES
+bool denselyCovered(const LocalPoint& p, const Neighbours& nb, float probe) {
+    const Row zero = {}, one = zero + 1.0f;
+    float u[3], v[3];
+    tangentBasis(p.n, u, v);
+    const float probe2 = probe * probe;
+    Row count = zero, p11 = zero, p12 = zero, p22 = zero;
+    for (std::size_t j = 0; j < nb.size; j += 8) {
+        Row x, y, z, nx, ny, nz;
+        loadEight(nb, j, x, y, z, nx, ny, nz);
+        const Row dx = x - p.q[0], dy = y - p.q[1], dz = z - p.q[2];
+        const Row r2 = (dx * dx + dy * dy) + dz * dz;
+        const Row cosine = (nx * p.n[0] + ny * p.n[1]) + nz * p.n[2];
+        const Mask in = cosine >= kSameSide && r2 < probe2;
+        const Row d1 = (u[0] * dx + u[1] * dy) + u[2] * dz;
+        const Row d2 = (v[0] * dx + v[1] * dy) + v[2] * dz;
+        count += in ? one : zero;
+        p11 += in ? d1 * d1 : zero;
+        p12 += in ? d1 * d2 : zero;
+        p22 += in ? d2 * d2 : zero;
+    }
+    float c = 0, m11 = 0, m12 = 0, m22 = 0;
+    for (int l = 0; l < 8; ++l) {
+        c += count[l];
+        m11 += p11[l];
+        m12 += p12[l];
+        m22 += p22[l];
+    }
+    return c > static_cast<float>(kSparseNeighbours) && coversDisc(m11, m12, m22);
+}
+
+// The most stretch steps (stretchSteps() for the largest limit the splat takes, 8).
+constexpr int kMostSteps = 32;
+
+// Point p's own stretch where denselyCovered() fails: the least stretch step at which its
+// same-side neighbours within that many times `probe` (nb: gathered out to limit * probe)
+// number more than kSparseNeighbours and cover its disc; 1 where none does.
+float sparseStretch(const LocalPoint& p, const Neighbours& nb, float probe, float limit) {
+    const int steps = stretchSteps(limit);
+    float reach2[kMostSteps + 1];
+    for (int j = 0; j <= steps; ++j) {
+        const float r = probe * stretchOfStep(j, steps, limit);
+        reach2[j] = r * r;
+    }
+    int count[kMostSteps + 1] = {};
+    float p11[kMostSteps + 1] = {}, p12[kMostSteps + 1] = {}, p22[kMostSteps + 1] = {};
+    float u[3], v[3];
+    tangentBasis(p.n, u, v);
+    for (std::size_t j = 0; j < nb.size; ++j) {
+        const float dx = nb.x[j] - p.q[0], dy = nb.y[j] - p.q[1], dz = nb.z[j] - p.q[2];
+        const float cosine = (nb.nx[j] * p.n[0] + nb.ny[j] * p.n[1]) + nb.nz[j] * p.n[2];
+        if (!(cosine >= kSameSide)) continue;
+        const float r2 = (dx * dx + dy * dy) + dz * dz;
+        int ring = 0;
+        while (ring <= steps && !(r2 < reach2[ring])) ++ring;
+        if (ring > steps) continue;
+        const float d1 = (u[0] * dx + u[1] * dy) + u[2] * dz;
+        const float d2 = (v[0] * dx + v[1] * dy) + v[2] * dz;
+        ++count[ring];
+        p11[ring] += d1 * d1;
+        p12[ring] += d1 * d2;
+        p22[ring] += d2 * d2;
+    }
+    int total = 0;
+    float m11 = 0, m12 = 0, m22 = 0;
+    for (int ring = 0; ring <= steps; ++ring) {
+        total += count[ring];
+        m11 += p11[ring];
+        m12 += p12[ring];
+        m22 += p22[ring];
+        if (total > kSparseNeighbours && coversDisc(m11, m12, m22))
+            return stretchOfStep(ring, steps, limit);
+    }
+    return 1.0f;
+}
+
+// Each point's own stretch of bucket `b` (the rule above kSparseNeighbours) into
+// LocalPoint::stretch, for the probe radius `probe` (voxels) and `limit`. A point whose
+// neighbours do not cover its disc within the limit keeps 1: too sparse to stretch for, it
+// is judged by the isolated-point rule at the settings' radius. Every sum runs over the
+// neighbours in their gathered order, which is fixed.
+void bucketStretches(const Bucket& b, const Buffer<Bucket>& buckets, LocalPoint* points,
+                     float probe, float limit, Neighbours& nb) {
+    gatherNeighbours(b, buckets, points, probe, nb);
+    bool sparse = false;
+    for (std::uint32_t i = b.begin; i < b.end; ++i) {
+        points[i].stretch = denselyCovered(points[i], nb, probe) ? 1.0f : 0.0f;  // 0: sparse
+        sparse |= points[i].stretch == 0.0f;
+    }
+    if (!sparse) return;
+    gatherNeighbours(b, buckets, points, probe * limit, nb);
+    for (std::uint32_t i = b.begin; i < b.end; ++i) {
+        if (points[i].stretch == 0.0f)
+            points[i].stretch = sparseStretch(points[i], nb, probe, limit);
+    }
+}
+
+// Per bucket, the mean over its region (the buckets within kRegionCells cells along every
+// axis, in key order) of value[c].first / value[c].second summed: into out, NaN where the
+// region has no weight.
+void regionMeans(bool threaded, const Buffer<Bucket>& buckets,
+                 const std::vector<std::pair<float, float>>& value, std::vector<float>& out) {
+    out.resize(buckets.size());
+    constexpr int kSide = 2 * kRegionCells + 1;
+    detail::forRange(threaded, buckets.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        const Bucket* near[kSide * kSide * kSide];
+        for (std::size_t b = r.begin(); b != r.end(); ++b) {
+            int lo[3], hi[3];
+            for (int a = 0; a < 3; ++a) {
+                const int cell = keyAxis(buckets[b].key, 42 - 21 * a);
+                lo[a] = cell - kRegionCells;
+                hi[a] = cell + kRegionCells;
+            }
+            const int count = bucketsInBox(lo, hi, buckets, near);
+            float sum = 0, weight = 0;
+            for (int c = 0; c < count; ++c) {
+                const auto& [v, w] = value[static_cast<std::size_t>(near[c] - buckets.data())];
+                sum += v;
+                weight += w;
+            }
+            out[b] = weight > 0 ? sum / weight : NAN;
+        }
+    });
+}
+
+// A regional stretch, snapped to 1 below 1 + kStretchStep / 2.
+inline float snappedStretch(float mean) {
+    return mean >= 1.0f + 0.5f * kStretchStep ? mean : 1.0f;
+}
+
 }  // namespace
 
+float estimateStretches(bool threaded, BucketedPoints& bucketed, float radius, float limit) {
+    Buffer<Bucket>& buckets = bucketed.buckets;
+    if (!(limit > 1.0f)) return 1.0f;
+    const float probe = kProbeShare * radius;
+    detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
+        Neighbours nb;
+        for (std::size_t b = r.begin(); b != r.end(); ++b)
+            bucketStretches(buckets[b], buckets, bucketed.points.data(), probe, limit, nb);
+    });
+    // Evened out over regions: a point's own stretch follows its few nearest samples, and
+    // points of very different radii side by side tear the surface between them.
+    std::vector<std::pair<float, float>> sums(buckets.size());
+    for (std::size_t b = 0; b < buckets.size(); ++b) {
+        float total = 0;
+        for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
+            total += bucketed.points[i].stretch;
+        sums[b] = {total, static_cast<float>(buckets[b].end - buckets[b].begin)};
+    }
+    std::vector<float> mean;
+    regionMeans(threaded, buckets, sums, mean);
+    float most = 1.0f;
+    for (std::size_t b = 0; b < buckets.size(); ++b) {
+        const float stretch = snappedStretch(mean[b]);
+        for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
+            bucketed.points[i].stretch = stretch;
+        buckets[b].stretch = stretch;
+        most = std::max(most, stretch);
+    }
+    return most;
+}
+
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
-                               Buffer<std::uint8_t>& keep) {
+                               float limit, Buffer<std::uint8_t>& keep) {
     const Buffer<Bucket>& buckets = bucketed.buckets;
     Buffer<PointFit> fits(bucketed.points.size());
     const float invR2 = 1.0f / (radius * radius);
     const float invCore2 = core > 0 ? 1.0f / (core * core) : invR2;
-    // A radius of curvature below half the support is below what the support resolves.
-    const float limit = 2.0f / radius;
     detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
         Neighbours nb;
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
-            gatherNeighbours(buckets[b], buckets, bucketed.points.data(), radius, nb);
-            for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
-                fits[i] = fitPoint(bucketed.points[i], nb, invR2, invCore2, limit);
+            gatherNeighbours(buckets[b], buckets, bucketed.points.data(),
+                             radius * buckets[b].stretch, nb);
+            for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i) {
+                const float s = bucketed.points[i].stretch;
+                // A radius of curvature below half the support is below what it resolves.
+                fits[i] = fitPoint(bucketed.points[i], nb, invR2 / (s * s), invCore2,
+                                   2.0f / (radius * s));
+            }
         }
     });
     keep = Buffer<std::uint8_t>(fits.size());
     std::size_t isolated = 0;
-    for (const Bucket& b : buckets) {
+    std::vector<std::pair<float, float>> spreads(buckets.size());
+    for (std::size_t bi = 0; bi < buckets.size(); ++bi) {
+        const Bucket& b = buckets[bi];
         // The noise share of the cell's points, from the mean spread over its kept points: 0
         // where their neighbours agree (the core's average holds), 1 where they are noisy (a
         // narrow average would follow the noise). Over the cell, not per point: a point at a
@@ -304,6 +514,35 @@ std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float ra
                                1.0f);
         }
         for (std::uint32_t i = b.begin; i < b.end; ++i) bucketed.points[i].noisy = noisy;
+        spreads[bi] = {spread, static_cast<float>(kept)};
+    }
+    if (!(core > 0) || !(limit > 1.0f)) return isolated;
+    // The noisy stretch: the region's mean spread (the core's measure, so only with a core),
+    // from kCleanSpread (1) to kStretchedSpread (the limit). It comes after the fits, which
+    // keep their own radius; the curvature is limited as for the stretched radius.
+    std::vector<float> mean;
+    regionMeans(threaded, buckets, spreads, mean);
+    for (std::size_t bi = 0; bi < buckets.size(); ++bi) {
+        if (!(mean[bi] > kCleanSpread)) continue;
+        const float share =
+            std::min(1.0f, (mean[bi] - kCleanSpread) / (kStretchedSpread - kCleanSpread));
+        // In whole steps: the spread is a float sum with some rounding, which a continuous
+        // map would carry into the radius.
+        const float steps = std::floor(share * (limit - 1.0f) / kStretchStep);
+        const float stretch = std::min(limit, 1.0f + steps * kStretchStep);
+        for (std::uint32_t i = buckets[bi].begin; i < buckets[bi].end; ++i) {
+            LocalPoint& p = bucketed.points[i];
+            if (!(stretch > p.stretch)) continue;
+            p.stretch = stretch;
+            const float most = 1.0f / (radius * stretch);  // half the curvature's limit
+            p.k = std::clamp(p.k, -most, most);
+            const float room = std::max(0.0f, 2.0f * most - 2.0f * std::abs(p.k));
+            const float size = std::hypot(p.aniso[0], p.aniso[1]);
+            if (size > room) {
+                p.aniso[0] *= room / size;
+                p.aniso[1] *= room / size;
+            }
+        }
     }
     return isolated;
 }

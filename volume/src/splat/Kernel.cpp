@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 
 #include "splat/SplatParts.h"
@@ -38,7 +39,8 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
             const float* q = reaching.points[i].q;
             const float gapY = std::max({0.0f, q[1] - highY, lowY - q[1]});
             const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
-            const float limit = reach * reach - gapY * gapY - gapZ * gapZ;
+            const float pointReach = reach * reaching.points[i].stretch;
+            const float limit = pointReach * pointReach - gapY * gapY - gapZ * gapZ;
             const auto index = static_cast<std::uint32_t>(i);
             // No branch: whether a point reaches a slab is unpredictable.
             auto add = [&](int x, int& count) {
@@ -68,7 +70,7 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
     const std::size_t n = reaching.size;
     const float* base = reaching.points.data()->q;
     constexpr int kFloats = sizeof(LocalPoint) / sizeof(float);
-    const __m512 zero = _mm512_setzero_ps(), reach2 = _mm512_set1_ps(reach * reach);
+    const __m512 zero = _mm512_setzero_ps(), reachAll = _mm512_set1_ps(reach);
     const __m512 lastZ = _mm512_set1_ps(static_cast<float>(kLeafDim - 1));
     const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     int count[kLists] = {};
@@ -79,6 +81,10 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
         const __m512 qx = _mm512_mask_i32gather_ps(zero, valid, at, base, 4);
         const __m512 qy = _mm512_mask_i32gather_ps(zero, valid, at, base + 1, 4);
         const __m512 qz = _mm512_mask_i32gather_ps(zero, valid, at, base + 2, 4);
+        const __m512 stretch = _mm512_mask_i32gather_ps(
+            zero, valid, at, base + offsetof(LocalPoint, stretch) / sizeof(float), 4);
+        const __m512 own = reachAll * stretch;
+        const __m512 reach2 = own * own;
         // std::max({0, a, b}) lane by lane, as vector selects.
         const __m512 aboveZ = qz - lastZ, belowZ = zero - qz;
         const __m512 outZ = aboveZ < belowZ ? belowZ : aboveZ;
@@ -155,13 +161,15 @@ struct RowTerms {
 // weight * the point's distance f (RowTerms); with a core, the same over the core's weight,
 // and nw += weight * the point's noise share; near = min(near, r^2). dy is the rows' y offsets
 // (a vector, or one float for a whole row); both kernels use this, so they round alike.
+// invR2 and W2 are the point's own (KernelWeights); near holds r^2 - W2.
 template <bool TrackNearest, bool Core, typename V, typename Y>
 [[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, const PointQuadric& q,
                                             const RowTerms& rt, float dx2, Y dy, const V& dz,
-                                            const V& dz2, const KernelWeights& kw) {
+                                            const V& dz2, const KernelWeights& kw, float invR2,
+                                            float W2) {
     const V zero = {};
     const V r2 = (dx2 + dy * dy) + dz2;
-    V t = 1.0f - r2 * kw.invR2;
+    V t = 1.0f - r2 * invR2;
     t = t > zero ? t : zero;
     const V t2 = t * t;
     const V weight = t2 * t2;
@@ -179,7 +187,10 @@ template <bool TrackNearest, bool Core, typename V, typename Y>
         a.cd += core * f;
         a.nw += weight * p.noisy;
     }
-    if constexpr (TrackNearest) a.near = r2 < a.near ? r2 : a.near;
+    if constexpr (TrackNearest) {
+        const V out = r2 - W2;
+        a.near = out < a.near ? out : a.near;
+    }
 }
 
 // Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
@@ -220,16 +231,19 @@ template <typename V, bool TrackNearest, bool Core>
                 const V dz = z - p.q[2];
                 const V dz2 = dz * dz;
                 const PointQuadric& q = quadrics[list[j]];
+                const float s2 = p.stretch * p.stretch;
+                const float invR2 = kw.invR2 / s2, W2 = kw.W2 * s2;
                 const RowTerms rt{p.n[0] * dx + q.xx * dx2, p.n[1] + (2.0f * q.xy) * dx,
                                   p.n[2] + (2.0f * q.xz) * dx};
                 for (int k = 0; k < kVectors; ++k) {
                     const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
                     if constexpr (kRowsPerVector == 1) {
-                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, y - p.q[1], dz, dz2,
-                                                     kw);
+                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, y - p.q[1], dz, dz2, kw,
+                                                     invR2, W2);
                     } else {
                         const V dy = (rowY + y) - p.q[1];
-                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, dy, dz, dz2, kw);
+                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, dy, dz, dz2, kw, invR2,
+                                                     W2);
                     }
                 }
             }
@@ -366,8 +380,7 @@ namespace {
 // the kernel, since every step is a Row operation.
 VDBRECON_SPLAT_CLONES
 bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, bool core,
-                float W, float W2, float h, float background, float* values,
-                std::uint64_t words[kLeafDim]) {
+                float W, float h, float background, float* values, std::uint64_t words[kLeafDim]) {
     const Row zero = {}, Wf = zero + W;
     std::uint64_t any = 0;
     for (int x = 0; x < kLeafDim; ++x) {
@@ -377,7 +390,7 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
             Row sw = sums.group[0].w[row];
             for (int a = 1; a < groups.count; ++a) sw += sums.group[a].w[row];
             Mask on = sw > zero;
-            if (trackNearest) on &= sums.nearest2[row] <= W2;
+            if (trackNearest) on &= sums.nearest2[row] <= zero;
             Row d;
             if (groups.count == 1) {
                 groupDistance(sums.group[0], core, row, on, d);

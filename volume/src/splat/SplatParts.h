@@ -58,6 +58,7 @@ struct Bucket {
     std::uint32_t begin, end;
     float lo[3], hi[3];
     std::uint32_t bin;
+    float stretch;  // the largest of its points' (LocalPoint::stretch)
 };
 constexpr std::uint32_t kMixedBins = 0xffffffffu;
 
@@ -66,14 +67,17 @@ constexpr std::uint32_t kMixedBins = 0xffffffffu;
 // curves away from the normal, as a sphere's outside does), its noise share (Splat.h; 0
 // for clean samples, 1 for noisy ones) and its shape operator's anisotropy: (s11 - s22) / 2
 // and s12 in tangentBasis(n), so that its principal curvatures are 2k plus and minus
-// |aniso| (0 where it is not fitted): the kernel reads these sequentially. (Its direction
-// bin is kept in an array of its own, read only for leaves at creases.)
+// |aniso| (0 where it is not fitted), and its stretch: the factor (1 where the samples are
+// dense) by which its support radius, band and reach exceed the settings' (Splat.h): the
+// kernel reads these sequentially. (Its direction bin is kept in an array of its own, read
+// only for leaves at creases.)
 struct LocalPoint {
     float q[3];
     float n[3];
     float k;
     float noisy;
     float aniso[2];
+    float stretch;
 };
 
 // An orthonormal basis (t1, t2) of the plane normal to the unit vector n, a function of n alone
@@ -122,8 +126,8 @@ using Mask =
 constexpr int kMaxGroups = 4;
 
 // Per-leaf sums, in index units, one Row per (x, y) of the leaf (offset x * 8 + y), per normal
-// group. nearest2 (the squared distance to the nearest point of any group) is kept only when
-// R > W, where a weight alone does not tell that a point lies within the band.
+// group. nearest2 (the least r^2 - (s W)^2 over the points of any group, finishLeaf()) is
+// kept only when R > W, where a weight alone does not tell that a point lies within the band.
 struct GroupSums {
     Row w[64];
     Row wd[64];
@@ -182,26 +186,40 @@ struct BucketedPoints {
 };
 
 // Step 1: buckets the points by their own cell, orders each bucket by its points' values,
-// and copies them in bucket order, relative to their cell, with each bucket's box of the
-// leaves within `reach` (step 2's input).
+// and copies them in bucket order, relative to their cell (none stretched yet), with each
+// bucket's box of the leaves within `reach` (step 2's input).
 /// @throw InputError naming the first point that is not finite or lies too far from the
-/// origin for the keys (2^22 voxels, less `reach` and a leaf).
+/// origin for the keys (2^22 voxels, less `farthest`, the most a point may reach, and a leaf).
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
-                  const Lattice& lattice, float reach, BucketedPoints& out);
+                  const Lattice& lattice, float reach, float farthest, BucketedPoints& out);
+
+// Step 1a (Curvature.cpp): each point's stretch from how its samples spread (Splat.h states
+// the rule), for support radius `radius` (voxels) and the largest stretch `limit`, evened out
+// over regions of 3^3 cells, into LocalPoint::stretch and each bucket's; returns the largest
+// (1 when no point is stretched).
+float estimateStretches(bool threaded, BucketedPoints& bucketed, float radius, float limit);
 
 // Step 1b (Curvature.cpp): each point's mean curvature and anisotropy, from the normals of the
-// points within `radius` voxels of it (Splat.h states the rule), into LocalPoint::k and aniso;
-// returns the number of isolated points, whose `keep` flag is 0 (keep is sized and filled for
-// every point). With core > 0 (the core radius, voxels), also each point's noise share
-// (LocalPoint::noisy) from the spread of its cell's points; without, every share is 1.
+// points within its radius (`radius` voxels times its stretch, Splat.h states the rule), into
+// LocalPoint::k and aniso; returns the number of isolated points, whose `keep` flag is 0
+// (keep is sized and filled for every point). With core > 0 (the core radius, voxels), also
+// each point's noise share (LocalPoint::noisy) from the spread of its cell's points (without,
+// every share is 1), and with limit > 1 the noisy stretch: a region of noisy cells stretches
+// its points (up to `limit`), whose curvature is then limited as for that radius.
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
-                               Buffer<std::uint8_t>& keep);
-// Step 1c: drops the points whose `keep` is 0, keeping the order of the others, and remakes
-// the buckets' bounds, bins and leaf boxes for `reach`.
+                               float limit, Buffer<std::uint8_t>& keep);
+// Step 1c: drops the points whose `keep` is 0 (none when `keep` is empty), keeping the order
+// of the others, and remakes the buckets' bounds, bins, stretches and leaf boxes for `reach`
+// (times each bucket's stretch).
 void dropPoints(bool threaded, const Buffer<std::uint8_t>& keep, float reach, BucketedPoints& out);
 
 // Step 2: the keys of the leaves the points reach, sorted, each once.
 Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed);
+
+// For step 3: per leaf of `leafKeys` (reachedLeaves()), the largest stretch of the buckets
+// whose leaf boxes hold it, at least 1: its points lie within the reach times that of it.
+Buffer<float> leafStretches(bool threaded, const BucketedPoints& bucketed,
+                            const Buffer<std::uint64_t>& leafKeys);
 
 // For step 3: the buckets whose cells lie within `reachVoxels` of the leaf at leaf
 // coordinates `leaf`, in key order, into `near` (sized for the most); returns their count.
@@ -214,7 +232,8 @@ int nearCellsPerAxis(int reachVoxels);
 int bucketsInBox(const int lo[3], const int hi[3], const Buffer<Bucket>& buckets,
                  const Bucket** near);
 
-// For step 3: the points of `near` that reach the leaf, relative to its origin.
+// For step 3: the points of `near` that reach the leaf (within `reach` times their stretch),
+// relative to its origin.
 void gatherLeafPoints(const int leaf[3], const Bucket* const* near, int count,
                       const LocalPoint* points, const std::uint8_t* pointBins, float reach,
                       LeafPoints& out);
@@ -233,14 +252,18 @@ constexpr float kNoisySpread = 0.25f;
 // Step 3: the kernel (Kernel.cpp).
 // The kernel's weight in index units (Splat.h): (1 - r^2 / R^2)^4 inside R; with a core
 // (tail > 0) also (1 - r^2 / C^2)^4 inside the core radius C plus tail times the first.
+// A point's own support and band are the settings' times its stretch s: 1 / (s R)^2 is invR2
+// / s^2, (s W)^2 is W2 s^2 (exact for s = 1).
 struct KernelWeights {
     float invR2;
     float invCore2;
     float tail;
+    float W2;
 };
 // The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512, else 8.
 int kernelLanes(int requested);
-// The points of normal group `group` that reach each slab half, as lists `stride` apart;
+// The points of normal group `group` that reach each slab half (within `reach` times their
+// stretch), as lists `stride` apart;
 // `compress` picks the AVX-512 builder where it is built (the same lists either way).
 void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group,
                     float reach, std::uint32_t* lists, std::size_t stride, int counts[kLists]);
@@ -253,9 +276,10 @@ void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const 
                        std::size_t capacity, const int counts[kLists],
                        const KernelWeights& weights);
 // A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
-// x) from its sums; false when no voxel is active.
+// x) from its sums; false when no voxel is active. nearest2 holds, per voxel, the least over
+// the points of r^2 - (s W)^2 (s: the point's stretch): the voxel is within a point's band
+// where it is at most 0.
 bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, bool core,
-                float W, float W2, float h, float background, float* values,
-                std::uint64_t words[kLeafDim]);
+                float W, float h, float background, float* values, std::uint64_t words[kLeafDim]);
 
 }  // namespace vdbrecon::detail::splat

@@ -44,7 +44,10 @@ struct ReconstructSettings {
     double radiusVoxels = 0.0;     ///< splat support radius, voxels; 0: W + 1.5 (spheres: 1.5)
     double fillHolesVoxels = 0.0;  ///< close holes up to this size, voxels (SplatSettings)
     double coreVoxels = 2.0;       ///< splat core radius, voxels; 0: none (SplatSettings)
-    int neighbours = 16;           ///< k for normal estimation, when the file has no normals
+    /// How far the splat's support and band may stretch where samples are sparse or noisy, as
+    /// a multiple (SplatSettings::sparseStretch; 1: not at all).
+    double stretch = 2.5;
+    int neighbours = 16;  ///< k for normal estimation, when the file has no normals
     /// Clean-up, off by default: statistical outlier removal (points whose mean distance to
     /// their `neighbours` nearest is over the cloud's mean by more than this many standard
     /// deviations; 0: off), then down-sampling to one point per cell of this size (world

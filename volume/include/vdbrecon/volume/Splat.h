@@ -55,14 +55,31 @@
 /// - or it lies more than a voxel off its neighbours' surface: the mean over the neighbours
 ///   j != i of n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2.
 ///
-/// Band: a voxel is active when its nearest point lies within the band half-width W, and d is
-/// clamped to [-W, W] (world units: voxels x voxel size). One sampled sheet gives one zero
-/// crossing: no double walls, and no surface farther than W from the data (a sheet's boundary
+/// Stretch (SplatSettings::sparseStretch = S, default 2.5): point i's support radius and band
+/// are g_i R and g_i W, 1 <= g_i <= S: w_i = (1 - |x - p_i|^2 / (g_i R)^2)^4 within g_i R, and
+/// its curvature fit, isolation test and curvature limits use g_i R. g_i is the larger of:
+/// - sparse: its own stretch t_i is 1 where more than 6 same-side neighbours (normals within
+///   60 degrees, itself included) lie within 0.6 R and cover the disc around it (of the
+///   second moments of their tangent offsets about p_i, the smaller eigenvalue is at least 0.2
+///   of the larger: not a scan line); else the least of 1.25, 1.5, ..., S for which those
+///   within that many times 0.6 R do; else 1 (too sparse to stretch for). The sparse stretch
+///   is the mean of t over the points of the 3^3 cells around i's own (before isolated points
+///   go), taken as 1 below 1.125;
+/// - noisy (with a core only): with m the mean of the spreads s_j (above) over the kept
+///   points of those cells, 1 + 0.25 floor((S - 1) min(1, (m - 0.2) / 0.2) / 0.25), at most S,
+///   where m > 0.2 (voxels); the point's half curvature is then clamped to 1 / (g_i R) and its
+///   anisotropy to 2 / (g_i R) - 2 |k_i|.
+/// The surface so reaches across the gaps between sparse samples and averages noisy ones over
+/// more of them, while clean, dense samples keep R and W.
+///
+/// Band: a voxel is active when a point i lies within its band g_i W of it, and d is clamped
+/// to [-W, W] (world units: voxels x voxel size). One sampled sheet gives one zero crossing:
+/// no double walls, and no surface farther than g_i W from the data (a sheet's boundary
 /// follows the data's edge). Inactive voxels hold +W outside and -W inside (sign flood fill).
 ///
 /// Creases: averaging two planes rounds a convex edge outward (by about a voxel at a box's
-/// corner) and a concave one inward. So each leaf node first groups the points within
-/// reach = max(R, W) of its voxels along every axis by normal: normals fall in 54 direction
+/// corner) and a concave one inward. So each leaf node first groups the points within their
+/// reach g_i max(R, W) of its voxels along every axis by normal: normals fall in 54 direction
 /// bins (the cube face a normal points through, cut 3 x 3); bins of at least 8 points merge,
 /// transitively, while their mean normals lie within 30 degrees, and smaller bins join the bin
 /// of nearest mean normal. Each group has a plane: its mean normal (normalized) through its

@@ -30,6 +30,13 @@ struct SplatSettings {
     /// the data grow by up to half this size too, and faces may then lie up to W plus half
     /// this size from the data.
     double fillHolesVoxels = 0.0;
+    /// How far a point's support radius R and band W may stretch where the samples are
+    /// sparse or noisy, as a multiple (1: not at all). Sparse: where a point's same-side
+    /// neighbours within 0.6 R are too few or do not cover the disc around it (a scan line),
+    /// the support grows to where they do. Noisy (with a core): where the spread that sets
+    /// the noise share exceeds 0.2 voxel, the support grows with it. Both are evened out over
+    /// regions of 3^3 cells (Splat.h states the rules). Clean, dense samples keep R and W.
+    double sparseStretch = 2.5;
     bool threaded = true;  ///< run in the caller's task arena; false: serially
     /// The kernel's SIMD width: 8 or 16 floats, or 0 (the default) for 16 where the CPU has
     /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
@@ -47,6 +54,10 @@ inline std::string splatFingerprint(const SplatSettings& s) {
     if (s.coreVoxels > 0) {
         const std::size_t used = std::strlen(buf);
         std::snprintf(buf + used, sizeof buf - used, "|core %.17g", s.coreVoxels);
+    }
+    if (s.sparseStretch != 1) {
+        const std::size_t used = std::strlen(buf);
+        std::snprintf(buf + used, sizeof buf - used, "|stretch %.17g", s.sparseStretch);
     }
     return buf;
 }
@@ -75,28 +86,40 @@ inline double coreRadius(const SplatSettings& s) {
     return s.coreVoxels > 0 && s.coreVoxels < supportRadius(s) ? s.coreVoxels : 0.0;
 }
 
-/// How far one point's splat reaches, in voxels along each axis from the point.
+/// The most a sparse point's support and band stretch: SplatSettings::sparseStretch, at least 1.
+inline double stretchLimit(const SplatSettings& s) {
+    return std::max(1.0, s.sparseStretch);
+}
+
+/// How far one point's splat reaches, in voxels along each axis from the point. S is
+/// stretchLimit(); with hole filling, R and W are the wide splat's (plus half the hole size).
 struct SplatReach {
-    /// The farthest voxel whose value the point can change: max(R, W), plus half the hole
-    /// size when filling holes (the wide splat's).
+    /// The farthest voxel whose value the point can change: S max(R, W).
     double valueVoxels = 0.0;
-    /// The farthest voxel the point can make active: W, plus half the hole size.
+    /// The farthest voxel the point can make active: S W.
     double activeVoxels = 0.0;
-    /// The farthest voxel whose value the point's position can change, through the
-    /// curvature of its neighbours too: valueVoxels plus the curvature radius (R, plus half
-    /// the hole size); with a core, plus a cell's diagonal (4 sqrt 3 voxels: a point's noise
-    /// share is its cell's). Halos hold the points this far out.
+    /// The farthest voxel whose value the point's position can change through other points
+    /// too: valueVoxels plus how far those points may lie. Without a stretch (S = 1): R, the
+    /// radius of their curvature fits, plus with a core a cell's diagonal d = 4 sqrt 3 voxels
+    /// (a point's noise share is its cell's). With one: the larger of S R + 2 d (a fit's
+    /// radius, then the 3^3 cells over which the spreads are averaged into the noisy
+    /// stretch) and 0.6 S R + 3 d (the sparse stretch's reach, those cells, and the cell
+    /// whose most stretched point sets how far a fit gathers). Halos hold the points this
+    /// far out.
     double pointVoxels = 0.0;
 };
 
 /// @brief The reach of splatPoints() under @p s (Splat.h). The rule is stated here once:
 /// the splat's own checks, tile halos and tile planning all use it.
 inline SplatReach splatReach(const SplatSettings& s) {
-    const double W = s.bandVoxels;
-    const double R = supportRadius(s);
     const double grow = 0.5 * s.fillHolesVoxels;
-    const double cell = coreRadius(s) > 0 ? 4.0 * std::sqrt(3.0) : 0.0;
-    return {std::max(R, W) + grow, W + grow, std::max(R, W) + R + cell + 2 * grow};
+    const double W = s.bandVoxels + grow;
+    const double R = supportRadius(s) + grow;
+    const double S = stretchLimit(s);
+    const double cell = 4.0 * std::sqrt(3.0);
+    const double others = S > 1 ? std::max(S * R + 2 * cell, 0.6 * S * R + 3 * cell)
+                                : R + (coreRadius(s) > 0 ? cell : 0.0);
+    return {S * std::max(R, W), S * W, S * std::max(R, W) + others};
 }
 
 }  // namespace vdbrecon
