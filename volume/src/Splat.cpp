@@ -148,12 +148,12 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     Buffer<std::uint8_t> keep;
     const std::size_t isolated = estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R),
                                                     static_cast<float>(coreRadius(s)), limit, keep);
-    if (isolated > 0 || limit > 1.0f) {
+    float stretch = 1.0f;
+    for (const LocalPoint& p : bucketed.points) stretch = std::max(stretch, p.stretch);
+    if (isolated > 0 || stretch > 1.0f) {
         dropPoints(s.threaded, isolated > 0 ? keep : Buffer<std::uint8_t>(), k.reach, bucketed);
         if (bucketed.points.empty()) return grid;
     }
-    float stretch = 1.0f;
-    for (const Bucket& b : bucketed.buckets) stretch = std::max(stretch, b.stretch);
     const Buffer<std::uint64_t> leafKeys = reachedLeaves(s.threaded, bucketed);
     // Step 3: each leaf on its own, from the cells within reach in a fixed order (x, y, z, and
     // each cell in its bucket's order), so every sum is made in the same order for any number
