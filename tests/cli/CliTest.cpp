@@ -72,7 +72,9 @@ TEST(Cli, UsageErrorsExitWithOne) {
     EXPECT_EQ(runCli("frobnicate").code, 1);
     EXPECT_EQ(runCli("info").code, 1);
     EXPECT_EQ(runCli("info a.ply --bogus").code, 1);
-    EXPECT_EQ(runCli("convert a.ply").code, 1);  // -o is required
+    EXPECT_EQ(runCli("convert a.ply").code, 1);                             // -o is required
+    EXPECT_EQ(runCli("reconstruct a.ply -o b.ply --stretch 0.5").code, 1);  // 1 to 8
+    EXPECT_EQ(runCli("reconstruct a.ply -o b.ply --stretch 9").code, 1);
 }
 
 TEST(Cli, MalformedInputExitsWithTwoAndWritesNothing) {
