@@ -24,7 +24,7 @@ same_vdb() {
 mpi() { "$mpiexec" -np 3 --oversubscribe "$exe" "$@"; }
 
 "$exe" demo --city 80000 --no-preview -o city.ply >/dev/null
-common=(reconstruct city.ply --tile-size 10 --voxel 0.2 --threads 1)
+common=(reconstruct city.ply --tile-size 12 --voxel 0.2 --threads 1)
 "$exe" "${common[@]}" -o one.ply --vdb one.vdb >/dev/null
 
 mpi "${common[@]}" -o three.ply --vdb three.vdb --report three.json >/dev/null
