@@ -140,11 +140,10 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     bucketPoints(s.threaded, positions, normals, lattice, k.reach,
                  static_cast<float>(k.reach * stretchLimit(s)), bucketed);
     if (release) release();
-    // Step 1a: where the samples are sparse, the points' stretch; 1b: each point's curvature,
-    // over its support radius, and where they are noisy, their stretch; 1c: isolated points
-    // go, and the buckets' leaf boxes follow the stretches.
+    // Step 1b: each point's stretch (where the samples are sparse or noisy) and curvature,
+    // over its support radius; 1c: isolated points go, and the buckets' leaf boxes follow the
+    // stretches.
     const auto limit = static_cast<float>(stretchLimit(s));
-    estimateStretches(s.threaded, bucketed, static_cast<float>(k.R), limit);
     Buffer<std::uint8_t> keep;
     const std::size_t isolated = estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R),
                                                     static_cast<float>(coreRadius(s)), limit, keep);

@@ -383,27 +383,6 @@ float sparseStretch(const LocalPoint& p, const Neighbours& nb, float probe, floa
     return 1.0f;
 }
 
-// Each point's own stretch of bucket `b` (the rule above kSparseNeighbours) into
-// LocalPoint::stretch, for the probe radius `probe` (voxels) and `limit`. A point whose
-// neighbours do not cover its disc within the limit keeps 1: too sparse to stretch for, it
-// is judged by the isolated-point rule at the settings' radius. Every sum runs over the
-// neighbours in their gathered order, which is fixed.
-void bucketStretches(const Bucket& b, const Buffer<Bucket>& buckets, LocalPoint* points,
-                     float probe, float limit, Neighbours& nb) {
-    gatherNeighbours(b, buckets, points, probe, nb);
-    bool sparse = false;
-    for (std::uint32_t i = b.begin; i < b.end; ++i) {
-        points[i].stretch = denselyCovered(points[i], nb, probe) ? 1.0f : 0.0f;  // 0: sparse
-        sparse |= points[i].stretch == 0.0f;
-    }
-    if (!sparse) return;
-    gatherNeighbours(b, buckets, points, probe * limit, nb);
-    for (std::uint32_t i = b.begin; i < b.end; ++i) {
-        if (points[i].stretch == 0.0f)
-            points[i].stretch = sparseStretch(points[i], nb, probe, limit);
-    }
-}
-
 // Per bucket, the mean over its region (the buckets within kRegionCells cells along every
 // axis, in key order) of value[c].first / value[c].second summed: into out, NaN where the
 // region has no weight.
@@ -439,56 +418,71 @@ inline float snappedStretch(float mean) {
 
 }  // namespace
 
-float estimateStretches(bool threaded, BucketedPoints& bucketed, float radius, float limit) {
-    Buffer<Bucket>& buckets = bucketed.buckets;
-    if (!(limit > 1.0f)) return 1.0f;
-    const float probe = kProbeShare * radius;
-    detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
-        Neighbours nb;
-        for (std::size_t b = r.begin(); b != r.end(); ++b)
-            bucketStretches(buckets[b], buckets, bucketed.points.data(), probe, limit, nb);
-    });
-    // Evened out over regions: a point's own stretch follows its few nearest samples, and
-    // points of very different radii side by side tear the surface between them.
-    std::vector<std::pair<float, float>> sums(buckets.size());
-    for (std::size_t b = 0; b < buckets.size(); ++b) {
-        float total = 0;
-        for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
-            total += bucketed.points[i].stretch;
-        sums[b] = {total, static_cast<float>(buckets[b].end - buckets[b].begin)};
-    }
-    std::vector<float> mean;
-    regionMeans(threaded, buckets, sums, mean);
-    float most = 1.0f;
-    for (std::size_t b = 0; b < buckets.size(); ++b) {
-        const float stretch = snappedStretch(mean[b]);
-        for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
-            bucketed.points[i].stretch = stretch;
-        buckets[b].stretch = stretch;
-        most = std::max(most, stretch);
-    }
-    return most;
-}
-
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                float limit, Buffer<std::uint8_t>& keep) {
-    const Buffer<Bucket>& buckets = bucketed.buckets;
+    Buffer<Bucket>& buckets = bucketed.buckets;
+    LocalPoint* points = bucketed.points.data();
     Buffer<PointFit> fits(bucketed.points.size());
     const float invR2 = 1.0f / (radius * radius);
     const float invCore2 = core > 0 ? 1.0f / (core * core) : invR2;
+    const bool stretching = limit > 1.0f;
+    const float probe = kProbeShare * radius;
+    // Each point's fit at the settings' radius, and with a stretch, its own sparse stretch:
+    // the neighbours within R hold those within the probe radius 0.6 R, so one gather serves
+    // both; only a bucket with a sparse point gathers again, out to its largest stretch.
     detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
         Neighbours nb;
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
-            gatherNeighbours(buckets[b], buckets, bucketed.points.data(),
-                             radius * buckets[b].stretch, nb);
+            gatherNeighbours(buckets[b], buckets, points, radius, nb);
+            bool sparse = false;
             for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i) {
-                const float s = bucketed.points[i].stretch;
                 // A radius of curvature below half the support is below what it resolves.
-                fits[i] = fitPoint(bucketed.points[i], nb, invR2 / (s * s), invCore2,
-                                   2.0f / (radius * s));
+                fits[i] = fitPoint(points[i], nb, invR2, invCore2, 2.0f / radius);
+                if (!stretching) continue;
+                points[i].stretch = denselyCovered(points[i], nb, probe) ? 1.0f : 0.0f;
+                sparse |= points[i].stretch == 0.0f;
+            }
+            if (!sparse) continue;
+            gatherNeighbours(buckets[b], buckets, points, probe * limit, nb);
+            for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i) {
+                if (points[i].stretch == 0.0f)
+                    points[i].stretch = sparseStretch(points[i], nb, probe, limit);
             }
         }
     });
+    if (stretching) {
+        // Evened out over regions: a point's own stretch follows its few nearest samples,
+        // and points of very different radii side by side tear the surface between them.
+        std::vector<std::pair<float, float>> sums(buckets.size());
+        for (std::size_t b = 0; b < buckets.size(); ++b) {
+            float total = 0;
+            for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
+                total += points[i].stretch;
+            sums[b] = {total, static_cast<float>(buckets[b].end - buckets[b].begin)};
+        }
+        std::vector<float> mean;
+        regionMeans(threaded, buckets, sums, mean);
+        for (std::size_t b = 0; b < buckets.size(); ++b) {
+            buckets[b].stretch = snappedStretch(mean[b]);
+            for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i)
+                points[i].stretch = buckets[b].stretch;
+        }
+        // The stretched buckets' fits again, each point at its own radius, from the
+        // neighbours within the bucket's.
+        detail::forRange(
+            threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
+                Neighbours nb;
+                for (std::size_t b = r.begin(); b != r.end(); ++b) {
+                    if (!(buckets[b].stretch > 1.0f)) continue;
+                    gatherNeighbours(buckets[b], buckets, points, radius * buckets[b].stretch, nb);
+                    for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i) {
+                        const float g = points[i].stretch;
+                        fits[i] =
+                            fitPoint(points[i], nb, invR2 / (g * g), invCore2, 2.0f / (radius * g));
+                    }
+                }
+            });
+    }
     keep = Buffer<std::uint8_t>(fits.size());
     std::size_t isolated = 0;
     std::vector<std::pair<float, float>> spreads(buckets.size());

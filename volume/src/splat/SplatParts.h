@@ -193,19 +193,16 @@ struct BucketedPoints {
 void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<const Vec3f> normals,
                   const Lattice& lattice, float reach, float farthest, BucketedPoints& out);
 
-// Step 1a (Curvature.cpp): each point's stretch from how its samples spread (Splat.h states
-// the rule), for support radius `radius` (voxels) and the largest stretch `limit`, evened out
-// over regions of 3^3 cells, into LocalPoint::stretch and each bucket's; returns the largest
-// (1 when no point is stretched).
-float estimateStretches(bool threaded, BucketedPoints& bucketed, float radius, float limit);
-
-// Step 1b (Curvature.cpp): each point's mean curvature and anisotropy, from the normals of the
-// points within its radius (`radius` voxels times its stretch, Splat.h states the rule), into
-// LocalPoint::k and aniso; returns the number of isolated points, whose `keep` flag is 0
-// (keep is sized and filled for every point). With core > 0 (the core radius, voxels), also
-// each point's noise share (LocalPoint::noisy) from the spread of its cell's points (without,
-// every share is 1), and with limit > 1 the noisy stretch: a region of noisy cells stretches
-// its points (up to `limit`), whose curvature is then limited as for that radius.
+// Step 1b (Curvature.cpp): each point's stretch, mean curvature and anisotropy (Splat.h
+// states the rules), into LocalPoint::stretch, k and aniso, and each bucket's largest
+// stretch: the sparse stretch from the points' neighbours, evened out over regions of 3^3
+// cells (with `limit` > 1, the largest stretch), then the fits from the normals of the points
+// within each point's radius (`radius` voxels times its stretch). Returns the number of
+// isolated points, whose `keep` flag is 0 (keep is sized and filled for every point). With
+// core > 0 (the core radius, voxels), also each point's noise share (LocalPoint::noisy) from
+// the spread of its cell's points (without, every share is 1), and with limit > 1 the noisy
+// stretch: a region of noisy cells stretches its points, whose curvature is then limited as
+// for that radius (the buckets' stretches are remade by dropPoints()).
 std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
                                float limit, Buffer<std::uint8_t>& keep);
 // Step 1c: drops the points whose `keep` is 0 (none when `keep` is empty), keeping the order
