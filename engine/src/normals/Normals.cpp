@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <nanoflann.hpp>
@@ -129,69 +130,148 @@ void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::ui
     }
 }
 
+// The points in cubic cells of side `s` from `lo`, sorted by (cell, index), cells ordered by
+// x, then y, then z: the cells (x, y, z - r .. z + r) are one run of the sorted points, so a
+// block of cells around a point's own is (2 r + 1)^2 runs. The same order for any thread
+// count.
+struct CellGrid {
+    double s = 0.0;
+    Vec3f lo{};
+    std::vector<std::uint64_t> keys;    // per cell
+    std::vector<std::uint32_t> starts;  // per cell, its first sorted point; then the count
+    std::vector<std::uint32_t> order;   // per sorted point, its index in the cloud
+    std::vector<float> xs, ys, zs;      // per sorted point
+
+    static std::uint64_t keyOf(std::int64_t x, std::int64_t y, std::int64_t z) {
+        return static_cast<std::uint64_t>((x << 42) | (y << 21) | z);
+    }
+    std::int64_t coordinate(std::size_t c, int axis) const {
+        return static_cast<std::int64_t>((keys[c] >> (42 - 21 * axis)) & 0x1fffff);
+    }
+    // Whether cells of side `side` number fewer than 2^20 a side over the cloud.
+    static bool fits(const PointCloud& cloud, double side) {
+        if (!(side > 0) || !std::isfinite(side)) return false;
+        const auto [lo, hi] = detail::localBounds(cloud);
+        for (int a = 0; a < 3; ++a) {
+            if (!((double(hi[a]) - lo[a]) / side < double(1 << 20))) return false;
+        }
+        return true;
+    }
+    // Sorts a non-empty cloud into cells of side `side` (fits() must hold).
+    void build(const PointCloud& cloud, double side, bool threaded) {
+        const std::size_t n = cloud.size();
+        s = side;
+        lo = detail::localBounds(cloud).first;
+        auto cellOf = [&](const Vec3f& p, int a) {
+            return static_cast<std::int64_t>(std::floor((double(p[a]) - lo[a]) / s));
+        };
+        struct Entry {
+            std::uint64_t key;
+            std::uint32_t index;
+            bool operator<(const Entry& o) const {
+                return key != o.key ? key < o.key : index < o.index;
+            }
+        };
+        std::vector<Entry> entries(n);
+        detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                const Vec3f& p = cloud.positions[i];
+                entries[i] = {keyOf(cellOf(p, 0), cellOf(p, 1), cellOf(p, 2)),
+                              static_cast<std::uint32_t>(i)};
+            }
+        });
+        if (threaded) {
+            tbb::parallel_sort(entries.begin(), entries.end());
+        } else {
+            std::sort(entries.begin(), entries.end());
+        }
+        xs.resize(n), ys.resize(n), zs.resize(n), order.resize(n);
+        detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t t = r.begin(); t != r.end(); ++t) {
+                order[t] = entries[t].index;
+                const Vec3f& p = cloud.positions[order[t]];
+                xs[t] = p[0], ys[t] = p[1], zs[t] = p[2];
+            }
+        });
+        keys.clear(), starts.clear();
+        for (std::size_t t = 0; t < n; ++t) {
+            if (t == 0 || entries[t].key != keys.back()) {
+                keys.push_back(entries[t].key);
+                starts.push_back(static_cast<std::uint32_t>(t));
+            }
+        }
+        starts.push_back(static_cast<std::uint32_t>(n));
+    }
+    // Where the runs of the last cell a task asked for began, per (dx, dy) and reach: the
+    // next cell's runs begin at or a little after them, so a search from there costs a few
+    // steps where one over all cells costs twenty branches the CPU cannot predict.
+    struct Hints {
+        std::array<std::vector<std::size_t>, 8> at;
+    };
+    // The first cell at or after `key`, searched from `hint` outward.
+    std::size_t firstCell(std::uint64_t key, std::size_t hint) const {
+        const std::size_t n = keys.size();
+        std::size_t from = 0, hi = n, step = 1;
+        if (hint < n && keys[hint] < key) {
+            // Forward in doubling steps: the answer lies at or past `from` and at or before the
+            // first key tried that is not less.
+            from = hint + 1;
+            while (from + step - 1 < n && keys[from + step - 1] < key) from += step, step *= 2;
+            hi = std::min(n, from + step);
+        } else {
+            // Backward: keys[hi] is not less (or hi = n).
+            hi = std::min(hint, n);
+            while (hi >= step && keys[hi - step] >= key) hi -= step, step *= 2;
+            from = hi >= step ? hi - step + 1 : 0;
+        }
+        return static_cast<std::size_t>(std::lower_bound(keys.begin() + std::ptrdiff_t(from),
+                                                         keys.begin() + std::ptrdiff_t(hi), key) -
+                                        keys.begin());
+    }
+    // Calls run(from, to) for the sorted points of the cells within `reach` of cell c, until
+    // it returns false.
+    template <class Run>
+    void eachRun(std::size_t c, std::int64_t reach, Hints& hints, const Run& run) const {
+        const std::int64_t x = coordinate(c, 0), y = coordinate(c, 1), z = coordinate(c, 2);
+        const auto side = static_cast<std::size_t>(2 * reach + 1);
+        std::vector<std::size_t>* at = reach < static_cast<std::int64_t>(hints.at.size())
+                                           ? &hints.at[std::size_t(reach)]
+                                           : nullptr;
+        if (at && at->size() != side * side) at->assign(side * side, keys.size());
+        std::size_t slot = 0;
+        for (std::int64_t dx = -reach; dx <= reach; ++dx) {
+            for (std::int64_t dy = -reach; dy <= reach; ++dy, ++slot) {
+                if (x + dx < 0 || y + dy < 0) continue;
+                const std::uint64_t first =
+                    keyOf(x + dx, y + dy, std::max<std::int64_t>(z - reach, 0));
+                const std::uint64_t last = keyOf(x + dx, y + dy, z + reach);
+                const std::size_t from = firstCell(first, at ? (*at)[slot] : keys.size());
+                if (at) (*at)[slot] = from;
+                std::size_t to = from;
+                while (to < keys.size() && keys[to] <= last) ++to;
+                if (!run(starts[from], starts[to])) return;
+            }
+        }
+    }
+};
+
+// The cell side for the k nearest of a cloud of mean spacing h: on a surface the k - 1
+// nearest lie within about h sqrt((k - 1) / pi).
+double neighbourCell(std::size_t k, double spacing) {
+    return 1.3 * spacing * std::sqrt(static_cast<double>(k) / 3.14159265358979);
+}
+
 // Fills the lists that the grid decides; returns the points it leaves, in the grid's order.
-// `spacing`: the cloud's mean spacing (estimateSpacing()).
-std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, double spacing,
+std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGrid& grid,
                                           NeighbourGraph& g, bool threaded) {
     const std::size_t n = cloud.size(), k = g.k;
     std::vector<std::uint32_t> rest;
-    // On a surface sampled h apart the k - 1 nearest lie within about h sqrt((k - 1) / pi).
-    const double s = 1.3 * spacing * std::sqrt(static_cast<double>(k) / 3.14159265358979);
-    const auto [lo, hi] = detail::localBounds(cloud);
-    bool fits = s > 0 && std::isfinite(s);
-    for (int a = 0; a < 3 && fits; ++a) fits = (double(hi[a]) - lo[a]) / s < double(1 << 20);
-    if (!fits) {
-        rest.resize(n);
-        for (std::size_t i = 0; i < n; ++i) rest[i] = static_cast<std::uint32_t>(i);
-        return rest;
-    }
-    auto cellOf = [&](const Vec3f& p, int a) {
-        return static_cast<std::int64_t>(std::floor((double(p[a]) - lo[a]) / s));
-    };
-    auto keyOf = [](std::int64_t x, std::int64_t y, std::int64_t z) {
-        return static_cast<std::uint64_t>((x << 42) | (y << 21) | z);
-    };
-    // Points by (cell, index): the same order for any thread count.
-    struct Entry {
-        std::uint64_t key;
-        std::uint32_t index;
-        bool operator<(const Entry& o) const {
-            return key != o.key ? key < o.key : index < o.index;
-        }
-    };
-    std::vector<Entry> entries(n);
-    detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-            const Vec3f& p = cloud.positions[i];
-            entries[i] = {keyOf(cellOf(p, 0), cellOf(p, 1), cellOf(p, 2)),
-                          static_cast<std::uint32_t>(i)};
-        }
-    });
-    if (threaded) {
-        tbb::parallel_sort(entries.begin(), entries.end());
-    } else {
-        std::sort(entries.begin(), entries.end());
-    }
-    // The sorted points' coordinates and indices, and the cells: key and first point.
-    std::vector<float> xs(n), ys(n), zs(n);
-    std::vector<std::uint32_t> order(n);
-    detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t t = r.begin(); t != r.end(); ++t) {
-            order[t] = entries[t].index;
-            const Vec3f& p = cloud.positions[order[t]];
-            xs[t] = p[0], ys[t] = p[1], zs[t] = p[2];
-        }
-    });
-    std::vector<std::uint64_t> keys;
-    std::vector<std::uint32_t> starts;
-    for (std::size_t t = 0; t < n; ++t) {
-        if (t == 0 || entries[t].key != keys.back()) {
-            keys.push_back(entries[t].key);
-            starts.push_back(static_cast<std::uint32_t>(t));
-        }
-    }
-    starts.push_back(static_cast<std::uint32_t>(n));
-    std::vector<Entry>().swap(entries);
+    const double s = grid.s;
+    const Vec3f& lo = grid.lo;
+    const auto& keys = grid.keys;
+    const auto& starts = grid.starts;
+    const auto& order = grid.order;
+    const auto &xs = grid.xs, &ys = grid.ys, &zs = grid.zs;
     std::vector<std::uint8_t> decided(n, 0);
     // One pass over `todo` (cells), for their undecided points, with the candidates of the
     // cells within `reach` cells of theirs (a block of 2 reach + 1 cells a side): the lists
@@ -201,28 +281,20 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, double spacin
             std::vector<float> cx, cy, cz;
             std::vector<std::uint32_t> ci;
             std::vector<std::uint64_t> best(k), picked;
+            CellGrid::Hints hints;
             for (std::size_t w = r.begin(); w != r.end(); ++w) {
                 const std::size_t c = todo[w];
-                const auto x = static_cast<std::int64_t>(keys[c] >> 42),
-                           y = static_cast<std::int64_t>((keys[c] >> 21) & 0x1fffff),
-                           z = static_cast<std::int64_t>(keys[c] & 0x1fffff);
+                const std::int64_t x = grid.coordinate(c, 0), y = grid.coordinate(c, 1),
+                                   z = grid.coordinate(c, 2);
                 // The candidates: runs of cells (x + dx, y + dy, z - reach .. z + reach).
                 cx.clear(), cy.clear(), cz.clear(), ci.clear();
-                for (std::int64_t dx = -reach; dx <= reach && ci.size() <= most; ++dx) {
-                    for (std::int64_t dy = -reach; dy <= reach; ++dy) {
-                        if (x + dx < 0 || y + dy < 0) continue;
-                        const std::uint64_t first =
-                            keyOf(x + dx, y + dy, std::max<std::int64_t>(z - reach, 0));
-                        const std::uint64_t last = keyOf(x + dx, y + dy, z + reach);
-                        const auto from = std::lower_bound(keys.begin(), keys.end(), first);
-                        const auto to = std::upper_bound(from, keys.end(), last);
-                        for (std::size_t t = starts[static_cast<std::size_t>(from - keys.begin())];
-                             t < starts[static_cast<std::size_t>(to - keys.begin())]; ++t) {
-                            cx.push_back(xs[t]), cy.push_back(ys[t]), cz.push_back(zs[t]);
-                            ci.push_back(order[t]);
-                        }
+                grid.eachRun(c, reach, hints, [&](std::uint32_t from, std::uint32_t to) {
+                    for (std::uint32_t t = from; t < to; ++t) {
+                        cx.push_back(xs[t]), cy.push_back(ys[t]), cz.push_back(zs[t]);
+                        ci.push_back(order[t]);
                     }
-                }
+                    return ci.size() <= most;
+                });
                 const std::size_t m = ci.size();
                 if (m > most || m < k) continue;  // crowded, or too few: for the tree
                 double cellLo[3], cellHi[3];
@@ -409,9 +481,10 @@ constexpr std::size_t kGridPoints = 4096;
 // At most this many query-point pairs go to bruteNeighbours() rather than the tree.
 constexpr std::size_t kBruteForcePairs = std::size_t(1) << 23;
 
-}  // namespace
-
-NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded) {
+// The lists of every point; `grid` keeps the grid search's cells when it had them (its s
+// is 0 otherwise).
+NeighbourGraph searchNeighbours(const PointCloud& cloud, int neighbours, bool threaded,
+                                CellGrid& grid) {
     if (neighbours < 2) throw InputError("a neighbour graph needs at least 2 neighbours per point");
     NeighbourGraph g;
     const std::size_t n = cloud.size();
@@ -424,9 +497,15 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
     // what it leaves (all of a cloud too small for the grid to pay).
     std::vector<std::uint32_t> rest;
     if (n >= kGridPoints) {
-        rest = gridNeighbours(
-            cloud, detail::estimateSpacing(cloud, std::max<std::size_t>(1, n / 1'000'000)), g,
-            threaded);
+        const double side = neighbourCell(
+            g.k, detail::estimateSpacing(cloud, std::max<std::size_t>(1, n / 1'000'000)));
+        if (CellGrid::fits(cloud, side)) {
+            grid.build(cloud, side, threaded);
+            rest = gridNeighbours(cloud, grid, g, threaded);
+        } else {
+            rest.resize(n);
+            std::iota(rest.begin(), rest.end(), 0u);
+        }
         if (rest.empty()) return g;
         // A few points left (outliers far from all others): each against every point costs
         // less than the tree's construction.
@@ -434,64 +513,205 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
             bruteNeighbours(cloud, rest, g, threaded);
             return g;
         }
+        if (rest.size() == n) rest.clear();  // every point: in the tree's own order
     }
     treeNeighbours(cloud, rest, g, threaded);
     return g;
 }
 
-std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings) {
-    if (settings.neighbours < 3) throw InputError("normal estimation needs at least 3 neighbours");
-    return estimateNormals(cloud, findNeighbours(cloud, settings.neighbours, settings.threaded),
-                           settings);
+// The covariance's eigenvalues (ascending) and least unit eigenvector of the points
+// `members` (indices into the cloud), about their mean, relative to point q for precision.
+template <class Member>
+void covarianceOf(std::size_t count, const Member& member, const Vec3f& q, double values[3],
+                  double normal[3]) {
+    double mean[3] = {0.0, 0.0, 0.0};
+    for (std::size_t j = 0; j < count; ++j) {
+        const Vec3f p = member(j);
+        for (int a = 0; a < 3; ++a) mean[a] += double(p[a] - q[a]);
+    }
+    for (double& m : mean) m /= static_cast<double>(count);
+    Symmetric3 cov{};
+    for (std::size_t j = 0; j < count; ++j) {
+        const Vec3f p = member(j);
+        const double d[3] = {double(p[0] - q[0]) - mean[0], double(p[1] - q[1]) - mean[1],
+                             double(p[2] - q[2]) - mean[2]};
+        cov.xx += d[0] * d[0], cov.xy += d[0] * d[1], cov.xz += d[0] * d[2];
+        cov.yy += d[1] * d[1], cov.yz += d[1] * d[2], cov.zz += d[2] * d[2];
+    }
+    smallestEigenvector(cov, values, normal);
 }
 
-std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
-                            const NormalSettings& settings) {
+// A neighbourhood whose second eigenvalue is below kStrip of its largest is a strip rather
+// than a disc. On an even sampling that is chance (16 random points of a disc fall below 0.4
+// for one point in six), and the normal is still good; on a scan it is often a line of
+// samples (one depth of a Kinect's quantised depth on a floor, a LiDAR scan line), whose
+// points lie in the plane of the line and the sensor: their normal is that plane's. A wider
+// ball finds the neighbouring lines. It takes the ball's normal when the ball is a disc:
+// second eigenvalue at least kDisc of the largest (a half disc, the edge of the data, has
+// 0.28; a ball still on one line, near 0).
+constexpr double kStrip = 0.4;
+constexpr double kDisc = 0.1;
+
+// The normals of the points with radii[i] > 0 from every point within radii[i] of them,
+// where those make a disc; the others keep theirs. The balls are exact
+// (every point of the grid's blocks within the radius), their points taken in the grid's
+// order.
+void ballNormals(PointCloud& cloud, const CellGrid& grid, const std::vector<float>& radii,
+                 bool threaded) {
+    const std::size_t cells = grid.keys.size();
+    detail::forRange(threaded, cells, 64, [&](const tbb::blocked_range<std::size_t>& r) {
+        std::vector<std::uint32_t> queries;
+        std::vector<float> cx, cy, cz;
+        std::vector<std::uint32_t> inside;
+        CellGrid::Hints hints;
+        for (std::size_t c = r.begin(); c != r.end(); ++c) {
+            queries.clear();
+            float widest = 0.0f;
+            for (std::uint32_t t = grid.starts[c]; t < grid.starts[c + 1]; ++t) {
+                const float radius = radii[grid.order[t]];
+                if (radius > 0) {
+                    queries.push_back(t);
+                    widest = std::max(widest, radius);
+                }
+            }
+            if (queries.empty()) continue;
+            // Every point within `widest` of one in cell c lies in the block of cells within
+            // `reach` (and a little for the rounding of float distances).
+            const auto reach =
+                static_cast<std::int64_t>(std::ceil(double(widest) * (1.0 + 1e-5) / grid.s));
+            cx.clear(), cy.clear(), cz.clear();
+            grid.eachRun(c, reach, hints, [&](std::uint32_t from, std::uint32_t to) {
+                cx.insert(cx.end(), grid.xs.begin() + from, grid.xs.begin() + to);
+                cy.insert(cy.end(), grid.ys.begin() + from, grid.ys.begin() + to);
+                cz.insert(cz.end(), grid.zs.begin() + from, grid.zs.begin() + to);
+                return true;
+            });
+            const std::size_t m = cx.size();
+            inside.resize(m);
+            for (const std::uint32_t t : queries) {
+                const std::uint32_t i = grid.order[t];
+                const float qx = grid.xs[t], qy = grid.ys[t], qz = grid.zs[t];
+                const float r2 = radii[i] * radii[i];
+                std::size_t count = 0;
+                for (std::size_t j = 0; j < m; ++j) {
+                    float d = 0.0f;
+                    const float ex = cx[j] - qx, ey = cy[j] - qy, ez = cz[j] - qz;
+                    d += ex * ex;
+                    d += ey * ey;
+                    d += ez * ez;
+                    inside[count] = static_cast<std::uint32_t>(j);
+                    count += d <= r2;
+                }
+                if (count < 3) continue;
+                double values[3], normal[3];
+                covarianceOf(
+                    count,
+                    [&](std::size_t j) {
+                        return Vec3f{cx[inside[j]], cy[inside[j]], cz[inside[j]]};
+                    },
+                    cloud.positions[i], values, normal);
+                if (!(values[2] > 0) || !(values[1] >= kDisc * values[2])) continue;
+                cloud.normals[i] = {static_cast<float>(normal[0]), static_cast<float>(normal[1]),
+                                    static_cast<float>(normal[2])};
+            }
+        }
+    });
+}
+
+// estimateNormals() over `graph`, with the grid search's cells when it had them.
+std::size_t estimateWith(PointCloud& cloud, const NeighbourGraph& graph,
+                         const NormalSettings& settings, const CellGrid* searched) {
     const std::size_t n = cloud.size();
     if (graph.index.size() != n * graph.k)
         throw InputError("normal estimation: the neighbour graph is not this cloud's");
+    if (!(settings.wideScale >= 0) || !(settings.wideRadius >= 0))
+        throw InputError("normal estimation: the wider ball's scale and radius must be >= 0");
     cloud.normals.assign(n, {0.0f, 0.0f, 0.0f});
     if (n == 0) return 0;
     const std::size_t k = graph.k;
-    std::vector<std::uint8_t> degenerate(n, 0);
+    const bool widen = settings.wideScale > 0 && settings.wideRadius > 0;
+    // The wider ball's radius per point (0: none): wideScale times its k-th neighbour's
+    // distance, at most wideRadius.
+    std::vector<float> radii(widen ? n : 0, 0.0f);
+    std::atomic<bool> anyBall{false};
     detail::forRange(settings.threaded, n, 1024, [&](const tbb::blocked_range<std::size_t>& r) {
+        bool ball = false;
         for (std::size_t i = r.begin(); i != r.end(); ++i) {
             // Distinct neighbours: a short list is padded with the point itself.
             const std::uint32_t* row = &graph.index[i * k];
             std::size_t found = 1;
             while (found < k && row[found] != i) ++found;
-            if (found < 3) {
-                degenerate[i] = 1;
-                continue;
+            double values[3] = {0.0, 0.0, 0.0}, normal[3];
+            if (found >= 3) {
+                covarianceOf(
+                    found, [&](std::size_t j) { return cloud.positions[row[j]]; },
+                    cloud.positions[i], values, normal);
             }
-            // Covariance about the neighbourhood's mean, relative to the query point for
-            // precision.
-            const Vec3f& q = cloud.positions[i];
-            double mean[3] = {0.0, 0.0, 0.0};
-            for (std::size_t j = 0; j < found; ++j) {
-                const Vec3f& p = cloud.positions[row[j]];
-                for (int a = 0; a < 3; ++a) mean[a] += double(p[a] - q[a]);
+            // Fewer than three distinct points, or collinear ones: no plane.
+            const bool none = found < 3 || !(values[2] > 0) || values[1] < 1e-6 * values[2];
+            if (!none) {
+                cloud.normals[i] = {static_cast<float>(normal[0]), static_cast<float>(normal[1]),
+                                    static_cast<float>(normal[2])};
             }
-            for (double& m : mean) m /= static_cast<double>(found);
-            Symmetric3 cov{};
-            for (std::size_t j = 0; j < found; ++j) {
-                const Vec3f& p = cloud.positions[row[j]];
-                const double d[3] = {double(p[0] - q[0]) - mean[0], double(p[1] - q[1]) - mean[1],
-                                     double(p[2] - q[2]) - mean[2]};
-                cov.xx += d[0] * d[0], cov.xy += d[0] * d[1], cov.xz += d[0] * d[2];
-                cov.yy += d[1] * d[1], cov.yz += d[1] * d[2], cov.zz += d[2] * d[2];
+            if (widen && (none || values[1] < kStrip * values[2])) {
+                const double last = found == k
+                                        ? std::sqrt(double(distance2(cloud.positions[i],
+                                                                     cloud.positions[row[k - 1]])))
+                                        : INFINITY;
+                radii[i] =
+                    static_cast<float>(std::min(settings.wideScale * last, settings.wideRadius));
+                ball = ball || radii[i] > 0;
             }
-            double values[3], normal[3];
-            smallestEigenvector(cov, values, normal);
-            if (!(values[2] > 0) || values[1] < 1e-6 * values[2]) {
-                degenerate[i] = 1;
-                continue;
-            }
-            cloud.normals[i] = {static_cast<float>(normal[0]), static_cast<float>(normal[1]),
-                                static_cast<float>(normal[2])};
         }
+        if (ball) anyBall = true;
     });
-    return static_cast<std::size_t>(std::count(degenerate.begin(), degenerate.end(), 1));
+    if (anyBall) {
+        // The grid search's cells serve unless they are much smaller than the balls; else
+        // cells of the balls' median radius (wider where the cloud's extent needs it).
+        std::vector<float> wanted;
+        for (const float radius : radii) {
+            if (radius > 0) wanted.push_back(radius);
+        }
+        const auto middle = wanted.begin() + std::ptrdiff_t(wanted.size() / 2);
+        std::nth_element(wanted.begin(), middle, wanted.end());
+        const double median = *middle;
+        CellGrid own;
+        const CellGrid* grid = searched;
+        if (!grid || !(grid->s > 0) || grid->s < 0.25 * median) {
+            double side = median;
+            const auto [lo, hi] = detail::localBounds(cloud);
+            for (int a = 0; a < 3; ++a)
+                side = std::max(side, (double(hi[a]) - lo[a]) / double(1 << 19));
+            own.build(cloud, side, settings.threaded);
+            grid = &own;
+        }
+        ballNormals(cloud, *grid, radii, settings.threaded);
+    }
+    const auto none = [](const Vec3f& v) { return v[0] == 0.0f && v[1] == 0.0f && v[2] == 0.0f; };
+    return static_cast<std::size_t>(
+        std::count_if(cloud.normals.begin(), cloud.normals.end(), none));
+}
+
+}  // namespace
+
+NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool threaded) {
+    CellGrid grid;
+    return searchNeighbours(cloud, neighbours, threaded, grid);
+}
+
+std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings,
+                            NeighbourGraph* graph) {
+    if (settings.neighbours < 3) throw InputError("normal estimation needs at least 3 neighbours");
+    CellGrid grid;
+    NeighbourGraph found = searchNeighbours(cloud, settings.neighbours, settings.threaded, grid);
+    const std::size_t degenerate = estimateWith(cloud, found, settings, &grid);
+    if (graph) *graph = std::move(found);
+    return degenerate;
+}
+
+std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
+                            const NormalSettings& settings) {
+    return estimateWith(cloud, graph, settings, nullptr);
 }
 
 std::size_t propagateOrientation(PointCloud& cloud, const NormalSettings& settings) {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "pipeline/Settings.h"
 #include "vdbrecon/base/Error.h"
 #include "vdbrecon/engine/Cleanup.h"
 #include "vdbrecon/engine/Normals.h"
@@ -83,7 +84,8 @@ void cleanCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report)
     if (cloud.empty()) throw InputError("no points left after clean-up");
 }
 
-void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report) {
+void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report,
+                 double voxelSize) {
     Orientation how = s.orientation;
     NeighbourGraph graph;
     // Normals of which none is usable (all zero, NaN or infinite) are no normals: unless they
@@ -106,8 +108,9 @@ void orientCloud(PointCloud& cloud, const ReconstructSettings& s, Report& report
         NormalSettings ns;
         ns.neighbours = s.neighbours;
         const auto start = std::chrono::steady_clock::now();
-        graph = findNeighbours(cloud, ns.neighbours);
-        const std::size_t degenerate = estimateNormals(cloud, graph, ns);
+        ns.wideRadius =
+            detail::kNormalReachVoxels * (voxelSize > 0 ? voxelSize : estimateSpacing(cloud));
+        const std::size_t degenerate = estimateNormals(cloud, ns, &graph);
         const double seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         report.addStage("normals", seconds);

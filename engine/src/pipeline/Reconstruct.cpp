@@ -78,7 +78,7 @@ Surface reconstructSurface(PointCloud&& cloud, const ReconstructSettings& s, dou
                            const SurfaceTarget& target, Report& report) {
     if (s.method == SplatMethod::Oriented) {
         ScopedStage stage(report, "orient");
-        orientCloud(cloud, s, report);
+        orientCloud(cloud, s, report, voxelSize);
     }
     Surface out;
     const SplatSettings splat = splatSettingsOf(s, voxelSize);
@@ -181,7 +181,7 @@ void reconstructSegments(PointCloud&& cloud, const ReconstructSettings& s, doubl
                          Reconstruction& r, Report& report) {
     {
         ScopedStage stage(report, "orient");
-        orientCloud(cloud, s, report);
+        orientCloud(cloud, s, report, voxelSize);
     }
     Segmentation seg;
     {

@@ -21,6 +21,10 @@ namespace vdbrecon::detail {
 double deriveVoxelSize(const ReconstructSettings& settings,
                        const std::function<double()>& measureSpacing);
 
+/// How far from a point, in voxels, the wider neighbourhoods of normal estimation reach
+/// (NormalSettings::wideRadius): a tile's halo holds the neighbours within it.
+constexpr double kNormalReachVoxels = 8.0;
+
 /// The smallest and largest local (float) coordinates of a non-empty cloud, per axis.
 std::pair<Vec3f, Vec3f> localBounds(const PointCloud& cloud);
 

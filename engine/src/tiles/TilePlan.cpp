@@ -188,11 +188,11 @@ void TileRun::plan() {
 double TileRun::pointMargin() const {
     // The leaves around the box whose values its cubes read (one leaf), the leaves whose
     // points reach those (the splat's reach, with the neighbours that give those points their
-    // curvature), the neighbours that give those points their normals (8 voxels), and a voxel
-    // for rounding.
+    // curvature), the neighbours that give those points their normals (kNormalReachVoxels),
+    // and a voxel for rounding.
     const SplatReach reach = splatReach(splatSettingsOf(mSettings, mPlan.voxelSize));
     const int reachLeaves = static_cast<int>(std::ceil(reach.pointVoxels / 8.0));
-    const double neighbours = needsNeighbours(mSettings, mPlan.normals) ? 8.0 : 0.0;
+    const double neighbours = needsNeighbours(mSettings, mPlan.normals) ? kNormalReachVoxels : 0.0;
     return mPlan.voxelSize * (8.0 * (1 + reachLeaves) + neighbours + 1.0);
 }
 

@@ -24,6 +24,7 @@
 #include "vdbrecon/engine/DemoScene.h"
 #include "vdbrecon/engine/Normals.h"
 #include "vdbrecon/engine/PointCloudIo.h"
+#include "vdbrecon/engine/Reconstruct.h"
 
 using namespace vdbrecon;
 using namespace vdbrecon::test;
@@ -97,6 +98,160 @@ TEST(Normals, CollinearNeighbourhoodsAreFlaggedNotGuessed) {
     for (const Vec3f& n : line.normals) EXPECT_EQ(n, (Vec3f{0, 0, 0}));
 }
 
+namespace {
+
+// The plane z = 0 over [0, 9) x [0, 6) sampled as strips 0.6 apart along y, each three rows
+// 0.15 apart along x and 0.02 apart across, tilted 60 degrees about x out of the plane, as a
+// depth camera's quantised depth samples a floor: a strip's points lie in its own plane, not
+// the surface's.
+PointCloud tiltedStrips() {
+    PointCloud c;
+    const double tilt = 60.0 * std::numbers::pi / 180.0;
+    for (int line = 0; line < 10; ++line) {
+        for (int row = -1; row <= 1; ++row) {
+            for (int i = 0; i < 60; ++i) {
+                const double t = 0.02 * row;
+                c.positions.push_back({static_cast<float>(0.15 * i + 0.05 * row),
+                                       static_cast<float>(0.6 * line + t * std::cos(tilt)),
+                                       static_cast<float>(t * std::sin(tilt))});
+            }
+        }
+    }
+    return c;
+}
+
+// The squared distance as the estimator computes it: float, summed over x, y, z.
+float distance2(const PointCloud& c, std::size_t a, std::size_t b) {
+    float d = 0.0f;
+    for (int axis = 0; axis < 3; ++axis) {
+        const float diff = c.positions[a][axis] - c.positions[b][axis];
+        d += diff * diff;
+    }
+    return d;
+}
+
+// The angle, in degrees, between an unoriented normal and +z (90 for a zero normal).
+double angleToZ(const Vec3f& n) {
+    return std::acos(std::min(1.0, double(std::abs(n[2])))) * 180.0 / std::numbers::pi;
+}
+
+}  // namespace
+
+TEST(Normals, StripsOfSamplesTakeTheSurfacesNormalFromAWiderBall) {
+    // Each point's 16 nearest lie in its strip: their normal is the strip's, 60 degrees off.
+    // Its ball of 2.5 times the 16th neighbour's distance reaches the next strips.
+    PointCloud narrow = tiltedStrips(), wide = narrow;
+    NormalSettings off;
+    off.wideRadius = 0.0;
+    estimateNormals(narrow, off);
+    NormalSettings on;
+    on.wideRadius = 2.0;
+    EXPECT_EQ(estimateNormals(wide, on), 0u);
+    std::size_t tiltedWithout = 0, offWith = 0;
+    double worst = 0.0;
+    for (std::size_t i = 0; i < wide.size(); ++i) {
+        tiltedWithout += angleToZ(narrow.normals[i]) > 45.0;
+        // Away from the ends of the strips, where the ball is lopsided.
+        const Vec3f& p = wide.positions[i];
+        if (p[0] < 1.5f || p[0] > 7.5f || p[1] < 0.9f || p[1] > 4.5f) continue;
+        worst = std::max(worst, angleToZ(wide.normals[i]));
+        offWith += angleToZ(wide.normals[i]) > 5.0;
+    }
+    EXPECT_GT(tiltedWithout, narrow.size() * 9 / 10);
+    EXPECT_EQ(offWith, 0u) << "worst " << worst << " degrees";
+    // A cap below the strips' spacing leaves the balls on their strips: no disc, no change.
+    PointCloud capped = tiltedStrips();
+    on.wideRadius = 0.3;
+    estimateNormals(capped, on);
+    EXPECT_TRUE(capped.normals == narrow.normals);
+}
+
+TEST(Normals, WiderBallsAreTheExactBallsOfABruteForceSearch) {
+    // Strips, an evenly sampled noisy disc (where strips of 16 happen by chance), a line and
+    // a few lone points, over 4096 points so that the grid search runs; by both entry points
+    // (the search's own cells, and cells of the balls' size). The oracle: Eigen's solver on
+    // every point within the radius, found by brute force.
+    PointCloud c = tiltedStrips();
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> g(0.0f, 1.0f);
+    for (int i = 0; i < 3000; ++i) {
+        const float r = 1.5f * std::sqrt(u(rng)), a = 6.2831853f * u(rng);
+        c.positions.push_back({10 + r * std::cos(a), r * std::sin(a), 0.005f * g(rng)});
+    }
+    for (int i = 0; i < 100; ++i) c.positions.push_back({-5.0f, 0.05f * i, 1.0f});
+    for (int i = 0; i < 5; ++i) c.positions.push_back({-20.0f - 3 * i, 20.0f, 0.0f});
+    NormalSettings settings;
+    settings.wideRadius = 0.8;
+    PointCloud shared = c, own = c;
+    const NeighbourGraph graph = findNeighbours(c, settings.neighbours);
+    estimateNormals(shared, settings);
+    estimateNormals(own, graph, settings);
+    const std::size_t n = c.size(), k = graph.k;
+    auto d2 = [&](std::size_t a, std::size_t b) { return distance2(c, a, b); };
+    // Eigen's eigenvalues and least eigenvector of the points, about their mean.
+    auto principal = [&](const std::vector<std::uint32_t>& members, Eigen::Vector3d& values,
+                         Eigen::Vector3d& least) {
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        auto at = [&](std::uint32_t j) {
+            const Vec3f& p = c.positions[j];
+            return Eigen::Vector3d(p[0], p[1], p[2]);
+        };
+        for (const std::uint32_t j : members) mean += at(j);
+        mean /= double(members.size());
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+        for (const std::uint32_t j : members) cov += (at(j) - mean) * (at(j) - mean).transpose();
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+        values = eig.eigenvalues();
+        least = eig.eigenvectors().col(0);
+    };
+    auto same = [](const Eigen::Vector3d& e, const Vec3f& m) {
+        return std::abs(e[0] * m[0] + e[1] * m[1] + e[2] * m[2]) > 1.0 - 1e-5;
+    };
+    std::size_t balls = 0, discs = 0, checked = 0, wrong = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::uint32_t* row = &graph.index[i * k];
+        std::vector<std::uint32_t> list(row, row + k);
+        Eigen::Vector3d values, least;
+        principal(list, values, least);
+        // Clear of the thresholds: 0.4 for a strip, 0.1 for a disc.
+        const double strip = values[1] / values[2];
+        if (std::abs(strip - 0.4) < 0.01) continue;
+        if (!(strip < 0.4)) continue;
+        ++balls;
+        const auto radius = static_cast<float>(
+            std::min(2.5 * std::sqrt(double(d2(i, row[k - 1]))), settings.wideRadius));
+        const float r2 = radius * radius;
+        std::vector<std::uint32_t> ball;
+        bool edge = false;
+        for (std::size_t j = 0; j < n; ++j) {
+            const float d = d2(i, j);
+            if (d <= r2) ball.push_back(static_cast<std::uint32_t>(j));
+            edge = edge || std::abs(d - r2) < 1e-4f * r2;
+        }
+        if (edge) continue;
+        principal(ball, values, least);
+        const double disc = values[1] / values[2];
+        if (std::abs(disc - 0.1) < 0.005 || !(values[1] > 1.01 * values[0])) continue;
+        ++checked;
+        if (disc >= 0.1) {
+            ++discs;
+            wrong += !same(least, shared.normals[i]) || !same(least, own.normals[i]);
+        } else {
+            // The 16 nearest's normal stays.
+            principal(list, values, least);
+            const bool none = values[1] < 1e-6 * values[2];
+            wrong +=
+                none ? !(shared.normals[i] == Vec3f{0, 0, 0} && own.normals[i] == shared.normals[i])
+                     : !same(least, shared.normals[i]) || !same(least, own.normals[i]);
+        }
+    }
+    EXPECT_GT(balls, n / 3);
+    EXPECT_GT(discs, n / 4);
+    EXPECT_GT(checked, balls * 9 / 10);
+    EXPECT_EQ(wrong, 0u);
+}
+
 TEST(Normals, PropagationOrientsSphereAndTorusOutwardEverywhere) {
     for (int shape = 0; shape < 2; ++shape) {
         const PointCloud exact =
@@ -156,14 +311,18 @@ TEST(Normals, EstimationAndPropagationDoNotDependOnThreads) {
     DemoSceneSettings s;
     s.pointCount = 50'000;
     PointCloud one = generateDemoScene(s), two = one;
+    // With the wider balls, which about one point in six of an even sampling takes.
     NormalSettings serial;
     serial.threaded = false;
+    serial.wideRadius = 8.0 * estimateSpacing(one);
+    NormalSettings parallel = serial;
+    parallel.threaded = true;
     estimateNormals(one, serial);
     const std::size_t flippedOne = propagateOrientation(one, serial);
     std::size_t flippedTwo = 0;
     tbb::task_arena(2).execute([&] {
-        estimateNormals(two);
-        flippedTwo = propagateOrientation(two);
+        estimateNormals(two, parallel);
+        flippedTwo = propagateOrientation(two, parallel);
     });
     EXPECT_EQ(flippedOne, flippedTwo);
     EXPECT_TRUE(one.normals == two.normals);
@@ -186,14 +345,7 @@ void expectExactLists(const PointCloud& c, int k) {
     const NeighbourGraph g = findNeighbours(c, k);
     const std::size_t n = c.size(), kk = g.k;
     ASSERT_EQ(kk, std::min<std::size_t>(k, n));
-    auto d2 = [&](std::size_t a, std::size_t b) {
-        float d = 0.0f;
-        for (int axis = 0; axis < 3; ++axis) {
-            const float diff = c.positions[a][axis] - c.positions[b][axis];
-            d += diff * diff;
-        }
-        return d;
-    };
+    auto d2 = [&](std::size_t a, std::size_t b) { return distance2(c, a, b); };
     std::vector<std::pair<float, std::uint32_t>> all;
     std::vector<float> d(n), sorted(n);
     std::size_t wrong = 0;

@@ -13,7 +13,14 @@
 namespace vdbrecon {
 
 struct NormalSettings {
-    int neighbours = 16;   ///< k, including the point itself; must be >= 3
+    int neighbours = 16;  ///< k, including the point itself; must be >= 3
+    /// Points whose k nearest make a strip rather than a disc (second eigenvalue below 0.4 of
+    /// the largest), or no plane at all, are estimated again from every point within
+    /// wideScale times their k-th neighbour's distance, at most wideRadius (local units), and
+    /// take that normal where those make a disc (docs/normals.md). 0 for either: no second
+    /// pass.
+    double wideScale = 2.5;
+    double wideRadius = 0.0;
     bool threaded = true;  ///< in the caller's task arena; results are identical either way
 };
 
@@ -36,11 +43,14 @@ NeighbourGraph findNeighbours(const PointCloud& cloud, int neighbours, bool thre
 /// @brief Replaces @p cloud's normals with unit PCA normals, unoriented (their sign is
 /// arbitrary until an orientation step fixes it). A neighbourhood with fewer than three
 /// points, or one whose points are (nearly) collinear — second eigenvalue below 1e-6 of the
-/// largest — has no plane: its point gets a zero normal and is counted.
+/// largest — has no plane; such points and strips get the wider ball's normal
+/// (NormalSettings::wideScale) where it has a plane, else the zero normal, and are counted.
 /// Cost: one k-nearest query per point (findNeighbours), then a closed-form 3 x 3
-/// eigen-decomposition.
+/// eigen-decomposition; for the strips, a ball's points from the same grid.
+/// @param graph when given, receives the neighbour lists (for propagateOrientation()).
 /// @return the number of points left with a zero (degenerate) normal.
-std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings = {});
+std::size_t estimateNormals(PointCloud& cloud, const NormalSettings& settings = {},
+                            NeighbourGraph* graph = nullptr);
 /// @brief The same over neighbour lists already found for this cloud (k >= 3 to get normals).
 std::size_t estimateNormals(PointCloud& cloud, const NeighbourGraph& graph,
                             const NormalSettings& settings = {});

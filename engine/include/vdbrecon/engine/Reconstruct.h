@@ -88,8 +88,11 @@ void cleanCloud(PointCloud& cloud, const ReconstructSettings& settings, Report& 
 /// @brief Gives @p cloud oriented unit normals per settings.orientation: PCA normals first
 /// when it has none (Orientation::Keep then throws). Adds stages "normals", "propagate" and
 /// counts "normals_degenerate", "normals_flipped" to @p report as they happen.
+/// Estimated normals' wider neighbourhoods (NormalSettings::wideRadius) reach 8 voxels of
+/// @p voxelSize (0: of the cloud's mean spacing).
 /// @throw InputError when the normals cannot be had (keep without normals, sensor unknown).
-void orientCloud(PointCloud& cloud, const ReconstructSettings& settings, Report& report);
+void orientCloud(PointCloud& cloud, const ReconstructSettings& settings, Report& report,
+                 double voxelSize = 0.0);
 
 /// @brief Mean point spacing of a surface sample: sqrt(A / N), with the sampled area A
 /// estimated by the cells of size diagonal / 256 that hold points. Deterministic.
