@@ -5,6 +5,10 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -109,11 +113,14 @@ inline std::uint64_t rankKey(float d2, std::uint32_t index) {
 
 // The `want` least of the `count` distinct keys, in order, into `out` (`keys` may be
 // reordered). For a few dozen keys, each key's rank among them, without branches, which
-// costs less than a sort whose comparisons the CPU cannot predict; built for AVX2 too, where
-// the comparisons go four at a time.
+// costs less than a sort whose comparisons the CPU cannot predict; built for AVX2 and
+// AVX-512 too, where the comparisons go eight or sixteen at a time. The ranks are of the
+// distances alone (the keys' high halves, half the width) where none of the least `want`
+// equals another: then each of them has its own rank below `want`. Where two are equal (a
+// regular lattice), the whole keys rank again.
 constexpr std::size_t kRankedKeys = 48;
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
-__attribute__((target_clones("arch=x86-64-v3", "default")))
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::uint64_t* out) {
     if (count > kRankedKeys) {  // the ranks would cost count^2
@@ -122,12 +129,119 @@ void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::ui
         std::copy(keys, keys + want, out);
         return;
     }
+    // Each key against all at once (a row of ranks, no sum across lanes), over a row padded
+    // to whole vectors with distances no key is above.
+    constexpr std::size_t kRow = 16;
+    const std::size_t row = (count + kRow - 1) / kRow * kRow;
+    alignas(64) std::uint32_t distance[kRankedKeys], rank[kRankedKeys];
+    for (std::size_t j = 0; j < row; ++j) {
+        distance[j] = j < count ? static_cast<std::uint32_t>(keys[j] >> 32) : 0xffffffffu;
+        rank[j] = 0;
+    }
+    for (std::size_t l = 0; l < count; ++l) {
+        const std::uint32_t d = distance[l];
+        for (std::size_t j = 0; j < row; ++j) rank[j] += d < distance[j];
+    }
+    std::uint64_t filled = 0;
+    std::size_t kept = 0;
+    for (std::size_t j = 0; j < count; ++j) {
+        if (rank[j] < want) {
+            out[rank[j]] = keys[j];
+            filled |= std::uint64_t{1} << rank[j];
+            ++kept;
+        }
+    }
+    if (kept == want && filled == (std::uint64_t{1} << want) - 1) return;
     for (std::size_t j = 0; j < count; ++j) {
         const std::uint64_t key = keys[j];
-        std::size_t rank = 0;
-        for (std::size_t l = 0; l < count; ++l) rank += keys[l] < key;
-        if (rank < want) out[rank] = key;
+        std::size_t place = 0;
+        for (std::size_t l = 0; l < count; ++l) place += keys[l] < key;
+        if (place < want) out[place] = key;
     }
+}
+
+// The candidates j < m within `limit` (a squared distance) of q, other than the point `self`,
+// as keys rankKey(distance, id[j]) in candidate order, into `out` (room for m + 8 keys);
+// returns how many. The distance is distance2()'s, operation for operation (no fused
+// multiply-add), so that every path ranks alike.
+constexpr std::uint32_t kNoPoint = 0xffffffffu;
+struct Candidates {
+    const float *x, *y, *z;
+    const std::uint32_t* id;
+    std::size_t m;
+};
+std::size_t nearKeysScalar(const Candidates& c, std::size_t from, const float q[3], float limit,
+                           std::uint32_t self, std::uint64_t* out) {
+    std::size_t count = 0;
+    for (std::size_t j = from; j < c.m; ++j) {
+        float d = 0.0f;
+        const float ex = q[0] - c.x[j], ey = q[1] - c.y[j], ez = q[2] - c.z[j];
+        d += ex * ex;
+        d += ey * ey;
+        d += ez * ez;
+        out[count] = rankKey(d, c.id[j]);
+        count += (d <= limit) & (c.id[j] != self);
+    }
+    return count;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// For each 8-bit mask, the lanes it keeps, first: the permutation that packs them.
+struct PackTable {
+    alignas(32) std::uint32_t lanes[256][8];
+    constexpr PackTable() : lanes{} {
+        for (unsigned mask = 0; mask < 256; ++mask) {
+            unsigned at = 0;
+            for (unsigned lane = 0; lane < 8; ++lane) {
+                if (mask & (1u << lane)) lanes[mask][at++] = lane;
+            }
+            for (; at < 8; ++at) lanes[mask][at] = 0;
+        }
+    }
+};
+constexpr PackTable kPack;
+
+// Eight candidates at a time: their distances, the mask of those kept, and the kept ones'
+// keys packed to the front (a permutation from kPack), stored eight at a time.
+__attribute__((target("avx2"))) std::size_t nearKeysAvx2(const Candidates& c, const float q[3],
+                                                         float limit, std::uint32_t self,
+                                                         std::uint64_t* out) {
+    const __m256 qx = _mm256_set1_ps(q[0]), qy = _mm256_set1_ps(q[1]), qz = _mm256_set1_ps(q[2]);
+    const __m256 bound = _mm256_set1_ps(limit);
+    const __m256i me = _mm256_set1_epi32(static_cast<int>(self));
+    std::size_t count = 0, j = 0;
+    for (; j + 8 <= c.m; j += 8) {
+        const __m256 ex = _mm256_sub_ps(qx, _mm256_loadu_ps(c.x + j));
+        const __m256 ey = _mm256_sub_ps(qy, _mm256_loadu_ps(c.y + j));
+        const __m256 ez = _mm256_sub_ps(qz, _mm256_loadu_ps(c.z + j));
+        const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(ex, ex), _mm256_mul_ps(ey, ey)),
+                                       _mm256_mul_ps(ez, ez));
+        const __m256i id = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c.id + j));
+        const int near = _mm256_movemask_ps(_mm256_cmp_ps(d, bound, _CMP_LE_OQ));
+        const int same = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(id, me)));
+        const unsigned mask = static_cast<unsigned>(near & ~same);
+        const __m256i pack = _mm256_load_si256(reinterpret_cast<const __m256i*>(kPack.lanes[mask]));
+        const __m256i pd = _mm256_permutevar8x32_epi32(_mm256_castps_si256(d), pack);
+        const __m256i pi = _mm256_permutevar8x32_epi32(id, pack);
+        // (index, distance) pairs are the keys, little-endian: lanes 0-3, then 4-7.
+        const __m256i low = _mm256_unpacklo_epi32(pi, pd), high = _mm256_unpackhi_epi32(pi, pd);
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + count),
+                            _mm256_permute2x128_si256(low, high, 0x20));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + count + 4),
+                            _mm256_permute2x128_si256(low, high, 0x31));
+        count += static_cast<std::size_t>(__builtin_popcount(mask));
+    }
+    return count + nearKeysScalar(c, j, q, limit, self, out + count);
+}
+#endif
+
+std::size_t nearKeys(const Candidates& c, const float q[3], float limit, std::uint32_t self,
+                     std::uint64_t* out) {
+#if defined(__x86_64__) && defined(__GNUC__)
+    static const bool avx2 = __builtin_cpu_supports("avx2");
+    if (avx2) return nearKeysAvx2(c, q, limit, self, out);
+#endif
+    return nearKeysScalar(c, 0, q, limit, self, out);
 }
 
 // The points in cubic cells of side `s` from `lo`, sorted by (cell, index), cells ordered by
@@ -304,7 +418,7 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGri
                     cellHi[a] = cellLo[a] + s;
                 }
                 const double margin = s * static_cast<double>(reach);
-                picked.resize(m);
+                picked.resize(m + 8);
                 // The previous query and its list, whose points bound this one's list: the
                 // same candidates, so k - 1 of them (the point itself aside) lie within the
                 // farthest of them from this one.
@@ -339,16 +453,9 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGri
                     }
                     // The candidates within the bound (the point itself aside), keyed by
                     // (distance, index), and the k - 1 least of them.
-                    std::size_t count = 0;
-                    for (std::size_t j = 0; j < m; ++j) {
-                        float d = 0.0f;
-                        const float ex = qx - cx[j], ey = qy - cy[j], ez = qz - cz[j];
-                        d += ex * ex;
-                        d += ey * ey;
-                        d += ez * ez;
-                        picked[count] = rankKey(d, ci[j]);
-                        count += (d <= limit) & (ci[j] != i);
-                    }
+                    const std::size_t count =
+                        nearKeys({cx.data(), cy.data(), cz.data(), ci.data(), m}, q, limit, i,
+                                 picked.data());
                     if (count < k - 1) {
                         previous = false;  // for a wider pass; the next query has no bound
                         continue;
@@ -562,7 +669,8 @@ void ballNormals(PointCloud& cloud, const CellGrid& grid, const std::vector<floa
     detail::forRange(threaded, cells, 64, [&](const tbb::blocked_range<std::size_t>& r) {
         std::vector<std::uint32_t> queries;
         std::vector<float> cx, cy, cz;
-        std::vector<std::uint32_t> inside;
+        std::vector<std::uint64_t> inside;  // (distance, place) keys
+        std::vector<std::uint32_t> place;   // 0, 1, 2, ...: the candidates' places
         CellGrid::Hints hints;
         for (std::size_t c = r.begin(); c != r.end(); ++c) {
             queries.clear();
@@ -587,27 +695,26 @@ void ballNormals(PointCloud& cloud, const CellGrid& grid, const std::vector<floa
                 return true;
             });
             const std::size_t m = cx.size();
-            inside.resize(m);
+            inside.resize(m + 8);
+            if (place.size() < m) {
+                place.resize(m);
+                std::iota(place.begin(), place.end(), 0u);
+            }
             for (const std::uint32_t t : queries) {
                 const std::uint32_t i = grid.order[t];
                 const float qx = grid.xs[t], qy = grid.ys[t], qz = grid.zs[t];
                 const float r2 = radii[i] * radii[i];
-                std::size_t count = 0;
-                for (std::size_t j = 0; j < m; ++j) {
-                    float d = 0.0f;
-                    const float ex = cx[j] - qx, ey = cy[j] - qy, ez = cz[j] - qz;
-                    d += ex * ex;
-                    d += ey * ey;
-                    d += ez * ez;
-                    inside[count] = static_cast<std::uint32_t>(j);
-                    count += d <= r2;
-                }
+                const float q[3] = {qx, qy, qz};
+                const std::size_t count =
+                    nearKeys({cx.data(), cy.data(), cz.data(), place.data(), m}, q, r2, kNoPoint,
+                             inside.data());
                 if (count < 3) continue;
                 double values[3], normal[3];
                 covarianceOf(
                     count,
                     [&](std::size_t j) {
-                        return Vec3f{cx[inside[j]], cy[inside[j]], cz[inside[j]]};
+                        const auto at = static_cast<std::uint32_t>(inside[j]);
+                        return Vec3f{cx[at], cy[at], cz[at]};
                     },
                     cloud.positions[i], values, normal);
                 if (!(values[2] > 0) || !(values[1] >= kDisc * values[2])) continue;
