@@ -363,7 +363,7 @@ PointCloud planeSamples(double step, double jitter, double noise, std::uint64_t 
 TEST(Reconstruct, SparseSamplesStretchTheSupportIntoOneSheet) {
     // Samples 3.5 voxels apart: too few within the support for a sheet of their own (without
     // the stretch they make dozens of islands); stretched, one disc on the plane, whose edge
-    // runs on past the data by at most the stretched band (2.5 W).
+    // runs on past the data by at most the stretched band (S W).
     const PointCloud c = planeSamples(0.035, 0.3, 0.0, 31);
     Report report;
     const TriangleMesh m = reconstructCloud(c, voxel(0.01), report).mesh;
@@ -372,7 +372,7 @@ TEST(Reconstruct, SparseSamplesStretchTheSupportIntoOneSheet) {
     EXPECT_EQ(k.eulerCharacteristic, 1);
     EXPECT_TRUE(k.manifold() && k.oriented());
     for (std::size_t i = 0; i < m.vertexCount(); ++i) ASSERT_NEAR(m.world(i)[2], 0.0, 1e-5);
-    const double reach = 1.0 + 2 * 2.5 * 0.03;
+    const double reach = 1.0 + 2 * ReconstructSettings{}.stretch * 0.03;
     EXPECT_GE(k.area, 0.98);
     EXPECT_LE(k.area, reach * reach);
     ReconstructSettings plain = voxel(0.01);

@@ -46,7 +46,7 @@ struct ReconstructSettings {
     double coreVoxels = 2.0;       ///< splat core radius, voxels; 0: none (SplatSettings)
     /// How far the splat's support and band may stretch where samples are sparse or noisy, as
     /// a multiple (SplatSettings::sparseStretch; 1: not at all).
-    double stretch = 2.5;
+    double stretch = 2.25;
     int neighbours = 16;  ///< k for normal estimation, when the file has no normals
     /// Clean-up, off by default: statistical outlier removal (points whose mean distance to
     /// their `neighbours` nearest is over the cloud's mean by more than this many standard

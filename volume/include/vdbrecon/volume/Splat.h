@@ -55,7 +55,7 @@
 /// - or it lies more than a voxel off its neighbours' surface: the mean over the neighbours
 ///   j != i of n_j . (p_i - p_j) + (k_i / 2) |p_i - p_j|^2.
 ///
-/// Stretch (SplatSettings::sparseStretch = S, default 2.5): point i's support radius and band
+/// Stretch (SplatSettings::sparseStretch = S, default 2.25): point i's support radius and band
 /// are g_i R and g_i W, 1 <= g_i <= S: w_i = (1 - |x - p_i|^2 / (g_i R)^2)^4 within g_i R, and
 /// its curvature fit, isolation test and curvature limits use g_i R. g_i is the larger of:
 /// - sparse: its own stretch t_i is 1 where more than 6 same-side neighbours (normals within

@@ -36,7 +36,7 @@ struct SplatSettings {
     /// the support grows to where they do. Noisy (with a core): where the spread that sets
     /// the noise share exceeds 0.2 voxel, the support grows with it. Both are evened out over
     /// regions of 3^3 cells (Splat.h states the rules). Clean, dense samples keep R and W.
-    double sparseStretch = 2.5;
+    double sparseStretch = 2.25;
     bool threaded = true;  ///< run in the caller's task arena; false: serially
     /// The kernel's SIMD width: 8 or 16 floats, or 0 (the default) for 16 where the CPU has
     /// AVX-512 and 8 elsewhere. Both give the same grid, bit for bit; only the speed differs.
