@@ -262,20 +262,20 @@ struct CellGrid {
     std::int64_t coordinate(std::size_t c, int axis) const {
         return static_cast<std::int64_t>((keys[c] >> (42 - 21 * axis)) & 0x1fffff);
     }
-    // Whether cells of side `side` number fewer than 2^20 a side over the cloud.
-    static bool fits(const PointCloud& cloud, double side) {
-        if (!(side > 0) || !std::isfinite(side)) return false;
-        const auto [lo, hi] = detail::localBounds(cloud);
-        for (int a = 0; a < 3; ++a) {
-            if (!((double(hi[a]) - lo[a]) / side < double(1 << 20))) return false;
-        }
-        return true;
-    }
-    // Sorts a non-empty cloud into cells of side `side` (fits() must hold).
-    void build(const PointCloud& cloud, double side, bool threaded) {
+    // Sorts a non-empty cloud into cells of side `side`, widened where `widen` and the cloud's
+    // extent would need 2^20 cells or more a side. False, with nothing built, where `side` is
+    // not positive and finite or (without `widen`) too narrow for the extent.
+    bool build(const PointCloud& cloud, double side, bool widen, bool threaded) {
         const std::size_t n = cloud.size();
+        if (!(side > 0) || !std::isfinite(side)) return false;
+        const auto [low, high] = detail::localBounds(cloud);
+        for (int a = 0; a < 3; ++a) {
+            const double extent = double(high[a]) - low[a];
+            if (widen) side = std::max(side, extent / double(1 << 19));
+            if (!(extent / side < double(1 << 20))) return false;
+        }
         s = side;
-        lo = detail::localBounds(cloud).first;
+        lo = low;
         auto cellOf = [&](const Vec3f& p, int a) {
             return static_cast<std::int64_t>(std::floor((double(p[a]) - lo[a]) / s));
         };
@@ -315,6 +315,7 @@ struct CellGrid {
             }
         }
         starts.push_back(static_cast<std::uint32_t>(n));
+        return true;
     }
     // Where the runs of the last cell a task asked for began, per (dx, dy) and reach: the
     // next cell's runs begin at or a little after them, so a search from there costs a few
@@ -606,8 +607,7 @@ NeighbourGraph searchNeighbours(const PointCloud& cloud, int neighbours, bool th
     if (n >= kGridPoints) {
         const double side = neighbourCell(
             g.k, detail::estimateSpacing(cloud, std::max<std::size_t>(1, n / 1'000'000)));
-        if (CellGrid::fits(cloud, side)) {
-            grid.build(cloud, side, threaded);
+        if (grid.build(cloud, side, false, threaded)) {
             rest = gridNeighbours(cloud, grid, g, threaded);
         } else {
             rest.resize(n);
@@ -731,8 +731,10 @@ std::size_t estimateWith(PointCloud& cloud, const NeighbourGraph& graph,
     const std::size_t n = cloud.size();
     if (graph.index.size() != n * graph.k)
         throw InputError("normal estimation: the neighbour graph is not this cloud's");
-    if (!(settings.wideScale >= 0) || !(settings.wideRadius >= 0))
-        throw InputError("normal estimation: the wider ball's scale and radius must be >= 0");
+    if (!(settings.wideScale >= 0) || !(settings.wideRadius >= 0) ||
+        !std::isfinite(settings.wideScale) || !std::isfinite(settings.wideRadius))
+        throw InputError(
+            "normal estimation: the wider ball's scale and radius must be finite and >= 0");
     cloud.normals.assign(n, {0.0f, 0.0f, 0.0f});
     if (n == 0) return 0;
     const std::size_t k = graph.k;
@@ -784,15 +786,9 @@ std::size_t estimateWith(PointCloud& cloud, const NeighbourGraph& graph,
         const double median = *middle;
         CellGrid own;
         const CellGrid* grid = searched;
-        if (!grid || !(grid->s > 0) || grid->s < 0.25 * median) {
-            double side = median;
-            const auto [lo, hi] = detail::localBounds(cloud);
-            for (int a = 0; a < 3; ++a)
-                side = std::max(side, (double(hi[a]) - lo[a]) / double(1 << 19));
-            own.build(cloud, side, settings.threaded);
-            grid = &own;
-        }
-        ballNormals(cloud, *grid, radii, settings.threaded);
+        if (!grid || !(grid->s > 0) || grid->s < 0.25 * median)
+            grid = own.build(cloud, median, true, settings.threaded) ? &own : nullptr;
+        if (grid) ballNormals(cloud, *grid, radii, settings.threaded);
     }
     const auto none = [](const Vec3f& v) { return v[0] == 0.0f && v[1] == 0.0f && v[2] == 0.0f; };
     return static_cast<std::size_t>(
