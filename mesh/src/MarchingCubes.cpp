@@ -44,6 +44,52 @@ constexpr std::array<int, 12> kEdgeBitOffset = [] {
     return offset;
 }();
 
+// Leaf origin -> leaf number, an open-addressing hash table with linear probing, at most
+// half full: a neighbour's lookup is about one probe (a sorted array took a binary search of
+// about 17 steps, each a likely cache miss, for each of the 26).
+class LeafIndex {
+public:
+    void build(const std::vector<openvdb::Coord>& origins) {
+        std::size_t size = 16;
+        while (size < 2 * origins.size()) size *= 2;
+        mMask = size - 1;
+        mSlots.assign(size, Slot{openvdb::Coord(), -1});
+        for (std::size_t i = 0; i < origins.size(); ++i) {
+            const openvdb::Coord o = origins[i];
+            std::size_t at = hash(o);
+            while (mSlots[at].index >= 0) at = (at + 1) & mMask;
+            mSlots[at] = {o, static_cast<std::int32_t>(i)};
+        }
+    }
+
+    /// The number of the leaf at origin @p o, or -1.
+    std::int32_t find(const openvdb::Coord& o) const {
+        for (std::size_t at = hash(o);; at = (at + 1) & mMask) {
+            const Slot& s = mSlots[at];
+            if (s.index < 0 || s.origin == o) return s.index;
+        }
+    }
+
+private:
+    struct Slot {
+        openvdb::Coord origin;
+        std::int32_t index;
+    };
+
+    std::size_t hash(const openvdb::Coord& o) const {
+        // Leaf coordinates (origin / 8) times large odd constants (any spread will do).
+        const auto x = static_cast<std::uint64_t>(static_cast<std::uint32_t>(o.x() >> 3));
+        const auto y = static_cast<std::uint64_t>(static_cast<std::uint32_t>(o.y() >> 3));
+        const auto z = static_cast<std::uint64_t>(static_cast<std::uint32_t>(o.z() >> 3));
+        const std::uint64_t h =
+            x * 0x9E3779B97F4A7C15ull ^ y * 0xC2B2AE3D27D4EB4Full ^ z * 0x165667B19E3779F9ull;
+        return static_cast<std::size_t>(h >> 32) & mMask;
+    }
+
+    std::vector<Slot> mSlots;
+    std::size_t mMask = 0;
+};
+
 template <typename GridT>
 class Extractor {
 public:
@@ -67,12 +113,16 @@ public:
                   grid.transform().hasUniformScale();
         // Snapshot the work list in tree order; every pass indexes it.
         for (auto it = grid.tree().cbeginLeaf(); it; ++it) mLeaves.push_back(it.getLeaf());
-        mByOrigin.reserve(mLeaves.size());
-        for (std::size_t i = 0; i < mLeaves.size(); ++i) {
-            mByOrigin.emplace_back(mLeaves[i]->origin(), static_cast<std::int32_t>(i));
+        // The values' addresses, read once (LeafBuffer::data() checks for out-of-core data on
+        // every call).
+        mData.reserve(mLeaves.size());
+        mOrigins.reserve(mLeaves.size());
+        for (const LeafT* leaf : mLeaves) {
+            mData.push_back(leaf->buffer().data());
+            mOrigins.push_back(leaf->origin());
         }
-        std::sort(mByOrigin.begin(), mByOrigin.end(),
-                  [](const auto& a, const auto& b) { return a.first < b.first; });
+        mBackgroundLeaf.fill(grid.background());
+        mByOrigin.build(mOrigins);
         mBits.resize(mLeaves.size());
         mEdges.resize(mLeaves.size());
         setUpTransform();
@@ -134,7 +184,7 @@ public:
         for (std::size_t i = 0; i < mLeaves.size(); ++i) {
             const LeafEdges& e = mEdges[i];
             if (e.vertexCount == 0) continue;
-            const openvdb::Coord o = mLeaves[i]->origin();
+            const openvdb::Coord o = mOrigins[i];
             bool touches = false;
             for (int a = 0; a < 3; ++a) {
                 touches |= (lo[a] >= o[a] && lo[a] < o[a] + kLeafDim) ||
@@ -169,7 +219,8 @@ private:
         std::array<ValueT, kSpan * kSpan * kSpan> value;
         std::array<openvdb::Vec3d, 9 * 9 * 9> gradient;  ///< at corners 0 .. 8, when known
         std::array<std::uint8_t, 9 * 9 * 9> haveGradient;
-        std::array<double, 9 * 9 * 9> laplacian;  ///< with the gradient, for fitted vertices
+        std::array<double, 9 * 9 * 9> laplacian;      ///< with the gradient, for fitted vertices
+        std::array<std::uint32_t, 3 * 512> vertexOf;  ///< the leaf's vertex of each used edge bit
     };
 
     // Corner (x, y, z) in 0 .. 8 of the gradient and Laplacian caches.
@@ -244,7 +295,7 @@ private:
     void classify(std::size_t i) {
         const LeafT& leaf = *mLeaves[i];
         LeafBits& b = mBits[i];
-        const ValueT* v = leaf.buffer().data();
+        const ValueT* v = mData[i];
         // Compare into bytes (vectorizes), then pack eight 0/1 bytes into eight bits with one
         // multiply: byte j of x lands in bit 56 + j of x * 0x0102040810204080.
         alignas(8) std::uint8_t flags[64];
@@ -260,56 +311,69 @@ private:
             b.label[w] = word;
             b.active[w] = leaf.getValueMask().template getWord<std::uint64_t>(w);
         }
-        // The three neighbours that share (x, y) are consecutive in mByOrigin (sorted by x,
-        // then y, then z): one search finds them, nine find all 26.
-        const openvdb::Coord o = leaf.origin();
-        for (int dx = -1; dx <= 1; ++dx) {
-            for (int dy = -1; dy <= 1; ++dy) {
-                const openvdb::Coord lowest = o.offsetBy(dx * kLeafDim, dy * kLeafDim, -kLeafDim);
-                auto it = std::lower_bound(
-                    mByOrigin.begin(), mByOrigin.end(), lowest,
-                    [](const auto& e, const openvdb::Coord& c) { return e.first < c; });
-                for (int dz = -1; dz <= 1; ++dz) {
-                    const openvdb::Coord want = lowest.offsetBy(0, 0, (dz + 1) * kLeafDim);
-                    const bool found = it != mByOrigin.end() && it->first == want;
-                    b.neighbour[(dx + 1) * 9 + (dy + 1) * 3 + (dz + 1)] = found ? it->second : -1;
-                    if (found) ++it;
-                }
-            }
+        const openvdb::Coord o = mOrigins[i];
+        for (int k = 0; k < 27; ++k) {
+            b.neighbour[k] =
+                k == 13
+                    ? static_cast<std::int32_t>(i)
+                    : mByOrigin.find(o.offsetBy((k / 9 - 1) * kLeafDim, (k / 3 % 3 - 1) * kLeafDim,
+                                                (k % 3 - 1) * kLeafDim));
         }
     }
 
+    // The label and active columns of leaf i's neighbourhood. Column (x, y) takes bit z + 1
+    // from byte y of word x of the leaf holding it: z = -1 from the -z leaf's bit 7, z = 0 .. 7
+    // from the middle leaf's byte, z = 8, 9 from the +z leaf's bits 0 and 1. A missing leaf
+    // reads as zeros. The eight columns y = 0 .. 7 of an x come from one word of each of three
+    // leaves, so they are made four at a time, 16-bit lanes in a 64-bit word.
     void buildColumns(std::size_t i, Columns& c) const {
+        static constexpr LeafBits kNone{};
         const LeafBits& b = mBits[i];
+        std::array<const LeafBits*, 27> nb;
+        for (int k = 0; k < 27; ++k) nb[k] = b.neighbour[k] >= 0 ? &mBits[b.neighbour[k]] : &kNone;
+        auto column = [](unsigned below, unsigned middle, unsigned above) {
+            return static_cast<std::uint16_t>(((below >> 7) & 1u) | (middle << 1) |
+                                              ((above & 3u) << 9));
+        };
         for (int x = -1; x < kSpan - 1; ++x) {
-            for (int y = -1; y < kSpan - 1; ++y) {
-                const int nx = neighbourOf(x), ny = neighbourOf(y);
-                const int row = localIn(x) * 64 + localIn(y) * 8;  // bit of z = 0 in a word pair
-                std::uint16_t lab = 0, act = 0;
-                for (int nz = 0; nz < 3; ++nz) {
-                    const std::int32_t n = b.neighbour[nx * 9 + ny * 3 + nz];
-                    if (n < 0) continue;
-                    const LeafBits& nb = mBits[n];
-                    const unsigned l =
-                        static_cast<unsigned>(nb.label[row >> 6] >> (row & 63)) & 0xFFu;
-                    const unsigned a =
-                        static_cast<unsigned>(nb.active[row >> 6] >> (row & 63)) & 0xFFu;
-                    // z = -1 is the -z leaf's z = 7; z = 0..7 this leaf's; z = 8, 9 the +z
-                    // leaf's z = 0, 1.
-                    if (nz == 0) {
-                        lab |= static_cast<std::uint16_t>((l >> 7) & 1u);
-                        act |= static_cast<std::uint16_t>((a >> 7) & 1u);
-                    } else if (nz == 1) {
-                        lab |= static_cast<std::uint16_t>(l << 1);
-                        act |= static_cast<std::uint16_t>(a << 1);
-                    } else {
-                        lab |= static_cast<std::uint16_t>((l & 3u) << 9);
-                        act |= static_cast<std::uint16_t>((a & 3u) << 9);
+            const int lx = localIn(x);
+            const LeafBits* const* n = &nb[static_cast<std::size_t>(neighbourOf(x) * 9)];
+            auto build = [&](const std::array<std::uint64_t, 8> LeafBits::*bits,
+                             std::array<std::uint16_t, kSpan>& out) {
+                auto byteOf = [&](int k, int y) {
+                    return static_cast<unsigned>((n[k]->*bits)[lx] >> (8 * y)) & 0xFFu;
+                };
+                // y = -1 (the -y leaves' row 7) and y = 8, 9 (the +y leaves' rows 0, 1).
+                out[0] = column(byteOf(0, 7), byteOf(1, 7), byteOf(2, 7));
+                out[9] = column(byteOf(6, 0), byteOf(7, 0), byteOf(8, 0));
+                out[10] = column(byteOf(6, 1), byteOf(7, 1), byteOf(8, 1));
+                const std::uint64_t below = (n[3]->*bits)[lx], middle = (n[4]->*bits)[lx],
+                                    above = (n[5]->*bits)[lx];
+                if constexpr (std::endian::native == std::endian::little) {
+                    constexpr std::uint64_t kLow = 0x0001000100010001ull;
+                    // Bytes 4h .. 4h + 3 of w into four 16-bit lanes.
+                    auto lanes = [](std::uint64_t w, int h) {
+                        std::uint64_t v = (w >> (32 * h)) & 0xFFFFFFFFull;
+                        v = (v | (v << 16)) & 0x0000FFFF0000FFFFull;
+                        return (v | (v << 8)) & 0x00FF00FF00FF00FFull;
+                    };
+                    for (int h = 0; h < 2; ++h) {
+                        const std::uint64_t four = ((lanes(below, h) >> 7) & kLow) |
+                                                   (lanes(middle, h) << 1) |
+                                                   ((lanes(above, h) & (3 * kLow)) << 9);
+                        std::memcpy(&out[static_cast<std::size_t>(1 + 4 * h)], &four, 8);
+                    }
+                } else {
+                    for (int y = 0; y < kLeafDim; ++y) {
+                        out[static_cast<std::size_t>(y + 1)] =
+                            column(static_cast<unsigned>(below >> (8 * y)) & 0xFFu,
+                                   static_cast<unsigned>(middle >> (8 * y)) & 0xFFu,
+                                   static_cast<unsigned>(above >> (8 * y)) & 0xFFu);
                     }
                 }
-                c.label[x + 1][y + 1] = lab;
-                c.active[x + 1][y + 1] = act;
-            }
+            };
+            build(&LeafBits::label, c.label[static_cast<std::size_t>(x + 1)]);
+            build(&LeafBits::active, c.active[static_cast<std::size_t>(x + 1)]);
         }
     }
 
@@ -322,7 +386,7 @@ private:
         out.used.fill(0);
         out.vertexCount = out.triangleCount = out.centreCount = 0;
         out.before.fill(0);
-        const openvdb::Coord o = mLeaves[i]->origin();
+        const openvdb::Coord o = mOrigins[i];
         // With a box, the cubes here (local -1 .. 7) belong to this leaf or to its -x, -y, -z
         // neighbours; a leaf none of whose cube leaves is in the box has nothing to do.
         if (mBox) {
@@ -404,34 +468,24 @@ private:
         out.triangleCount = triangles;
     }
 
-    // Copies the values of the neighbourhood, one z-run per neighbour leaf.
+    // Copies the values of the neighbourhood, one z-run per neighbour leaf; a missing leaf
+    // reads as the background.
     void loadValues(std::size_t i, Scratch& s) const {
         const LeafBits& b = mBits[i];
-        const ValueT background = mGrid.background();
+        std::array<const ValueT*, 27> data;
+        for (int k = 0; k < 27; ++k)
+            data[k] = b.neighbour[k] >= 0 ? mData[b.neighbour[k]] : mBackgroundLeaf.data();
         for (int x = -1; x < kSpan - 1; ++x) {
             for (int y = -1; y < kSpan - 1; ++y) {
-                const int nx = neighbourOf(x), ny = neighbourOf(y);
                 ValueT* dst = &s.value[valueIndex(x, y, -1)];
                 const int row = localIn(x) * 64 + localIn(y) * 8;
-                const std::int32_t* n = &b.neighbour[nx * 9 + ny * 3];
+                const ValueT* const* n = &data[neighbourOf(x) * 9 + neighbourOf(y) * 3];
                 // z = -1 from the -z neighbour's last voxel, 0 .. 7 from the middle one, 8 and 9
-                // from the +z one's first two.
-                copyRun<1>(n[0], row + 7, background, dst);
-                copyRun<8>(n[1], row, background, dst + 1);
-                copyRun<2>(n[2], row, background, dst + 9);
+                // from the +z one's first two. Fixed counts compile to moves, not calls.
+                dst[0] = n[0][row + 7];
+                std::memcpy(dst + 1, n[1] + row, 8 * sizeof(ValueT));
+                std::memcpy(dst + 9, n[2] + row, 2 * sizeof(ValueT));
             }
-        }
-    }
-
-    // Count values of leaf n from `offset`, or the background where there is no such leaf. A
-    // fixed count lets the copy compile to moves instead of a call (about a tenth of the
-    // extraction time went to memmove calls for these runs).
-    template <int Count>
-    void copyRun(std::int32_t n, int offset, ValueT background, ValueT* dst) const {
-        if (n >= 0) {
-            std::memcpy(dst, mLeaves[n]->buffer().data() + offset, Count * sizeof(ValueT));
-        } else {
-            std::fill_n(dst, Count, background);
         }
     }
 
@@ -547,7 +601,7 @@ private:
     ValueT leafValue(const LeafBits& b, int x, int y, int z) const {
         const std::int32_t n =
             b.neighbour[(1 + (x >> 3)) * 9 + (1 + (y >> 3)) * 3 + (1 + (z >> 3))];
-        return mLeaves[n]->buffer().data()[((x & 7) << 6) | ((y & 7) << 3) | (z & 7)];
+        return mData[n][((x & 7) << 6) | ((y & 7) << 3) | (z & 7)];
     }
 
     // Vertex kCentreVertex + k of exact variant @p ev in the cube with minimum corner (x, y, z):
@@ -644,7 +698,7 @@ private:
     void fill(std::size_t i, Scratch& s, const Target& out) const {
         const LeafEdges& own = mEdges[i];
         const LeafBits& bits = mBits[i];
-        const openvdb::Coord o = mLeaves[i]->origin();
+        const openvdb::Coord o = mOrigins[i];
         if (own.vertexCount == 0 && own.triangleCount == 0) return;
         const auto& table = mc::cubeCases();
         buildColumns(i, s.columns);
@@ -675,6 +729,7 @@ private:
                 const openvdb::Vec3d g =
                     gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
                 if (mFitted) p += facetOffset(s, x, y, z, x1, y1, z1, t, g);
+                s.vertexOf[static_cast<std::size_t>(bit)] = static_cast<std::uint32_t>(v);
                 writeVertex(out, v++, p, g);
             }
         }
@@ -704,11 +759,10 @@ private:
                     if (x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1) {
                         // Inside the leaf (two cubes in three): every edge is its own.
                         const int base = edgeBit(0, x, y, z);
-                        const std::uint64_t start = mVertexStart[i];
                         for (unsigned m = cc.edgeMask; m; m &= m - 1) {
                             const int e = std::countr_zero(m);
-                            vertex[e] = static_cast<std::uint32_t>(
-                                start + own.rank(base + kEdgeBitOffset[e]));
+                            vertex[e] = s.vertexOf[static_cast<std::size_t>(
+                                base + kEdgeBitOffset[static_cast<std::size_t>(e)])];
                         }
                     } else {
                         vertexIds(x, y, z, cc.edgeMask, owner, vertex);
@@ -748,7 +802,10 @@ private:
     std::optional<Vec3d> mOriginChoice;
     std::optional<openvdb::CoordBBox> mBox;
     std::vector<const LeafT*> mLeaves;
-    std::vector<std::pair<openvdb::Coord, std::int32_t>> mByOrigin;  ///< sorted for lookups
+    std::vector<const ValueT*> mData;         ///< each leaf's values
+    std::vector<openvdb::Coord> mOrigins;     ///< and origin (read without the node)
+    std::array<ValueT, 512> mBackgroundLeaf;  ///< what a missing neighbour reads as
+    LeafIndex mByOrigin;
     // Per-leaf state, sized once and written in full by the passes (first touch in parallel).
     Buffer<LeafBits> mBits;
     Buffer<LeafEdges> mEdges;
