@@ -753,11 +753,26 @@ private:
                     const int z = std::countr_zero(cut) - 1;
                     const int cubeCase = c.cubeCase(x, y, z);
                     const mc::CubeCase& cc = table[cubeCase];
+                    const bool decides = mExact && mExactCases[cubeCase].decides;
+                    const bool inside = x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1;
+                    if (inside && !decides) {
+                        // Inside the leaf (two cubes in three) every edge is its own: each
+                        // corner of a triangle is read straight from the leaf's table.
+                        const std::uint32_t* vertexAt = &s.vertexOf[edgeBit(0, x, y, z)];
+                        const std::uint8_t* e = cc.triangles.data();
+                        for (int tri = 0; tri < cc.triangleCount; ++tri, e += 3) {
+                            std::array<std::uint32_t, 3> idx = {vertexAt[kEdgeBitOffset[e[0]]],
+                                                                vertexAt[kEdgeBitOffset[e[1]]],
+                                                                vertexAt[kEdgeBitOffset[e[2]]]};
+                            if (mFlip) std::swap(idx[1], idx[2]);
+                            out.triangles[t++ - out.firstTriangle] = idx;
+                        }
+                        continue;
+                    }
                     // The vertex of each edge the case uses, once per cube (a vertex serves
                     // about two of its triangles).
                     std::array<std::uint32_t, mc::kEdges + mc::kMaxCentres> vertex;
-                    if (x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1) {
-                        // Inside the leaf (two cubes in three): every edge is its own.
+                    if (inside) {
                         const int base = edgeBit(0, x, y, z);
                         for (unsigned m = cc.edgeMask; m; m &= m - 1) {
                             const int e = std::countr_zero(m);
@@ -769,7 +784,7 @@ private:
                     }
                     const std::uint8_t* corners = cc.triangles.data();
                     int count = cc.triangleCount;
-                    if (mExact && mExactCases[cubeCase].decides) {
+                    if (decides) {
                         const mc::ExactVariant& ev =
                             exactVariant(cubeCase, x, y, z, [&](int vx, int vy, int vz) {
                                 return s.value[valueIndex(vx, vy, vz)];
