@@ -45,8 +45,8 @@ constexpr std::array<int, 12> kEdgeBitOffset = [] {
 }();
 
 // Leaf origin -> leaf number, an open-addressing hash table with linear probing, at most
-// half full: a neighbour's lookup is about one probe (a sorted array took a binary search of
-// about 17 steps, each a likely cache miss, for each of the 26).
+// half full: a neighbour's lookup is about one probe, where a search of the sorted origins
+// takes log2(leaves) dependent steps.
 class LeafIndex {
 public:
     void build(const std::vector<openvdb::Coord>& origins) {
@@ -701,6 +701,18 @@ private:
         const openvdb::Coord o = mOrigins[i];
         if (own.vertexCount == 0 && own.triangleCount == 0) return;
         const auto& table = mc::cubeCases();
+        // The border cubes' edges belong to the +x, +y, +z neighbours: fetch what ranks them
+        // while the vertices are made, instead of waiting for it then.
+        for (int k = 1; k < 8; ++k) {
+            const std::int32_t n =
+                bits.neighbour[(1 + cornerOffset(k, 0)) * 9 + (1 + cornerOffset(k, 1)) * 3 +
+                               (1 + cornerOffset(k, 2))];
+            if (n < 0) continue;
+            const auto* edges = reinterpret_cast<const char*>(&mEdges[n]);
+            for (std::size_t at = 0; at < sizeof(LeafEdges); at += 64)
+                __builtin_prefetch(edges + at);
+            __builtin_prefetch(&mVertexStart[n]);
+        }
         buildColumns(i, s.columns);
         // Values for the vertices and, with exact topology, for the cubes that decide, which a
         // leaf can have without owning a vertex (their crossing edges all start next door).
