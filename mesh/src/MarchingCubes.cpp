@@ -153,7 +153,7 @@ public:
         if (vertices > std::numeric_limits<std::uint32_t>::max()) {
             throw ResourceError("mesh would have more than 2^32 vertices; tile the volume");
         }
-        const openvdb::Vec3d first = mGrid.transform().indexToWorld(mLeaves.front()->origin());
+        const openvdb::Vec3d first = mGrid.transform().indexToWorld(mOrigins.front());
         mesh.origin =
             mOriginChoice ? *mOriginChoice : chooseOrigin({first.x(), first.y(), first.z()});
         mOrigin = openvdb::Vec3d(mesh.origin[0], mesh.origin[1], mesh.origin[2]);
@@ -701,12 +701,16 @@ private:
         const openvdb::Coord o = mOrigins[i];
         if (own.vertexCount == 0 && own.triangleCount == 0) return;
         const auto& table = mc::cubeCases();
-        // The border cubes' edges belong to the +x, +y, +z neighbours: fetch what ranks them
-        // while the vertices are made, instead of waiting for it then.
+        // The edges of this leaf's cubes belong to it or to its +x, +y, +z neighbours (corner k
+        // of the 2 x 2 x 2 block of leaves starting here). Those neighbours' ranks of the
+        // border cubes' edges are fetched while the vertices are made, instead of waited for.
+        std::array<std::int32_t, 8> owner;
+        for (int k = 0; k < 8; ++k) {
+            owner[k] = bits.neighbour[(1 + cornerOffset(k, 0)) * 9 + (1 + cornerOffset(k, 1)) * 3 +
+                                      (1 + cornerOffset(k, 2))];
+        }
         for (int k = 1; k < 8; ++k) {
-            const std::int32_t n =
-                bits.neighbour[(1 + cornerOffset(k, 0)) * 9 + (1 + cornerOffset(k, 1)) * 3 +
-                               (1 + cornerOffset(k, 2))];
+            const std::int32_t n = owner[k];
             if (n < 0) continue;
             const auto* edges = reinterpret_cast<const char*>(&mEdges[n]);
             for (std::size_t at = 0; at < sizeof(LeafEdges); at += 64)
@@ -746,13 +750,7 @@ private:
             }
         }
 
-        // Triangles. The edges of this leaf's cubes belong to it or to its +x, +y, +z
-        // neighbours (corner k of the 2 x 2 x 2 block of leaves starting here).
-        std::array<std::int32_t, 8> owner;
-        for (int k = 0; k < 8; ++k) {
-            owner[k] = bits.neighbour[(1 + cornerOffset(k, 0)) * 9 + (1 + cornerOffset(k, 1)) * 3 +
-                                      (1 + cornerOffset(k, 2))];
-        }
+        // Triangles.
         const Columns& c = s.columns;
         std::uint64_t t = mTriangleStart[i];
         // Vertices inside cubes (exact topology) follow the leaf's edge vertices, in cube order.
