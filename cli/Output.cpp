@@ -135,6 +135,7 @@ void writeReport(const Report& report, const std::filesystem::path& path) {
     if (path.empty()) return;
     Report withHeap = report;
     withHeap.setText("heap", heapPages());
+    withHeap.setCount("huge_page_bytes", static_cast<std::int64_t>(hugePageBytes()));
     AtomicFile file(path);
     file.stream() << withHeap.toJson() << "\n";
     file.commit();

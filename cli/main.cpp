@@ -4,12 +4,16 @@
 // 4 resource limit (memory), 5 internal error, 6 `check` found the mesh open or non-manifold,
 // 7 a tiled run stopped at --max-tiles (finish it with --resume), 8 the result is empty (no
 // surface; nothing written unless --allow-empty).
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <new>
 #include <string>
@@ -41,35 +45,65 @@ constexpr int kExitEmpty = 8;
 // from .preinit_array, which the loader runs first of all. VDBRECON_HUGE_PAGES=0, or a
 // MIMALLOC_LARGE_OS_PAGES of the user's, leaves mimalloc at its own settings.
 //
-// It also reserves an arena: mimalloc 2.0 gives the block of each large array (a point
-// attribute, the neighbour lists, a sort's scratch) back to the system when it is freed, so
-// the next one faults in and zeroes fresh pages again, several times the peak over a run;
-// blocks from an arena are reused. The reservation, a quarter of the machine's memory and at
-// most 16 GiB, is address space until used (docs/benchmarks.md, "The heap's arena", has what
-// it gains and what it costs). VDBRECON_HEAP_ARENA=0, or a MIMALLOC_RESERVE_OS_MEMORY of the
-// user's, leaves it out.
+// It also gets an arena: mimalloc 2.0 gives the block of each large array (a point attribute,
+// the neighbour lists, a sort's scratch) back to the system when it is freed, so the next one
+// faults in and zeroes fresh pages again, several times the peak over a run; blocks from an
+// arena are reused. The arena, a quarter of the machine's memory and at most 16 GiB, is address
+// space until used (docs/benchmarks.md, "The heap's arena", has what it gains and what it
+// costs). The process maps it itself, advised for huge pages, rather than through mimalloc's
+// MIMALLOC_RESERVE_OS_MEMORY: mimalloc 2.0.9 maps that reservation a second time to align it and
+// drops the huge-page advice on the way, so every arena page was a 4 KiB one.
+// VDBRECON_HEAP_ARENA=0, or a MIMALLOC_RESERVE_OS_MEMORY of the user's, leaves it out.
 #if VDBRECON_MIMALLOC
-void configureHeap(int, char**, char** envp) {
+struct HeapChoice {
     bool largePages = true, arena = true;
+};
+HeapChoice gHeap;
+bool gArenaAttached = false;
+
+void configureHeap(int, char**, char** envp) {
     for (char** e = envp; e && *e; ++e) {
         const std::string_view entry(*e);
         if (entry == "VDBRECON_HUGE_PAGES=0" || entry.starts_with("MIMALLOC_LARGE_OS_PAGES=")) {
-            largePages = false;
+            gHeap.largePages = false;
         }
         if (entry == "VDBRECON_HEAP_ARENA=0" || entry.starts_with("MIMALLOC_RESERVE_OS_MEMORY=")) {
-            arena = false;
+            gHeap.arena = false;
         }
     }
-    if (largePages) mi_option_set(mi_option_large_os_pages, 1);
-    const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
-    if (arena && pages > 0 && pageSize > 0) {
-        constexpr long kMostKiB = 16L << 20;  // 16 GiB
-        const long kib = std::min(kMostKiB, pages / 4 * (pageSize / 1024));
-        if (kib > 0) mi_option_set(mi_option_reserve_os_memory, kib);
-    }
+    if (gHeap.largePages) mi_option_set(mi_option_large_os_pages, 1);
 }
 [[gnu::section(".preinit_array"), gnu::used]] void (*const kConfigureHeap)(int, char**,
                                                                            char**) = configureHeap;
+
+// Maps the arena and hands it to mimalloc, once mimalloc is running (main() calls it; what was
+// allocated before it, the libraries' static data, is small). Where the mapping fails (an
+// address-space limit), the process runs without an arena.
+void attachArena() {
+    if (!gHeap.arena) return;
+    // mimalloc 2.0 finds a block's segment by masking its address, so an arena must start on a
+    // segment boundary (32 MiB) and hold whole segments; 64 MiB covers both.
+    constexpr std::size_t kAlign = std::size_t(64) << 20;
+    constexpr std::size_t kMost = std::size_t(16) << 30;
+    const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
+    if (pages <= 0 || pageSize <= 0) return;
+    const std::size_t bytes =
+        std::min(kMost, std::size_t(pages) / 4 * std::size_t(pageSize)) / kAlign * kAlign;
+    if (bytes == 0) return;
+    void* mapped = mmap(nullptr, bytes + kAlign, PROT_READ | PROT_WRITE,
+                        MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+    if (mapped == MAP_FAILED) return;
+    const auto start = (reinterpret_cast<std::uintptr_t>(mapped) + kAlign - 1) / kAlign * kAlign;
+    void* arena = reinterpret_cast<void*>(start);
+    // Advice, as mimalloc gives its own segments; failure is harmless.
+    if (mi_option_is_enabled(mi_option_large_os_pages)) madvise(arena, bytes, MADV_HUGEPAGE);
+    // Committed (mapped read-write, zero until touched), so mimalloc never decommits its
+    // blocks: a freed block keeps its pages for the next.
+    gArenaAttached = mi_manage_os_memory(arena, bytes, /*is_committed=*/true, /*is_large=*/false,
+                                         /*is_zero=*/true, /*numa_node=*/-1);
+}
+#else
+void attachArena() {}
 #endif
 
 // MPI, when a launcher started this process, lives as long as main().
@@ -187,6 +221,21 @@ void vdbrecon::cli::addSimplifyOptions(CLI::App* sub, SimplifyRequest& request) 
         ->check(CLI::Range(0.0, 1.0).description("in [0, 1]"));
 }
 
+std::uint64_t vdbrecon::cli::hugePageBytes() {
+    // The kernel's count of this process's anonymous memory on transparent huge pages.
+    std::ifstream rollup("/proc/self/smaps_rollup");
+    std::string key;
+    std::uint64_t kib = 0;
+    while (rollup >> key) {
+        if (key == "AnonHugePages:") {
+            rollup >> kib;
+            return kib * 1024;
+        }
+        rollup.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+    }
+    return 0;
+}
+
 std::string vdbrecon::cli::heapPages() {
 #if VDBRECON_MIMALLOC
     // Whether malloc really is mimalloc's: a library loaded ahead of it (a preload, a
@@ -196,7 +245,7 @@ std::string vdbrecon::cli::heapPages() {
     if (mi_check_owned(probe.get())) {
         std::string name = "mimalloc";
         if (mi_option_is_enabled(mi_option_large_os_pages)) name += ", large pages";
-        if (mi_option_get(mi_option_reserve_os_memory) > 0) name += ", arena";
+        if (gArenaAttached || mi_option_get(mi_option_reserve_os_memory) > 0) name += ", arena";
         return name;
     }
 #endif
@@ -204,6 +253,7 @@ std::string vdbrecon::cli::heapPages() {
 }
 
 int main(int argc, char** argv) {
+    attachArena();
     // Interrupted runs leave no temporary file (finished tiles stay for --resume).
     vdbrecon::removeTemporaryFilesOnSignals();
     const MpiSession mpi(&argc, &argv);

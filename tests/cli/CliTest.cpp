@@ -456,6 +456,32 @@ TEST(Cli, TheHeapIsMimallocOnLargePagesWithAnArenaUnlessToldNotTo) {
 #endif
 }
 
+// The large pages asked for are given: the arena's memory is on huge pages, as the kernel
+// counts them. (mimalloc's own reservation of the arena lost the advice, and every arena page
+// was a 4 KiB one.)
+TEST(Cli, TheDefaultHeapIsOnHugePagesWhereTheKernelHasThem) {
+    const std::string mode = test::readBytes("/sys/kernel/mm/transparent_hugepage/enabled");
+    if (mode.find("[always]") == std::string::npos && mode.find("[madvise]") == std::string::npos)
+        GTEST_SKIP() << "transparent huge pages are off here: " << mode;
+#if !VDBRECON_MIMALLOC
+    GTEST_SKIP() << "built without mimalloc";
+#endif
+    test::TempDir dir;
+    test::writeText(dir / "p.xyz", test::randomPoints(20000, 5));
+    const CliRun run = runCli("reconstruct " + quote(dir / "p.xyz") + " --no-preview -o " +
+                              quote(dir / "m.ply") + " --report " + quote(dir / "r.json"));
+    ASSERT_EQ(run.code, 0) << run.output;
+    const std::string report = test::readBytes(dir / "r.json");
+    auto number = [&](const std::string& key) {
+        const auto at = report.rfind("\"" + key + "\": ");
+        return at == std::string::npos ? -1.0 : std::stod(report.substr(at + key.size() + 4));
+    };
+    const double huge = number("huge_page_bytes"), peak = number("peak_rss_bytes");
+    ASSERT_GT(peak, 0) << report;
+    // Most of what the run allocates; the rest is the libraries' code and data.
+    EXPECT_GE(huge, peak / 8) << "huge pages " << huge << " of a peak of " << peak;
+}
+
 TEST(Cli, AnOutputThatIsTheInputIsRefusedAndTheInputKept) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(500, 3), {' ', false, false, true, false});
