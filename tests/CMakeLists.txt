@@ -21,6 +21,7 @@ endfunction()
 
 vdbrecon_add_suite(vdbrecon_base_tests
     SOURCES base/AtomicFileTest.cpp base/InputFileTest.cpp base/PlyFormatTest.cpp
+            base/RadixSortTest.cpp
     LIBS vdbrecon::base)
 
 # The splat's tests draw their clouds with the engine's test helpers (engine/Clouds.h).

@@ -3,7 +3,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -282,11 +281,8 @@ struct CellGrid {
         struct Entry {
             std::uint64_t key;
             std::uint32_t index;
-            bool operator<(const Entry& o) const {
-                return key != o.key ? key < o.key : index < o.index;
-            }
         };
-        std::vector<Entry> entries(n);
+        Buffer<Entry> entries(n);
         detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t i = r.begin(); i != r.end(); ++i) {
                 const Vec3f& p = cloud.positions[i];
@@ -294,11 +290,16 @@ struct CellGrid {
                               static_cast<std::uint32_t>(i)};
             }
         });
-        if (threaded) {
-            tbb::parallel_sort(entries.begin(), entries.end());
-        } else {
-            std::sort(entries.begin(), entries.end());
-        }
+        // By (key, index): a stable sort of the entries, in index order, by the key with each
+        // axis in only as many bits as its cells need (the same order as the key's).
+        int bits[3];
+        for (int a = 0; a < 3; ++a)
+            bits[a] = std::bit_width(static_cast<std::uint64_t>(cellOf(high, a)));
+        detail::radixSort(threaded, entries, bits[0] + bits[1] + bits[2], [&](const Entry& e) {
+            constexpr std::uint64_t kAxis = 0x1fffff;
+            return (e.key >> 42) << (bits[1] + bits[2]) | ((e.key >> 21) & kAxis) << bits[2] |
+                   (e.key & kAxis);
+        });
         xs.resize(n), ys.resize(n), zs.resize(n), order.resize(n);
         detail::forRange(threaded, n, 4096, [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t t = r.begin(); t != r.end(); ++t) {

@@ -140,52 +140,6 @@ struct WideLayout {
     std::uint32_t point(const Entry& e) const { return e.point; }
 };
 
-// Sorts entries whose points are in increasing order by key (keyBits bits), keeping equal keys
-// in point order, by a parallel least-significant-digit radix sort: a few passes of at most 11
-// bits instead of n log n comparisons. A stable sort has one result, so it does not depend on
-// the threads.
-template <typename Layout>
-void radixSort(bool threaded, const Layout& layout, Buffer<typename Layout::Entry>& entries,
-               int keyBits) {
-    if (keyBits == 0) return;  // one cell: already in point order
-    using Entry = typename Layout::Entry;
-    const std::size_t n = entries.size();
-    constexpr std::size_t kChunk = std::size_t(1) << 16;
-    const std::size_t chunks = (n + kChunk - 1) / kChunk;
-    auto chunkOf = [&](std::size_t c) {
-        return std::pair(c * kChunk, std::min(n, (c + 1) * kChunk));
-    };
-    // An even number of passes leaves the result in `entries`.
-    const int passes = 2 * ((keyBits + 21) / 22), digit = (keyBits + passes - 1) / passes;
-    const std::size_t radix = std::size_t(1) << digit;
-    Buffer<Entry> scratch(n);
-    Entry* from = entries.data();
-    Entry* to = scratch.data();
-    std::vector<std::uint32_t> offsets(chunks * radix);
-    for (int pass = 0; pass < passes; ++pass) {
-        const int shift = pass * digit;
-        auto digitOf = [&](const Entry& e) {
-            return static_cast<std::size_t>(layout.key(e) >> shift) & (radix - 1);
-        };
-        std::fill(offsets.begin(), offsets.end(), 0u);
-        detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t c = r.begin(); c != r.end(); ++c) {
-                const auto [first, last] = chunkOf(c);
-                for (std::size_t i = first; i < last; ++i) ++offsets[c * radix + digitOf(from[i])];
-            }
-        });
-        detail::chunkOffsets(offsets.data(), chunks, radix);
-        detail::forRange(threaded, chunks, 1, [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t c = r.begin(); c != r.end(); ++c) {
-                const auto [first, last] = chunkOf(c);
-                for (std::size_t i = first; i < last; ++i)
-                    to[offsets[c * radix + digitOf(from[i])]++] = from[i];
-            }
-        });
-        std::swap(from, to);
-    }
-}
-
 // The first bucket in [first, last) whose key is not below `key`, searched outward from
 // `first` (exponentially, then by halves): cheap when it lies near, as the next column of
 // cells near a leaf does; a search over all buckets would touch a score of distant ones.
@@ -261,7 +215,8 @@ void bucketInLayout(const Layout& layout, const CellFrame& frame, std::span<cons
             entries[i] = layout.make(frame.key(cell), static_cast<std::uint32_t>(i));
         }
     });
-    radixSort(threaded, layout, entries, frame.keyBits());
+    detail::radixSort(threaded, entries, frame.keyBits(),
+                      [&](const Entry& e) { return layout.key(e); });
     for (std::size_t e = 0; e < n; ++e) {
         const std::uint64_t key = layout.key(entries[e]);
         if (e == 0 || key != layout.key(entries[e - 1])) {
