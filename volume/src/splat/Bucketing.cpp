@@ -1,6 +1,5 @@
 // The splat's steps 1 and 2, and the look-ups of step 3: points into cells, the leaves they
 // reach, the points that reach one leaf (SplatParts.h).
-#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <atomic>
@@ -25,16 +24,6 @@ std::uint8_t directionBin(const Vec3f& n) {
     auto third = [&](int k) { return 3 * n[k] < -a[axis] ? 0 : (3 * n[k] <= a[axis] ? 1 : 2); };
     const int face = 2 * axis + (n[axis] < 0);
     return static_cast<std::uint8_t>(face * 9 + third((axis + 1) % 3) * 3 + third((axis + 2) % 3));
-}
-
-// Sorts leaf keys: integers, so the parallel sort's result does not depend on the threads.
-template <typename It>
-void sortKeys(bool threaded, It first, It last) {
-    if (threaded) {
-        tbb::parallel_sort(first, last);
-    } else {
-        std::sort(first, last);
-    }
 }
 
 // The cell of index coordinate v = floor(p / h + shift), which must fit an int; and of p
@@ -330,7 +319,26 @@ Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed) {
                     for (int z = box[4]; z <= box[5]; ++z) leafKeys[k++] = gridKey(x, y, z);
         }
     });
-    sortKeys(threaded, leafKeys.begin(), leafKeys.end());
+    // Sorted by a radix sort on the keys with each axis in only the bits the leaves span: the
+    // same order as the keys', in a few linear passes. Stretched buckets reach dozens of
+    // leaves each, and a comparison sort of so many keys is a cost of its own.
+    int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, hi[3] = {INT_MIN, INT_MIN, INT_MIN};
+    for (const auto& box : reachBox) {
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], box[2 * a]);
+            hi[a] = std::max(hi[a], box[2 * a + 1]);
+        }
+    }
+    if (!leafKeys.empty()) {
+        int bits[3];
+        for (int a = 0; a < 3; ++a) bits[a] = std::bit_width(static_cast<unsigned>(hi[a] - lo[a]));
+        detail::radixSort(threaded, leafKeys, bits[0] + bits[1] + bits[2], [&](std::uint64_t k) {
+            const auto axis = [&](int shift, int a) {
+                return static_cast<std::uint64_t>(keyAxis(k, shift) - lo[a]);
+            };
+            return axis(42, 0) << (bits[1] + bits[2]) | axis(21, 1) << bits[2] | axis(0, 2);
+        });
+    }
     leafKeys.erase(std::unique(leafKeys.begin(), leafKeys.end()), leafKeys.end());
     return leafKeys;
 }
