@@ -15,10 +15,10 @@ namespace vdbrecon::cli {
 /// Exit code of a tiled run that stopped at --max-tiles (0 .. 6: see main.cpp).
 constexpr int kExitStopped = 7;
 
-/// Which allocator serves this process: "mimalloc, large pages, arena" (the default), with
-/// ", large pages" left out under VDBRECON_HUGE_PAGES=0 and ", arena" under
-/// VDBRECON_HEAP_ARENA=0, or "system" when malloc is another's (a build without mimalloc, a
-/// preloaded allocator or sanitizer). Reports carry it as "heap".
+/// Which allocator serves this process: "mimalloc, large pages" (the default), with ", large
+/// pages" left out under VDBRECON_HUGE_PAGES=0 and ", arena" added under VDBRECON_HEAP_ARENA=1,
+/// or "system" when malloc is another's (a build without mimalloc, a preloaded allocator or
+/// sanitizer). Reports carry it as "heap".
 std::string heapPages();
 /// The bytes of this process's anonymous memory on transparent huge pages, as the kernel
 /// counts them (/proc/self/smaps_rollup; 0 where it has no such file). Reports carry it as

@@ -45,32 +45,33 @@ constexpr int kExitEmpty = 8;
 // from .preinit_array, which the loader runs first of all. VDBRECON_HUGE_PAGES=0, or a
 // MIMALLOC_LARGE_OS_PAGES of the user's, leaves mimalloc at its own settings.
 //
-// It also gets an arena: mimalloc 2.0 gives the block of each large array (a point attribute,
-// the neighbour lists, a sort's scratch) back to the system when it is freed, so the next one
-// faults in and zeroes fresh pages again, several times the peak over a run; blocks from an
-// arena are reused. The arena, a quarter of the machine's memory and at most 16 GiB, is address
-// space until used (docs/benchmarks.md, "The heap's arena", has what it gains and what it
-// costs). The process maps it itself, advised for huge pages, rather than through mimalloc's
-// MIMALLOC_RESERVE_OS_MEMORY: mimalloc 2.0.9 maps that reservation a second time to align it and
-// drops the huge-page advice on the way, so every arena page was a 4 KiB one.
-// VDBRECON_HEAP_ARENA=0, or a MIMALLOC_RESERVE_OS_MEMORY of the user's, leaves it out.
+// VDBRECON_HEAP_ARENA=1 also gives it an arena: mimalloc 2.0 gives the block of each large
+// array (a point attribute, the neighbour lists, a sort's scratch) back to the system when it
+// is freed, so the next one faults in and zeroes fresh pages again; blocks from an arena are
+// reused. The arena, a quarter of the machine's memory and at most 16 GiB, is address space
+// until used. It was the default while its pages were 4 KiB ones; on huge pages it gains at
+// most a few per cent and keeps 15-25 % more memory at the peak (docs/benchmarks.md, "The
+// heap"). The process maps it itself, advised for huge pages, rather than through mimalloc's
+// MIMALLOC_RESERVE_OS_MEMORY: mimalloc 2.0.9 maps that reservation a second time to align it
+// and drops the huge-page advice on the way, so every page of it is a 4 KiB one.
 #if VDBRECON_MIMALLOC
 struct HeapChoice {
-    bool largePages = true, arena = true;
+    bool largePages = true, arena = false;
 };
 HeapChoice gHeap;
 bool gArenaAttached = false;
 
 void configureHeap(int, char**, char** envp) {
+    bool userArena = false;  // the user's own MIMALLOC_RESERVE_OS_MEMORY: theirs is kept
     for (char** e = envp; e && *e; ++e) {
         const std::string_view entry(*e);
         if (entry == "VDBRECON_HUGE_PAGES=0" || entry.starts_with("MIMALLOC_LARGE_OS_PAGES=")) {
             gHeap.largePages = false;
         }
-        if (entry == "VDBRECON_HEAP_ARENA=0" || entry.starts_with("MIMALLOC_RESERVE_OS_MEMORY=")) {
-            gHeap.arena = false;
-        }
+        if (entry == "VDBRECON_HEAP_ARENA=1") gHeap.arena = true;
+        if (entry.starts_with("MIMALLOC_RESERVE_OS_MEMORY=")) userArena = true;
     }
+    if (userArena) gHeap.arena = false;
     if (gHeap.largePages) mi_option_set(mi_option_large_os_pages, 1);
 }
 [[gnu::section(".preinit_array"), gnu::used]] void (*const kConfigureHeap)(int, char**,

@@ -36,8 +36,9 @@
 #         process on the same grids (sphere r=400 voxels; a ~50 M voxel city scene), at 1 and
 #         2 threads; medians of REPEATS runs (default 3).
 #   heap: the allocator candidates on `reconstruct` of the generated city (default 10 M points),
-#         with normals in the file and without: mimalloc on large pages (the executable's
-#         heap), mimalloc on 4 KiB pages (VDBRECON_HUGE_PAGES=0) and jemalloc with transparent
+#         with normals in the file and without: mimalloc on large pages (the executable's heap),
+#         the same with an arena (VDBRECON_HEAP_ARENA=1), mimalloc on 4 KiB pages
+#         (VDBRECON_HUGE_PAGES=0) and jemalloc with transparent
 #         huge pages (preloaded, so it takes every call). Three alternated runs each; wall time,
 #         peak RSS, and the medians of the read, splat and marching-cubes stages. glibc's heap
 #         and TBB's scalable allocator (whose preloaded proxy crashes beside a linked mimalloc)
@@ -192,8 +193,8 @@ PY
         without="$work/city_xyz_$points.ply"
         [ -f "$with" ] || "$build/tests/vdbrecon_make_bench_data" city "$points" "$with"
         [ -f "$without" ] || "$build/tests/vdbrecon_make_bench_data" city-xyz "$points" "$without"
-        names=(mimalloc-large mimalloc jemalloc-thp)
-        envs=("" "VDBRECON_HUGE_PAGES=0"
+        names=(mimalloc-large mimalloc-large-arena mimalloc jemalloc-thp)
+        envs=("" "VDBRECON_HEAP_ARENA=1" "VDBRECON_HUGE_PAGES=0"
               "LD_PRELOAD=$lib/libjemalloc.so.2 MALLOC_CONF=thp:always,metadata_thp:auto")
         run=0
         for _ in 1 2 3; do

@@ -424,7 +424,7 @@ TEST(CliReconstruct, PointsWithNormalsBecomeAMeshAndALevelSet) {
     EXPECT_EQ(kept.vertexCount(), again.vertexCount());
 }
 
-TEST(Cli, TheHeapIsMimallocOnLargePagesWithAnArenaUnlessToldNotTo) {
+TEST(Cli, TheHeapIsMimallocOnLargePagesWithAnArenaWhenAskedFor) {
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(2000, 3));
     const CliRun plain = runCli("convert " + quote(dir / "p.xyz") + " -o " + quote(dir / "a.ply"));
@@ -441,45 +441,53 @@ TEST(Cli, TheHeapIsMimallocOnLargePagesWithAnArenaUnlessToldNotTo) {
         return report.substr(from, report.find('"', from) - from);
     };
 #if VDBRECON_MIMALLOC
-    EXPECT_EQ(heap(""), "mimalloc, large pages, arena");
+    EXPECT_EQ(heap(""), "mimalloc, large pages");
     const std::string mesh = test::readBytes(dir / "m.ply");
-    EXPECT_EQ(heap("VDBRECON_HUGE_PAGES=0"), "mimalloc, arena");
+    EXPECT_EQ(heap("VDBRECON_HUGE_PAGES=0"), "mimalloc");
     EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);  // the heap changes no result
-    EXPECT_EQ(heap("VDBRECON_HEAP_ARENA=0"), "mimalloc, large pages");
+    EXPECT_EQ(heap("VDBRECON_HEAP_ARENA=1"), "mimalloc, large pages, arena");
+    EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);
+    EXPECT_EQ(heap("VDBRECON_HEAP_ARENA=1 VDBRECON_HUGE_PAGES=0"), "mimalloc, arena");
     EXPECT_EQ(test::readBytes(dir / "m.ply"), mesh);
     // A setting of the user's is kept as it is.
-    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=0"), "mimalloc, arena");
-    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=1"), "mimalloc, large pages, arena");
-    EXPECT_EQ(heap("MIMALLOC_RESERVE_OS_MEMORY=0"), "mimalloc, large pages");
+    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=0"), "mimalloc");
+    EXPECT_EQ(heap("MIMALLOC_LARGE_OS_PAGES=1"), "mimalloc, large pages");
+    EXPECT_EQ(heap("MIMALLOC_RESERVE_OS_MEMORY=1GiB"), "mimalloc, large pages, arena");
+    EXPECT_EQ(heap("VDBRECON_HEAP_ARENA=1 MIMALLOC_RESERVE_OS_MEMORY=0"), "mimalloc, large pages");
 #else
     EXPECT_EQ(heap(""), "system");
 #endif
 }
 
-// The large pages asked for are given: the arena's memory is on huge pages, as the kernel
-// counts them. (mimalloc's own reservation of the arena lost the advice, and every arena page
-// was a 4 KiB one.)
-TEST(Cli, TheDefaultHeapIsOnHugePagesWhereTheKernelHasThem) {
-    const std::string mode = test::readBytes("/sys/kernel/mm/transparent_hugepage/enabled");
+// The large pages asked for are given, as the kernel counts them, with the arena and without.
+// (mimalloc's own reservation of an arena, MIMALLOC_RESERVE_OS_MEMORY, loses the advice: its
+// pages are 4 KiB ones.)
+TEST(Cli, TheHeapIsOnHugePagesWhereTheKernelHasThem) {
+    std::ifstream modeFile("/sys/kernel/mm/transparent_hugepage/enabled");
+    std::string mode;
+    std::getline(modeFile, mode);
     if (mode.find("[always]") == std::string::npos && mode.find("[madvise]") == std::string::npos)
-        GTEST_SKIP() << "transparent huge pages are off here: " << mode;
+        GTEST_SKIP() << "transparent huge pages are off or unknown here: '" << mode << "'";
 #if !VDBRECON_MIMALLOC
     GTEST_SKIP() << "built without mimalloc";
 #endif
     test::TempDir dir;
     test::writeText(dir / "p.xyz", test::randomPoints(20000, 5));
-    const CliRun run = runCli("reconstruct " + quote(dir / "p.xyz") + " --no-preview -o " +
-                              quote(dir / "m.ply") + " --report " + quote(dir / "r.json"));
-    ASSERT_EQ(run.code, 0) << run.output;
-    const std::string report = test::readBytes(dir / "r.json");
-    auto number = [&](const std::string& key) {
-        const auto at = report.rfind("\"" + key + "\": ");
-        return at == std::string::npos ? -1.0 : std::stod(report.substr(at + key.size() + 4));
-    };
-    const double huge = number("huge_page_bytes"), peak = number("peak_rss_bytes");
-    ASSERT_GT(peak, 0) << report;
-    // Most of what the run allocates; the rest is the libraries' code and data.
-    EXPECT_GE(huge, peak / 8) << "huge pages " << huge << " of a peak of " << peak;
+    for (const std::string env : {"", "VDBRECON_HEAP_ARENA=1"}) {
+        const CliRun run = runCli("reconstruct " + quote(dir / "p.xyz") + " --no-preview -o " +
+                                      quote(dir / "m.ply") + " --report " + quote(dir / "r.json"),
+                                  env);
+        ASSERT_EQ(run.code, 0) << run.output;
+        const std::string report = test::readBytes(dir / "r.json");
+        auto number = [&](const std::string& key) {
+            const auto at = report.rfind("\"" + key + "\": ");
+            return at == std::string::npos ? -1.0 : std::stod(report.substr(at + key.size() + 4));
+        };
+        const double huge = number("huge_page_bytes"), peak = number("peak_rss_bytes");
+        ASSERT_GT(peak, 0) << report;
+        // Much of what the run allocates; the rest is the libraries' code and data.
+        EXPECT_GE(huge, peak / 8) << env << ": huge pages " << huge << " of a peak of " << peak;
+    }
 }
 
 TEST(Cli, AnOutputThatIsTheInputIsRefusedAndTheInputKept) {
