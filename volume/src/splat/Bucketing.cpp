@@ -319,24 +319,24 @@ Buffer<std::uint64_t> reachedLeaves(bool threaded, BucketedPoints& bucketed) {
                     for (int z = box[4]; z <= box[5]; ++z) leafKeys[k++] = gridKey(x, y, z);
         }
     });
-    // Sorted by a radix sort on the keys with each axis in only the bits the leaves span: the
-    // same order as the keys', in a few linear passes. Stretched buckets reach dozens of
-    // leaves each, and a comparison sort of so many keys is a cost of its own.
-    int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, hi[3] = {INT_MIN, INT_MIN, INT_MIN};
+    // Sorted by a radix sort on the leaves' own frame (a CellFrame of leaf coordinates, each
+    // axis in only the bits the leaves span): the same order as the keys', in a few linear
+    // passes. Stretched buckets reach dozens of leaves each, and a comparison sort of so many
+    // keys is a cost of its own.
+    CellFrame leaves{{INT_MAX, INT_MAX, INT_MAX}, {0, 0, 0}};
+    int hi[3] = {INT_MIN, INT_MIN, INT_MIN};
     for (const auto& box : reachBox) {
         for (int a = 0; a < 3; ++a) {
-            lo[a] = std::min(lo[a], box[2 * a]);
+            leaves.lo[a] = std::min(leaves.lo[a], box[2 * a]);
             hi[a] = std::max(hi[a], box[2 * a + 1]);
         }
     }
     if (!leafKeys.empty()) {
-        int bits[3];
-        for (int a = 0; a < 3; ++a) bits[a] = std::bit_width(static_cast<unsigned>(hi[a] - lo[a]));
-        detail::radixSort(threaded, leafKeys, bits[0] + bits[1] + bits[2], [&](std::uint64_t k) {
-            const auto axis = [&](int shift, int a) {
-                return static_cast<std::uint64_t>(keyAxis(k, shift) - lo[a]);
-            };
-            return axis(42, 0) << (bits[1] + bits[2]) | axis(21, 1) << bits[2] | axis(0, 2);
+        for (int a = 0; a < 3; ++a)
+            leaves.bits[a] = std::bit_width(static_cast<unsigned>(hi[a] - leaves.lo[a]));
+        detail::radixSort(threaded, leafKeys, leaves.keyBits(), [&](std::uint64_t k) {
+            const int leaf[3] = {keyAxis(k, 42), keyAxis(k, 21), keyAxis(k, 0)};
+            return leaves.key(leaf);
         });
     }
     leafKeys.erase(std::unique(leafKeys.begin(), leafKeys.end()), leafKeys.end());
