@@ -49,9 +49,10 @@ constexpr int kExitEmpty = 8;
 // array (a point attribute, the neighbour lists, a sort's scratch) back to the system when it
 // is freed, so the next one faults in and zeroes fresh pages again; blocks from an arena are
 // reused. The arena, a quarter of the machine's memory and at most 16 GiB, is address space
-// until used. It was the default while its pages were 4 KiB ones; on huge pages it gains at
-// most a few per cent and keeps 15-27 % more memory at the peak (docs/benchmarks.md, "The
-// heap"). The process maps it itself, advised for huge pages, rather than through mimalloc's
+// until used. It is off by default: on huge pages there are few faults left for it to save,
+// and the blocks it keeps raise the peak (docs/benchmarks.md, "The heap: huge pages without
+// the arena", has the figures).
+// The process maps it itself, advised for huge pages, rather than through mimalloc's
 // MIMALLOC_RESERVE_OS_MEMORY: mimalloc 2.0.9 maps that reservation a second time to align it
 // and drops the huge-page advice on the way, so every page of it is a 4 KiB one.
 #if VDBRECON_MIMALLOC
