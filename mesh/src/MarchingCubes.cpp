@@ -44,6 +44,48 @@ constexpr std::array<int, 12> kEdgeBitOffset = [] {
     return offset;
 }();
 
+// Eight 16-bit columns (y = y0 .. y0 + 7) at once; GCC and Clang compile these to the target's
+// vector instructions or to scalar code.
+using U16x8 = std::uint16_t __attribute__((vector_size(16)));
+using U8x8 = std::uint8_t __attribute__((vector_size(8)));
+
+inline U16x8 load8(const std::uint16_t* p) {
+    U16x8 v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+inline void store8(std::uint16_t* p, U16x8 v) {
+    std::memcpy(p, &v, sizeof v);
+}
+// The low byte of lane y as byte y (bits 8y .. 8y + 7) of a word.
+inline std::uint64_t lowBytes(U16x8 v) {
+    const U8x8 bytes = __builtin_convertvector(v, U8x8);
+    std::uint64_t word;
+    std::memcpy(&word, &bytes, sizeof word);
+    if constexpr (std::endian::native == std::endian::big) word = __builtin_bswap64(word);
+    return word;
+}
+
+// The complete cubes cut by the surface among the leaf's own cubes in the cube columns at
+// (x, y), y = 0 .. 7: lane y, bit z + 1 for the cube with minimum corner z, z in 0 .. 7. A cube
+// is complete when its eight corners are active, and cut when they are not all of one label.
+inline U16x8 ownedCuts(const Columns& c, int x) {
+    const std::uint16_t* a0 = c.active[static_cast<std::size_t>(x + 1)].data() + 1;
+    const std::uint16_t* a1 = c.active[static_cast<std::size_t>(x + 2)].data() + 1;
+    const std::uint16_t* l0 = c.label[static_cast<std::size_t>(x + 1)].data() + 1;
+    const std::uint16_t* l1 = c.label[static_cast<std::size_t>(x + 2)].data() + 1;
+    const U16x8 a = load8(a0) & load8(a1) & load8(a0 + 1) & load8(a1 + 1);
+    const U16x8 any = load8(l0) | load8(l1) | load8(l0 + 1) | load8(l1 + 1);
+    const U16x8 all = load8(l0) & load8(l1) & load8(l0 + 1) & load8(l1 + 1);
+    return (a & (a >> 1)) & (any | (any >> 1)) & ~(all & (all >> 1)) & 0x1FEu;
+}
+
+inline bool anyLane(U16x8 v) {
+    std::uint64_t w[2];
+    std::memcpy(w, &v, sizeof w);
+    return (w[0] | w[1]) != 0;
+}
+
 // Leaf origin -> leaf number, an open-addressing hash table with linear probing, at most
 // half full: a neighbour's lookup is about one probe, where a search of the sorted origins
 // takes log2(leaves) dependent steps.
@@ -126,6 +168,7 @@ public:
         mBits.resize(mLeaves.size());
         mEdges.resize(mLeaves.size());
         setUpTransform();
+        setUpCases();
     }
 
     /// The mesh; or, with @p sink, an empty one, the mesh having gone to the sink.
@@ -136,7 +179,11 @@ public:
             return mesh;
         }
         // Pass 0: bits and neighbours.
-        forEachLeaf([this](std::size_t i, Scratch&) { classify(i); });
+        detail::forRange(mThreaded, mLeaves.size(), 32,
+                         [this](const tbb::blocked_range<std::size_t>& r) {
+                             for (std::size_t i = r.begin(); i != r.end(); ++i)
+                                 classify(i, i > r.begin());
+                         });
         // Pass 1: which owned edges carry a vertex, how many triangles each leaf makes.
         forEachLeaf([this](std::size_t i, Scratch& s) { count(i, s); });
         // Exclusive scans: leaf i writes vertices [mVertexStart[i], ...) and triangles
@@ -157,6 +204,7 @@ public:
         mesh.origin =
             mOriginChoice ? *mOriginChoice : chooseOrigin({first.x(), first.y(), first.z()});
         mOrigin = openvdb::Vec3d(mesh.origin[0], mesh.origin[1], mesh.origin[2]);
+        mShift = mW0 - mOrigin;
         if (sink) {
             sink->begin(mesh.origin, vertices, triangles);
             fillInto(*sink, vertices, triangles);
@@ -213,13 +261,16 @@ private:
     // Whether the cubes of the leaf at @p o are to be meshed.
     bool meshesLeaf(const openvdb::Coord& o) const { return !mBox || mBox->isInside(o); }
 
+    // A z-row of the neighbourhood's values takes 16 slots, z = 0 .. 7 at 4 .. 11 (16-byte
+    // aligned for floats), so that a row is copied with aligned moves.
+    static constexpr int kRow = 16;
+
     // Per-task scratch, never shared.
     struct Scratch {
         Columns columns;
-        std::array<ValueT, kSpan * kSpan * kSpan> value;
-        std::array<openvdb::Vec3d, 9 * 9 * 9> gradient;  ///< at corners 0 .. 8, when known
-        std::array<std::uint8_t, 9 * 9 * 9> haveGradient;
-        std::array<double, 9 * 9 * 9> laplacian;      ///< with the gradient, for fitted vertices
+        alignas(64) std::array<ValueT, kSpan * kSpan * kRow> value;  ///< at valueIndex()
+        std::array<openvdb::Vec3d, 9 * 9 * 9> gradient;  ///< at the corners of used edges
+        std::array<double, 9 * 9 * 9> laplacian;         ///< with the gradient, for fitted vertices
         std::array<std::uint32_t, 3 * 512> vertexOf;  ///< the leaf's vertex of each used edge bit
     };
 
@@ -227,7 +278,7 @@ private:
     static int cornerIndex(int x, int y, int z) { return (x * 9 + y) * 9 + z; }
 
     static int valueIndex(int x, int y, int z) {
-        return ((x + 1) * kSpan + (y + 1)) * kSpan + (z + 1);
+        return ((x + 1) * kSpan + (y + 1)) * kRow + (z + 4);
     }
 
     // Where fill() puts vertices and triangles: mesh vertex v at positions[v - firstVertex]
@@ -276,6 +327,21 @@ private:
         detail::forRange(mThreaded, mLeaves.size(), 32, range);
     }
 
+    void setUpCases() {
+        const auto& table = mc::cubeCases();
+        for (int c = 0; c < 256; ++c) {
+            CaseEntry& entry = mCases[static_cast<std::size_t>(c)];
+            entry.triangleCount = table[c].triangleCount;
+            entry.decides = mExact && mExactCases[c].decides;
+            for (int k = 0; k < 3 * table[c].triangleCount; ++k) {
+                // A mirroring transform swaps each triangle's last two corners.
+                const int from = !mFlip || k % 3 == 0 ? k : k - k % 3 + 3 - k % 3;
+                entry.corner[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>(
+                    kEdgeBitOffset[table[c].triangles[static_cast<std::size_t>(from)]]);
+            }
+        }
+    }
+
     void setUpTransform() {
         const openvdb::math::Transform& xform = mGrid.transform();
         mLinear = xform.isLinear();
@@ -290,12 +356,31 @@ private:
             mJ[a] = xform.indexToWorld(e) - mW0;
             mIJT[a] = xform.baseMap()->applyIJT(e);
         }
+        // Axis-aligned maps (scale and translation, the usual case): the other terms of the
+        // products are exact zeros, so skipping them gives the same values.
+        mDiagonal = true;
+        for (int a = 0; a < 3; ++a) {
+            for (int b = 0; b < 3; ++b) {
+                if (a != b) mDiagonal = mDiagonal && mJ[a][b] == 0.0 && mIJT[a][b] == 0.0;
+            }
+        }
     }
 
-    void classify(std::size_t i) {
+    // Leaves' values are read in tree order, each from its own allocation: a leaf a little
+    // ahead is asked for while this one is worked on, as the hardware does not run ahead
+    // across allocations.
+    static void prefetchValues(const ValueT* v) {
+        const auto* bytes = reinterpret_cast<const char*>(v);
+        for (std::size_t at = 0; at < 512 * sizeof(ValueT); at += 64)
+            __builtin_prefetch(bytes + at);
+    }
+
+    // Pass 0 for leaf i; @p afterPrevious: leaf i - 1's pass 0 is done (by this task).
+    void classify(std::size_t i, bool afterPrevious) {
         const LeafT& leaf = *mLeaves[i];
         LeafBits& b = mBits[i];
         const ValueT* v = mData[i];
+        if (i + 2 < mData.size()) prefetchValues(mData[i + 2]);
         // Compare into bytes (vectorizes), then pack eight 0/1 bytes into eight bits with one
         // multiply: byte j of x lands in bit 56 + j of x * 0x0102040810204080.
         alignas(8) std::uint8_t flags[64];
@@ -312,12 +397,19 @@ private:
             b.active[w] = leaf.getValueMask().template getWord<std::uint64_t>(w);
         }
         const openvdb::Coord o = mOrigins[i];
+        // Leaves come in tree order, so the one before is often the -z neighbour, whose
+        // neighbours at dz = 0, +1 are this leaf's at dz = -1, 0: only the nine at dz = +1 are
+        // then looked up.
+        const bool below = afterPrevious && mOrigins[i - 1] == o.offsetBy(0, 0, -kLeafDim);
         for (int k = 0; k < 27; ++k) {
-            b.neighbour[k] =
-                k == 13
-                    ? static_cast<std::int32_t>(i)
-                    : mByOrigin.find(o.offsetBy((k / 9 - 1) * kLeafDim, (k / 3 % 3 - 1) * kLeafDim,
-                                                (k % 3 - 1) * kLeafDim));
+            if (k == 13) {
+                b.neighbour[k] = static_cast<std::int32_t>(i);
+            } else if (below && k % 3 != 2) {
+                b.neighbour[k] = mBits[i - 1].neighbour[k + 1];
+            } else {
+                b.neighbour[k] = mByOrigin.find(o.offsetBy(
+                    (k / 9 - 1) * kLeafDim, (k / 3 % 3 - 1) * kLeafDim, (k % 3 - 1) * kLeafDim));
+            }
         }
     }
 
@@ -410,49 +502,59 @@ private:
             }
         }
         // Complete, meshed cubes with minimum corner (x, y, z), x, y, z in -1 .. 7: bit z + 1
-        // of cube[x + 1][y + 1].
-        std::uint16_t cube[kLeafDim + 1][kLeafDim + 1];
-        for (int x = -1; x < kLeafDim; ++x) {
-            for (int y = -1; y < kLeafDim; ++y) {
-                const unsigned a =
-                    c.act(x, y) & c.act(x + 1, y) & c.act(x, y + 1) & c.act(x + 1, y + 1);
-                cube[x + 1][y + 1] =
-                    static_cast<std::uint16_t>(a & (a >> 1) & meshed[x >= 0][y >= 0]);
+        // of cube[x + 1][y + 1]. The columns of eight consecutive y are one vector: y = -1 .. 6
+        // and y = 0 .. 7 (the overlap is written twice, alike).
+        alignas(16) std::uint16_t cube[kLeafDim + 1][kLeafDim + 2];
+        U16x8 meshedLow[2], meshedHigh[2];
+        for (int nx = 0; nx < 2; ++nx) {
+            for (int lane = 0; lane < 8; ++lane) {
+                meshedLow[nx][lane] = meshed[nx][lane > 0];
+                meshedHigh[nx][lane] = meshed[nx][1];
             }
         }
-        auto at = [&](int x, int y) -> unsigned { return cube[x + 1][y + 1]; };
+        for (int x = -1; x < kLeafDim; ++x) {
+            const std::uint16_t* a0 = c.active[static_cast<std::size_t>(x + 1)].data();
+            const std::uint16_t* a1 = c.active[static_cast<std::size_t>(x + 2)].data();
+            const U16x8 low = load8(a0) & load8(a0 + 1) & load8(a1) & load8(a1 + 1);
+            const U16x8 high = load8(a0 + 1) & load8(a0 + 2) & load8(a1 + 1) & load8(a1 + 2);
+            store8(&cube[x + 1][0], low & (low >> 1) & meshedLow[x >= 0]);
+            store8(&cube[x + 1][1], high & (high >> 1) & meshedHigh[x >= 0]);
+        }
+        // Bit z + 1 of each lane y: the edge from (x, y, z) along the axis; z in 0 .. 7.
         for (int x = 0; x < kLeafDim; ++x) {
-            for (int y = 0; y < kLeafDim; ++y) {
-                const unsigned lab = c.lab(x, y);
-                // Bit z + 1 of each mask: the edge from (x, y, z) along the axis; z in 0 .. 7.
-                const unsigned zCubes = at(x - 1, y - 1) | at(x, y - 1) | at(x - 1, y) | at(x, y);
-                const unsigned zUsed = (lab ^ (lab >> 1)) & zCubes;
-                const unsigned xCubes = at(x, y - 1) | at(x, y);
-                const unsigned xUsed = (lab ^ c.lab(x + 1, y)) & (xCubes | (xCubes << 1));
-                const unsigned yCubes = at(x - 1, y) | at(x, y);
-                const unsigned yUsed = (lab ^ c.lab(x, y + 1)) & (yCubes | (yCubes << 1));
-                const int shift = 8 * y;
-                out.used[0 * kLeafDim + x] |= std::uint64_t{(xUsed >> 1) & 0xFFu} << shift;
-                out.used[1 * kLeafDim + x] |= std::uint64_t{(yUsed >> 1) & 0xFFu} << shift;
-                out.used[2 * kLeafDim + x] |= std::uint64_t{(zUsed >> 1) & 0xFFu} << shift;
-            }
+            const std::uint16_t* l0 = c.label[static_cast<std::size_t>(x + 1)].data();
+            const U16x8 lab = load8(l0 + 1);
+            const U16x8 here = load8(&cube[x + 1][1]), belowY = load8(&cube[x + 1][0]);
+            const U16x8 belowX = load8(&cube[x][1]), belowXY = load8(&cube[x][0]);
+            const U16x8 zCubes = belowXY | belowY | belowX | here;
+            const U16x8 zUsed = (lab ^ (lab >> 1)) & zCubes;
+            const U16x8 xCubes = belowY | here;
+            const U16x8 xUsed = (lab ^ load8(c.label[static_cast<std::size_t>(x + 2)].data() + 1)) &
+                                (xCubes | (xCubes << 1));
+            const U16x8 yCubes = belowX | here;
+            const U16x8 yUsed = (lab ^ load8(l0 + 2)) & (yCubes | (yCubes << 1));
+            out.used[0 * kLeafDim + x] = lowBytes(xUsed >> 1);
+            out.used[1 * kLeafDim + x] = lowBytes(yUsed >> 1);
+            out.used[2 * kLeafDim + x] = lowBytes(zUsed >> 1);
         }
         std::uint32_t triangles = 0, centres = 0;
         if (meshesLeaf(o)) {
-            const auto& table = mc::cubeCases();
             const LeafBits& b = mBits[i];
             auto value = [&](int vx, int vy, int vz) { return leafValue(b, vx, vy, vz); };
             for (int x = 0; x < kLeafDim; ++x) {
+                const U16x8 cuts = ownedCuts(c, x);
+                if (!anyLane(cuts)) continue;
                 for (int y = 0; y < kLeafDim; ++y) {
-                    for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
+                    for (unsigned cut = cuts[y]; cut; cut &= cut - 1) {
                         const int z = std::countr_zero(cut) - 1;
                         const int cubeCase = c.cubeCase(x, y, z);
-                        if (mExact && mExactCases[cubeCase].decides) {
+                        const CaseEntry& entry = mCases[static_cast<std::size_t>(cubeCase)];
+                        if (entry.decides) {
                             const mc::ExactVariant& ev = exactVariant(cubeCase, x, y, z, value);
                             triangles += ev.triangleCount;
                             centres += ev.centreCount;
                         } else {
-                            triangles += table[cubeCase].triangleCount;
+                            triangles += entry.triangleCount;
                         }
                     }
                 }
@@ -469,34 +571,43 @@ private:
     }
 
     // Copies the values of the neighbourhood, one z-run per neighbour leaf; a missing leaf
-    // reads as the background.
+    // reads as the background. The 3 x 3 blocks of rows that come from one column of
+    // neighbours (x and y each -1, 0 .. 7 or 8 .. 9) are copied in turn, so that the sources
+    // are fixed within a block.
     void loadValues(std::size_t i, Scratch& s) const {
         const LeafBits& b = mBits[i];
         std::array<const ValueT*, 27> data;
         for (int k = 0; k < 27; ++k)
             data[k] = b.neighbour[k] >= 0 ? mData[b.neighbour[k]] : mBackgroundLeaf.data();
-        for (int x = -1; x < kSpan - 1; ++x) {
-            for (int y = -1; y < kSpan - 1; ++y) {
-                ValueT* dst = &s.value[valueIndex(x, y, -1)];
-                const int row = localIn(x) * 64 + localIn(y) * 8;
-                const ValueT* const* n = &data[neighbourOf(x) * 9 + neighbourOf(y) * 3];
-                // z = -1 from the -z neighbour's last voxel, 0 .. 7 from the middle one, 8 and 9
-                // from the +z one's first two. Fixed counts compile to moves, not calls.
-                dst[0] = n[0][row + 7];
-                std::memcpy(dst + 1, n[1] + row, 8 * sizeof(ValueT));
-                std::memcpy(dst + 9, n[2] + row, 2 * sizeof(ValueT));
+        static constexpr int kFirst[3] = {-1, 0, kLeafDim}, kEnd[3] = {0, kLeafDim, kSpan - 1};
+        for (int bx = 0; bx < 3; ++bx) {
+            for (int by = 0; by < 3; ++by) {
+                const ValueT* const* n = &data[bx * 9 + by * 3];
+                const ValueT *below = n[0], *middle = n[1], *above = n[2];
+                for (int x = kFirst[bx]; x < kEnd[bx]; ++x) {
+                    for (int y = kFirst[by]; y < kEnd[by]; ++y) {
+                        ValueT* dst = &s.value[valueIndex(x, y, 0)];
+                        const int row = localIn(x) * 64 + localIn(y) * 8;
+                        // z = -1 from the -z neighbour's last voxel, 0 .. 7 from the middle
+                        // one, 8 and 9 from the +z one's first two. Fixed counts compile to
+                        // moves, not calls.
+                        dst[-1] = below[row + 7];
+                        std::memcpy(dst, middle + row, 8 * sizeof(ValueT));
+                        std::memcpy(dst + 8, above + row, 2 * sizeof(ValueT));
+                    }
+                }
             }
         }
     }
 
-    // Index-space gradient at corner (x, y, z) in 0 .. 8: central differences, one-sided
-    // where a neighbour lies outside the band.
-    const openvdb::Vec3d& gradient(Scratch& s, int x, int y, int z) const {
+    // Index-space gradient at corner (x, y, z) in 0 .. 8 into the scratch's cache, with the
+    // Laplacian for fitted vertices: central differences, one-sided where a neighbour lies
+    // outside the band.
+    void computeGradient(Scratch& s, int x, int y, int z) const {
         const int gi = cornerIndex(x, y, z);
-        if (s.haveGradient[gi]) return s.gradient[gi];
         const Columns& c = s.columns;
         const int at = valueIndex(x, y, z);
-        const int step[3] = {kSpan * kSpan, kSpan, 1};
+        const int step[3] = {kSpan * kRow, kRow, 1};
         const bool lo[3] = {c.on(x - 1, y, z), c.on(x, y - 1, z), c.on(x, y, z - 1)};
         const bool hi[3] = {c.on(x + 1, y, z), c.on(x, y + 1, z), c.on(x, y, z + 1)};
         openvdb::Vec3d g;
@@ -508,8 +619,37 @@ private:
             if (mFitted && lo[a] && hi[a]) laplacian += vl + vh - 2.0 * v;
         }
         s.laplacian[gi] = laplacian;
-        s.haveGradient[gi] = 1;
-        return s.gradient[gi] = g;
+        s.gradient[gi] = g;
+    }
+
+    // The gradients at both ends of every edge in @p own.used, each computed once. Corners
+    // (x, y, z) with x, y, z in 0 .. 7 are bit y * 8 + z of inner[x], as in the edge words; an
+    // edge's upper end may have one coordinate 8 (never two): (x, 8, z) is bit z of
+    // rowY8[x], (x, y, 8) bit y of rowZ8[x].
+    void cornerGradients(const LeafEdges& own, Scratch& s) const {
+        constexpr std::uint64_t kByteLow = 0x0101010101010101ull;
+        std::array<std::uint64_t, kLeafDim + 1> inner{};
+        std::array<unsigned, kLeafDim + 1> rowY8{}, rowZ8{};
+        for (int x = 0; x < kLeafDim; ++x) {
+            const std::uint64_t ex = own.used[x], ey = own.used[kLeafDim + x],
+                                ez = own.used[2 * kLeafDim + x];
+            inner[x] |= ex | ey | (ey << 8) | ez | ((ez << 1) & ~kByteLow);
+            inner[x + 1] |= ex;
+            rowY8[x] = static_cast<unsigned>(ey >> 56);
+            // Bit 7 of each byte y to bit y.
+            rowZ8[x] =
+                static_cast<unsigned>((((ez >> 7) & kByteLow) * 0x0102040810204080ull) >> 56);
+        }
+        for (int x = 0; x <= kLeafDim; ++x) {
+            for (std::uint64_t m = inner[x]; m; m &= m - 1) {
+                const int b = std::countr_zero(m);
+                computeGradient(s, x, b >> 3, b & 7);
+            }
+            for (unsigned m = rowY8[x]; m; m &= m - 1)
+                computeGradient(s, x, kLeafDim, std::countr_zero(m));
+            for (unsigned m = rowZ8[x]; m; m &= m - 1)
+                computeGradient(s, x, std::countr_zero(m), kLeafDim);
+        }
     }
 
     // The crossing of the edge from (x, y, z) along @p axis as the cubic through the four
@@ -565,8 +705,11 @@ private:
     void writeVertex(const Target& out, std::uint64_t v, const openvdb::Vec3d& p,
                      const openvdb::Vec3d& g) const {
         openvdb::Vec3d world, n;
-        if (mLinear) {
-            world = (mW0 - mOrigin) + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
+        if (mDiagonal) {
+            world = mShift + openvdb::Vec3d(mJ[0][0] * p.x(), mJ[1][1] * p.y(), mJ[2][2] * p.z());
+            n = openvdb::Vec3d(mIJT[0][0] * g.x(), mIJT[1][1] * g.y(), mIJT[2][2] * g.z());
+        } else if (mLinear) {
+            world = mShift + mJ[0] * p.x() + mJ[1] * p.y() + mJ[2] * p.z();
             n = mIJT[0] * g.x() + mIJT[1] * g.y() + mIJT[2] * g.z();
         } else {
             world = mGrid.transform().indexToWorld(p) - mOrigin;
@@ -717,13 +860,23 @@ private:
                 __builtin_prefetch(edges + at);
             __builtin_prefetch(&mVertexStart[n]);
         }
+        // And the values of a leaf a little ahead, with the slabs of its +x neighbours that it
+        // reads (their x = 0, 1), which no leaf has read since pass 0.
+        if (i + 2 < mData.size()) {
+            prefetchValues(mData[i + 2]);
+            const LeafBits& next = mBits[i + 2];
+            for (int k = 18; k < 27; ++k) {
+                if (next.neighbour[k] < 0) continue;
+                const auto* bytes = reinterpret_cast<const char*>(mData[next.neighbour[k]]);
+                for (std::size_t at = 0; at < 128 * sizeof(ValueT); at += 64)
+                    __builtin_prefetch(bytes + at);
+            }
+        }
         buildColumns(i, s.columns);
         // Values for the vertices and, with exact topology, for the cubes that decide, which a
         // leaf can have without owning a vertex (their crossing edges all start next door).
         loadValues(i, s);
-        if (own.vertexCount > 0) {
-            std::fill(s.haveGradient.begin(), s.haveGradient.end(), std::uint8_t{0});
-        }
+        if (own.vertexCount > 0) cornerGradients(own, s);
 
         // Vertices, in the order of the owned-edge bits.
         std::uint64_t v = mVertexStart[i];
@@ -742,8 +895,8 @@ private:
                     t = 1.0 - kCornerGap;
                 openvdb::Vec3d p(o.x() + x, o.y() + y, o.z() + z);
                 p[axis] += t;
-                const openvdb::Vec3d g =
-                    gradient(s, x, y, z) * (1.0 - t) + gradient(s, x1, y1, z1) * t;
+                const openvdb::Vec3d g = s.gradient[cornerIndex(x, y, z)] * (1.0 - t) +
+                                         s.gradient[cornerIndex(x1, y1, z1)] * t;
                 if (mFitted) p += facetOffset(s, x, y, z, x1, y1, z1, t, g);
                 s.vertexOf[static_cast<std::size_t>(bit)] = static_cast<std::uint32_t>(v);
                 writeVertex(out, v++, p, g);
@@ -757,28 +910,29 @@ private:
         std::uint64_t centre = mVertexStart[i] + own.vertexCount - own.centreCount;
         if (own.triangleCount == 0) return;
         for (int x = 0; x < kLeafDim; ++x) {
+            // Owned cubes only: z >= 0, i.e. bits 1 .. 8.
+            const U16x8 cuts = ownedCuts(c, x);
+            if (!anyLane(cuts)) continue;
             for (int y = 0; y < kLeafDim; ++y) {
-                // Owned cubes only: z >= 0, i.e. bits 1 .. 8.
-                for (unsigned cut = c.cutCubes(x, y) & ~1u; cut; cut &= cut - 1) {
+                for (unsigned cut = cuts[y]; cut; cut &= cut - 1) {
                     const int z = std::countr_zero(cut) - 1;
                     const int cubeCase = c.cubeCase(x, y, z);
-                    const mc::CubeCase& cc = table[cubeCase];
-                    const bool decides = mExact && mExactCases[cubeCase].decides;
+                    const CaseEntry& entry = mCases[static_cast<std::size_t>(cubeCase)];
+                    const bool decides = entry.decides;
                     const bool inside = x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1;
                     if (inside && !decides) {
                         // Inside the leaf (two cubes in three) every edge is its own: each
                         // corner of a triangle is read straight from the leaf's table.
                         const std::uint32_t* vertexAt = &s.vertexOf[edgeBit(0, x, y, z)];
-                        const std::uint8_t* e = cc.triangles.data();
-                        for (int tri = 0; tri < cc.triangleCount; ++tri, e += 3) {
-                            std::array<std::uint32_t, 3> idx = {vertexAt[kEdgeBitOffset[e[0]]],
-                                                                vertexAt[kEdgeBitOffset[e[1]]],
-                                                                vertexAt[kEdgeBitOffset[e[2]]]};
-                            if (mFlip) std::swap(idx[1], idx[2]);
-                            out.triangles[t++ - out.firstTriangle] = idx;
-                        }
+                        const std::uint16_t* corner = entry.corner.data();
+                        auto* into = &out.triangles[t - out.firstTriangle];
+                        for (int tri = 0; tri < entry.triangleCount; ++tri, corner += 3)
+                            into[tri] = {vertexAt[corner[0]], vertexAt[corner[1]],
+                                         vertexAt[corner[2]]};
+                        t += entry.triangleCount;
                         continue;
                     }
+                    const mc::CubeCase& cc = table[cubeCase];
                     // The vertex of each edge the case uses, once per cube (a vertex serves
                     // about two of its triangles).
                     std::array<std::uint32_t, mc::kEdges + mc::kMaxCentres> vertex;
@@ -824,6 +978,16 @@ private:
     bool mFitted = false;
     bool mExact = false;
     const std::array<mc::ExactCase, 256>& mExactCases = mc::exactTable().cases;
+    // Per case, what the passes read of each cut cube in one place: its triangle count, whether
+    // its triangles depend on the values (exact topology), and, for a cube inside the leaf, each
+    // triangle corner's vertex as an offset into Scratch::vertexOf from the cube's first edge
+    // bit, in output order.
+    struct CaseEntry {
+        std::uint8_t triangleCount;
+        bool decides;
+        std::array<std::uint16_t, 3 * mc::kMaxTriangles> corner;
+    };
+    std::array<CaseEntry, 256> mCases;
     std::optional<Vec3d> mOriginChoice;
     std::optional<openvdb::CoordBBox> mBox;
     std::vector<const LeafT*> mLeaves;
@@ -838,6 +1002,8 @@ private:
     openvdb::Vec3d mOrigin{0.0};
     bool mFlip = false;
     bool mLinear = false;
+    bool mDiagonal = false;
+    openvdb::Vec3d mShift{0.0};  ///< mW0 - mOrigin
     openvdb::Vec3d mW0{0.0};
     std::array<openvdb::Vec3d, 3> mJ, mIJT;
 };

@@ -78,16 +78,6 @@ struct Columns {
         return n;
     }
 
-    // Complete cubes cut by the surface in the cube column at (x, y): bit z + 1 for the cube
-    // with minimum corner z, z in -1 .. 7.
-    std::uint16_t cutCubes(int x, int y) const {
-        const unsigned a = act(x, y) & act(x + 1, y) & act(x, y + 1) & act(x + 1, y + 1);
-        const unsigned any = lab(x, y) | lab(x + 1, y) | lab(x, y + 1) | lab(x + 1, y + 1);
-        const unsigned all = lab(x, y) & lab(x + 1, y) & lab(x, y + 1) & lab(x + 1, y + 1);
-        return static_cast<std::uint16_t>((a & (a >> 1)) & (any | (any >> 1)) &
-                                          ~(all & (all >> 1)) & 0x1FFu);
-    }
-
     // Case index of the cube with minimum corner (x, y, z).
     int cubeCase(int x, int y, int z) const {
         int c = 0;
