@@ -32,14 +32,21 @@ namespace {
 
 using namespace detail::mc;
 
-// Edge e of a cube as an offset to the owned-edge bit of the cube's minimum corner: the bit of
-// its lower end, on its axis, when that end lies in the same leaf.
-constexpr std::array<int, 12> kEdgeBitOffset = [] {
+// The edges whose lower ends lie in a leaf's lattice of cube corners 0 .. 8: edge (axis, x, y, z)
+// is number latticeEdge(axis, x, y, z). They are the edges of the leaf's own cubes: its own
+// (lower end in 0 .. 7) and those on its +x, +y, +z faces that its neighbours own.
+constexpr int kLattice = kLeafDim + 1;
+constexpr int latticeEdge(int axis, int x, int y, int z) {
+    return ((axis * kLattice + x) * kLattice + y) * kLattice + z;
+}
+
+// Edge e of a cube as an offset from latticeEdge(0, x, y, z) of the cube's minimum corner.
+constexpr std::array<int, 12> kEdgeLatticeOffset = [] {
     std::array<int, 12> offset{};
     for (int e = 0; e < 12; ++e) {
         const int c0 = mc::kEdgeCorners[e][0];
-        offset[e] = ((e / 4) << 9) | (cornerOffset(c0, 0) << 6) | (cornerOffset(c0, 1) << 3) |
-                    cornerOffset(c0, 2);
+        offset[e] =
+            latticeEdge(e / 4, cornerOffset(c0, 0), cornerOffset(c0, 1), cornerOffset(c0, 2));
     }
     return offset;
 }();
@@ -271,7 +278,8 @@ private:
         alignas(64) std::array<ValueT, kSpan * kSpan * kRow> value;  ///< at valueIndex()
         std::array<openvdb::Vec3d, 9 * 9 * 9> gradient;  ///< at the corners of used edges
         std::array<double, 9 * 9 * 9> laplacian;         ///< with the gradient, for fitted vertices
-        std::array<std::uint32_t, 3 * 512> vertexOf;  ///< the leaf's vertex of each used edge bit
+        /// The vertex of each used edge of the leaf's cubes, at latticeEdge().
+        std::array<std::uint32_t, 3 * kLattice * kLattice * kLattice> edgeVertex;
     };
 
     // Corner (x, y, z) in 0 .. 8 of the gradient and Laplacian caches.
@@ -337,7 +345,7 @@ private:
                 // A mirroring transform swaps each triangle's last two corners.
                 const int from = !mFlip || k % 3 == 0 ? k : k - k % 3 + 3 - k % 3;
                 entry.corner[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>(
-                    kEdgeBitOffset[table[c].triangles[static_cast<std::size_t>(from)]]);
+                    kEdgeLatticeOffset[table[c].triangles[static_cast<std::size_t>(from)]]);
             }
         }
     }
@@ -684,20 +692,33 @@ private:
         return facetShift(laplacian / len) * (g / len);
     }
 
-    // The vertex of each edge in @p edgeMask of the cube with minimum corner (x, y, z), 0 .. 7,
-    // whose edges may belong to the +x, +y, +z neighbours (owner: the 2 x 2 x 2 block of
-    // leaves starting here).
-    void vertexIds(int x, int y, int z, unsigned edgeMask, const std::array<std::int32_t, 8>& owner,
-                   std::array<std::uint32_t, mc::kEdges + mc::kMaxCentres>& vertex) const {
-        for (unsigned m = edgeMask; m; m &= m - 1) {
-            const int e = std::countr_zero(m);
-            const int c0 = mc::kEdgeCorners[e][0];
-            const int ex = x + cornerOffset(c0, 0), ey = y + cornerOffset(c0, 1),
-                      ez = z + cornerOffset(c0, 2);
-            // The owner exists: the edge's lower end is an active corner.
-            const std::int32_t n = owner[(ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2)];
-            const int bit = edgeBit(e / 4, ex & 7, ey & 7, ez & 7);
-            vertex[e] = static_cast<std::uint32_t>(mVertexStart[n] + mEdges[n].rank(bit));
+    // The vertices of the used edges on the leaf's +x, +y, +z faces, which the neighbours
+    // there own (owner: the 2 x 2 x 2 block of leaves starting here), into s.edgeVertex: an
+    // edge of the neighbour at offset (dx, dy, dz) whose lower end lies at local 0 on each axis
+    // with an offset of 1, and whose own axis has none.
+    void neighbourVertices(const std::array<std::int32_t, 8>& owner, Scratch& s) const {
+        for (int k = 1; k < 8; ++k) {
+            const std::int32_t n = owner[static_cast<std::size_t>(k)];
+            if (n < 0) continue;
+            const int d[3] = {cornerOffset(k, 0), cornerOffset(k, 1), cornerOffset(k, 2)};
+            const LeafEdges& edges = mEdges[n];
+            const std::uint64_t first = mVertexStart[n];
+            // Bits y * 8 + z of an x word with y = 0 when dy, z = 0 when dz.
+            const std::uint64_t mask =
+                (d[1] ? 0xFFull : ~0ull) & (d[2] ? 0x0101010101010101ull : ~0ull);
+            for (int axis = 0; axis < 3; ++axis) {
+                if (d[axis]) continue;
+                for (int x = 0; x < (d[0] ? 1 : kLeafDim); ++x) {
+                    for (std::uint64_t m = edges.used[axis * kLeafDim + x] & mask; m; m &= m - 1) {
+                        const int yz = std::countr_zero(m);
+                        const int at =
+                            latticeEdge(axis, x + kLeafDim * d[0], (yz >> 3) + kLeafDim * d[1],
+                                        (yz & 7) + kLeafDim * d[2]);
+                        s.edgeVertex[static_cast<std::size_t>(at)] = static_cast<std::uint32_t>(
+                            first + edges.rank(edgeBit(axis, x, yz >> 3, yz & 7)));
+                    }
+                }
+            }
         }
     }
 
@@ -898,7 +919,8 @@ private:
                 const openvdb::Vec3d g = s.gradient[cornerIndex(x, y, z)] * (1.0 - t) +
                                          s.gradient[cornerIndex(x1, y1, z1)] * t;
                 if (mFitted) p += facetOffset(s, x, y, z, x1, y1, z1, t, g);
-                s.vertexOf[static_cast<std::size_t>(bit)] = static_cast<std::uint32_t>(v);
+                s.edgeVertex[static_cast<std::size_t>(latticeEdge(axis, x, y, z))] =
+                    static_cast<std::uint32_t>(v);
                 writeVertex(out, v++, p, g);
             }
         }
@@ -909,6 +931,7 @@ private:
         // Vertices inside cubes (exact topology) follow the leaf's edge vertices, in cube order.
         std::uint64_t centre = mVertexStart[i] + own.vertexCount - own.centreCount;
         if (own.triangleCount == 0) return;
+        neighbourVertices(owner, s);
         for (int x = 0; x < kLeafDim; ++x) {
             // Owned cubes only: z >= 0, i.e. bits 1 .. 8.
             const U16x8 cuts = ownedCuts(c, x);
@@ -918,12 +941,10 @@ private:
                     const int z = std::countr_zero(cut) - 1;
                     const int cubeCase = c.cubeCase(x, y, z);
                     const CaseEntry& entry = mCases[static_cast<std::size_t>(cubeCase)];
-                    const bool decides = entry.decides;
-                    const bool inside = x < kLeafDim - 1 && y < kLeafDim - 1 && z < kLeafDim - 1;
-                    if (inside && !decides) {
-                        // Inside the leaf (two cubes in three) every edge is its own: each
-                        // corner of a triangle is read straight from the leaf's table.
-                        const std::uint32_t* vertexAt = &s.vertexOf[edgeBit(0, x, y, z)];
+                    const std::uint32_t* vertexAt =
+                        &s.edgeVertex[static_cast<std::size_t>(latticeEdge(0, x, y, z))];
+                    if (!entry.decides) {
+                        // Each corner of a triangle is read straight from the leaf's table.
                         const std::uint16_t* corner = entry.corner.data();
                         auto* into = &out.triangles[t - out.firstTriangle];
                         for (int tri = 0; tri < entry.triangleCount; ++tri, corner += 3)
@@ -932,35 +953,22 @@ private:
                         t += entry.triangleCount;
                         continue;
                     }
-                    const mc::CubeCase& cc = table[cubeCase];
-                    // The vertex of each edge the case uses, once per cube (a vertex serves
-                    // about two of its triangles).
+                    // A cube that decides (exact topology): its variant's triangles, between
+                    // the vertices of the case's edges and those the variant puts inside.
                     std::array<std::uint32_t, mc::kEdges + mc::kMaxCentres> vertex;
-                    if (inside) {
-                        const int base = edgeBit(0, x, y, z);
-                        for (unsigned m = cc.edgeMask; m; m &= m - 1) {
-                            const int e = std::countr_zero(m);
-                            vertex[e] = s.vertexOf[static_cast<std::size_t>(
-                                base + kEdgeBitOffset[static_cast<std::size_t>(e)])];
-                        }
-                    } else {
-                        vertexIds(x, y, z, cc.edgeMask, owner, vertex);
+                    for (unsigned m = table[cubeCase].edgeMask; m; m &= m - 1) {
+                        const int e = std::countr_zero(m);
+                        vertex[e] = vertexAt[kEdgeLatticeOffset[static_cast<std::size_t>(e)]];
                     }
-                    const std::uint8_t* corners = cc.triangles.data();
-                    int count = cc.triangleCount;
-                    if (decides) {
-                        const mc::ExactVariant& ev =
-                            exactVariant(cubeCase, x, y, z, [&](int vx, int vy, int vz) {
-                                return s.value[valueIndex(vx, vy, vz)];
-                            });
-                        corners = ev.triangles.data();
-                        count = ev.triangleCount;
-                        for (int k = 0; k < ev.centreCount; ++k) {
-                            vertex[mc::kCentreVertex + k] = static_cast<std::uint32_t>(centre);
-                            writeCentre(s, out, centre++, o, x, y, z, ev, k);
-                        }
+                    const mc::ExactVariant& ev = exactVariant(
+                        cubeCase, x, y, z,
+                        [&](int vx, int vy, int vz) { return s.value[valueIndex(vx, vy, vz)]; });
+                    for (int k = 0; k < ev.centreCount; ++k) {
+                        vertex[mc::kCentreVertex + k] = static_cast<std::uint32_t>(centre);
+                        writeCentre(s, out, centre++, o, x, y, z, ev, k);
                     }
-                    for (int tri = 0; tri < count; ++tri) {
+                    const std::uint8_t* corners = ev.triangles.data();
+                    for (int tri = 0; tri < ev.triangleCount; ++tri) {
                         std::array<std::uint32_t, 3> idx = {vertex[corners[3 * tri]],
                                                             vertex[corners[3 * tri + 1]],
                                                             vertex[corners[3 * tri + 2]]};
