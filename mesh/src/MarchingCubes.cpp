@@ -621,10 +621,24 @@ private:
         openvdb::Vec3d g;
         const double v = s.value[at];
         double laplacian = 0.0;  // fitted vertices: second differences on the axes with both
-        for (int a = 0; a < 3; ++a) {
-            const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
-            g[a] = lo[a] && hi[a] ? 0.5 * (vh - vl) : hi[a] ? vh - v : lo[a] ? v - vl : 0.0;
-            if (mFitted && lo[a] && hi[a]) laplacian += vl + vh - 2.0 * v;
+        if (lo[0] && lo[1] && lo[2] && hi[0] && hi[1] && hi[2]) {
+            // Inside the band, as nearly every corner of a cut edge is.
+            for (int a = 0; a < 3; ++a) {
+                const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
+                g[a] = 0.5 * (vh - vl);
+            }
+            if (mFitted) {
+                for (int a = 0; a < 3; ++a) {
+                    const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
+                    laplacian += vl + vh - 2.0 * v;
+                }
+            }
+        } else {
+            for (int a = 0; a < 3; ++a) {
+                const double vl = s.value[at - step[a]], vh = s.value[at + step[a]];
+                g[a] = lo[a] && hi[a] ? 0.5 * (vh - vl) : hi[a] ? vh - v : lo[a] ? v - vl : 0.0;
+                if (mFitted && lo[a] && hi[a]) laplacian += vl + vh - 2.0 * v;
+            }
         }
         s.laplacian[gi] = laplacian;
         s.gradient[gi] = g;
