@@ -7,6 +7,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <span>
 #include <stdexcept>
 #include <vector>
 
@@ -267,12 +268,24 @@ bool shareFace(int a, int b) {
 // Cost of a triangle edge between the vertices of crossing edges a and b that is not a face
 // curve. An edge between two crossings of one face would lie in that face, where the cube on
 // its other side could draw it too (an edge of four triangles): none is drawn.
-double linkCost(int a, int b) {
-    if (a >= kEdges || b >= kEdges) return 0.0;
+double linkCostOf(int a, int b) {
     if (shareFace(a, b)) return kNone;
     const P3 p = edgeMidpoint(a), q = edgeMidpoint(b);
     return std::sqrt((p.x - q.x) * (p.x - q.x) + (p.y - q.y) * (p.y - q.y) +
                      (p.z - q.z) * (p.z - q.z));
+}
+
+double linkCost(int a, int b) {
+    // The searches below ask for these millions of times: a table of the 144.
+    static const std::array<double, kEdges* kEdges> kCost = [] {
+        std::array<double, kEdges * kEdges> cost{};
+        for (int i = 0; i < kEdges; ++i) {
+            for (int j = 0; j < kEdges; ++j) cost[i * kEdges + j] = linkCostOf(i, j);
+        }
+        return cost;
+    }();
+    if (a >= kEdges || b >= kEdges) return 0.0;
+    return kCost[static_cast<std::size_t>(a * kEdges + b)];
 }
 
 std::uint8_t u8(int v) {
@@ -371,7 +384,7 @@ private:
     double link(int p, int q) const { return linkCost(av(p), bv(q)); }
 
     // Into state (p1, q1) with the triangles of the step; depth first.
-    void step(int p1, int q1, const std::vector<int>& triangles, std::uint16_t centreLink,
+    void step(int p1, int q1, std::span<const int> triangles, std::uint16_t centreLink,
               double cost) {
         const double c = link(p1, q1);
         if (!(c < kNone)) return;
@@ -396,25 +409,40 @@ private:
             mBestLinks = mLinks;
             return;
         }
-        if (p < mN) step(p + 1, q, {av(p), av(p + 1), bv(q)}, 0, cost);
-        if (q < mM) step(p, q + 1, {av(p), bv(q + 1), bv(q)}, 0, cost);
+        if (p < mN) {
+            const std::array<int, 3> tri = {av(p), av(p + 1), bv(q)};
+            step(p + 1, q, tri, 0, cost);
+        }
+        if (q < mM) {
+            const std::array<int, 3> tri = {av(p), bv(q + 1), bv(q)};
+            step(p, q + 1, tri, 0, cost);
+        }
         if (static_cast<int>(mLinks.size()) >= mCentres) return;
         const int c = mFirstCentre + static_cast<int>(mLinks.size());
         for (int dp = 0; dp < mN && p + dp <= mN; ++dp) {
             for (int dq = 0; dq < mM && q + dq <= mM; ++dq) {
                 if (dp + dq < 2) continue;
-                std::vector<int> tris = {bv(q), av(p), c};
+                // 2 + dp + dq triangles, dp < n and dq < m, both at most 12.
+                std::array<int, 3 * (2 + 2 * kEdges)> tris;
+                std::size_t size = 0;
+                auto add = [&](int u, int v, int w) {
+                    tris[size++] = u;
+                    tris[size++] = v;
+                    tris[size++] = w;
+                };
+                add(bv(q), av(p), c);
                 std::uint16_t around = static_cast<std::uint16_t>((1u << av(p)) | (1u << bv(q)));
                 for (int k = p; k < p + dp; ++k) {
-                    tris.insert(tris.end(), {av(k), av(k + 1), c});
+                    add(av(k), av(k + 1), c);
                     around |= static_cast<std::uint16_t>(1u << av(k + 1));
                 }
                 for (int k = q; k < q + dq; ++k) {
-                    tris.insert(tris.end(), {c, bv(k + 1), bv(k)});
+                    add(c, bv(k + 1), bv(k));
                     around |= static_cast<std::uint16_t>(1u << bv(k + 1));
                 }
-                tris.insert(tris.end(), {av(p + dp), bv(q + dq), c});
-                step(p + dp, q + dq, tris, around, cost + kThroughCentre);
+                add(av(p + dp), bv(q + dq), c);
+                step(p + dp, q + dq, std::span<const int>(tris.data(), size), around,
+                     cost + kThroughCentre);
             }
         }
     }
