@@ -626,6 +626,32 @@ TEST(MarchingCubes, DoubleGridsFogVolumesAndMirroredTransforms) {
     EXPECT_TRUE(checkMesh(mm).oriented());
 }
 
+// A rotated transform has off-diagonal terms, which axis-aligned maps skip: the vertices and
+// normals of a rotated sphere must still be those of the sphere in world space.
+TEST(MarchingCubes, RotatedTransformGivesTheWorldSphere) {
+    const double voxel = 0.25, radius = 12.0 * voxel;
+    auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        static_cast<float>(radius / voxel), openvdb::Vec3f(0), 1.0f, 3.0f);
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
+    grid->transform().postRotate(0.7, openvdb::math::Z_AXIS);
+    grid->transform().postRotate(0.3, openvdb::math::X_AXIS);
+    grid->transform().postTranslate(openvdb::Vec3d(3.0, -2.0, 5.0));
+    const TriangleMesh m = extractSurface(*grid);
+    ASSERT_GT(m.vertexCount(), 100u);
+    double worstRadius = 0, worstNormal = 0;
+    for (std::size_t i = 0; i < m.vertexCount(); ++i) {
+        const Vec3d w = m.world(i);
+        const Vec3d d{w[0] - 3.0, w[1] + 2.0, w[2] - 5.0};
+        const double r = std::hypot(d[0], d[1], d[2]);
+        worstRadius = std::max(worstRadius, std::abs(r - radius));
+        const Vec3f& n = m.normals[i];
+        const double cosine = (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]) / r;
+        worstNormal = std::max(worstNormal, 1.0 - cosine);
+    }
+    EXPECT_LT(worstRadius, 0.05 * voxel);  // linear vertices on a sphere of 12 voxels
+    EXPECT_LT(worstNormal, 0.01);          // within about 8 degrees of the radius
+}
+
 TEST(MarchingCubes, GeoreferencedTransformKeepsMillimetres) {
     auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(10.0f, openvdb::Vec3f(0),
                                                                          0.5f, 3.0f);
