@@ -60,7 +60,6 @@ struct Columns {
     std::array<std::array<std::uint16_t, kSpan>, kSpan> label, active;
 
     std::uint16_t lab(int x, int y) const { return label[x + 1][y + 1]; }
-    std::uint16_t act(int x, int y) const { return active[x + 1][y + 1]; }
     bool on(int x, int y, int z) const { return (active[x + 1][y + 1] >> (z + 1)) & 1; }
     bool in(int x, int y, int z) const { return (label[x + 1][y + 1] >> (z + 1)) & 1; }
 
