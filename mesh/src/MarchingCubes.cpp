@@ -181,9 +181,21 @@ public:
     /// The mesh; or, with @p sink, an empty one, the mesh having gone to the sink.
     TriangleMesh run(MeshSink* sink = nullptr) {
         TriangleMesh mesh;
+        run(sink, mesh);
+        return mesh;
+    }
+
+    /// run() into @p mesh, whose arrays keep their storage: an extraction into storage that
+    /// an earlier one left large enough touches no fresh memory.
+    void run(MeshSink* sink, TriangleMesh& mesh) {
+        mesh.positions.clear();
+        mesh.normals.clear();
+        mesh.triangles.clear();
+        mesh.segments.clear();
+        mesh.origin = Vec3d{0.0, 0.0, 0.0};
         if (mLeaves.empty()) {
             if (sink) sink->begin(mOriginChoice.value_or(Vec3d{0.0, 0.0, 0.0}), 0, 0);
-            return mesh;
+            return;
         }
         // Pass 0: bits and neighbours.
         detail::forRange(mThreaded, mLeaves.size(), 32,
@@ -215,7 +227,8 @@ public:
         if (sink) {
             sink->begin(mesh.origin, vertices, triangles);
             fillInto(*sink, vertices, triangles);
-            return TriangleMesh{};
+            mesh.origin = Vec3d{0.0, 0.0, 0.0};
+            return;
         }
         // Room for a few more without a copy: closeGaps() appends its fills (GapClosing.h).
         mesh.positions.reserve(vertices + vertices / 512 + 64);
@@ -227,7 +240,6 @@ public:
         // Pass 2: fill the ranges.
         const Target whole{mesh.positions.data(), mesh.normals.data(), mesh.triangles.data(), 0, 0};
         forEachLeaf([&](std::size_t i, Scratch& s) { fill(i, s, whole); });
-        return mesh;
     }
 
     /// The vertices on the box's boundary planes (after run(), with a box), in vertex order:
@@ -1031,11 +1043,13 @@ private:
 };
 
 template <typename GridT>
-TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings,
-                     MeshSink* sink = nullptr) {
+void extract(const GridT& grid, const MarchingCubesSettings& settings, MeshSink* sink,
+             TriangleMesh& mesh) {
     const bool levelSet = grid.getGridClass() == openvdb::GRID_LEVEL_SET;
-    if (levelSet && !grid.tree().hasActiveTiles())
-        return Extractor<GridT>(grid, settings).run(sink);
+    if (levelSet && !grid.tree().hasActiveTiles()) {
+        Extractor<GridT>(grid, settings).run(sink, mesh);
+        return;
+    }
     // Active tiles hold values without leaves: voxelize a copy so every active voxel is in a
     // leaf. In a level set an inactive voxel lies outside the band and has no distance; in
     // any other grid (a fog volume) it holds the background value, a real sample, so the
@@ -1048,23 +1062,33 @@ TriangleMesh extract(const GridT& grid, const MarchingCubesSettings& settings,
                                            openvdb::tools::EXPAND_TILES);
         copy->tree().voxelizeActiveTiles();
     }
-    return Extractor<GridT>(*copy, settings).run(sink);
+    Extractor<GridT>(*copy, settings).run(sink, mesh);
 }
 
 }  // namespace
 
 TriangleMesh extractSurface(const openvdb::FloatGrid& grid, const MarchingCubesSettings& settings) {
-    return extract(grid, settings);
+    TriangleMesh mesh;
+    extract(grid, settings, nullptr, mesh);
+    return mesh;
 }
 
 TriangleMesh extractSurface(const openvdb::DoubleGrid& grid,
                             const MarchingCubesSettings& settings) {
-    return extract(grid, settings);
+    TriangleMesh mesh;
+    extract(grid, settings, nullptr, mesh);
+    return mesh;
+}
+
+void extractSurface(const openvdb::FloatGrid& grid, TriangleMesh& mesh,
+                    const MarchingCubesSettings& settings) {
+    extract(grid, settings, nullptr, mesh);
 }
 
 void extractSurface(const openvdb::FloatGrid& grid, MeshSink& sink,
                     const MarchingCubesSettings& settings) {
-    extract(grid, settings, &sink);
+    TriangleMesh unused;
+    extract(grid, settings, &sink, unused);
 }
 
 BoxMesh extractSurfaceInBox(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& cubes,

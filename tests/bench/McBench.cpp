@@ -2,7 +2,10 @@
 // tools::volumeToMesh (adaptivity 0), side by side in one process on the same grids, at 1 and
 // 2 threads, ours with linear and with fitted vertices (reconstruct's default), and with the
 // labels-only rule for ambiguous cubes (MeshTopology::Fast) against the default exact one. Prints
-// active voxels per second for each, the ratios, and peak memory growth.
+// active voxels per second for each, the ratios, and peak memory growth. Each is timed twice:
+// into new output (a new mesh; new vectors for volumeToMesh), which pays the first touch of its
+// pages, and into the output of the previous repeat (extractSurface() into a mesh; the same
+// vectors for volumeToMesh, which clears and resizes them), as a loop over many grids would.
 //
 // Usage: vdbrecon_mc_bench [WORK_DIR] [REPEATS]
 //   Grids: a level-set sphere of radius 400 voxels, and a city scene (the demo scene's
@@ -70,8 +73,22 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
     double ours1 = 0, ours2 = 0;
     for (int threads : {1, 2}) {
         std::vector<double> ourTimes, vdbTimes, ourPeak, vdbPeak, fitTimes, fitPeak, fastTimes;
+        std::vector<double> ourReusedTimes, vdbReusedTimes;
         std::size_t ourTris = 0, fastTris = 0, vdbQuads = 0, vdbTris = 0;
-        for (int r = 0; r < repeats; ++r) {
+        // The outputs that the reused runs write into, kept across repeats.
+        vdbrecon::TriangleMesh kept;
+        std::vector<openvdb::Vec3s> keptPoints;
+        std::vector<openvdb::Vec3I> keptTris;
+        std::vector<openvdb::Vec4I> keptQuads;
+        for (int r = 0; r < repeats + 1; ++r) {
+            // Reused outputs: the first repeat fills them, and only the later ones count.
+            const Sample ar = timeOnce(threads, [&] { vdbrecon::extractSurface(grid, kept); });
+            const Sample br = timeOnce(threads, [&] {
+                openvdb::tools::volumeToMesh(grid, keptPoints, keptTris, keptQuads, 0.0, 0.0);
+            });
+            if (r == 0) continue;
+            ourReusedTimes.push_back(ar.seconds);
+            vdbReusedTimes.push_back(br.seconds);
             // Alternate the two so that machine noise hits both alike.
             vdbrecon::TriangleMesh mesh;
             // The labels-only rule for ambiguous cubes (MeshTopology::Fast), linear vertices,
@@ -127,6 +144,14 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
         std::printf(
             "%-8d ratio vdbrecon / volumeToMesh (voxels per second): %.2fx (fitted %.2fx)\n",
             threads, v / o, v / fit);
+        const double oReused = vdbrecon::bench::median(ourReusedTimes),
+                     vReused = vdbrecon::bench::median(vdbReusedTimes);
+        std::printf("%-8d %-22s %10.3f %14.1f %12s %10zu tris+normals\n", threads,
+                    "vdbrecon, reused mesh", oReused, voxels / oReused / 1e6, "",
+                    kept.triangleCount());
+        std::printf("%-8d %-22s %10.3f %14.1f %12s %10zu quads\n", threads, "volumeToMesh, reused",
+                    vReused, voxels / vReused / 1e6, "", keptQuads.size());
+        std::printf("%-8d ratio with reused output: %.2fx\n", threads, vReused / oReused);
         std::printf("%-8d exact topology / fast topology (time): %.3f\n", threads, o / fast);
         (threads == 1 ? ours1 : ours2) = o;
     }

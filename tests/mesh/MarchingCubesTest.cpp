@@ -523,6 +523,44 @@ TEST(MarchingCubes, OutputIsByteIdenticalForOneAndTwoThreads) {
     EXPECT_EQ(test::readBytes(dir / "a.ply"), test::readBytes(dir / "c.ply"));
 }
 
+// Extraction into a kept mesh reuses its storage and replaces all of it: after a larger mesh
+// (with segments and another origin), a smaller one, and an empty grid, each is the mesh that
+// a new extraction gives.
+TEST(MarchingCubes, ExtractionIntoAKeptMeshReplacesItAndKeepsItsStorage) {
+    auto large = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        40.0f, openvdb::Vec3f(0.5f), 1.0f, 3.0f);
+    auto small = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(
+        12.0f, openvdb::Vec3f(0.25f), 1.0f, 3.0f);
+    small->transform().postTranslate(openvdb::Vec3d(632000.25, 4908000.5, 120.0));
+    TriangleMesh kept;
+    extractSurface(*large, kept);
+    const TriangleMesh largeMesh = extractSurface(*large);
+    EXPECT_EQ(kept.origin, largeMesh.origin);
+    EXPECT_TRUE(kept.positions == largeMesh.positions);
+    EXPECT_TRUE(kept.normals == largeMesh.normals);
+    EXPECT_TRUE(kept.triangles == largeMesh.triangles);
+    kept.segments.assign(kept.triangleCount(), 7);
+    const Vec3f* storage = kept.positions.data();
+    const std::size_t capacity = kept.positions.capacity();
+
+    extractSurface(*small, kept);
+    const TriangleMesh smallMesh = extractSurface(*small);
+    ASSERT_LT(smallMesh.vertexCount(), largeMesh.vertexCount());
+    EXPECT_EQ(kept.positions.data(), storage) << "the storage is kept";
+    EXPECT_EQ(kept.positions.capacity(), capacity);
+    EXPECT_EQ(kept.origin, smallMesh.origin);
+    EXPECT_TRUE(kept.positions == smallMesh.positions);
+    EXPECT_TRUE(kept.normals == smallMesh.normals);
+    EXPECT_TRUE(kept.triangles == smallMesh.triangles);
+    EXPECT_TRUE(kept.segments.empty());
+    EXPECT_TRUE(kept.consistent());
+
+    extractSurface(*openvdb::FloatGrid::create(3.0f), kept);
+    EXPECT_EQ(kept.vertexCount(), 0u);
+    EXPECT_EQ(kept.triangleCount(), 0u);
+    EXPECT_TRUE(kept.normals.empty());
+}
+
 namespace {
 
 // Keeps every part it is given, from any thread, and puts them together again.

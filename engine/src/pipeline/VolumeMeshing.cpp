@@ -89,9 +89,11 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
         ScopedStage stage(report, "extract");
         const auto start = std::chrono::steady_clock::now();
         detail::runWithThreads(settings.threads, [&] {
+            // One part for all grids: each float grid's extraction reuses the storage of the
+            // one before (the parts are appended to the mesh).
+            TriangleMesh part;
             for (const auto& [grid, segment] : chosen) {
                 activeVoxels += static_cast<std::int64_t>(grid->activeVoxelCount());
-                TriangleMesh part;
                 auto f = openvdb::GridBase::grid<openvdb::FloatGrid>(grid);
                 auto d = openvdb::GridBase::grid<openvdb::DoubleGrid>(grid);
                 leaves +=
@@ -99,7 +101,11 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
                 if (f && file) {
                     extractSurface(*f, *file, mc);
                 } else {
-                    part = f ? extractSurface(*f, mc) : extractSurface(*d, mc);
+                    if (f) {
+                        extractSurface(*f, part, mc);
+                    } else {
+                        part = extractSurface(*d, mc);
+                    }
                 }
                 if (settings.allGrids) {
                     mesh.append(part, segment);

@@ -71,6 +71,14 @@ TriangleMesh extractSurface(const openvdb::FloatGrid& grid,
 TriangleMesh extractSurface(const openvdb::DoubleGrid& grid,
                             const MarchingCubesSettings& settings = {});
 
+/// @brief extractSurface() of a float grid into @p mesh, which it replaces (segments left
+/// empty) while keeping its arrays' storage. Repeated extractions into one mesh thus write
+/// into memory they have touched before, where a new mesh's arrays are fresh pages that the
+/// system must fault in and clear: for large meshes that is a good part of the time.
+/// @throw ResourceError as extractSurface(), leaving @p mesh empty.
+void extractSurface(const openvdb::FloatGrid& grid, TriangleMesh& mesh,
+                    const MarchingCubesSettings& settings = {});
+
 /// @brief extractSurface() of a float grid into @p sink instead of a mesh: the same vertices,
 /// normals and triangles at the same indices, handed over in parts as they are made (from
 /// the worker threads when settings.threaded), so that the whole mesh is never held. The
