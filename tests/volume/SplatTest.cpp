@@ -667,7 +667,9 @@ TEST(Splat, EveryVoxelMatchesTheFormulaByBruteForce) {
 
 TEST(Splat, EightAndSixteenLaneKernelsGiveTheSameGridBitForBit) {
     // Both widths run on any CPU (the 16-lane kernel has a generic build too), so this
-    // compares the two kernels' code, not only this machine's pick.
+    // compares the two kernels' code, not only this machine's pick; on a CPU with AVX-512, the
+    // 8-lane run also takes the scalar builders of the kernel's point lists and of the
+    // curvature fits' neighbours, and the 16-lane run the AVX-512 ones.
     const PointCloud c = oracleSceneAndSphere(8);
     for (const double radiusVoxels : {0.0, 3.0}) {
         SCOPED_TRACE(radiusVoxels);

@@ -42,11 +42,12 @@ KernelWeights kernelWeights(const SplatSettings& s, double R) {
 struct KernelSettings {
     double h, W, R;
     float reach;        // farthest voxel a point can influence: max(R, W)
+    float core;         // the core radius (0 without a core)
     bool trackNearest;  // with R <= W a voxel has weight exactly when a point lies within R,
                         // so within the band
     KernelWeights weights;
     int lanes;
-    bool compressLists;  // the AVX-512 list builder
+    bool compressLists;  // the AVX-512 list builders (the kernel's and the curvature fits')
     float background;
 
     explicit KernelSettings(const SplatSettings& s)
@@ -54,6 +55,7 @@ struct KernelSettings {
           W(s.bandVoxels),
           R(supportRadius(s)),
           reach(static_cast<float>(std::max(R, W))),
+          core(static_cast<float>(coreRadius(s))),
           trackNearest(R > W),
           weights(kernelWeights(s, R)),
           lanes(kernelLanes(s.simdLanes)),
@@ -87,6 +89,8 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
     // Room for 16 more entries per list: the AVX-512 builder stores 16 at a time.
     const std::size_t capacity = reaching.size + 16;
     if (reaching.slabs.size() < kLists * capacity) reaching.slabs.resize(kLists * capacity);
+    if (weights.tail > 0 && reaching.coreSlabs.size() < kLists * capacity)
+        reaching.coreSlabs.resize(kLists * capacity);
     for (int a = 0; a < groups.count; ++a) {
         std::fill(std::begin(sums.group[a].w), std::end(sums.group[a].w), zero);
         std::fill(std::begin(sums.group[a].wd), std::end(sums.group[a].wd), zero);
@@ -95,15 +99,23 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
                 std::fill(r, r + 64, zero);
         }
         int counts[kLists];
-        buildSlabLists(k.compressLists, reaching, groups, a, k.reach, reaching.slabs.data(),
+        buildSlabLists(k.compressLists, reaching, groups, a, k.reach, true, reaching.slabs.data(),
                        capacity, counts);
         (k.lanes == 16 ? accumulateSlabs16 : accumulateSlabs8)(
             sums.group[a], sums.nearest2, k.trackNearest, reaching.points.data(),
             reaching.quadrics.data(), reaching.slabs.data(), capacity, counts, weights);
+        if (weights.tail > 0) {
+            // The core's own sums, from the points within its radius (which no stretch widens).
+            buildSlabLists(k.compressLists, reaching, groups, a, k.core, false,
+                           reaching.coreSlabs.data(), capacity, counts);
+            (k.lanes == 16 ? accumulateCore16 : accumulateCore8)(
+                sums.group[a], reaching.points.data(), reaching.quadrics.data(),
+                reaching.coreSlabs.data(), capacity, counts, weights);
+        }
     }
     alignas(64) float values[Leaf::SIZE];
     std::uint64_t words[Leaf::SIZE / 64];
-    if (!finishLeaf(sums, groups, k.trackNearest, weights.tail > 0, static_cast<float>(k.W),
+    if (!finishLeaf(sums, groups, k.trackNearest, weights.tail, static_cast<float>(k.W),
                     static_cast<float>(k.h), k.background, values, words)) {
         return nullptr;
     }
@@ -145,8 +157,9 @@ openvdb::FloatGrid::Ptr splatOnce(std::span<const Vec3f> positions, std::span<co
     // stretches.
     const auto limit = static_cast<float>(stretchLimit(s));
     Buffer<std::uint8_t> keep;
-    const std::size_t isolated = estimateCurvatures(s.threaded, bucketed, static_cast<float>(k.R),
-                                                    static_cast<float>(coreRadius(s)), limit, keep);
+    const std::size_t isolated =
+        estimateCurvatures(s.threaded, k.compressLists, bucketed, static_cast<float>(k.R),
+                           static_cast<float>(coreRadius(s)), limit, keep);
     float stretch = 1.0f;
     for (const LocalPoint& p : bucketed.points) stretch = std::max(stretch, p.stretch);
     if (isolated > 0 || stretch > 1.0f) {

@@ -1,5 +1,9 @@
 // The splat's step 1b: each point's mean curvature from its neighbours' normals, and whether it
 // is isolated (Splat.h states the rules).
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -117,6 +121,99 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
     std::memcpy(&nx, &nb.nx[j], sizeof nx);
     std::memcpy(&ny, &nb.ny[j], sizeof ny);
     std::memcpy(&nz, &nb.nz[j], sizeof nz);
+}
+
+// The neighbours of nb that can add to point p's sums: those with a weight inside the radius
+// (invR2) or the core radius (invCore2), in nb's order, packed into out and padded to eight
+// as gatherNeighbours pads. The others would add exact zeros. A bucket's neighbours fill its
+// box grown by the radius, and those within the radius of one point are about a quarter of
+// them, so the fits run over a quarter of the rows. The test is the fits' own r^2 and
+// weights, in the same float operations (this file is built without contraction).
+void packNear(const LocalPoint& p, const Neighbours& nb, float invR2, float invCore2,
+              Neighbours& out) {
+    out.reserve(nb.size + 16);
+    std::size_t k = 0;
+    for (std::size_t j = 0; j < nb.size; ++j) {
+        const float dx = nb.x[j] - p.q[0], dy = nb.y[j] - p.q[1], dz = nb.z[j] - p.q[2];
+        const float r2 = (dx * dx + dy * dy) + dz * dz;
+        const bool in = 1.0f - r2 * invR2 > 0.0f || 1.0f - r2 * invCore2 > 0.0f;
+        // No branch: whether a neighbour is in reach is unpredictable.
+        out.x[k] = nb.x[j];
+        out.y[k] = nb.y[j];
+        out.z[k] = nb.z[j];
+        out.nx[k] = nb.nx[j];
+        out.ny[k] = nb.ny[j];
+        out.nz[k] = nb.nz[j];
+        k += in;
+    }
+    for (; k % 8 != 0; ++k) {
+        out.x[k] = out.y[k] = out.z[k] = 1e4f;
+        out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
+    }
+    out.size = k;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define VDBRECON_PACK_AVX512 1
+// packNear 16 neighbours at a time: the same test in the same float operations, each column
+// packed in order (vcompressps into a register, then one store), so the same list.
+__attribute__((target("avx512f"))) void packNear16(const LocalPoint& p, const Neighbours& nb,
+                                                   float invR2, float invCore2, Neighbours& out) {
+    out.reserve(nb.size + 16);
+    const __m512 px = _mm512_set1_ps(p.q[0]), py = _mm512_set1_ps(p.q[1]),
+                 pz = _mm512_set1_ps(p.q[2]);
+    const __m512 one = _mm512_set1_ps(1.0f), zero = _mm512_setzero_ps();
+    const __m512 r = _mm512_set1_ps(invR2), rc = _mm512_set1_ps(invCore2);
+    std::size_t k = 0;
+    const float* const in[6] = {nb.x.data(),  nb.y.data(),  nb.z.data(),
+                                nb.nx.data(), nb.ny.data(), nb.nz.data()};
+    float* const to[6] = {out.x.data(),  out.y.data(),  out.z.data(),
+                          out.nx.data(), out.ny.data(), out.nz.data()};
+    // nb.size is a multiple of 8: the last block may be half of one.
+    for (std::size_t j = 0; j < nb.size; j += 16) {
+        const __mmask16 valid =
+            nb.size - j >= 16 ? __mmask16(0xffff) : __mmask16((1u << (nb.size - j)) - 1);
+        const __m512 x = _mm512_maskz_loadu_ps(valid, in[0] + j);
+        const __m512 y = _mm512_maskz_loadu_ps(valid, in[1] + j);
+        const __m512 z = _mm512_maskz_loadu_ps(valid, in[2] + j);
+        const __m512 dx = _mm512_sub_ps(x, px), dy = _mm512_sub_ps(y, py),
+                     dz = _mm512_sub_ps(z, pz);
+        const __m512 r2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)),
+                                        _mm512_mul_ps(dz, dz));
+        const __mmask16 near =
+            valid &
+            (_mm512_cmp_ps_mask(_mm512_sub_ps(one, _mm512_mul_ps(r2, r)), zero, _CMP_GT_OQ) |
+             _mm512_cmp_ps_mask(_mm512_sub_ps(one, _mm512_mul_ps(r2, rc)), zero, _CMP_GT_OQ));
+        if (near == 0) continue;
+        _mm512_storeu_ps(to[0] + k, _mm512_maskz_compress_ps(near, x));
+        _mm512_storeu_ps(to[1] + k, _mm512_maskz_compress_ps(near, y));
+        _mm512_storeu_ps(to[2] + k, _mm512_maskz_compress_ps(near, z));
+        for (int c = 3; c < 6; ++c) {
+            const __m512 v = _mm512_maskz_loadu_ps(valid, in[c] + j);
+            _mm512_storeu_ps(to[c] + k, _mm512_maskz_compress_ps(near, v));
+        }
+        k += static_cast<std::size_t>(__builtin_popcount(near));
+    }
+    for (; k % 8 != 0; ++k) {
+        out.x[k] = out.y[k] = out.z[k] = 1e4f;
+        out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
+    }
+    out.size = k;
+}
+#endif
+
+// packNear, 16 at a time where the CPU has AVX-512 (the same list either way).
+void packNearFor(bool wide, const LocalPoint& p, const Neighbours& nb, float invR2, float invCore2,
+                 Neighbours& out) {
+#ifdef VDBRECON_PACK_AVX512
+    if (wide) {
+        packNear16(p, nb, invR2, invCore2, out);
+        return;
+    }
+#else
+    (void)wide;
+#endif
+    packNear(p, nb, invR2, invCore2, out);
 }
 
 // A point's fit: half its mean curvature, the spread (voxels): the RMS distance of its
@@ -418,8 +515,8 @@ inline float snappedStretch(float mean) {
 
 }  // namespace
 
-std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
-                               float limit, Buffer<std::uint8_t>& keep) {
+std::size_t estimateCurvatures(bool threaded, bool wide, BucketedPoints& bucketed, float radius,
+                               float core, float limit, Buffer<std::uint8_t>& keep) {
     Buffer<Bucket>& buckets = bucketed.buckets;
     LocalPoint* points = bucketed.points.data();
     Buffer<PointFit> fits(bucketed.points.size());
@@ -431,15 +528,17 @@ std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float ra
     // the neighbours within R hold those within the probe radius 0.6 R, so one gather serves
     // both; only a bucket with a sparse point gathers again, out to its largest stretch.
     detail::forRange(threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
-        Neighbours nb;
+        Neighbours nb, near;
         for (std::size_t b = r.begin(); b != r.end(); ++b) {
             gatherNeighbours(buckets[b], buckets, points, radius, nb);
             bool sparse = false;
             for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i) {
+                // The probe radius 0.6 R lies within R: `near` holds its neighbours too.
+                packNearFor(wide, points[i], nb, invR2, invCore2, near);
                 // A radius of curvature below half the support is below what it resolves.
-                fits[i] = fitPoint(points[i], nb, invR2, invCore2, 2.0f / radius);
+                fits[i] = fitPoint(points[i], near, invR2, invCore2, 2.0f / radius);
                 if (!stretching) continue;
-                points[i].stretch = denselyCovered(points[i], nb, probe) ? 1.0f : 0.0f;
+                points[i].stretch = denselyCovered(points[i], near, probe) ? 1.0f : 0.0f;
                 sparse |= points[i].stretch == 0.0f;
             }
             if (!sparse) continue;
@@ -471,14 +570,15 @@ std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float ra
         // neighbours within the bucket's.
         detail::forRange(
             threaded, buckets.size(), 16, [&](const tbb::blocked_range<std::size_t>& r) {
-                Neighbours nb;
+                Neighbours nb, near;
                 for (std::size_t b = r.begin(); b != r.end(); ++b) {
                     if (!(buckets[b].stretch > 1.0f)) continue;
                     gatherNeighbours(buckets[b], buckets, points, radius * buckets[b].stretch, nb);
                     for (std::uint32_t i = buckets[b].begin; i < buckets[b].end; ++i) {
                         const float g = points[i].stretch;
-                        fits[i] =
-                            fitPoint(points[i], nb, invR2 / (g * g), invCore2, 2.0f / (radius * g));
+                        packNearFor(wide, points[i], nb, invR2 / (g * g), invCore2, near);
+                        fits[i] = fitPoint(points[i], near, invR2 / (g * g), invCore2,
+                                           2.0f / (radius * g));
                     }
                 }
             });

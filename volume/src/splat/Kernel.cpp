@@ -27,7 +27,7 @@ using Row16 = float __attribute__((vector_size(64)));
 // voxels, given how far the point lies outside the half along y and outside the leaf along z.
 // lists holds 16 lists, `stride` apart (at least reaching.size); counts their lengths.
 void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, float reach,
-               std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
+               bool stretched, std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
     const std::size_t n = reaching.size;
     for (int half = 0; half < kHalves; ++half) {
         const float lowY = static_cast<float>(4 * half), highY = lowY + 3;
@@ -39,7 +39,7 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
             const float* q = reaching.points[i].q;
             const float gapY = std::max({0.0f, q[1] - highY, lowY - q[1]});
             const float gapZ = std::max({0.0f, q[2] - (kLeafDim - 1), -q[2]});
-            const float pointReach = reach * reaching.points[i].stretch;
+            const float pointReach = stretched ? reach * reaching.points[i].stretch : reach;
             const float limit = pointReach * pointReach - gapY * gapY - gapZ * gapZ;
             const auto index = static_cast<std::uint32_t>(i);
             // No branch: whether a point reaches a slab is unpredictable.
@@ -65,8 +65,8 @@ void slabLists(const LeafPoints& reaching, const LeafGroups& groups, int group, 
 // point. The stores write 16 lanes wherever fewer
 // pass: `stride` must leave 16 entries of room past reaching.size.
 __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, float reach,
-                                                    std::uint32_t* lists, std::size_t stride,
-                                                    int counts[kLists]) {
+                                                    bool stretched, std::uint32_t* lists,
+                                                    std::size_t stride, int counts[kLists]) {
     const std::size_t n = reaching.size;
     const float* base = reaching.points.data()->q;
     constexpr int kFloats = sizeof(LocalPoint) / sizeof(float);
@@ -83,7 +83,7 @@ __attribute__((target("avx512f"))) void slabLists16(const LeafPoints& reaching, 
         const __m512 qz = _mm512_mask_i32gather_ps(zero, valid, at, base + 2, 4);
         const __m512 stretch = _mm512_mask_i32gather_ps(
             zero, valid, at, base + offsetof(LocalPoint, stretch) / sizeof(float), 4);
-        const __m512 own = reachAll * stretch;
+        const __m512 own = stretched ? reachAll * stretch : reachAll;
         const __m512 reach2 = own * own;
         // std::max({0, a, b}) lane by lane, as vector selects.
         const __m512 aboveZ = qz - lastZ, belowZ = zero - qz;
@@ -129,77 +129,74 @@ PointQuadric pointQuadric(const LocalPoint& p) {
 // slabLists, or slabLists16 where it is built, `compress` asks for it and the leaf has one
 // normal group: the same lists either way.
 void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group,
-                    float reach, std::uint32_t* lists, std::size_t stride, int counts[kLists]) {
+                    float reach, bool stretched, std::uint32_t* lists, std::size_t stride,
+                    int counts[kLists]) {
 #ifdef VDBRECON_SPLAT_AVX512
     if (compress && groups.count == 1) {
-        slabLists16(reaching, reach, lists, stride, counts);
+        slabLists16(reaching, reach, stretched, lists, stride, counts);
         return;
     }
 #else
     (void)compress;
 #endif
-    slabLists(reaching, groups, group, reach, lists, stride, counts);
+    slabLists(reaching, groups, group, reach, stretched, lists, stride, counts);
 }
 
 namespace {
 
 // A vector of voxels' running sums: w and wd over the support's weight t^4, and with a core,
-// c and cd over the core's weight (c^4 + tail t^4) and nw, the support's weight of the
-// points' noise shares.
+// c and cd over the core's own weight c^4 and nw, the support's weight of the points' noise
+// shares. The core's average takes c^4 + tail t^4 (KernelWeights), whose sums are c + tail w
+// and cd + tail wd: finishLeaf() adds the tail, so that a point adds to c and cd only within
+// the core radius, and the kernel can skip them beyond it (where c^4 is exactly 0).
 template <typename V>
 struct Acc {
     V w, wd, c, cd, nw, near;
 };
 
-// One point's factors of f (PointQuadric) for one x of a slab: a row's terms without dz are
-// rowPart + rowY dy + q.yy dy^2, its factor of dz is inZ + 2 q.yz dy, and that of dz^2 is q.zz.
-struct RowTerms {
+// One point's factors for one x of a slab: dx^2, and dz and dz^2 per lane; of f (PointQuadric)
+// a row's terms without dz are rowPart + rowY dy + q.yy dy^2, its factor of dz is
+// inZ + 2 q.yz dy, and that of dz^2 is q.zz.
+template <typename V>
+struct PointRow {
+    float dx2;
+    V dz, dz2;
     float rowPart, rowY, inZ;
 };
 
-// One point's terms for one vector of voxels: w += weight, (1 - r^2 / R^2)^4 inside R, wd +=
-// weight * the point's distance f (RowTerms); with a core, the same over the core's weight,
-// and nw += weight * the point's noise share; near = min(near, r^2). dy is the rows' y offsets
-// (a vector, or one float for a whole row); both kernels use this, so they round alike.
-// invR2 and W2 are the point's own (KernelWeights); near holds r^2 - W2.
-template <bool TrackNearest, bool Core, typename V, typename Y>
-[[gnu::always_inline]] inline void addTerms(Acc<V>& a, const LocalPoint& p, const PointQuadric& q,
-                                            const RowTerms& rt, float dx2, Y dy, const V& dz,
-                                            const V& dz2, const KernelWeights& kw, float invR2,
-                                            float W2) {
-    const V zero = {};
-    const V r2 = (dx2 + dy * dy) + dz2;
-    V t = 1.0f - r2 * invR2;
-    t = t > zero ? t : zero;
-    const V t2 = t * t;
-    const V weight = t2 * t2;
-    const Y row = rt.rowPart + dy * (rt.rowY + q.yy * dy);
-    const Y inZ = rt.inZ + (2.0f * q.yz) * dy;
-    const V f = row + dz * (inZ + q.zz * dz);
-    a.w += weight;
-    a.wd += weight * f;
-    if constexpr (Core) {
-        V c = 1.0f - r2 * kw.invCore2;
-        c = c > zero ? c : zero;
-        const V c2 = c * c;
-        const V core = c2 * c2 + kw.tail * weight;
-        a.c += core;
-        a.cd += core * f;
-        a.nw += weight * p.noisy;
-    }
-    if constexpr (TrackNearest) {
-        const V out = r2 - W2;
-        a.near = out < a.near ? out : a.near;
-    }
+template <typename V>
+[[gnu::always_inline]] inline PointRow<V> pointRow(const LocalPoint& p, const PointQuadric& q,
+                                                   int x, const V& z) {
+    const float dx = static_cast<float>(x) - p.q[0];
+    const float dx2 = dx * dx;
+    const V dz = z - p.q[2];
+    return {dx2,
+            dz,
+            dz * dz,
+            p.n[0] * dx + q.xx * dx2,
+            p.n[1] + (2.0f * q.xy) * dx,
+            p.n[2] + (2.0f * q.xz) * dx};
 }
 
-// Adds the listed points to every voxel of their slab halves, with V a Row (one row of 8
-// voxels per vector) or a Row16 (two rows).
-template <typename V, bool TrackNearest, bool Core>
-[[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2,
-                                            const LocalPoint* points, const PointQuadric* quadrics,
-                                            const std::uint32_t* lists, std::size_t capacity,
-                                            const int counts[kLists], const KernelWeights& kw) {
+// r^2 and the point's distance f for one vector of voxels, whose rows' y offsets are dy (a
+// vector, or one float for a whole row); both kernels use this, so they round alike.
+template <typename V, typename Y>
+[[gnu::always_inline]] inline void rowDistance(const PointRow<V>& r, const PointQuadric& q, Y dy,
+                                               V& r2, V& f) {
+    r2 = (r.dx2 + dy * dy) + r.dz2;
+    const Y row = r.rowPart + dy * (r.rowY + q.yy * dy);
+    const Y inZ = r.inZ + (2.0f * q.yz) * dy;
+    f = row + r.dz * (inZ + q.zz * r.dz);
+}
+
+// Runs over the slab halves' lists: per (half, x), load(acc, row of vector k) for each of the
+// half's vectors, then for every listed point add(acc[k], p, q, pointRow, dy of vector k), then
+// store(acc, row). V is a Row (one row of 8 voxels per vector) or a Row16 (two rows).
+template <typename V, typename Acc, typename Load, typename Add, typename Store>
+[[gnu::always_inline]] inline void overSlabs(const LocalPoint* points, const PointQuadric* quadrics,
+                                             const std::uint32_t* lists, std::size_t capacity,
+                                             const int counts[kLists], Load load, Add add,
+                                             Store store) {
     constexpr int kLanes = sizeof(V) / sizeof(float), kRowsPerVector = kLanes / kLeafDim;
     constexpr int kVectors = 4 / kRowsPerVector;  // per half slab
     V z, rowY;  // each lane's z, and its row's y within the vector
@@ -209,57 +206,100 @@ template <typename V, bool TrackNearest, bool Core>
     }
     for (int half = 0; half < kHalves; ++half) {
         for (int x = 0; x < kLeafDim; ++x) {
-            auto rowOf = [&](int k) { return x * kLeafDim + 4 * half + kRowsPerVector * k; };
-            Acc<V> acc[kVectors];
-            for (int k = 0; k < kVectors; ++k) {
-                std::memcpy(&acc[k].w, &sums.w[rowOf(k)], sizeof(V));
-                std::memcpy(&acc[k].wd, &sums.wd[rowOf(k)], sizeof(V));
-                if constexpr (Core) {
-                    std::memcpy(&acc[k].c, &sums.c[rowOf(k)], sizeof(V));
-                    std::memcpy(&acc[k].cd, &sums.cd[rowOf(k)], sizeof(V));
-                    std::memcpy(&acc[k].nw, &sums.nw[rowOf(k)], sizeof(V));
-                }
-                if constexpr (TrackNearest)
-                    std::memcpy(&acc[k].near, &nearest2[rowOf(k)], sizeof(V));
-            }
             const int l = half * kLeafDim + x;
+            if (counts[l] == 0) continue;
+            auto rowOf = [&](int k) { return x * kLeafDim + 4 * half + kRowsPerVector * k; };
+            Acc acc[kVectors];
+            for (int k = 0; k < kVectors; ++k) load(acc[k], rowOf(k));
             const std::uint32_t* list = lists + static_cast<std::size_t>(l) * capacity;
             for (int j = 0; j < counts[l]; ++j) {
                 const LocalPoint& p = points[list[j]];
-                const float dx = static_cast<float>(x) - p.q[0];
-                const float dx2 = dx * dx;
-                const V dz = z - p.q[2];
-                const V dz2 = dz * dz;
                 const PointQuadric& q = quadrics[list[j]];
-                const float s2 = p.stretch * p.stretch;
-                const float invR2 = kw.invR2 / s2, W2 = kw.W2 * s2;
-                const RowTerms rt{p.n[0] * dx + q.xx * dx2, p.n[1] + (2.0f * q.xy) * dx,
-                                  p.n[2] + (2.0f * q.xz) * dx};
+                const PointRow<V> r = pointRow(p, q, x, z);
                 for (int k = 0; k < kVectors; ++k) {
-                    const float y = static_cast<float>(rowOf(k) - x * kLeafDim);
+                    const float y = static_cast<float>(4 * half + kRowsPerVector * k);
                     if constexpr (kRowsPerVector == 1) {
-                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, y - p.q[1], dz, dz2, kw,
-                                                     invR2, W2);
+                        add(acc[k], p, q, r, y - p.q[1]);
                     } else {
-                        const V dy = (rowY + y) - p.q[1];
-                        addTerms<TrackNearest, Core>(acc[k], p, q, rt, dx2, dy, dz, dz2, kw, invR2,
-                                                     W2);
+                        add(acc[k], p, q, r, V((rowY + y) - p.q[1]));
                     }
                 }
             }
-            for (int k = 0; k < kVectors; ++k) {
-                std::memcpy(&sums.w[rowOf(k)], &acc[k].w, sizeof(V));
-                std::memcpy(&sums.wd[rowOf(k)], &acc[k].wd, sizeof(V));
-                if constexpr (Core) {
-                    std::memcpy(&sums.c[rowOf(k)], &acc[k].c, sizeof(V));
-                    std::memcpy(&sums.cd[rowOf(k)], &acc[k].cd, sizeof(V));
-                    std::memcpy(&sums.nw[rowOf(k)], &acc[k].nw, sizeof(V));
-                }
-                if constexpr (TrackNearest)
-                    std::memcpy(&nearest2[rowOf(k)], &acc[k].near, sizeof(V));
-            }
+            for (int k = 0; k < kVectors; ++k) store(acc[k], rowOf(k));
         }
     }
+}
+
+// Adds the listed points to the support's sums of every voxel of their slab halves: w +=
+// weight, (1 - r^2 / R^2)^4 inside R, wd += weight * f; with a core, nw += weight * the point's
+// noise share; near = min(near, r^2 - W2). invR2 and W2 are the point's own (KernelWeights).
+template <typename V, bool TrackNearest, bool Core>
+[[gnu::always_inline]] inline void addSlabs(GroupSums& sums, Row* nearest2,
+                                            const LocalPoint* points, const PointQuadric* quadrics,
+                                            const std::uint32_t* lists, std::size_t capacity,
+                                            const int counts[kLists], const KernelWeights& kw) {
+    auto load = [&](Acc<V>& a, int row) {
+        std::memcpy(&a.w, &sums.w[row], sizeof(V));
+        std::memcpy(&a.wd, &sums.wd[row], sizeof(V));
+        if constexpr (Core) std::memcpy(&a.nw, &sums.nw[row], sizeof(V));
+        if constexpr (TrackNearest) std::memcpy(&a.near, &nearest2[row], sizeof(V));
+    };
+    auto store = [&](const Acc<V>& a, int row) {
+        std::memcpy(&sums.w[row], &a.w, sizeof(V));
+        std::memcpy(&sums.wd[row], &a.wd, sizeof(V));
+        if constexpr (Core) std::memcpy(&sums.nw[row], &a.nw, sizeof(V));
+        if constexpr (TrackNearest) std::memcpy(&nearest2[row], &a.near, sizeof(V));
+    };
+    auto add = [&](Acc<V>& a, const LocalPoint& p, const PointQuadric& q, const PointRow<V>& r,
+                   auto dy) {
+        const float s2 = p.stretch * p.stretch;
+        const float invR2 = kw.invR2 / s2, W2 = kw.W2 * s2;
+        const V zero = {};
+        V r2, f;
+        rowDistance(r, q, dy, r2, f);
+        V t = 1.0f - r2 * invR2;
+        t = t > zero ? t : zero;
+        const V t2 = t * t;
+        const V weight = t2 * t2;
+        a.w += weight;
+        a.wd += weight * f;
+        if constexpr (Core) a.nw += weight * p.noisy;
+        if constexpr (TrackNearest) {
+            const V out = r2 - W2;
+            a.near = out < a.near ? out : a.near;
+        }
+    };
+    overSlabs<V, Acc<V>>(points, quadrics, lists, capacity, counts, load, add, store);
+}
+
+// The core's sums c and cd (Acc) of the listed points (those within the core radius of a
+// slab half: a point adds nothing to them beyond it), over every voxel of their halves.
+template <typename V>
+[[gnu::always_inline]] inline void addCoreSlabs(GroupSums& sums, const LocalPoint* points,
+                                                const PointQuadric* quadrics,
+                                                const std::uint32_t* lists, std::size_t capacity,
+                                                const int counts[kLists], const KernelWeights& kw) {
+    auto load = [&](Acc<V>& a, int row) {
+        std::memcpy(&a.c, &sums.c[row], sizeof(V));
+        std::memcpy(&a.cd, &sums.cd[row], sizeof(V));
+    };
+    auto store = [&](const Acc<V>& a, int row) {
+        std::memcpy(&sums.c[row], &a.c, sizeof(V));
+        std::memcpy(&sums.cd[row], &a.cd, sizeof(V));
+    };
+    auto add = [&](Acc<V>& a, const LocalPoint&, const PointQuadric& q, const PointRow<V>& r,
+                   auto dy) {
+        const V zero = {};
+        V r2, f;
+        rowDistance(r, q, dy, r2, f);
+        V c = 1.0f - r2 * kw.invCore2;
+        c = c > zero ? c : zero;
+        const V c2 = c * c;
+        const V core = c2 * c2;
+        a.c += core;
+        a.cd += core * f;
+    };
+    overSlabs<V, Acc<V>>(points, quadrics, lists, capacity, counts, load, add, store);
 }
 
 // addSlabs for the run-time flags: whether nearest distances are tracked, and whether the
@@ -293,6 +333,20 @@ void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const L
     addSlabsFor<Row>(sums, nearest2, trackNearest, points, quadrics, lists, capacity, counts, kw);
 }
 
+VDBRECON_SPLAT_CLONES
+void accumulateCore8(GroupSums& sums, const LocalPoint* points, const PointQuadric* quadrics,
+                     const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                     const KernelWeights& kw) {
+    addCoreSlabs<Row>(sums, points, quadrics, lists, capacity, counts, kw);
+}
+
+VDBRECON_SPLAT_WIDE_CLONES
+void accumulateCore16(GroupSums& sums, const LocalPoint* points, const PointQuadric* quadrics,
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                      const KernelWeights& kw) {
+    addCoreSlabs<Row16>(sums, points, quadrics, lists, capacity, counts, kw);
+}
+
 VDBRECON_SPLAT_WIDE_CLONES
 void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                        const PointQuadric* quadrics, const std::uint32_t* lists,
@@ -317,16 +371,18 @@ namespace {
 // One group's weighted average for one row of voxels (`has`: some weight there): over the
 // support's weight, or with a core, over the core's weight where the points are clean and the
 // support's where they are noisy, by the weighted mean of their noise shares.
-[[gnu::always_inline]] inline void groupDistance(const GroupSums& g, bool core, int row,
+[[gnu::always_inline]] inline void groupDistance(const GroupSums& g, float tail, int row,
                                                  const Mask& has, Row& out) {
     const Row one = Row{} + 1.0f;
     const Row w = has ? g.w[row] : one;
     const Row wide = g.wd[row] / w;
-    if (!core) {
+    if (!(tail > 0.0f)) {
         out = wide;
         return;
     }
-    const Row narrow = g.cd[row] / (has ? g.c[row] : one);
+    // The core's weights c^4 + tail t^4 (Acc): their sums from c, cd and the support's.
+    const Row coreW = g.c[row] + tail * g.w[row];
+    const Row narrow = (g.cd[row] + tail * g.wd[row]) / (has ? coreW : one);
     const Row noisy = g.nw[row] / w;
     out = narrow + noisy * (wide - narrow);
 }
@@ -338,7 +394,7 @@ namespace {
 // capped at 1, so the value is continuous as groups come into reach. `present`: some weight.
 // (Rows pass by reference: the default x86-64 ABI has no 32-byte vector registers.)
 [[gnu::always_inline]] inline void combineGroups(const LeafSums& sums, const LeafGroups& groups,
-                                                 bool core, int row, const Mask& present,
+                                                 float tail, int row, const Mask& present,
                                                  Row& out) {
     const Row zero = {}, one = zero + 1.0f;
     Row D[kMaxGroups], S[kMaxGroups], M[kMaxGroups];
@@ -350,7 +406,7 @@ namespace {
     for (int a = 0; a < groups.count; ++a) {
         const Row w = sums.group[a].w[row];
         has[a] = w > zero;
-        groupDistance(sums.group[a], core, row, has[a], D[a]);
+        groupDistance(sums.group[a], tail, row, has[a], D[a]);
         const Row s = w / half;
         S[a] = s < one ? s : one;
     }
@@ -379,7 +435,7 @@ namespace {
 // 64-bit word per x) from its sums; false when no voxel is active. Built for each target like
 // the kernel, since every step is a Row operation.
 VDBRECON_SPLAT_CLONES
-bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, bool core,
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float tail,
                 float W, float h, float background, float* values, std::uint64_t words[kLeafDim]) {
     const Row zero = {}, Wf = zero + W;
     std::uint64_t any = 0;
@@ -393,9 +449,9 @@ bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNeares
             if (trackNearest) on &= sums.nearest2[row] <= zero;
             Row d;
             if (groups.count == 1) {
-                groupDistance(sums.group[0], core, row, on, d);
+                groupDistance(sums.group[0], tail, row, on, d);
             } else {
-                combineGroups(sums, groups, core, row, on, d);
+                combineGroups(sums, groups, tail, row, on, d);
             }
             d = d < -Wf ? -Wf : d;
             d = d > Wf ? Wf : d;

@@ -131,7 +131,7 @@ constexpr int kMaxGroups = 4;
 struct GroupSums {
     Row w[64];
     Row wd[64];
-    Row c[64], cd[64], nw[64];  // with a core only
+    Row c[64], cd[64], nw[64];  // with a core only; c and cd without the tail (Kernel.cpp)
 };
 struct LeafSums {
     GroupSums group[kMaxGroups];
@@ -152,7 +152,8 @@ struct LeafPoints {
     Buffer<LocalPoint> points;      // the first `size` hold the leaf's points
     Buffer<PointQuadric> quadrics;  // theirs
     Buffer<std::uint8_t> bins;
-    Buffer<std::uint32_t> slabs;  // scratch for the kernel's per-slab point lists
+    Buffer<std::uint32_t> slabs;      // scratch for the kernel's per-slab point lists
+    Buffer<std::uint32_t> coreSlabs;  // and for those within the core radius
     std::size_t size = 0;
     bool oneBin = true;  // every bucket within reach holds points of one and the same bin
 };
@@ -203,8 +204,9 @@ void bucketPoints(bool threaded, std::span<const Vec3f> positions, std::span<con
 // the spread of its cell's points (without, every share is 1), and with limit > 1 the noisy
 // stretch: a region of noisy cells stretches its points, whose curvature is then limited as
 // for that radius (the buckets' stretches are remade by dropPoints()).
-std::size_t estimateCurvatures(bool threaded, BucketedPoints& bucketed, float radius, float core,
-                               float limit, Buffer<std::uint8_t>& keep);
+// `wide`: with the AVX-512 code where it is built (the same values either way).
+std::size_t estimateCurvatures(bool threaded, bool wide, BucketedPoints& bucketed, float radius,
+                               float core, float limit, Buffer<std::uint8_t>& keep);
 // Step 1c: drops the points whose `keep` is 0 (none when `keep` is empty), keeping the order
 // of the others, and remakes the buckets' bounds, bins, stretches and leaf boxes for `reach`
 // (times each bucket's stretch).
@@ -259,11 +261,12 @@ struct KernelWeights {
 };
 // The kernel's width for SplatSettings::simdLanes: 16 lanes where the CPU has AVX-512, else 8.
 int kernelLanes(int requested);
-// The points of normal group `group` that reach each slab half (within `reach` times their
-// stretch), as lists `stride` apart;
-// `compress` picks the AVX-512 builder where it is built (the same lists either way).
+// The points of normal group `group` that reach each slab half (within `reach`, times their
+// stretch where `stretched`), as lists `stride` apart; `compress` picks the AVX-512 builder
+// where it is built (the same lists either way).
 void buildSlabLists(bool compress, const LeafPoints& reaching, const LeafGroups& groups, int group,
-                    float reach, std::uint32_t* lists, std::size_t stride, int counts[kLists]);
+                    float reach, bool stretched, std::uint32_t* lists, std::size_t stride,
+                    int counts[kLists]);
 // Adds the listed points to every voxel of their slab halves: 8 or 16 lanes, the same sums.
 void accumulateSlabs8(GroupSums& sums, Row* nearest2, bool trackNearest, const LocalPoint* points,
                       const PointQuadric* quadrics, const std::uint32_t* lists,
@@ -272,11 +275,20 @@ void accumulateSlabs16(GroupSums& sums, Row* nearest2, bool trackNearest, const 
                        const PointQuadric* quadrics, const std::uint32_t* lists,
                        std::size_t capacity, const int counts[kLists],
                        const KernelWeights& weights);
+// With a core: the core's sums c and cd (Kernel.cpp, Acc) of the listed points, those within
+// the core radius of their slab halves (buildSlabLists() at that radius, unstretched).
+void accumulateCore8(GroupSums& sums, const LocalPoint* points, const PointQuadric* quadrics,
+                     const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                     const KernelWeights& weights);
+void accumulateCore16(GroupSums& sums, const LocalPoint* points, const PointQuadric* quadrics,
+                      const std::uint32_t* lists, std::size_t capacity, const int counts[kLists],
+                      const KernelWeights& weights);
 // A leaf's values (world units, clamped to the band W) and active mask (one 64-bit word per
-// x) from its sums; false when no voxel is active. nearest2 holds, per voxel, the least over
+// x) from its sums; false when no voxel is active. tail: the core's (KernelWeights; 0 without
+// a core, as in a leaf whose points are all noisy). nearest2 holds, per voxel, the least over
 // the points of r^2 - (s W)^2 (s: the point's stretch): the voxel is within a point's band
 // where it is at most 0.
-bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, bool core,
+bool finishLeaf(const LeafSums& sums, const LeafGroups& groups, bool trackNearest, float tail,
                 float W, float h, float background, float* values, std::uint64_t words[kLeafDim]);
 
 }  // namespace vdbrecon::detail::splat
