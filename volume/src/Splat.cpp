@@ -65,6 +65,30 @@ struct KernelSettings {
           background(static_cast<float>(W * h)) {}
 };
 
+// Whether some point of `reaching` (relative to the leaf) may make a voxel of the leaf active:
+// one lies within its band (s W, s its stretch) of the leaf's box, or, where the support is
+// the shorter (no nearest distances tracked), within its support. A point reaches the leaf
+// up to its value reach, max(R, W) s, so a leaf may be reached by points none of whose
+// bands meet it (a quarter of the leaves of scans, at the defaults): it has no active voxel
+// and need not be summed. The test takes the kernel's own terms at the box's nearest point,
+// whose r^2 is at most any voxel's (float rounding is monotonic): where it fails, every
+// voxel's does.
+bool bandMeetsLeaf(const LeafPoints& reaching, const KernelSettings& k) {
+    for (std::size_t i = 0; i < reaching.size; ++i) {
+        const LocalPoint& p = reaching.points[i];
+        float r2 = 0.0f;
+        float gap[3];
+        for (int a = 0; a < 3; ++a) gap[a] = std::max({0.0f, p.q[a] - (kLeafDim - 1), -p.q[a]});
+        r2 = (gap[0] * gap[0] + gap[1] * gap[1]) + gap[2] * gap[2];
+        const float s2 = p.stretch * p.stretch;
+        if (k.trackNearest ? r2 - k.weights.W2 * s2 <= 0.0f
+                           : 1.0f - r2 * (k.weights.invR2 / s2) > 0.0f) {
+            return true;
+        }
+    }
+    return false;
+}
+
 // Step 3 for one leaf: its values from the points that reach it, or null when no voxel is
 // active. `sums` and `reaching` are one thread's scratch.
 std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, int count,
@@ -72,7 +96,7 @@ std::unique_ptr<Leaf> buildLeaf(const int leaf[3], const Bucket* const* near, in
                                 LeafSums& sums, LeafPoints& reaching) {
     gatherLeafPoints(leaf, near, count, bucketed.points.data(), bucketed.bins.data(), k.reach,
                      reaching);
-    if (reaching.size == 0) return nullptr;
+    if (reaching.size == 0 || !bandMeetsLeaf(reaching, k)) return nullptr;
     const LeafGroups groups = leafGroups(reaching);
     // The core's sums only where some point is clean: where all are noisy the value is the
     // support's average (noisy shares of 1), which the plain sums give at less cost.
