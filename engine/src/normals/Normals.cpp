@@ -117,12 +117,29 @@ inline std::uint64_t rankKey(float d2, std::uint32_t index) {
 // distances alone (the keys' high halves, half the width) where none of the least `want`
 // equals another: then each of them has its own rank below `want`. Where two are equal (a
 // regular lattice), the whole keys rank again.
-constexpr std::size_t kRankedKeys = 48;
+//
+// Up to kRankedKeys keys are ranked where the CPU compares sixteen at a time (AVX-512), else
+// up to kRankedNarrow: the ranks cost count^2 / lanes, a selection about count with
+// mispredicted branches. With 128 the normals of the real scans took 7-14 % less time on one
+// thread than with 48 (docs/benchmarks.md); a fifth to a quarter of their queries have more
+// than 48 candidates.
+constexpr std::size_t kRankedKeys = 128;
+constexpr std::size_t kRankedNarrow = 48;
+std::size_t rankedKeys() {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    static const bool wide = __builtin_cpu_supports("x86-64-v4");
+    return wide ? kRankedKeys : kRankedNarrow;
+#else
+    return kRankedNarrow;
+#endif
+}
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
-void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::uint64_t* out) {
-    if (count > kRankedKeys) {  // the ranks would cost count^2
+void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::uint64_t* out,
+               std::size_t ranked) {
+    // The ranks would cost count^2; and `filled` below has a bit per rank below `want`.
+    if (count > ranked || want >= 64) {
         std::nth_element(keys, keys + (want - 1), keys + count);
         std::sort(keys, keys + want);
         std::copy(keys, keys + want, out);
@@ -392,6 +409,7 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGri
     // One pass over `todo` (cells), for their undecided points, with the candidates of the
     // cells within `reach` cells of theirs (a block of 2 reach + 1 cells a side): the lists
     // whose last entry lies nearer than the block's nearest face.
+    const std::size_t ranked = rankedKeys();
     auto pass = [&](const std::vector<std::uint32_t>& todo, std::int64_t reach, std::size_t most) {
         detail::forRange(threaded, todo.size(), 64, [&](const tbb::blocked_range<std::size_t>& r) {
             std::vector<float> cx, cy, cz;
@@ -462,7 +480,7 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGri
                         previous = false;  // for a wider pass; the next query has no bound
                         continue;
                     }
-                    leastKeys(picked.data(), count, k - 1, best.data());
+                    leastKeys(picked.data(), count, k - 1, best.data(), ranked);
                     previous = true, prev = i;
                     const double last =
                         std::bit_cast<float>(static_cast<std::uint32_t>(best[k - 2] >> 32));

@@ -391,6 +391,10 @@ TEST(Normals, NeighbourListsAreTheExactNearestOnesForAnyCloud) {
         PointCloud volume;
         for (int i = 0; i < size; ++i) volume.positions.push_back({u(rng), u(rng), u(rng)});
         expectExactLists(volume, 16);
+        // Lists of 39 and 69 others: candidates past 48 and 64, where the ranks of the keys
+        // (leastKeys) give way to other paths on some CPUs and for every CPU.
+        expectExactLists(volume, 40);
+        expectExactLists(volume, 70);
         PointCloud mixed;
         for (int c = 0; c < size / 500; ++c) {
             const Vec3f centre{u(rng), u(rng), u(rng)};
@@ -413,6 +417,7 @@ TEST(Normals, NeighbourListsAreTheExactNearestOnesForAnyCloud) {
         }
         std::shuffle(lattice.positions.begin(), lattice.positions.end(), rng);  // index != place
         expectExactLists(lattice, 9);
+        expectExactLists(lattice, 40);
     }
     // A dense sphere in a sparse volume: the grid leaves thousands of points, which go to
     // the tree.
