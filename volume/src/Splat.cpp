@@ -69,7 +69,7 @@ struct KernelSettings {
 // one lies within its band (s W, s its stretch) of the leaf's box, or, where the support is
 // the shorter (no nearest distances tracked), within its support. A point reaches the leaf
 // up to its value reach, max(R, W) s, so a leaf may be reached by points none of whose
-// bands meet it (a quarter of the leaves of scans, at the defaults): it has no active voxel
+// bands meet it (a sixth to a third of the leaves, at the defaults): it has no active voxel
 // and need not be summed. The test takes the kernel's own terms at the box's nearest point,
 // whose r^2 is at most any voxel's (float rounding is monotonic): where it fails, every
 // voxel's does.
