@@ -69,17 +69,16 @@ struct KernelSettings {
 // one lies within its band (s W, s its stretch) of the leaf's box, or, where the support is
 // the shorter (no nearest distances tracked), within its support. A point reaches the leaf
 // up to its value reach, max(R, W) s, so a leaf may be reached by points none of whose
-// bands meet it (a sixth to a third of the leaves, at the defaults): it has no active voxel
+// bands meet it (many leaves at the defaults: docs/benchmarks.md): it has no active voxel
 // and need not be summed. The test takes the kernel's own terms at the box's nearest point,
 // whose r^2 is at most any voxel's (float rounding is monotonic): where it fails, every
 // voxel's does.
 bool bandMeetsLeaf(const LeafPoints& reaching, const KernelSettings& k) {
     for (std::size_t i = 0; i < reaching.size; ++i) {
         const LocalPoint& p = reaching.points[i];
-        float r2 = 0.0f;
         float gap[3];
         for (int a = 0; a < 3; ++a) gap[a] = std::max({0.0f, p.q[a] - (kLeafDim - 1), -p.q[a]});
-        r2 = (gap[0] * gap[0] + gap[1] * gap[1]) + gap[2] * gap[2];
+        const float r2 = (gap[0] * gap[0] + gap[1] * gap[1]) + gap[2] * gap[2];
         const float s2 = p.stretch * p.stretch;
         if (k.trackNearest ? r2 - k.weights.W2 * s2 <= 0.0f
                            : 1.0f - r2 * (k.weights.invR2 / s2) > 0.0f) {

@@ -120,9 +120,8 @@ inline std::uint64_t rankKey(float d2, std::uint32_t index) {
 //
 // Up to kRankedKeys keys are ranked where the CPU compares sixteen at a time (AVX-512), else
 // up to kRankedNarrow: the ranks cost count^2 / lanes, a selection about count with
-// mispredicted branches. With 128 the normals of the real scans took 7-14 % less time on one
-// thread than with 48 (docs/benchmarks.md); a fifth of Lone Star's queries have 48 candidates
-// or more.
+// mispredicted branches, and on AVX-512 the ranks stay the cheaper up to about 128 keys. Real
+// scans' queries often have more than 48 candidates (docs/benchmarks.md).
 constexpr std::size_t kRankedKeys = 128;
 constexpr std::size_t kRankedNarrow = 48;
 std::size_t rankedKeys() {

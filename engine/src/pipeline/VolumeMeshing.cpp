@@ -100,12 +100,10 @@ TriangleMesh meshVolumeGrids(const openvdb::GridPtrVec& grids, const std::filesy
                     static_cast<std::int64_t>(f ? f->tree().leafCount() : d->tree().leafCount());
                 if (f && file) {
                     extractSurface(*f, *file, mc);
+                } else if (f) {
+                    extractSurface(*f, part, mc);
                 } else {
-                    if (f) {
-                        extractSurface(*f, part, mc);
-                    } else {
-                        part = extractSurface(*d, mc);
-                    }
+                    part = extractSurface(*d, mc);
                 }
                 if (settings.allGrids) {
                     mesh.append(part, segment);

@@ -28,6 +28,16 @@ struct Neighbours {
         if (x.size() >= n) return;
         for (Buffer<float>* b : {&x, &y, &z, &nx, &ny, &nz}) b->resize(n);
     }
+
+    // Ends the list after its first k entries, padded to a multiple of eight with points far
+    // beyond any radius (weight exactly 0) and a zero normal. Room for 7 more is the caller's.
+    void finish(std::size_t k) {
+        for (; k % 8 != 0; ++k) {
+            x[k] = y[k] = z[k] = 1e4f;
+            nx[k] = ny[k] = nz[k] = 0.0f;
+        }
+        size = k;
+    }
 };
 
 // Normals at least this close (cosine) are of one side of one surface: the others (the far
@@ -104,12 +114,7 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
             ++k;
         }
     }
-    // Padding: far beyond the radius (weight exactly 0), with a zero normal.
-    for (; k % 8 != 0; ++k) {
-        out.x[k] = out.y[k] = out.z[k] = 1e4f;
-        out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
-    }
-    out.size = k;
+    out.finish(k);
 }
 
 // Neighbours j to j + 7 (Neighbours) as rows: positions and normals.
@@ -124,12 +129,11 @@ void gatherNeighbours(const Bucket& b, const Buffer<Bucket>& buckets, const Loca
 }
 
 // The neighbours of nb that can add to point p's sums: those with a weight inside the radius
-// (invR2) or the core radius (invCore2), in nb's order, packed into out and padded to eight
-// as gatherNeighbours pads. The others would add exact zeros. A bucket's neighbours fill its
-// box grown by the radius, and those within the radius of one point are about half of them
-// on sampled surfaces (46-48 % on the scans measured), so the fits run over half the rows. The test
-// is the fits' own r^2 and weights, in the same float operations (this file is built without
-// contraction).
+// (invR2) or the core radius (invCore2), in nb's order, packed into out (Neighbours::finish).
+// The others would add exact zeros. A bucket's neighbours fill its box grown by the radius,
+// of which about half lie within the radius of one point on a sampled surface
+// (docs/benchmarks.md): the fits then run over those only. The test is the fits' own r^2 and
+// weights, in the same float operations (this file is built without contraction).
 void packNear(const LocalPoint& p, const Neighbours& nb, float invR2, float invCore2,
               Neighbours& out) {
     out.reserve(nb.size + 16);
@@ -147,11 +151,7 @@ void packNear(const LocalPoint& p, const Neighbours& nb, float invR2, float invC
         out.nz[k] = nb.nz[j];
         k += in;
     }
-    for (; k % 8 != 0; ++k) {
-        out.x[k] = out.y[k] = out.z[k] = 1e4f;
-        out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
-    }
-    out.size = k;
+    out.finish(k);
 }
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
@@ -195,11 +195,7 @@ __attribute__((target("avx512f"))) void packNear16(const LocalPoint& p, const Ne
         }
         k += static_cast<std::size_t>(__builtin_popcount(near));
     }
-    for (; k % 8 != 0; ++k) {
-        out.x[k] = out.y[k] = out.z[k] = 1e4f;
-        out.nx[k] = out.ny[k] = out.nz[k] = 0.0f;
-    }
-    out.size = k;
+    out.finish(k);
 }
 #endif
 
