@@ -32,6 +32,11 @@ vdbrecon_add_module(engine SOURCES
     src/tiles/TilePlan.cpp
     src/tiles/Tiles.cpp)
 target_include_directories(vdbrecon_engine PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# The neighbour search is also built for AVX2 and AVX-512 at run time: without contraction
+# into fused multiply-adds each build computes the distances alike, so the lists do not
+# depend on the CPU.
+set_source_files_properties(src/normals/Normals.cpp PROPERTIES
+    COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>")
 target_link_libraries(vdbrecon_engine
     PUBLIC vdbrecon::mesh
     PRIVATE nlohmann_json::nlohmann_json TBB::tbb Eigen3::Eigen nanoflann::nanoflann

@@ -96,13 +96,16 @@ void treeNeighbours(const PointCloud& cloud, const std::vector<std::uint32_t>& q
 // point's list from those candidates is exact when its last entry lies nearer than the
 // nearest face of the block: every point outside lies farther. s is a multiple of the mean
 // spacing h chosen so that on a surface the k - 1 nearest lie within about s, so most lists
-// are exact. The points left (the edges of the data, sparser parts) get a second and a third
-// pass with blocks of 5 and 9 cells a side; what is left after them (outliers far from all
-// others, or the points of crowded blocks: more than kMostCandidates candidates, a spacing
-// far below the mean) goes to the tree, or when only a few are left, against every point.
+// are exact. The points left (the edges of the data, sparser parts, outliers) get further
+// passes with blocks of 5, 9, 17 and 33 cells a side; what is left after them (the points of
+// crowded blocks: more than a cap of candidates, a spacing far below the mean, or outliers
+// farther than that from all others) goes to the tree, or when only a few are left, against
+// every point.
 // Every path gives the lists findNeighbours() states, exactly (the (distance, index) order),
 // so the graph does not depend on which one answered, nor on the thread count.
 constexpr std::size_t kMostCandidates = 1024;
+// The widest block the grid tries, in cells from a point's own (a block of 33 a side).
+constexpr std::int64_t kWidestReach = 16;
 
 // The squared distances in float, as distance2() makes them, and the index, packed so that
 // integer order is (distance, index) order (non-negative floats order as their bits).
@@ -132,9 +135,15 @@ std::size_t rankedKeys() {
     return kRankedNarrow;
 #endif
 }
+// Built for AVX2 and AVX-512 too, picked at run time (not under ThreadSanitizer, which
+// instruments the clones' resolvers before its runtime exists).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#define VDBRECON_NORMALS_CLONES \
+    __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define VDBRECON_NORMALS_CLONES
 #endif
+VDBRECON_NORMALS_CLONES
 void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::uint64_t* out,
                std::size_t ranked) {
     // The ranks would cost count^2; and `filled` below has a bit per rank below `want`.
@@ -148,31 +157,41 @@ void leastKeys(std::uint64_t* keys, std::size_t count, std::size_t want, std::ui
     // to whole vectors with distances no key is above.
     constexpr std::size_t kRow = 16;
     const std::size_t row = (count + kRow - 1) / kRow * kRow;
-    alignas(64) std::uint32_t distance[kRankedKeys], rank[kRankedKeys];
+    alignas(64) std::uint32_t distance[kRankedKeys], index[kRankedKeys], rank[kRankedKeys];
     for (std::size_t j = 0; j < row; ++j) {
         distance[j] = j < count ? static_cast<std::uint32_t>(keys[j] >> 32) : 0xffffffffu;
+        index[j] = j < count ? static_cast<std::uint32_t>(keys[j]) : 0u;
         rank[j] = 0;
     }
     for (std::size_t l = 0; l < count; ++l) {
         const std::uint32_t d = distance[l];
         for (std::size_t j = 0; j < row; ++j) rank[j] += d < distance[j];
     }
+    // Each key into the place of its rank, without branches (which of them rank below `want`
+    // is unpredictable); ranks are below count, so every place exists.
+    alignas(64) std::uint64_t placed[kRankedKeys];
     std::uint64_t filled = 0;
     std::size_t kept = 0;
     for (std::size_t j = 0; j < count; ++j) {
-        if (rank[j] < want) {
-            out[rank[j]] = keys[j];
-            filled |= std::uint64_t{1} << rank[j];
-            ++kept;
+        const bool least = rank[j] < want;
+        placed[rank[j]] = keys[j];
+        filled |= least ? std::uint64_t{1} << rank[j] : 0;
+        kept += least;
+    }
+    if (kept != want || filled != (std::uint64_t{1} << want) - 1) {
+        // Equal distances share a rank: a key's place among the whole keys is its rank plus
+        // the keys of the same distance and a lower index. Only keys of rank below `want`
+        // can have a place below it.
+        for (std::size_t j = 0; j < count; ++j) {
+            if (rank[j] >= want) continue;
+            const std::uint32_t d = distance[j], own = index[j];
+            std::uint32_t ties = 0;
+            for (std::size_t l = 0; l < row; ++l) ties += (distance[l] == d) & (index[l] < own);
+            const std::size_t place = rank[j] + ties;
+            if (place < want) placed[place] = keys[j];
         }
     }
-    if (kept == want && filled == (std::uint64_t{1} << want) - 1) return;
-    for (std::size_t j = 0; j < count; ++j) {
-        const std::uint64_t key = keys[j];
-        std::size_t place = 0;
-        for (std::size_t l = 0; l < count; ++l) place += keys[l] < key;
-        if (place < want) out[place] = key;
-    }
+    std::copy(placed, placed + want, out);
 }
 
 // The candidates j < m within `limit` (a squared distance) of q, other than the point `self`,
@@ -248,12 +267,48 @@ __attribute__((target("avx2"))) std::size_t nearKeysAvx2(const Candidates& c, co
     }
     return count + nearKeysScalar(c, j, q, limit, self, out + count);
 }
+
+// Sixteen at a time where the CPU has AVX-512: the kept keys packed in order (vpcompressq),
+// eight per store, so the same keys in the same order as nearKeysAvx2's.
+__attribute__((target("avx512f"))) std::size_t nearKeysAvx512(const Candidates& c, const float q[3],
+                                                              float limit, std::uint32_t self,
+                                                              std::uint64_t* out) {
+    const __m512 qx = _mm512_set1_ps(q[0]), qy = _mm512_set1_ps(q[1]), qz = _mm512_set1_ps(q[2]);
+    const __m512 bound = _mm512_set1_ps(limit);
+    const __m512i me = _mm512_set1_epi32(static_cast<int>(self));
+    // Keys (index, distance) little-endian: lanes 0-7 interleaved, then 8-15.
+    const __m512i lowLanes =
+        _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+    const __m512i highLanes =
+        _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+    std::size_t count = 0, j = 0;
+    for (; j + 16 <= c.m; j += 16) {
+        const __m512 ex = _mm512_sub_ps(qx, _mm512_loadu_ps(c.x + j));
+        const __m512 ey = _mm512_sub_ps(qy, _mm512_loadu_ps(c.y + j));
+        const __m512 ez = _mm512_sub_ps(qz, _mm512_loadu_ps(c.z + j));
+        const __m512 d = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(ex, ex), _mm512_mul_ps(ey, ey)),
+                                       _mm512_mul_ps(ez, ez));
+        const __m512i id = _mm512_loadu_si512(c.id + j);
+        const __mmask16 keep =
+            _mm512_cmp_ps_mask(d, bound, _CMP_LE_OQ) & _mm512_cmpneq_epi32_mask(id, me);
+        const __m512i low = _mm512_permutex2var_epi32(id, lowLanes, _mm512_castps_si512(d));
+        const __m512i high = _mm512_permutex2var_epi32(id, highLanes, _mm512_castps_si512(d));
+        const auto first = static_cast<__mmask8>(keep), second = static_cast<__mmask8>(keep >> 8);
+        _mm512_storeu_si512(out + count, _mm512_maskz_compress_epi64(first, low));
+        count += static_cast<std::size_t>(__builtin_popcount(first));
+        _mm512_storeu_si512(out + count, _mm512_maskz_compress_epi64(second, high));
+        count += static_cast<std::size_t>(__builtin_popcount(second));
+    }
+    return count + nearKeysScalar(c, j, q, limit, self, out + count);
+}
 #endif
 
 std::size_t nearKeys(const Candidates& c, const float q[3], float limit, std::uint32_t self,
                      std::uint64_t* out) {
 #if defined(__x86_64__) && defined(__GNUC__)
+    static const bool avx512 = __builtin_cpu_supports("avx512f");
     static const bool avx2 = __builtin_cpu_supports("avx2");
+    if (avx512) return nearKeysAvx512(c, q, limit, self, out);
     if (avx2) return nearKeysAvx2(c, q, limit, self, out);
 #endif
     return nearKeysScalar(c, 0, q, limit, self, out);
@@ -496,19 +551,25 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGri
     std::vector<std::uint32_t> todo(keys.size());
     for (std::size_t c = 0; c < todo.size(); ++c) todo[c] = static_cast<std::uint32_t>(c);
     pass(todo, 1, kMostCandidates);
-    // The undecided points' cells again with wider blocks (the edges of the data and its
-    // sparser parts), which costs less than the tree's construction would.
-    for (const std::int64_t reach : {2, 4}) {
-        todo.clear();
-        for (std::size_t c = 0; c < keys.size(); ++c) {
+    // The undecided points' cells again with blocks twice as wide each time (the edges of the
+    // data, its sparser parts, outliers), which costs less than building the tree over the
+    // whole cloud for what is left: on real scans a few hundred points after blocks of 9
+    // cells a side, none after 33 (docs/benchmarks.md). The candidates stay capped, so the
+    // cells of crowded blocks, which no wider block decides, stop early and go to the tree.
+    for (std::int64_t reach = 2; reach <= kWidestReach; reach *= 2) {
+        std::vector<std::uint32_t> left;
+        for (const std::uint32_t c : todo) {
             for (std::uint32_t t = starts[c]; t < starts[c + 1]; ++t) {
                 if (!decided[order[t]]) {
-                    todo.push_back(static_cast<std::uint32_t>(c));
+                    left.push_back(c);
                     break;
                 }
             }
         }
-        pass(todo, reach, static_cast<std::size_t>(reach * reach) * kMostCandidates);
+        if (left.empty()) break;
+        todo.swap(left);
+        const auto cap = static_cast<std::size_t>(std::min<std::int64_t>(reach * reach, 16));
+        pass(todo, reach, cap * kMostCandidates);
     }
     for (std::size_t t = 0; t < n; ++t) {
         if (!decided[order[t]]) rest.push_back(order[t]);
@@ -677,6 +738,44 @@ void covarianceOf(std::size_t count, const Member& member, const Vec3f& q, doubl
 constexpr double kStrip = 0.4;
 constexpr double kDisc = 0.1;
 
+// The covariance about their mean of `count` points of a ball, given by their places in cx,
+// cy, cz (the keys' low halves), relative to q for precision. One pass of first and second
+// moments, Σ e and Σ e e^T of the offsets e = p - q (float, as distance2() makes them), in
+// double, in eight lanes (points j, j + 8, ...) summed in lane order at the end; then
+// Σ e e^T - (Σ e)(Σ e)^T / count. A ball holds about a hundred points, and these sums go eight
+// at a time where the CPU has wide vectors, the same on every CPU (this file is built without
+// contraction). The offsets are at most the ball's radius, so the moments lose nothing
+// against a two-pass sum that the float offsets keep.
+VDBRECON_NORMALS_CLONES
+Symmetric3 ballCovariance(const float* cx, const float* cy, const float* cz,
+                          const std::uint64_t* keys, std::size_t count, const float q[3]) {
+    using Lanes = double __attribute__((vector_size(64)));
+    constexpr std::size_t kLanes = 8;
+    Lanes sx{}, sy{}, sz{}, sxx{}, sxy{}, sxz{}, syy{}, syz{}, szz{};
+    for (std::size_t j = 0; j < count; j += kLanes) {
+        // Lanes past the end hold zero offsets, which add exact zeros.
+        Lanes ex{}, ey{}, ez{};
+        for (std::size_t l = 0; l < kLanes; ++l) {
+            if (j + l >= count) break;
+            const auto at = static_cast<std::uint32_t>(keys[j + l]);
+            ex[l] = double(cx[at] - q[0]), ey[l] = double(cy[at] - q[1]),
+            ez[l] = double(cz[at] - q[2]);
+        }
+        sx += ex, sy += ey, sz += ez;
+        sxx += ex * ex, sxy += ex * ey, sxz += ex * ez;
+        syy += ey * ey, syz += ey * ez, szz += ez * ez;
+    }
+    auto total = [](const Lanes& v) {
+        double sum = 0.0;
+        for (std::size_t l = 0; l < kLanes; ++l) sum += v[l];
+        return sum;
+    };
+    const double n = static_cast<double>(count);
+    const double x = total(sx), y = total(sy), z = total(sz);
+    return {total(sxx) - x * x / n, total(sxy) - x * y / n, total(sxz) - x * z / n,
+            total(syy) - y * y / n, total(syz) - y * z / n, total(szz) - z * z / n};
+}
+
 // The normals of the points with radii[i] > 0 from every point within radii[i] of them,
 // where those make a disc; the others keep theirs. The balls are exact
 // (every point of the grid's blocks within the radius), their points taken in the grid's
@@ -728,13 +827,9 @@ void ballNormals(PointCloud& cloud, const CellGrid& grid, const std::vector<floa
                              inside.data());
                 if (count < 3) continue;
                 double values[3], normal[3];
-                covarianceOf(
-                    count,
-                    [&](std::size_t j) {
-                        const auto at = static_cast<std::uint32_t>(inside[j]);
-                        return Vec3f{cx[at], cy[at], cz[at]};
-                    },
-                    cloud.positions[i], values, normal);
+                smallestEigenvector(
+                    ballCovariance(cx.data(), cy.data(), cz.data(), inside.data(), count, q),
+                    values, normal);
                 if (!(values[2] > 0) || !(values[1] >= kDisc * values[2])) continue;
                 cloud.normals[i] = {static_cast<float>(normal[0]), static_cast<float>(normal[1]),
                                     static_cast<float>(normal[2])};
