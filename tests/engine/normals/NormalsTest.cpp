@@ -419,6 +419,16 @@ TEST(Normals, NeighbourListsAreTheExactNearestOnesForAnyCloud) {
         expectExactLists(lattice, 9);
         expectExactLists(lattice, 40);
     }
+    // Outliers at graded distances from a sampled sphere (cells of about 0.06): each is
+    // decided by a block of 5, 9, 17 or 33 cells a side, or left for the last path.
+    PointCloud graded = test::spherePoints(9000, 1.0, 0.0, 11);
+    for (int i = 0; i < 60; ++i) {
+        const float out = 1.0f + 0.1f * std::pow(1.08f, static_cast<float>(i));
+        const float a = 0.37f * static_cast<float>(i), b = 0.21f * static_cast<float>(i);
+        graded.positions.push_back(
+            {out * std::cos(a) * std::cos(b), out * std::sin(a) * std::cos(b), out * std::sin(b)});
+    }
+    expectExactLists(graded, 16);
     // A dense sphere in a sparse volume: the grid leaves thousands of points, which go to
     // the tree.
     PointCloud dense = test::spherePoints(6000, 0.1, 0.0, 9);
