@@ -91,6 +91,11 @@ void bench(const std::string& name, const openvdb::FloatGrid& grid, int repeats)
             vdbReusedTimes.push_back(br.seconds);
             // Alternate the two so that machine noise hits both alike.
             vdbrecon::TriangleMesh mesh;
+            // The first fresh output after the reused runs costs more than the others (the
+            // kernel finds fewer free huge pages beside the kept outputs): an untimed extraction
+            // takes that, so that no timed run below depends on its place in the order.
+            mesh = vdbrecon::extractSurface(grid);
+            mesh = {};
             // The labels-only rule for ambiguous cubes (MeshTopology::Fast), linear vertices,
             // before or after the default exact one by turns.
             vdbrecon::MarchingCubesSettings fast;
