@@ -551,11 +551,11 @@ std::vector<std::uint32_t> gridNeighbours(const PointCloud& cloud, const CellGri
     std::vector<std::uint32_t> todo(keys.size());
     for (std::size_t c = 0; c < todo.size(); ++c) todo[c] = static_cast<std::uint32_t>(c);
     pass(todo, 1, kMostCandidates);
-    // The undecided points' cells again with blocks twice as wide each time (the edges of the
-    // data, its sparser parts, outliers), which costs less than building the tree over the
-    // whole cloud for what is left: on real scans a few hundred points after blocks of 9
-    // cells a side, none after 33 (docs/benchmarks.md). The candidates stay capped, so the
-    // cells of crowded blocks, which no wider block decides, stop early and go to the tree.
+    // The undecided points' cells again, each pass reaching twice as far (the edges of the
+    // data, its sparser parts, outliers): on scans a wider block decides the few points left,
+    // which costs less than building the tree over the whole cloud for them
+    // (docs/benchmarks.md). The candidates stay capped, so the cells of crowded blocks, which
+    // no wider block decides, stop early and go to the tree.
     for (std::int64_t reach = 2; reach <= kWidestReach; reach *= 2) {
         std::vector<std::uint32_t> left;
         for (const std::uint32_t c : todo) {
@@ -744,8 +744,8 @@ constexpr double kDisc = 0.1;
 // double, in eight lanes (points j, j + 8, ...) summed in lane order at the end; then
 // Σ e e^T - (Σ e)(Σ e)^T / count. A ball holds about a hundred points, and these sums go eight
 // at a time where the CPU has wide vectors, the same on every CPU (this file is built without
-// contraction). The offsets are at most the ball's radius, so the moments lose nothing
-// against a two-pass sum that the float offsets keep.
+// contraction). The offsets are at most the ball's radius, so what the one-pass form cancels
+// in double lies far below the rounding of the float offsets themselves.
 VDBRECON_NORMALS_CLONES
 Symmetric3 ballCovariance(const float* cx, const float* cy, const float* cz,
                           const std::uint64_t* keys, std::size_t count, const float q[3]) {
